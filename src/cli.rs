@@ -1,0 +1,295 @@
+//! The command line: clap definitions and the dispatch behind `main`.
+
+use crate::config::{self, ConfigError, Overrides};
+use crate::daemon::{self, DaemonError};
+use crate::frame::PixelFormat;
+use crate::protocol::StreamKind;
+use crate::server::ServerError;
+use crate::source::v4l2;
+use clap::{Args, Parser, Subcommand};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use tokio_util::sync::CancellationToken;
+
+/// Scroll by moving the camera: camscroll estimates the camera's own motion from its video and
+/// streams scroll deltas to client apps over a Unix socket.
+#[derive(Debug, Parser)]
+#[command(name = "camscroll", version, about, max_term_width = 100)]
+pub struct Cli {
+    /// Log filter (error, warn, info, debug, trace, or a tracing filter); RUST_LOG also works.
+    #[arg(long, global = true, value_name = "FILTER")]
+    pub log: Option<String>,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the daemon: read the camera (or a recording) and serve scroll events on the socket.
+    Run(RunArgs),
+    /// Run the pipeline on a recording and print every message as a JSON line on stdout.
+    Replay(ReplayArgs),
+    /// Connect to a running daemon and print its messages.
+    Watch(WatchArgs),
+    /// List the V4L2 capture devices with their formats, sizes and frame rates.
+    Devices,
+}
+
+/// Options shared by every command that loads settings.
+#[derive(Debug, Args)]
+pub struct SettingsArgs {
+    /// TOML config file (see config/camscroll.toml).
+    #[arg(long, short = 'c', value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override one setting, e.g. --set tracker.features=60 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// How a recording is read.
+#[derive(Debug, Args)]
+pub struct FileArgs {
+    /// Pace frames at the file's frame rate instead of as fast as possible.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Start over at the end of the file.
+    #[arg(long = "loop")]
+    pub looped: bool,
+    /// Raw .yuv only: frame size.
+    #[arg(long, value_name = "WxH")]
+    pub size: Option<String>,
+    /// Raw .yuv only: pixel format (gray, yuyv, uyvy, nv12, yuv420p, yvu420p, yuv422p, yuv444p).
+    #[arg(long, value_name = "FORMAT")]
+    pub pixel_format: Option<PixelFormat>,
+    /// Raw .yuv only: frames per second (default 30).
+    #[arg(long, value_name = "N")]
+    pub fps: Option<f64>,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Camera device (default /dev/video0, or source.device from the config).
+    #[arg(long, value_name = "PATH", conflicts_with = "replay")]
+    pub device: Option<PathBuf>,
+    /// Replay a recording (.y4m, or raw .yuv with --size) instead of a camera.
+    #[arg(long, value_name = "FILE")]
+    pub replay: Option<PathBuf>,
+    /// Socket path (default $XDG_RUNTIME_DIR/camscroll.sock, /run/camscroll.sock for root).
+    #[arg(long, value_name = "PATH")]
+    pub socket: Option<PathBuf>,
+    #[command(flatten)]
+    pub settings: SettingsArgs,
+    #[command(flatten)]
+    pub file: FileArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The recording: .y4m, or raw .yuv with --size and --pixel-format.
+    pub file: PathBuf,
+    #[command(flatten)]
+    pub settings: SettingsArgs,
+    #[command(flatten)]
+    pub file_args: FileArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct WatchArgs {
+    /// Socket path (default as for `run`).
+    #[arg(long, value_name = "PATH")]
+    pub socket: Option<PathBuf>,
+    /// Streams to subscribe to.
+    #[arg(long, value_delimiter = ',', default_value = "scroll,status", value_parser = parse_stream)]
+    pub streams: Vec<StreamKind>,
+}
+
+fn parse_stream(s: &str) -> Result<StreamKind, String> {
+    StreamKind::parse(s)
+        .ok_or_else(|| format!("unknown stream '{s}' (expected scroll, motion, status)"))
+}
+
+/// Errors of the command line layer.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    #[error(transparent)]
+    Daemon(#[from] DaemonError),
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Server(#[from] ServerError),
+    #[error("no capture devices found (no /dev/video* node is a video capture device)")]
+    NoDevices,
+    #[error("cannot start: {0}")]
+    Runtime(#[source] std::io::Error),
+}
+
+impl CliError {
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Daemon(e) => e.exit_code(),
+            CliError::Config(_) => 2,
+            _ => 1,
+        }
+    }
+}
+
+fn overrides(settings: &SettingsArgs, file: &FileArgs) -> Overrides {
+    Overrides {
+        set: settings.set.clone(),
+        realtime: file.realtime,
+        looped: file.looped,
+        size: file.size.clone(),
+        pixel_format: file.pixel_format,
+        fps: file.fps,
+        ..Overrides::default()
+    }
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(CliError::Runtime)
+}
+
+/// Runs one parsed command line; returns the process exit code on success.
+pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
+    match cli.command {
+        Command::Run(args) => {
+            let o = Overrides {
+                device: args.device.clone(),
+                replay: args.replay.clone(),
+                socket: args.socket.clone(),
+                ..overrides(&args.settings, &args.file)
+            };
+            let settings = config::load(args.settings.config.as_deref(), &o)?;
+            let rt = runtime()?;
+            rt.block_on(async {
+                let shutdown = CancellationToken::new();
+                daemon::cancel_on_signals(shutdown.clone()).map_err(CliError::Runtime)?;
+                daemon::run(settings, shutdown).await?;
+                Ok(ExitCode::SUCCESS)
+            })
+        }
+        Command::Replay(args) => {
+            let o = Overrides {
+                replay: Some(args.file.clone()),
+                ..overrides(&args.settings, &args.file_args)
+            };
+            let settings = config::load(args.settings.config.as_deref(), &o)?;
+            let rt = runtime()?;
+            let cancel = CancellationToken::new();
+            let summary = rt.block_on(async {
+                daemon::cancel_on_signals(cancel.clone()).map_err(CliError::Runtime)?;
+                let file = args.file.clone();
+                tokio::task::spawn_blocking(move || {
+                    let stdout = std::io::stdout();
+                    let mut out = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
+                    daemon::replay(&settings, &mut out, cancel).map(|s| (s, file))
+                })
+                .await
+                .map_err(|e| CliError::Runtime(std::io::Error::other(e)))?
+                .map_err(CliError::from)
+            })?;
+            let (s, file) = summary;
+            let secs = s.elapsed.as_secs_f64();
+            eprintln!(
+                "camscroll replay: {} frames of {} in {:.3} s ({:.0} frames/s): {} scroll events, {} frames lost, {} dropped",
+                s.frames,
+                file.display(),
+                secs,
+                if secs > 0.0 {
+                    s.frames as f64 / secs
+                } else {
+                    0.0
+                },
+                s.scrolls,
+                s.lost_frames,
+                s.dropped
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Watch(args) => {
+            let o = Overrides {
+                socket: args.socket.clone(),
+                ..Overrides::default()
+            };
+            let settings = config::from_str("", "defaults", &o)?;
+            let path = settings.socket_path()?.to_path_buf();
+            let rt = runtime()?;
+            rt.block_on(async {
+                let cancel = CancellationToken::new();
+                daemon::cancel_on_signals(cancel.clone()).map_err(CliError::Runtime)?;
+                crate::server::watch(&path, &args.streams, tokio::io::stdout(), cancel).await?;
+                Ok(ExitCode::SUCCESS)
+            })
+        }
+        Command::Devices => {
+            let reports = v4l2::list_devices();
+            if reports.is_empty() {
+                return Err(CliError::NoDevices);
+            }
+            let mut out = std::io::stdout().lock();
+            let mut errors = Vec::new();
+            for report in reports {
+                match report {
+                    Ok(r) => print_device(&mut out, &r).map_err(CliError::Runtime)?,
+                    Err(e) => errors.push(e),
+                }
+            }
+            for e in &errors {
+                eprintln!("camscroll: {e}");
+            }
+            Ok(if errors.is_empty() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
+    }
+}
+
+fn print_device(out: &mut impl Write, r: &v4l2::DeviceReport) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "{}: {} (driver {}, bus {})",
+        r.path.display(),
+        r.card,
+        r.driver,
+        r.bus
+    )?;
+    for f in &r.formats {
+        let tag = if f.usable {
+            ""
+        } else {
+            " (not usable without decoding)"
+        };
+        writeln!(out, "  {} {}{}", f.fourcc, f.description, tag)?;
+        for s in &f.sizes {
+            let rates: Vec<String> = s
+                .fps
+                .iter()
+                .map(|r| {
+                    format!("{r:.4}")
+                        .trim_end_matches('0')
+                        .trim_end_matches('.')
+                        .to_string()
+                })
+                .collect();
+            match &s.range {
+                Some(range) => writeln!(out, "    {range}")?,
+                None if rates.is_empty() => writeln!(out, "    {}x{}", s.width, s.height)?,
+                None => writeln!(
+                    out,
+                    "    {}x{} @ {} fps",
+                    s.width,
+                    s.height,
+                    rates.join(", ")
+                )?,
+            }
+        }
+    }
+    Ok(())
+}

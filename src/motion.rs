@@ -1,0 +1,223 @@
+//! From per-feature movement vectors to one movement vector per frame, and the frame's quality.
+//!
+//! Pure code (no OpenCV): the tracker measures, this module decides. The paper's step 2 is
+//! [`Aggregate::Mean`]; camscroll's default is [`Aggregate::Median`], applied after the
+//! tracker's forward-backward consistency check, with inliers judged around the median.
+
+use serde::{Deserialize, Serialize};
+
+/// How one movement vector is made from the features' vectors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Aggregate {
+    /// The paper: the plain mean of every feature found again (no consistency check).
+    Mean,
+    /// Per-axis median of the features that pass the forward-backward check.
+    Median,
+}
+
+impl Aggregate {
+    pub fn name(self) -> &'static str {
+        match self {
+            Aggregate::Mean => "mean",
+            Aggregate::Median => "median",
+        }
+    }
+}
+
+/// One tracked feature between two consecutive frames.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeatureVector {
+    /// Position in the previous frame.
+    pub x: f32,
+    pub y: f32,
+    /// Image motion of the feature (next minus previous position), pixels.
+    pub dx: f32,
+    pub dy: f32,
+    /// Distance between the start point and the point tracked forward then back, pixels;
+    /// `None` when the backward pass was not run (the `mean` aggregate).
+    pub fb_error: Option<f32>,
+    /// Found again in the next frame (LK status), and, when checked, consistent forward-backward.
+    pub good: bool,
+}
+
+/// Thresholds that decide whether a frame's estimate is trustworthy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QualityRules {
+    /// Fewer good features than this: `lost`.
+    pub min_tracked: usize,
+    /// A feature within this distance (pixels) of the aggregate counts as an inlier.
+    pub inlier_radius: f32,
+    /// Fewer inliers than this fraction of the good features: `lost` (the vectors disagree, as
+    /// on noise or a blank wall).
+    pub min_inlier_ratio: f32,
+}
+
+/// The verdict for one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameMotion {
+    /// Image motion (not yet negated into device motion).
+    pub mx: f64,
+    pub my: f64,
+    /// Good features used.
+    pub tracked: usize,
+    /// Inliers around the aggregate.
+    pub inliers: usize,
+    /// Median distance of the good vectors from the aggregate, pixels.
+    pub spread: f64,
+    /// Whether the estimate passes the quality rules; when false, `mx`/`my` must not be used.
+    pub reliable: bool,
+}
+
+/// Aggregates the good vectors in `features`. `scratch` is reused between calls so that no
+/// allocation happens per frame.
+pub fn aggregate(
+    features: &[FeatureVector],
+    method: Aggregate,
+    rules: &QualityRules,
+    scratch: &mut Vec<f64>,
+) -> FrameMotion {
+    let good = || features.iter().filter(|f| f.good);
+    let tracked = good().count();
+    if tracked == 0 {
+        return FrameMotion {
+            mx: 0.0,
+            my: 0.0,
+            tracked: 0,
+            inliers: 0,
+            spread: 0.0,
+            reliable: false,
+        };
+    }
+    let (mx, my) = match method {
+        Aggregate::Mean => {
+            let (sx, sy) = good().fold((0.0f64, 0.0f64), |(sx, sy), f| {
+                (sx + f64::from(f.dx), sy + f64::from(f.dy))
+            });
+            (sx / tracked as f64, sy / tracked as f64)
+        }
+        Aggregate::Median => {
+            scratch.clear();
+            scratch.extend(good().map(|f| f64::from(f.dx)));
+            let mx = median(scratch);
+            scratch.clear();
+            scratch.extend(good().map(|f| f64::from(f.dy)));
+            let my = median(scratch);
+            (mx, my)
+        }
+    };
+    scratch.clear();
+    scratch.extend(good().map(|f| (f64::from(f.dx) - mx).hypot(f64::from(f.dy) - my)));
+    let radius = f64::from(rules.inlier_radius);
+    let inliers = scratch.iter().filter(|d| **d <= radius).count();
+    let spread = median(scratch);
+    let reliable = tracked >= rules.min_tracked
+        && inliers as f64 >= f64::from(rules.min_inlier_ratio) * tracked as f64;
+    FrameMotion {
+        mx,
+        my,
+        tracked,
+        inliers,
+        spread,
+        reliable,
+    }
+}
+
+/// Median of `values` (reordered in place); the mean of the two middle values for an even count.
+pub fn median(values: &mut [f64]) -> f64 {
+    let n = values.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let mid = n / 2;
+    let (lower, m, _) = values.select_nth_unstable_by(mid, f64::total_cmp);
+    let m = *m;
+    if n % 2 == 1 {
+        m
+    } else {
+        let below = lower.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (below + m) / 2.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RULES: QualityRules = QualityRules {
+        min_tracked: 3,
+        inlier_radius: 0.5,
+        min_inlier_ratio: 0.5,
+    };
+
+    fn v(dx: f32, dy: f32) -> FeatureVector {
+        FeatureVector {
+            x: 0.0,
+            y: 0.0,
+            dx,
+            dy,
+            fb_error: None,
+            good: true,
+        }
+    }
+
+    #[test]
+    fn mean_is_the_plain_mean_of_good_features() {
+        let mut fs = vec![v(1.0, 2.0), v(2.0, 4.0), v(6.0, -3.0)];
+        fs.push(FeatureVector {
+            good: false,
+            ..v(100.0, 100.0)
+        });
+        let m = aggregate(&fs, Aggregate::Mean, &RULES, &mut Vec::new());
+        assert_eq!(m.mx, 3.0);
+        assert_eq!(m.my, 1.0);
+        assert_eq!(m.tracked, 3);
+    }
+
+    #[test]
+    fn median_ignores_a_minority_of_outliers() {
+        let mut fs: Vec<_> = (0..7).map(|i| v(2.0 + 0.01 * i as f32, -1.0)).collect();
+        fs.extend([v(40.0, 40.0), v(-30.0, 10.0), v(15.0, -9.0)]);
+        let m = aggregate(&fs, Aggregate::Median, &RULES, &mut Vec::new());
+        assert!((m.mx - 2.035).abs() < 1e-6, "{m:?}");
+        assert_eq!(m.my, -1.0);
+        assert_eq!(m.inliers, 7);
+        assert!(m.reliable);
+        // The mean is dragged away by the same outliers: the paper's weakness.
+        let mean = aggregate(&fs, Aggregate::Mean, &RULES, &mut Vec::new());
+        assert!((mean.mx - 2.0).abs() > 1.0);
+    }
+
+    #[test]
+    fn disagreeing_vectors_are_not_reliable() {
+        let fs: Vec<_> = (0..10)
+            .map(|i| v((i as f32 * 2.3) % 5.0 - 2.5, (i as f32 * 1.7) % 4.0 - 2.0))
+            .collect();
+        let m = aggregate(&fs, Aggregate::Median, &RULES, &mut Vec::new());
+        assert!(!m.reliable, "{m:?}");
+        assert!(m.spread > 0.5);
+    }
+
+    #[test]
+    fn too_few_features_are_not_reliable() {
+        let m = aggregate(
+            &[v(1.0, 1.0), v(1.0, 1.0)],
+            Aggregate::Median,
+            &RULES,
+            &mut Vec::new(),
+        );
+        assert!(!m.reliable);
+        let none = aggregate(&[], Aggregate::Median, &RULES, &mut Vec::new());
+        assert_eq!(
+            (none.mx, none.my, none.tracked, none.reliable),
+            (0.0, 0.0, 0, false)
+        );
+    }
+
+    #[test]
+    fn median_of_even_and_odd_counts() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert_eq!(median(&mut []), 0.0);
+    }
+}

@@ -1,0 +1,333 @@
+//! The production pipeline: source -> capture thread -> flow worker -> protocol messages.
+//!
+//! The daemon and `camscroll replay` both run exactly this; they differ only in where the
+//! messages go (clients on the socket, or stdout). The flow worker owns the tracker (and so all
+//! OpenCV state) and the gesture pipeline; it emits plain protocol values.
+
+use crate::capture::{CaptureHandle, CaptureStats, Closed, FrameSlot, Next, SlotPolicy};
+use crate::config::Settings;
+use crate::gesture::{GesturePipeline, Vec2};
+use crate::protocol::{self, ServerMessage, State};
+use crate::source::{FrameSource, SourceError};
+use crate::tracker::{Tracker, TrackerError};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+use tokio_util::sync::CancellationToken;
+
+/// Messages buffered between the worker and whoever consumes them.
+const EVENT_QUEUE: usize = 1024;
+
+/// Errors that end the pipeline.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error(transparent)]
+    Source(#[from] SourceError),
+    #[error("motion tracking failed: {0}")]
+    Tracker(#[from] TrackerError),
+    #[error("cannot start the {what} thread: {source}")]
+    Thread {
+        what: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("the {0} thread panicked")]
+    Panicked(&'static str),
+}
+
+/// Live figures of a running pipeline, for `status`.
+pub struct PipelineStats {
+    /// Frames the worker processed.
+    pub frames: AtomicU64,
+    /// Scroll messages emitted.
+    pub scrolls: AtomicU64,
+    /// Frames processed while `lost`.
+    pub lost_frames: AtomicU64,
+    pub capture: Arc<CaptureStats>,
+    slot: Arc<FrameSlot>,
+    live: Mutex<Live>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Live {
+    state: State,
+    seq: Option<u64>,
+    t: Option<f64>,
+    fps: f64,
+    window_start: Option<Instant>,
+    window_frames: u64,
+}
+
+impl PipelineStats {
+    /// Frames the capture thread replaced before the worker took them.
+    pub fn dropped(&self) -> u64 {
+        self.slot.dropped()
+    }
+
+    /// Current state, last seq and t, and frames per second over the last second.
+    pub fn live(&self) -> (State, Option<u64>, Option<f64>, f64) {
+        let l = *self.live.lock().unwrap_or_else(|e| e.into_inner());
+        (l.state, l.seq, l.t, l.fps)
+    }
+
+    fn record(&self, state: State, seq: u64, t: f64) {
+        let mut l = self.live.lock().unwrap_or_else(|e| e.into_inner());
+        l.state = state;
+        l.seq = Some(seq);
+        l.t = Some(t);
+        let now = Instant::now();
+        let start = *l.window_start.get_or_insert(now);
+        l.window_frames += 1;
+        let elapsed = now.duration_since(start);
+        if elapsed >= Duration::from_secs(1) {
+            l.fps = l.window_frames as f64 / elapsed.as_secs_f64();
+            l.window_start = Some(now);
+            l.window_frames = 0;
+        }
+    }
+
+    fn set_state(&self, state: State) {
+        self.live.lock().unwrap_or_else(|e| e.into_inner()).state = state;
+    }
+}
+
+/// The running pipeline: owns both threads and joins them when dropped.
+pub struct Pipeline {
+    capture: Option<CaptureHandle>,
+    worker: Option<JoinHandle<Result<(), PipelineError>>>,
+    stats: Arc<PipelineStats>,
+    cancel: CancellationToken,
+}
+
+impl Pipeline {
+    /// Starts capture and flow threads on `source`. Messages arrive on the returned receiver;
+    /// it closes when the pipeline ends. `cancel` (or dropping the pipeline) stops it.
+    pub fn start(
+        source: Box<dyn FrameSource>,
+        settings: &Settings,
+        cancel: CancellationToken,
+    ) -> Result<(Pipeline, mpsc::Receiver<ServerMessage>), PipelineError> {
+        let cancel = cancel.child_token();
+        let policy = if source.is_live() || settings.replay.realtime {
+            SlotPolicy::NewestWins
+        } else {
+            SlotPolicy::Lossless
+        };
+        let slot = Arc::new(FrameSlot::new(policy));
+        let stats = Arc::new(PipelineStats {
+            frames: AtomicU64::new(0),
+            scrolls: AtomicU64::new(0),
+            lost_frames: AtomicU64::new(0),
+            capture: Arc::new(CaptureStats::default()),
+            slot: slot.clone(),
+            live: Mutex::new(Live {
+                state: State::Starting,
+                seq: None,
+                t: None,
+                fps: 0.0,
+                window_start: None,
+                window_frames: 0,
+            }),
+        });
+        let (tx, rx) = mpsc::channel(EVENT_QUEUE);
+        let worker = {
+            let slot = slot.clone();
+            let stats = stats.clone();
+            let cancel = cancel.clone();
+            let settings = settings.clone();
+            std::thread::Builder::new()
+                .name("camscroll-flow".into())
+                .spawn(move || {
+                    let result = worker_loop(&slot, &settings, &stats, &tx, &cancel);
+                    if let Err(e) = &result {
+                        let code = match e {
+                            PipelineError::Source(_) => "source_error",
+                            _ => "internal",
+                        };
+                        let _ = tx.blocking_send(ServerMessage::error(code, e.to_string()));
+                    }
+                    // Whatever ended the worker ends capture too.
+                    cancel.cancel();
+                    result
+                })
+                .map_err(|source| PipelineError::Thread {
+                    what: "flow",
+                    source,
+                })?
+        };
+        let capture = CaptureHandle::spawn(
+            source,
+            slot,
+            settings.replay,
+            stats.capture.clone(),
+            cancel.clone(),
+        )
+        .map_err(|source| {
+            cancel.cancel();
+            PipelineError::Thread {
+                what: "capture",
+                source,
+            }
+        })?;
+        Ok((
+            Pipeline {
+                capture: Some(capture),
+                worker: Some(worker),
+                stats,
+                cancel,
+            },
+            rx,
+        ))
+    }
+
+    pub fn stats(&self) -> &Arc<PipelineStats> {
+        &self.stats
+    }
+
+    /// Asks both threads to stop.
+    pub fn stop(&self) {
+        self.cancel.cancel();
+    }
+
+    /// Waits for both threads (blocking) and returns how the worker ended. Call after the
+    /// receiver has been drained or dropped, or after [`Pipeline::stop`].
+    pub fn join(mut self) -> Result<(), PipelineError> {
+        self.join_inner()
+    }
+
+    fn join_inner(&mut self) -> Result<(), PipelineError> {
+        let worker = match self.worker.take() {
+            Some(w) => w.join().unwrap_or(Err(PipelineError::Panicked("flow"))),
+            None => Ok(()),
+        };
+        self.cancel.cancel();
+        if let Some(c) = self.capture.take() {
+            c.join();
+        }
+        worker
+    }
+}
+
+impl Drop for Pipeline {
+    fn drop(&mut self) {
+        self.cancel.cancel();
+        let _ = self.join_inner();
+    }
+}
+
+/// Copies the scroll settings into the protocol's view of them.
+pub fn settings_view(settings: &Settings) -> protocol::SettingsView {
+    protocol::SettingsView {
+        scale_x: settings.scroll.scale_x,
+        scale_y: settings.scroll.scale_y,
+        threshold_x: settings.scroll.threshold_x,
+        threshold_y: settings.scroll.threshold_y,
+        invert_x: settings.scroll.invert_x,
+        invert_y: settings.scroll.invert_y,
+        aggregate: settings.tracker.aggregate.name().into(),
+        features: settings.tracker.features as u32,
+    }
+}
+
+fn worker_loop(
+    slot: &FrameSlot,
+    settings: &Settings,
+    stats: &PipelineStats,
+    tx: &mpsc::Sender<ServerMessage>,
+    cancel: &CancellationToken,
+) -> Result<(), PipelineError> {
+    let mut tracker = Tracker::new(settings.tracker.clone())?;
+    let mut gesture = GesturePipeline::new(&settings.scroll);
+    let mut state = State::Starting;
+    let mut last_seq: Option<u64> = None;
+    // A closed receiver means nobody listens any more: stop quietly.
+    let send = |msg: ServerMessage| tx.blocking_send(msg).is_ok();
+    loop {
+        let frame = match slot.next(Duration::from_millis(100)) {
+            Next::Frame(f) => f,
+            Next::Timeout => {
+                if cancel.is_cancelled() {
+                    return Ok(());
+                }
+                continue;
+            }
+            Next::Closed(Closed::Cancelled) => return Ok(()),
+            Next::Closed(Closed::End) => {
+                stats.set_state(State::Ended);
+                let (_, seq, t, _) = stats.live();
+                send(ServerMessage::Status(protocol::Status {
+                    state: State::Ended,
+                    seq,
+                    t,
+                    reason: Some("end of file".into()),
+                    snapshot: None,
+                }));
+                return Ok(());
+            }
+            Next::Closed(Closed::Failed(e)) => return Err(e.into()),
+        };
+        // A sequence that goes backwards (a file started over) starts a new track.
+        if last_seq.is_some_and(|s| frame.seq <= s) {
+            tracker.reset();
+        }
+        last_seq = Some(frame.seq);
+        let estimate = tracker.process(&frame);
+        let (seq, t) = (frame.seq, frame.timestamp.as_secs_f64());
+        slot.recycle(frame);
+        let estimate = estimate?;
+        let new_state = if !estimate.measured {
+            State::Starting
+        } else if estimate.reliable {
+            State::Tracking
+        } else {
+            State::Lost
+        };
+        stats.frames.fetch_add(1, Ordering::Relaxed);
+        if new_state == State::Lost {
+            stats.lost_frames.fetch_add(1, Ordering::Relaxed);
+        }
+        stats.record(new_state, seq, t);
+        if new_state != state {
+            state = new_state;
+            let reason = match estimate.lost_reason {
+                Some(r) => Some(r.describe().to_string()),
+                None if state == State::Starting => Some("first frame of a new track".into()),
+                None => None,
+            };
+            if !send(ServerMessage::Status(protocol::Status {
+                state,
+                seq: Some(seq),
+                t: Some(t),
+                reason,
+                snapshot: None,
+            })) {
+                return Ok(());
+            }
+        }
+        if !send(ServerMessage::Motion(protocol::Motion {
+            seq,
+            t,
+            vx: estimate.vx,
+            vy: estimate.vy,
+            tracked: estimate.tracked as u32,
+            quality: estimate.quality(),
+            spread: estimate.spread,
+            state,
+        })) {
+            return Ok(());
+        }
+        if let Some(d) = gesture.step(Vec2::new(estimate.vx, estimate.vy), estimate.reliable) {
+            stats.scrolls.fetch_add(1, Ordering::Relaxed);
+            if !send(ServerMessage::Scroll(protocol::Scroll {
+                seq,
+                t,
+                dx: d.x,
+                dy: d.y,
+            })) {
+                return Ok(());
+            }
+        }
+    }
+}

@@ -1,0 +1,206 @@
+//! Frame sources: a V4L2 camera, a YUV4MPEG2 recording or a raw `.yuv` file.
+//!
+//! Every source delivers the luma plane of each frame into a caller-owned [`Frame`] so that
+//! buffers are reused. Only [`v4l2`] touches the `v4l` crate; the file readers are plain Rust.
+
+pub mod raw;
+pub mod v4l2;
+pub mod y4m;
+
+use crate::frame::{Frame, PixelFormat, SourceInfo};
+use std::io;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// What one call to [`FrameSource::read_frame`] produced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Read {
+    /// The frame buffer holds a new frame.
+    Frame,
+    /// No frame arrived within the source's timeout (cameras only): ask again.
+    Idle,
+    /// A file ended cleanly.
+    End,
+}
+
+/// A source of frames. Implementations are driven by the capture thread only.
+pub trait FrameSource: Send {
+    /// What the source is (kind, path, negotiated size, rate and pixel format).
+    fn info(&self) -> &SourceInfo;
+    /// Reads the next frame's luma into `frame`, reusing its buffer.
+    fn read_frame(&mut self, frame: &mut Frame) -> Result<Read, SourceError>;
+    /// Starts a file over from its first frame (for `--loop`).
+    fn rewind(&mut self) -> Result<(), SourceError>;
+    /// True for cameras: their frames must never wait for the worker.
+    fn is_live(&self) -> bool;
+}
+
+/// Parameters of a raw `.yuv` file, which has no header.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawParams {
+    pub width: u32,
+    pub height: u32,
+    pub pixel_format: PixelFormat,
+    pub fps: f64,
+}
+
+/// Everything needed to open a camera.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeviceSpec {
+    pub path: PathBuf,
+    pub width: u32,
+    pub height: u32,
+    pub fps: u32,
+    /// Pixel formats in order of preference; the first one the device offers is used.
+    pub formats: Vec<PixelFormat>,
+    pub buffers: u32,
+    /// How long one wait for a frame may take before the capture thread looks at shutdown.
+    pub timeout: Duration,
+}
+
+/// Which source to open.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SourceSpec {
+    Device(DeviceSpec),
+    /// A recording: `.y4m` unless `raw` parameters are given.
+    File {
+        path: PathBuf,
+        raw: Option<RawParams>,
+    },
+}
+
+/// Largest width or height accepted from any source.
+pub const MAX_DIMENSION: u32 = 16384;
+/// Smallest width or height the tracker can work with.
+pub const MIN_DIMENSION: u32 = 16;
+
+/// Errors of the frame sources. Each names the file or device it is about.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    #[error("cannot open {path}: {source}")]
+    Open {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{path}: not a YUV4MPEG2 file: {reason}")]
+    NotY4m { path: PathBuf, reason: String },
+    #[error("{path}: malformed YUV4MPEG2 header: {reason}")]
+    Header { path: PathBuf, reason: String },
+    #[error(
+        "{path}: unsupported YUV4MPEG2 colour space 'C{colorspace}' (supported: 420jpeg, 420mpeg2, 420paldv, 420, 422, 444, mono)"
+    )]
+    UnknownColorspace { path: PathBuf, colorspace: String },
+    #[error("{path}: impossible frame size {width}x{height}: {reason}")]
+    InvalidSize {
+        path: PathBuf,
+        width: u32,
+        height: u32,
+        reason: String,
+    },
+    #[error("{path}: frame {frame} is truncated: expected {expected} bytes, found {found}")]
+    Truncated {
+        path: PathBuf,
+        frame: u64,
+        expected: usize,
+        found: usize,
+    },
+    #[error("{path}: frame {frame}: malformed frame header: {reason}")]
+    FrameHeader {
+        path: PathBuf,
+        frame: u64,
+        reason: String,
+    },
+    #[error("{path}: the file holds no frame")]
+    Empty { path: PathBuf },
+    #[error("{path}: read error at frame {frame}: {source}")]
+    Read {
+        path: PathBuf,
+        frame: u64,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{path}: {what}: {source}")]
+    Device {
+        path: PathBuf,
+        what: &'static str,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{path} is not a video capture device")]
+    NotCapture { path: PathBuf },
+    #[error(
+        "{path}: none of the pixel formats camscroll can use without decoding is offered (device offers: {offered}; camscroll takes: {wanted})"
+    )]
+    NoUsableFormat {
+        path: PathBuf,
+        offered: String,
+        wanted: String,
+    },
+}
+
+impl SourceError {
+    /// True for errors found while opening: the input the user named is unusable (exit code 2).
+    /// Errors while streaming are runtime failures (exit code 1).
+    pub fn is_usage(&self) -> bool {
+        match self {
+            SourceError::Open { source, .. } => matches!(
+                source.kind(),
+                io::ErrorKind::NotFound | io::ErrorKind::PermissionDenied
+            ),
+            SourceError::NotY4m { .. }
+            | SourceError::Header { .. }
+            | SourceError::UnknownColorspace { .. }
+            | SourceError::InvalidSize { .. }
+            | SourceError::Empty { .. }
+            | SourceError::NotCapture { .. }
+            | SourceError::NoUsableFormat { .. } => true,
+            SourceError::Truncated { .. }
+            | SourceError::FrameHeader { .. }
+            | SourceError::Read { .. }
+            | SourceError::Device { .. } => false,
+        }
+    }
+}
+
+/// Checks a frame size against the limits every source shares.
+pub(crate) fn check_size(
+    path: &std::path::Path,
+    width: u32,
+    height: u32,
+) -> Result<(), SourceError> {
+    let bad = |reason: String| SourceError::InvalidSize {
+        path: path.to_path_buf(),
+        width,
+        height,
+        reason,
+    };
+    if width < MIN_DIMENSION || height < MIN_DIMENSION {
+        return Err(bad(format!(
+            "width and height must be at least {MIN_DIMENSION} pixels"
+        )));
+    }
+    if width > MAX_DIMENSION || height > MAX_DIMENSION {
+        return Err(bad(format!(
+            "width and height must be at most {MAX_DIMENSION} pixels"
+        )));
+    }
+    Ok(())
+}
+
+/// Opens the source a spec names.
+pub fn open(spec: &SourceSpec) -> Result<Box<dyn FrameSource>, SourceError> {
+    Ok(match spec {
+        SourceSpec::Device(dev) => Box::new(v4l2::V4l2Source::open(dev)?),
+        SourceSpec::File {
+            path,
+            raw: Some(params),
+        } => Box::new(raw::RawSource::open(path, *params)?),
+        SourceSpec::File { path, raw: None } => Box::new(y4m::Y4mSource::open(path)?),
+    })
+}
+
+/// Timestamp of frame `index` in a file at `fps` frames per second.
+pub(crate) fn file_timestamp(index: u64, fps: f64) -> Duration {
+    Duration::from_secs_f64(index as f64 / fps)
+}

@@ -1,0 +1,132 @@
+//! Raw `.yuv` replay: headerless frames of a size, pixel format and rate given by the user.
+
+use super::{FrameSource, RawParams, Read, SourceError, check_size, file_timestamp};
+use crate::frame::{Frame, PixelFormat, SourceInfo};
+use std::fs::File;
+use std::io::{self, BufReader, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+/// Replays a raw file of packed frames.
+pub struct RawSource {
+    path: PathBuf,
+    reader: BufReader<File>,
+    params: RawParams,
+    info: SourceInfo,
+    frame_size: usize,
+    frame_index: u64,
+    /// One whole packed frame, reused.
+    packed: Vec<u8>,
+}
+
+impl RawSource {
+    pub fn open(path: &Path, params: RawParams) -> Result<RawSource, SourceError> {
+        check_size(path, params.width, params.height)?;
+        if matches!(params.pixel_format, PixelFormat::Yuyv | PixelFormat::Uyvy)
+            && !params.width.is_multiple_of(2)
+        {
+            return Err(SourceError::InvalidSize {
+                path: path.to_path_buf(),
+                width: params.width,
+                height: params.height,
+                reason: format!("{} needs an even width", params.pixel_format),
+            });
+        }
+        let frame_size = params
+            .pixel_format
+            .frame_size(params.width, params.height)
+            .expect("dimensions are bounded");
+        let file = File::open(path).map_err(|source| SourceError::Open {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let len = file
+            .metadata()
+            .map_err(|source| SourceError::Open {
+                path: path.to_path_buf(),
+                source,
+            })?
+            .len();
+        if len == 0 {
+            return Err(SourceError::Empty {
+                path: path.to_path_buf(),
+            });
+        }
+        let info = SourceInfo {
+            kind: "yuv".into(),
+            path: path.display().to_string(),
+            width: params.width,
+            height: params.height,
+            fps: params.fps,
+            pixel_format: params.pixel_format,
+        };
+        Ok(RawSource {
+            path: path.to_path_buf(),
+            reader: BufReader::with_capacity(1 << 16, file),
+            params,
+            info,
+            frame_size,
+            frame_index: 0,
+            packed: vec![0; frame_size],
+        })
+    }
+
+    fn read_error(&self, source: io::Error) -> SourceError {
+        SourceError::Read {
+            path: self.path.clone(),
+            frame: self.frame_index,
+            source,
+        }
+    }
+}
+
+impl FrameSource for RawSource {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+
+    fn read_frame(&mut self, frame: &mut Frame) -> Result<Read, SourceError> {
+        let mut filled = 0;
+        while filled < self.frame_size {
+            match io::Read::read(&mut self.reader, &mut self.packed[filled..]) {
+                Ok(0) => break,
+                Ok(n) => filled += n,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(self.read_error(e)),
+            }
+        }
+        if filled == 0 {
+            return Ok(Read::End);
+        }
+        if filled < self.frame_size {
+            return Err(SourceError::Truncated {
+                path: self.path.clone(),
+                frame: self.frame_index,
+                expected: self.frame_size,
+                found: filled,
+            });
+        }
+        let (w, h, pf) = (
+            self.params.width,
+            self.params.height,
+            self.params.pixel_format,
+        );
+        frame.reshape(w, h);
+        pf.extract_luma(&self.packed, pf.packed_stride(w), w, h, &mut frame.luma);
+        frame.seq = self.frame_index;
+        frame.timestamp = file_timestamp(self.frame_index, self.params.fps);
+        self.frame_index += 1;
+        Ok(Read::Frame)
+    }
+
+    fn rewind(&mut self) -> Result<(), SourceError> {
+        self.reader
+            .seek(SeekFrom::Start(0))
+            .map_err(|e| self.read_error(e))?;
+        self.frame_index = 0;
+        Ok(())
+    }
+
+    fn is_live(&self) -> bool {
+        false
+    }
+}

@@ -1,0 +1,423 @@
+//! V4L2 capture through the `v4l` crate: the only module that imports `v4l`.
+//!
+//! Format negotiation takes the first format of the configured preference list that the device
+//! offers (formats whose luma plane can be read without decoding), asks for the configured size
+//! and rate, and then uses whatever the driver granted. Streaming is mmap with a poll timeout so
+//! that the capture thread notices shutdown; the v4l crate's panicking `Drop` is guarded.
+
+use super::{DeviceSpec, FrameSource, Read, SourceError};
+use crate::frame::{Frame, PixelFormat, SourceInfo};
+use std::io;
+use std::mem::ManuallyDrop;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use v4l::buffer::{Flags as BufFlags, Type};
+use v4l::capability::Flags as CapFlags;
+use v4l::frameinterval::FrameIntervalEnum;
+use v4l::framesize::FrameSizeEnum;
+use v4l::io::mmap::Stream as MmapStream;
+use v4l::io::traits::{CaptureStream, Stream as _};
+use v4l::video::Capture;
+use v4l::video::capture::Parameters;
+use v4l::{Device, FourCC};
+
+/// How long the very first frame may take (drivers warm up, UVC cameras adjust exposure).
+const FIRST_FRAME_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// The V4L2 four-character code of a pixel format, for the formats camscroll reads directly.
+pub fn fourcc_of(format: PixelFormat) -> Option<[u8; 4]> {
+    Some(match format {
+        PixelFormat::Gray => *b"GREY",
+        PixelFormat::Yuyv => *b"YUYV",
+        PixelFormat::Uyvy => *b"UYVY",
+        PixelFormat::Nv12 => *b"NV12",
+        PixelFormat::Yuv420p => *b"YU12",
+        PixelFormat::Yvu420p => *b"YV12",
+        PixelFormat::Yuv422p | PixelFormat::Yuv444p => return None,
+    })
+}
+
+fn format_of(fourcc: FourCC) -> Option<PixelFormat> {
+    [
+        PixelFormat::Gray,
+        PixelFormat::Yuyv,
+        PixelFormat::Uyvy,
+        PixelFormat::Nv12,
+        PixelFormat::Yuv420p,
+        PixelFormat::Yvu420p,
+    ]
+    .into_iter()
+    .find(|f| fourcc_of(*f).map(|c| FourCC::new(&c)) == Some(fourcc))
+}
+
+fn device_error<'a>(
+    path: &'a Path,
+    what: &'static str,
+) -> impl FnOnce(io::Error) -> SourceError + 'a {
+    move |source| SourceError::Device {
+        path: path.to_path_buf(),
+        what,
+        source,
+    }
+}
+
+/// A camera, negotiated and streaming.
+pub struct V4l2Source {
+    path: PathBuf,
+    spec: DeviceSpec,
+    device: Device,
+    /// `None` between a failed or timed-out stream and its rebuild.
+    stream: Option<ManuallyDrop<MmapStream<'static>>>,
+    started: bool,
+    info: SourceInfo,
+    stride: usize,
+    frame_bytes: usize,
+    /// Frames the driver flagged as corrupt and camscroll skipped.
+    pub corrupt_frames: u64,
+}
+
+impl V4l2Source {
+    pub fn open(spec: &DeviceSpec) -> Result<V4l2Source, SourceError> {
+        let path = spec.path.as_path();
+        let device = Device::with_path(path).map_err(|source| SourceError::Open {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let caps = device
+            .query_caps()
+            .map_err(device_error(path, "VIDIOC_QUERYCAP"))?;
+        if !caps.capabilities.contains(CapFlags::VIDEO_CAPTURE) {
+            return Err(SourceError::NotCapture {
+                path: path.to_path_buf(),
+            });
+        }
+        let offered: Vec<FourCC> = device
+            .enum_formats()
+            .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
+            .into_iter()
+            .map(|d| d.fourcc)
+            .collect();
+        let chosen = spec
+            .formats
+            .iter()
+            .copied()
+            .find(|f| fourcc_of(*f).is_some_and(|c| offered.contains(&FourCC::new(&c))))
+            .ok_or_else(|| SourceError::NoUsableFormat {
+                path: path.to_path_buf(),
+                offered: offered
+                    .iter()
+                    .map(|f| f.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                wanted: spec
+                    .formats
+                    .iter()
+                    .filter_map(|f| fourcc_of(*f))
+                    .map(|c| String::from_utf8_lossy(&c).into_owned())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        let mut format = device
+            .format()
+            .map_err(device_error(path, "VIDIOC_G_FMT"))?;
+        format.width = spec.width;
+        format.height = spec.height;
+        format.fourcc = FourCC::new(&fourcc_of(chosen).expect("chosen from fourcc_of"));
+        // The driver answers with what it grants: that, not the request, is what we use.
+        let granted = device
+            .set_format(&format)
+            .map_err(device_error(path, "VIDIOC_S_FMT"))?;
+        let pixel_format =
+            format_of(granted.fourcc).ok_or_else(|| SourceError::NoUsableFormat {
+                path: path.to_path_buf(),
+                offered: granted.fourcc.to_string(),
+                wanted: String::from_utf8_lossy(&fourcc_of(chosen).unwrap_or(*b"????"))
+                    .into_owned(),
+            })?;
+        super::check_size(path, granted.width, granted.height)?;
+        let min_stride = pixel_format.packed_stride(granted.width);
+        let stride = (granted.stride as usize).max(min_stride);
+        let fps = match device.set_params(&Parameters::with_fps(spec.fps.max(1))) {
+            Ok(p) if p.interval.numerator > 0 && p.interval.denominator > 0 => {
+                p.interval.denominator as f64 / p.interval.numerator as f64
+            }
+            Ok(_) => spec.fps as f64,
+            Err(e) => {
+                tracing::warn!(device = %path.display(), error = %e, "the driver refused the frame rate; using its own");
+                spec.fps as f64
+            }
+        };
+        if (granted.width, granted.height) != (spec.width, spec.height) {
+            tracing::info!(
+                device = %path.display(),
+                "asked for {}x{}, the driver granted {}x{}",
+                spec.width, spec.height, granted.width, granted.height
+            );
+        }
+        let frame_bytes = stride * (granted.height as usize - 1) + min_stride;
+        let info = SourceInfo {
+            kind: "v4l2".into(),
+            path: path.display().to_string(),
+            width: granted.width,
+            height: granted.height,
+            fps,
+            pixel_format,
+        };
+        let mut source = V4l2Source {
+            path: path.to_path_buf(),
+            spec: spec.clone(),
+            device,
+            stream: None,
+            started: false,
+            info,
+            stride,
+            frame_bytes,
+            corrupt_frames: 0,
+        };
+        source.build_stream()?;
+        Ok(source)
+    }
+
+    fn build_stream(&mut self) -> Result<(), SourceError> {
+        self.drop_stream();
+        let mut stream =
+            MmapStream::with_buffers(&self.device, Type::VideoCapture, self.spec.buffers.max(2))
+                .map_err(device_error(&self.path, "VIDIOC_REQBUFS"))?;
+        stream.set_timeout(FIRST_FRAME_TIMEOUT);
+        self.stream = Some(ManuallyDrop::new(stream));
+        self.started = false;
+        Ok(())
+    }
+
+    /// Stops and frees the stream. The v4l crate's `Drop` panics when STREAMOFF fails with
+    /// anything but ENODEV; in that case the stream is leaked rather than dropped.
+    fn drop_stream(&mut self) {
+        if let Some(mut stream) = self.stream.take() {
+            match stream.stop() {
+                Ok(()) => unsafe { ManuallyDrop::drop(&mut stream) },
+                Err(e) if e.raw_os_error() == Some(libc::ENODEV) => unsafe {
+                    ManuallyDrop::drop(&mut stream)
+                },
+                Err(e) => {
+                    tracing::warn!(device = %self.path.display(), error = %e, "stopping the stream failed; leaking its buffers");
+                }
+            }
+        }
+    }
+}
+
+impl Drop for V4l2Source {
+    fn drop(&mut self) {
+        self.drop_stream();
+    }
+}
+
+impl FrameSource for V4l2Source {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+
+    fn read_frame(&mut self, frame: &mut Frame) -> Result<Read, SourceError> {
+        if self.stream.is_none() {
+            self.build_stream()?;
+        }
+        let stream = self.stream.as_mut().expect("built above");
+        if self.started {
+            // Poll first: v4l 0.14 cannot call next() again after a timeout inside it.
+            let timeout_ms = self.spec.timeout.as_millis().clamp(1, i32::MAX as u128) as i32;
+            let ready = stream
+                .handle()
+                .poll(libc::POLLIN, timeout_ms)
+                .map_err(device_error(&self.path, "poll"))?;
+            if ready == 0 {
+                return Ok(Read::Idle);
+            }
+        }
+        let result = stream.next().map(|(buf, meta)| {
+            (
+                buf.len(),
+                meta.bytesused as usize,
+                meta.flags,
+                meta.sequence,
+                meta.timestamp,
+                buf.as_ptr(),
+            )
+        });
+        match result {
+            Ok((len, used, flags, sequence, ts, ptr)) => {
+                self.started = true;
+                if flags.contains(BufFlags::ERROR) || used.min(len) < self.frame_bytes {
+                    self.corrupt_frames += 1;
+                    tracing::debug!(device = %self.path.display(), sequence, used, "skipping a corrupt or short buffer");
+                    return Ok(Read::Idle);
+                }
+                // SAFETY: the mapped buffer stays valid and unqueued until the next call to
+                // next(); `len` is its mapped length.
+                let data = unsafe { std::slice::from_raw_parts(ptr, len) };
+                let (w, h) = (self.info.width, self.info.height);
+                frame.reshape(w, h);
+                self.info.pixel_format.extract_luma(
+                    &data[..used.min(len)],
+                    self.stride,
+                    w,
+                    h,
+                    &mut frame.luma,
+                );
+                frame.seq = u64::from(sequence);
+                frame.timestamp = Duration::new(
+                    ts.sec.max(0) as u64,
+                    (ts.usec.clamp(0, 999_999) as u32) * 1000,
+                );
+                Ok(Read::Frame)
+            }
+            Err(e) if e.kind() == io::ErrorKind::TimedOut => {
+                // The stream cannot be resumed after a timeout inside next(): rebuild it.
+                self.build_stream()?;
+                Ok(Read::Idle)
+            }
+            Err(e) => {
+                self.drop_stream();
+                Err(SourceError::Device {
+                    path: self.path.clone(),
+                    what: "VIDIOC_DQBUF",
+                    source: e,
+                })
+            }
+        }
+    }
+
+    fn rewind(&mut self) -> Result<(), SourceError> {
+        Ok(())
+    }
+
+    fn is_live(&self) -> bool {
+        true
+    }
+}
+
+/// One size a device offers for a format, with its frame rates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SizeReport {
+    pub width: u32,
+    pub height: u32,
+    /// Frame rates offered; empty when the driver does not enumerate them.
+    pub fps: Vec<f64>,
+    /// Set for stepwise or continuous ranges: "min..max step".
+    pub range: Option<String>,
+}
+
+/// One pixel format a device offers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FormatReport {
+    pub fourcc: String,
+    pub description: String,
+    /// Whether camscroll can read it without decoding.
+    pub usable: bool,
+    pub sizes: Vec<SizeReport>,
+}
+
+/// A capture device as `camscroll devices` shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeviceReport {
+    pub path: PathBuf,
+    pub card: String,
+    pub driver: String,
+    pub bus: String,
+    pub formats: Vec<FormatReport>,
+}
+
+/// The `/dev/video*` nodes, sorted by number.
+fn video_nodes() -> Vec<PathBuf> {
+    let mut nodes: Vec<(u32, PathBuf)> = std::fs::read_dir("/dev")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name();
+            let n = name.to_str()?.strip_prefix("video")?.parse().ok()?;
+            Some((n, e.path()))
+        })
+        .collect();
+    nodes.sort();
+    nodes.into_iter().map(|(_, p)| p).collect()
+}
+
+/// Describes one device node, or `None` when it is not a video capture device (for example a
+/// UVC metadata node).
+pub fn describe(path: &Path) -> Result<Option<DeviceReport>, SourceError> {
+    let device = Device::with_path(path).map_err(|source| SourceError::Open {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let caps = device
+        .query_caps()
+        .map_err(device_error(path, "VIDIOC_QUERYCAP"))?;
+    if !caps.capabilities.contains(CapFlags::VIDEO_CAPTURE) {
+        return Ok(None);
+    }
+    let mut formats = Vec::new();
+    for desc in device
+        .enum_formats()
+        .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
+    {
+        let mut sizes = Vec::new();
+        for size in device.enum_framesizes(desc.fourcc).unwrap_or_default() {
+            match size.size {
+                FrameSizeEnum::Discrete(d) => {
+                    let fps = device
+                        .enum_frameintervals(desc.fourcc, d.width, d.height)
+                        .unwrap_or_default()
+                        .into_iter()
+                        .filter_map(|i| match i.interval {
+                            FrameIntervalEnum::Discrete(f) if f.numerator > 0 => {
+                                Some(f.denominator as f64 / f.numerator as f64)
+                            }
+                            _ => None,
+                        })
+                        .collect();
+                    sizes.push(SizeReport {
+                        width: d.width,
+                        height: d.height,
+                        fps,
+                        range: None,
+                    });
+                }
+                FrameSizeEnum::Stepwise(s) => sizes.push(SizeReport {
+                    width: s.max_width,
+                    height: s.max_height,
+                    fps: Vec::new(),
+                    range: Some(format!(
+                        "{}x{}..{}x{} step {}x{}",
+                        s.min_width,
+                        s.min_height,
+                        s.max_width,
+                        s.max_height,
+                        s.step_width,
+                        s.step_height
+                    )),
+                }),
+            }
+        }
+        formats.push(FormatReport {
+            fourcc: desc.fourcc.to_string(),
+            description: desc.description.clone(),
+            usable: format_of(desc.fourcc).is_some(),
+            sizes,
+        });
+    }
+    Ok(Some(DeviceReport {
+        path: path.to_path_buf(),
+        card: caps.card,
+        driver: caps.driver,
+        bus: caps.bus,
+        formats,
+    }))
+}
+
+/// All video capture devices. Nodes that cannot be opened are reported with their error.
+pub fn list_devices() -> Vec<Result<DeviceReport, SourceError>> {
+    video_nodes()
+        .into_iter()
+        .filter_map(|p| describe(&p).transpose())
+        .collect()
+}

@@ -1,0 +1,458 @@
+//! YUV4MPEG2 (`.y4m`) reading and writing, 8-bit colour spaces only.
+//!
+//! The reader is strict where it matters for replay: a truncated last frame is an error naming
+//! the frame (not a silent end), and an unsupported colour space is named in the error.
+
+use super::{FrameSource, Read, SourceError, check_size, file_timestamp};
+use crate::frame::{Frame, PixelFormat, SourceInfo};
+use std::fs::File;
+use std::io::{self, BufRead, BufReader, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+/// Longest stream or frame header accepted.
+const MAX_HEADER: usize = 1024;
+const MAGIC: &[u8] = b"YUV4MPEG2";
+
+/// A parsed stream header.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Y4mHeader {
+    pub width: u32,
+    pub height: u32,
+    /// Frames per second (`F` tag; 25 when absent, as ffmpeg assumes).
+    pub fps: f64,
+    pub pixel_format: PixelFormat,
+    /// The colour space tag as written, without the `C`.
+    pub colorspace: String,
+}
+
+impl Y4mHeader {
+    /// Parses a stream header line (without its trailing newline).
+    pub fn parse(path: &Path, line: &[u8]) -> Result<Y4mHeader, SourceError> {
+        let text = std::str::from_utf8(line).map_err(|_| SourceError::Header {
+            path: path.to_path_buf(),
+            reason: "the header is not ASCII text".into(),
+        })?;
+        let bad = |reason: String| SourceError::Header {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let mut tokens = text.split(' ').filter(|t| !t.is_empty());
+        if tokens.next() != Some("YUV4MPEG2") {
+            return Err(SourceError::NotY4m {
+                path: path.to_path_buf(),
+                reason: "the file does not start with 'YUV4MPEG2 '".into(),
+            });
+        }
+        let mut width = None;
+        let mut height = None;
+        let mut fps = None;
+        let mut colorspace = "420jpeg".to_string();
+        for token in tokens {
+            let (tag, value) = token.split_at(1);
+            match tag {
+                "W" => {
+                    width =
+                        Some(parse_dim(value).ok_or_else(|| bad(format!("bad width 'W{value}'")))?)
+                }
+                "H" => {
+                    height = Some(
+                        parse_dim(value).ok_or_else(|| bad(format!("bad height 'H{value}'")))?,
+                    )
+                }
+                "F" => {
+                    let rate = parse_ratio(value)
+                        .filter(|(n, d)| *n > 0 && *d > 0)
+                        .ok_or_else(|| {
+                            bad(format!(
+                                "bad frame rate 'F{value}' (expected F<num>:<den>, both > 0)"
+                            ))
+                        })?;
+                    fps = Some(rate.0 as f64 / rate.1 as f64);
+                }
+                "I" => {
+                    if !matches!(value, "p" | "t" | "b" | "m" | "?") {
+                        return Err(bad(format!("bad interlacing 'I{value}'")));
+                    }
+                }
+                "A" => {
+                    parse_ratio(value)
+                        .ok_or_else(|| bad(format!("bad aspect ratio 'A{value}'")))?;
+                }
+                "C" => colorspace = value.to_string(),
+                "X" => {}
+                _ => return Err(bad(format!("unknown tag '{token}'"))),
+            }
+        }
+        let width = width.ok_or_else(|| bad("no width (W) tag".into()))?;
+        let height = height.ok_or_else(|| bad("no height (H) tag".into()))?;
+        let pixel_format = match colorspace.as_str() {
+            "420jpeg" | "420mpeg2" | "420paldv" | "420" => PixelFormat::Yuv420p,
+            "422" => PixelFormat::Yuv422p,
+            "444" => PixelFormat::Yuv444p,
+            "mono" => PixelFormat::Gray,
+            _ => {
+                return Err(SourceError::UnknownColorspace {
+                    path: path.to_path_buf(),
+                    colorspace,
+                });
+            }
+        };
+        check_size(path, width, height)?;
+        Ok(Y4mHeader {
+            width,
+            height,
+            fps: fps.unwrap_or(25.0),
+            pixel_format,
+            colorspace,
+        })
+    }
+
+    /// Bytes of one frame's planes.
+    pub fn frame_size(&self) -> usize {
+        // check_size bounds the dimensions, so this cannot overflow.
+        self.pixel_format
+            .frame_size(self.width, self.height)
+            .expect("dimensions are bounded")
+    }
+}
+
+fn parse_dim(s: &str) -> Option<u32> {
+    if s.is_empty() || !s.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    s.parse().ok()
+}
+
+fn parse_ratio(s: &str) -> Option<(u64, u64)> {
+    let (n, d) = s.split_once(':')?;
+    let all_digits = |x: &str| !x.is_empty() && x.bytes().all(|b| b.is_ascii_digit());
+    if !all_digits(n) || !all_digits(d) {
+        return None;
+    }
+    Some((n.parse().ok()?, d.parse().ok()?))
+}
+
+/// Reads one header line of at most [`MAX_HEADER`] bytes into `buf` (newline removed).
+/// Returns the number of bytes consumed, 0 at a clean end of file.
+fn read_header_line<R: BufRead>(r: &mut R, buf: &mut Vec<u8>) -> io::Result<(usize, bool)> {
+    buf.clear();
+    let mut consumed = 0;
+    loop {
+        let available = match r.fill_buf() {
+            Ok(b) => b,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+        };
+        if available.is_empty() {
+            return Ok((consumed, false));
+        }
+        let room = MAX_HEADER + 1 - buf.len();
+        let take = available.len().min(room);
+        if let Some(pos) = available[..take].iter().position(|&b| b == b'\n') {
+            buf.extend_from_slice(&available[..pos]);
+            r.consume(pos + 1);
+            return Ok((consumed + pos + 1, true));
+        }
+        buf.extend_from_slice(&available[..take]);
+        r.consume(take);
+        consumed += take;
+        if buf.len() > MAX_HEADER {
+            return Ok((consumed, false));
+        }
+    }
+}
+
+/// Fills `buf` from `r` as far as the file goes; returns how many bytes were read.
+fn read_full<R: io::Read>(r: &mut R, buf: &mut [u8]) -> io::Result<usize> {
+    let mut filled = 0;
+    while filled < buf.len() {
+        match r.read(&mut buf[filled..]) {
+            Ok(0) => break,
+            Ok(n) => filled += n,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(filled)
+}
+
+/// Replays a `.y4m` file.
+pub struct Y4mSource {
+    path: PathBuf,
+    reader: BufReader<File>,
+    header: Y4mHeader,
+    info: SourceInfo,
+    data_start: u64,
+    frame_index: u64,
+    line: Vec<u8>,
+    /// The planes after luma, read so that a truncated frame is noticed; reused.
+    chroma: Vec<u8>,
+}
+
+impl Y4mSource {
+    pub fn open(path: &Path) -> Result<Y4mSource, SourceError> {
+        let file = File::open(path).map_err(|source| SourceError::Open {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut reader = BufReader::with_capacity(1 << 16, file);
+        let mut line = Vec::with_capacity(MAX_HEADER + 1);
+        let (consumed, complete) =
+            read_header_line(&mut reader, &mut line).map_err(|source| SourceError::Read {
+                path: path.to_path_buf(),
+                frame: 0,
+                source,
+            })?;
+        if consumed == 0 || !line.starts_with(MAGIC) {
+            return Err(SourceError::NotY4m {
+                path: path.to_path_buf(),
+                reason: if consumed == 0 {
+                    "the file is empty".into()
+                } else {
+                    "the file does not start with 'YUV4MPEG2 '".into()
+                },
+            });
+        }
+        if !complete {
+            return Err(SourceError::Header {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "the header line is not ended by a newline within {MAX_HEADER} bytes"
+                ),
+            });
+        }
+        let header = Y4mHeader::parse(path, &line)?;
+        let info = SourceInfo {
+            kind: "y4m".into(),
+            path: path.display().to_string(),
+            width: header.width,
+            height: header.height,
+            fps: header.fps,
+            pixel_format: header.pixel_format,
+        };
+        let chroma = vec![0; header.frame_size() - header.width as usize * header.height as usize];
+        let mut source = Y4mSource {
+            path: path.to_path_buf(),
+            reader,
+            header,
+            info,
+            data_start: consumed as u64,
+            frame_index: 0,
+            line,
+            chroma,
+        };
+        // Probe that there is at least one frame header, so an empty recording fails at open.
+        let probe = source.reader.fill_buf().map(|b| !b.is_empty());
+        let has_frame = probe.map_err(|e| source.read_error(e))?;
+        if !has_frame {
+            return Err(SourceError::Empty {
+                path: path.to_path_buf(),
+            });
+        }
+        Ok(source)
+    }
+
+    pub fn header(&self) -> &Y4mHeader {
+        &self.header
+    }
+
+    fn read_error(&self, source: io::Error) -> SourceError {
+        SourceError::Read {
+            path: self.path.clone(),
+            frame: self.frame_index,
+            source,
+        }
+    }
+}
+
+impl FrameSource for Y4mSource {
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+
+    fn read_frame(&mut self, frame: &mut Frame) -> Result<Read, SourceError> {
+        let (consumed, complete) =
+            read_header_line(&mut self.reader, &mut self.line).map_err(|e| self.read_error(e))?;
+        if consumed == 0 {
+            return Ok(Read::End);
+        }
+        let frame_error = |reason: String| SourceError::FrameHeader {
+            path: self.path.clone(),
+            frame: self.frame_index,
+            reason,
+        };
+        if !complete {
+            if self.line.len() > MAX_HEADER {
+                return Err(frame_error(format!("longer than {MAX_HEADER} bytes")));
+            }
+            return Err(SourceError::Truncated {
+                path: self.path.clone(),
+                frame: self.frame_index,
+                expected: self.header.frame_size(),
+                found: 0,
+            });
+        }
+        if !(self.line == b"FRAME" || self.line.starts_with(b"FRAME ")) {
+            let shown: String =
+                String::from_utf8_lossy(&self.line[..self.line.len().min(16)]).into();
+            return Err(frame_error(format!("expected 'FRAME', found '{shown}'")));
+        }
+        let (w, h) = (self.header.width, self.header.height);
+        frame.reshape(w, h);
+        let luma_len = frame.luma.len();
+        let got = read_full(&mut self.reader, &mut frame.luma).map_err(|e| self.read_error(e))?;
+        let got_chroma = if got == luma_len {
+            read_full(&mut self.reader, &mut self.chroma).map_err(|e| self.read_error(e))?
+        } else {
+            0
+        };
+        if got + got_chroma != self.header.frame_size() {
+            return Err(SourceError::Truncated {
+                path: self.path.clone(),
+                frame: self.frame_index,
+                expected: self.header.frame_size(),
+                found: got + got_chroma,
+            });
+        }
+        frame.seq = self.frame_index;
+        frame.timestamp = file_timestamp(self.frame_index, self.header.fps);
+        self.frame_index += 1;
+        Ok(Read::Frame)
+    }
+
+    fn rewind(&mut self) -> Result<(), SourceError> {
+        self.reader
+            .seek(SeekFrom::Start(self.data_start))
+            .map_err(|e| self.read_error(e))?;
+        self.frame_index = 0;
+        Ok(())
+    }
+
+    fn is_live(&self) -> bool {
+        false
+    }
+}
+
+/// Writes a `.y4m` stream: 8-bit mono (luma only) or 4:2:0 with flat chroma planes.
+pub struct Y4mWriter<W: Write> {
+    out: W,
+    width: u32,
+    height: u32,
+    pixel_format: PixelFormat,
+    neutral_chroma: Vec<u8>,
+}
+
+impl<W: Write> Y4mWriter<W> {
+    /// Writes the stream header. `pixel_format` is one of gray, yuv420p, yuv422p, yuv444p.
+    /// `fps` is written as a ratio with denominator 1000.
+    pub fn new(
+        mut out: W,
+        width: u32,
+        height: u32,
+        fps: f64,
+        pixel_format: PixelFormat,
+    ) -> io::Result<Self> {
+        let colorspace = match pixel_format {
+            PixelFormat::Gray => "mono",
+            PixelFormat::Yuv420p => "420jpeg",
+            PixelFormat::Yuv422p => "422",
+            PixelFormat::Yuv444p => "444",
+            other => {
+                return Err(io::Error::new(
+                    io::ErrorKind::InvalidInput,
+                    format!("y4m cannot hold {other} frames"),
+                ));
+            }
+        };
+        let num = (fps * 1000.0).round() as u64;
+        writeln!(
+            out,
+            "YUV4MPEG2 W{width} H{height} F{num}:1000 Ip A1:1 C{colorspace}"
+        )?;
+        let total = pixel_format
+            .frame_size(width, height)
+            .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "frame too large"))?;
+        let neutral_chroma = vec![128; total - width as usize * height as usize];
+        Ok(Y4mWriter {
+            out,
+            width,
+            height,
+            pixel_format,
+            neutral_chroma,
+        })
+    }
+
+    /// Appends one frame given its luma plane; chroma planes (if any) are neutral grey.
+    pub fn write_luma(&mut self, luma: &[u8]) -> io::Result<()> {
+        if luma.len() != self.width as usize * self.height as usize {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                "luma plane size does not match the stream",
+            ));
+        }
+        self.out.write_all(b"FRAME\n")?;
+        self.out.write_all(luma)?;
+        if self.pixel_format != PixelFormat::Gray {
+            self.out.write_all(&self.neutral_chroma)?;
+        }
+        Ok(())
+    }
+
+    pub fn finish(mut self) -> io::Result<W> {
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(line: &str) -> Result<Y4mHeader, SourceError> {
+        Y4mHeader::parse(Path::new("t.y4m"), line.as_bytes())
+    }
+
+    #[test]
+    fn parses_ffmpeg_headers() {
+        let h = parse(
+            "YUV4MPEG2 W320 H240 F30000:1001 Ip A1:1 C420jpeg XYSCSS=420JPEG XCOLORRANGE=LIMITED",
+        )
+        .unwrap();
+        assert_eq!((h.width, h.height), (320, 240));
+        assert!((h.fps - 29.97).abs() < 0.001);
+        assert_eq!(h.pixel_format, PixelFormat::Yuv420p);
+        assert_eq!(h.frame_size(), 320 * 240 * 3 / 2);
+        let h = parse("YUV4MPEG2 W161 H121 F25:1 Cmono").unwrap();
+        assert_eq!(h.frame_size(), 161 * 121);
+        let h = parse("YUV4MPEG2 W33 H17 C422").unwrap();
+        assert_eq!(h.fps, 25.0);
+        assert_eq!(h.frame_size(), 33 * 17 + 2 * 17 * 17);
+        assert_eq!(
+            parse("YUV4MPEG2 W32 H32 C444").unwrap().frame_size(),
+            3 * 32 * 32
+        );
+        for cs in ["420mpeg2", "420paldv", "420"] {
+            assert_eq!(
+                parse(&format!("YUV4MPEG2 W32 H32 C{cs}"))
+                    .unwrap()
+                    .pixel_format,
+                PixelFormat::Yuv420p
+            );
+        }
+    }
+
+    #[test]
+    fn names_what_is_wrong() {
+        let msg = |l: &str| parse(l).unwrap_err().to_string();
+        assert!(msg("YUV4MPEG2 W320 H240 C411").contains("'C411'"));
+        assert!(msg("YUV4MPEG2 W320 H240 Cmono16").contains("'Cmono16'"));
+        assert!(msg("YUV4MPEG2 H240").contains("no width"));
+        assert!(msg("YUV4MPEG2 W320").contains("no height"));
+        assert!(msg("YUV4MPEG2 W3x0 H240").contains("bad width 'W3x0'"));
+        assert!(msg("YUV4MPEG2 W320 H240 F30:0").contains("bad frame rate"));
+        assert!(msg("YUV4MPEG2 W0 H240").contains("impossible frame size 0x240"));
+        assert!(msg("YUV4MPEG2 W99999 H240").contains("at most"));
+        assert!(msg("YUV4MPEG2 W320 H240 Q1").contains("unknown tag 'Q1'"));
+        assert!(msg("RIFF W320 H240").contains("not a YUV4MPEG2 file"));
+    }
+}

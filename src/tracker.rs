@@ -1,0 +1,402 @@
+//! KLT motion estimation with OpenCV: the only module that imports `opencv`.
+//!
+//! Per frame: one image pyramid (with derivatives) is built and serves the forward LK pass
+//! from the previous frame, the backward pass of the consistency check, and the next frame's
+//! forward pass. Features come from `goodFeaturesToTrack` and are tracked from frame to frame;
+//! they are re-selected when too few survive. Deciding what the vectors mean is
+//! [`crate::motion`]'s job. All OpenCV state stays on the thread that owns the tracker.
+
+use crate::frame::Frame;
+use crate::motion::{self, Aggregate, FeatureVector, FrameMotion, QualityRules};
+use opencv::core::{
+    Mat, Point2f, Size, TermCriteria, TermCriteria_COUNT, TermCriteria_EPS, Vector,
+};
+use opencv::{imgproc, video};
+
+/// Tracker settings (validated by the config module).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackerParams {
+    /// Features requested per frame (the paper: 40).
+    pub features: usize,
+    /// LK window side, pixels.
+    pub window: u32,
+    /// Pyramid levels above the full-resolution image.
+    pub pyramid_levels: u32,
+    /// goodFeaturesToTrack quality level (relative to the best corner).
+    pub quality: f64,
+    /// Minimum distance between features, pixels.
+    pub min_distance: f64,
+    /// LK iterations and convergence epsilon.
+    pub max_iterations: u32,
+    pub epsilon: f64,
+    /// LK minimum eigenvalue threshold: features in flatter windows are not tracked. This is
+    /// what makes a blank wall 'lost' instead of noise.
+    pub min_eigen: f64,
+    /// How the per-frame vector is made.
+    pub aggregate: Aggregate,
+    /// Forward-backward error above which a feature is rejected (median aggregate), pixels.
+    pub fb_threshold: f32,
+    /// Re-select features when fewer than this fraction of the requested ones survive.
+    pub redetect_below: f64,
+    pub rules: QualityRules,
+    /// OpenCV worker threads (cv::setNumThreads); 1 keeps OpenCV on the tracker's thread.
+    pub threads: u32,
+}
+
+impl Default for TrackerParams {
+    fn default() -> Self {
+        TrackerParams {
+            features: 40,
+            window: 21,
+            pyramid_levels: 3,
+            quality: 0.01,
+            min_distance: 8.0,
+            max_iterations: 30,
+            epsilon: 0.01,
+            min_eigen: 1e-3,
+            aggregate: Aggregate::Median,
+            fb_threshold: 0.5,
+            redetect_below: 0.75,
+            rules: QualityRules {
+                min_tracked: 8,
+                inlier_radius: 0.5,
+                min_inlier_ratio: 0.5,
+            },
+            threads: 1,
+        }
+    }
+}
+
+/// Errors of the tracker: OpenCV refused an operation.
+#[derive(Debug, thiserror::Error)]
+pub enum TrackerError {
+    #[error("OpenCV {what} failed: {source}")]
+    OpenCv {
+        what: &'static str,
+        #[source]
+        source: opencv::Error,
+    },
+    #[error("frame size changed from {old_w}x{old_h} to {new_w}x{new_h}")]
+    SizeChanged {
+        old_w: u32,
+        old_h: u32,
+        new_w: u32,
+        new_h: u32,
+    },
+}
+
+fn cv(what: &'static str) -> impl FnOnce(opencv::Error) -> TrackerError {
+    move |source| TrackerError::OpenCv { what, source }
+}
+
+/// What the tracker measured on one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Device motion (the negated image motion), source pixels per frame. Zero when not reliable.
+    pub vx: f64,
+    pub vy: f64,
+    /// Good features behind the estimate.
+    pub tracked: usize,
+    pub requested: usize,
+    /// Median distance of the features' vectors from the estimate, pixels.
+    pub spread: f64,
+    /// Whether motion was measured: false on the first frame of a track (nothing to compare
+    /// with yet), which is neither `tracking` nor `lost`.
+    pub measured: bool,
+    /// Whether the estimate can be trusted (state `tracking`); `false` means `lost`.
+    pub reliable: bool,
+    /// Whether features were selected anew on this frame.
+    pub redetected: bool,
+    /// Why the estimate is not reliable, if it is not.
+    pub lost_reason: Option<LostReason>,
+}
+
+impl Estimate {
+    /// `tracked / requested`, at most 1.
+    pub fn quality(&self) -> f64 {
+        if self.requested == 0 {
+            0.0
+        } else {
+            (self.tracked as f64 / self.requested as f64).min(1.0)
+        }
+    }
+}
+
+/// Why a frame is `lost`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LostReason {
+    /// Too few trackable features (blank wall, darkness, blur).
+    TooFewFeatures,
+    /// The features' vectors disagree (noise, independent motion everywhere).
+    Inconsistent,
+}
+
+impl LostReason {
+    pub fn describe(self) -> &'static str {
+        match self {
+            LostReason::TooFewFeatures => "too few trackable features",
+            LostReason::Inconsistent => "feature motions disagree",
+        }
+    }
+}
+
+/// KLT tracker state: pyramids, points and scratch buffers, all reused across frames.
+pub struct Tracker {
+    params: TrackerParams,
+    size: Option<(u32, u32)>,
+    prev_pyr: Vector<Mat>,
+    cur_pyr: Vector<Mat>,
+    prev_pts: Vector<Point2f>,
+    next_pts: Vector<Point2f>,
+    back_pts: Vector<Point2f>,
+    status: Vector<u8>,
+    back_status: Vector<u8>,
+    err: Vector<f32>,
+    vectors: Vec<FeatureVector>,
+    scratch: Vec<f64>,
+    criteria: TermCriteria,
+}
+
+impl Tracker {
+    pub fn new(params: TrackerParams) -> Result<Tracker, TrackerError> {
+        opencv::core::set_num_threads(params.threads as i32).map_err(cv("setNumThreads"))?;
+        let criteria = TermCriteria::new(
+            TermCriteria_COUNT + TermCriteria_EPS,
+            params.max_iterations as i32,
+            params.epsilon,
+        )
+        .map_err(cv("TermCriteria"))?;
+        Ok(Tracker {
+            prev_pts: Vector::with_capacity(params.features),
+            next_pts: Vector::with_capacity(params.features),
+            back_pts: Vector::with_capacity(params.features),
+            status: Vector::with_capacity(params.features),
+            back_status: Vector::with_capacity(params.features),
+            err: Vector::with_capacity(params.features),
+            vectors: Vec::with_capacity(params.features),
+            scratch: Vec::with_capacity(params.features),
+            params,
+            size: None,
+            prev_pyr: Vector::new(),
+            cur_pyr: Vector::new(),
+            criteria,
+        })
+    }
+
+    pub fn params(&self) -> &TrackerParams {
+        &self.params
+    }
+
+    /// The per-feature vectors of the last processed frame (empty after the first frame).
+    pub fn vectors(&self) -> &[FeatureVector] {
+        &self.vectors
+    }
+
+    /// Forgets the previous frame: the next frame starts a new track (after a gap or a rewind).
+    pub fn reset(&mut self) {
+        self.size = None;
+        self.prev_pts.clear();
+        self.vectors.clear();
+    }
+
+    fn win(&self) -> Size {
+        Size::new(self.params.window as i32, self.params.window as i32)
+    }
+
+    fn detect(&mut self, image: &impl opencv::core::ToInputArray) -> Result<(), TrackerError> {
+        imgproc::good_features_to_track(
+            image,
+            &mut self.prev_pts,
+            self.params.features as i32,
+            self.params.quality,
+            self.params.min_distance,
+            &opencv::core::no_array(),
+            3,
+            false,
+            0.04,
+        )
+        .map_err(cv("goodFeaturesToTrack"))
+    }
+
+    fn lk(
+        &self,
+        from: &Vector<Mat>,
+        to: &Vector<Mat>,
+        pts: &Vector<Point2f>,
+        out: &mut Vector<Point2f>,
+        status: &mut Vector<u8>,
+        err: &mut Vector<f32>,
+    ) -> Result<(), TrackerError> {
+        video::calc_optical_flow_pyr_lk(
+            from,
+            to,
+            pts,
+            out,
+            status,
+            err,
+            self.win(),
+            self.params.pyramid_levels as i32,
+            self.criteria,
+            0,
+            self.params.min_eigen,
+        )
+        .map_err(cv("calcOpticalFlowPyrLK"))
+    }
+
+    /// Estimates the device motion between the previous frame and `frame`.
+    pub fn process(&mut self, frame: &Frame) -> Result<Estimate, TrackerError> {
+        let (w, h) = (frame.width, frame.height);
+        let image = Mat::new_rows_cols_with_data::<u8>(h as i32, w as i32, &frame.luma)
+            .map_err(cv("Mat from frame"))?;
+        let win = self.win();
+        video::build_optical_flow_pyramid(
+            &image,
+            &mut self.cur_pyr,
+            win,
+            self.params.pyramid_levels as i32,
+            true,
+            opencv::core::BORDER_REFLECT_101,
+            opencv::core::BORDER_CONSTANT,
+            // Never alias the frame buffer: it is recycled once this call returns.
+            false,
+        )
+        .map_err(cv("buildOpticalFlowPyramid"))?;
+
+        let requested = self.params.features;
+        let first = match self.size {
+            None => true,
+            Some((pw, ph)) if (pw, ph) != (w, h) => {
+                return Err(TrackerError::SizeChanged {
+                    old_w: pw,
+                    old_h: ph,
+                    new_w: w,
+                    new_h: h,
+                });
+            }
+            Some(_) => false,
+        };
+        self.vectors.clear();
+        let mut estimate = Estimate {
+            vx: 0.0,
+            vy: 0.0,
+            tracked: 0,
+            requested,
+            spread: 0.0,
+            measured: !first,
+            reliable: false,
+            redetected: false,
+            lost_reason: Some(LostReason::TooFewFeatures),
+        };
+        if !first && !self.prev_pts.is_empty() {
+            let motion = self.track()?;
+            estimate.tracked = motion.tracked;
+            estimate.spread = motion.spread;
+            estimate.reliable = motion.reliable;
+            if motion.reliable {
+                estimate.vx = -motion.mx;
+                estimate.vy = -motion.my;
+                estimate.lost_reason = None;
+            } else if motion.tracked >= self.params.rules.min_tracked {
+                estimate.lost_reason = Some(LostReason::Inconsistent);
+            }
+            self.keep_good_points(w, h);
+        }
+
+        let survivors = self.prev_pts.len();
+        if first
+            || !estimate.reliable
+            || (survivors as f64) < self.params.redetect_below * requested as f64
+        {
+            self.detect(&image)?;
+            estimate.redetected = true;
+        }
+        if first {
+            // Nothing to compare with yet: no motion, no verdict.
+            estimate.lost_reason = None;
+        }
+        self.size = Some((w, h));
+        std::mem::swap(&mut self.prev_pyr, &mut self.cur_pyr);
+        Ok(estimate)
+    }
+
+    /// Tracks `prev_pts` into the current pyramid and aggregates their vectors.
+    fn track(&mut self) -> Result<FrameMotion, TrackerError> {
+        let mut next = std::mem::take(&mut self.next_pts);
+        let mut status = std::mem::take(&mut self.status);
+        let mut err = std::mem::take(&mut self.err);
+        let forward = self.lk(
+            &self.prev_pyr,
+            &self.cur_pyr,
+            &self.prev_pts,
+            &mut next,
+            &mut status,
+            &mut err,
+        );
+        self.next_pts = next;
+        self.status = status;
+        forward?;
+        let check_fb = self.params.aggregate == Aggregate::Median;
+        if check_fb {
+            let mut back = std::mem::take(&mut self.back_pts);
+            let mut back_status = std::mem::take(&mut self.back_status);
+            let backward = self.lk(
+                &self.cur_pyr,
+                &self.prev_pyr,
+                &self.next_pts,
+                &mut back,
+                &mut back_status,
+                &mut err,
+            );
+            self.back_pts = back;
+            self.back_status = back_status;
+            backward?;
+        }
+        self.err = err;
+        for i in 0..self.prev_pts.len() {
+            let p = self.prev_pts.get(i).map_err(cv("points"))?;
+            let q = self.next_pts.get(i).map_err(cv("points"))?;
+            let found = self.status.get(i).map_err(cv("status"))? == 1;
+            let (fb_error, good) = if check_fb {
+                let b = self.back_pts.get(i).map_err(cv("points"))?;
+                let back_ok = self.back_status.get(i).map_err(cv("status"))? == 1;
+                let e = (b.x - p.x).hypot(b.y - p.y);
+                (Some(e), found && back_ok && e <= self.params.fb_threshold)
+            } else {
+                (None, found)
+            };
+            self.vectors.push(FeatureVector {
+                x: p.x,
+                y: p.y,
+                dx: q.x - p.x,
+                dy: q.y - p.y,
+                fb_error,
+                good: good && q.x.is_finite() && q.y.is_finite(),
+            });
+        }
+        Ok(motion::aggregate(
+            &self.vectors,
+            self.params.aggregate,
+            &self.params.rules,
+            &mut self.scratch,
+        ))
+    }
+
+    /// Keeps the tracked positions of the good features (inside the image) for the next frame.
+    fn keep_good_points(&mut self, w: u32, h: u32) {
+        self.prev_pts.clear();
+        let (w, h) = (w as f32, h as f32);
+        for (i, v) in self.vectors.iter().enumerate() {
+            if !v.good {
+                continue;
+            }
+            if let Ok(q) = self.next_pts.get(i)
+                && q.x >= 0.0
+                && q.y >= 0.0
+                && q.x <= w - 1.0
+                && q.y <= h - 1.0
+            {
+                self.prev_pts.push(q);
+            }
+        }
+    }
+}

@@ -1,0 +1,7 @@
+//! Integration tests: one binary, shared helpers in `common`.
+
+mod common;
+mod errors;
+mod fixtures;
+mod replay;
+mod socket;

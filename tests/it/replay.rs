@@ -1,0 +1,324 @@
+//! Replay of the bundled clips through the production pipeline: measured motion against the
+//! generator's known motion.
+
+use crate::common::*;
+use camscroll::frame::{Frame, PixelFormat};
+use camscroll::motion::Aggregate;
+use camscroll::source::y4m::{Y4mSource, Y4mWriter};
+use camscroll::source::{FrameSource, Read};
+use camscroll::tracker::{Tracker, TrackerParams};
+use serde_json::Value;
+use std::collections::HashSet;
+use std::f64::consts::PI;
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+/// Frames whose true motion equals the previous frame's: not straddling a start, stop or
+/// corner of the path (where motion blur makes the image move by a fraction of the step).
+fn steady_frames(truth: &[(f64, f64)]) -> Vec<usize> {
+    (1..truth.len())
+        .filter(|&k| truth[k] == truth[k - 1])
+        .collect()
+}
+
+fn angle_diff(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(2.0 * PI);
+    d.min(2.0 * PI - d)
+}
+
+fn motions(msgs: &[Value]) -> Vec<&Value> {
+    of_type(msgs, "motion")
+}
+
+#[test]
+fn rectangle_path_is_measured_in_direction_and_module() {
+    let truth = truth("rectangle");
+    let msgs = replay_messages(&replay_settings(&fixture("rectangle.y4m"), &[]));
+    let motion = motions(&msgs);
+    assert_eq!(motion.len(), truth.len(), "one motion message per frame");
+    let scroll_seqs: HashSet<u64> = of_type(&msgs, "scroll").iter().map(|m| seq(m)).collect();
+    let (mut moving, mut resting) = (0, 0);
+    let (mut module_err_sum, mut dir_err_sum) = (0.0, 0.0);
+    for k in steady_frames(&truth) {
+        let m = motion[k];
+        assert_eq!(seq(m) as usize, k);
+        assert_eq!(m["state"], "tracking", "frame {k}: {m}");
+        let (vx, vy) = (f(m, "vx"), f(m, "vy"));
+        let (tx, ty) = truth[k];
+        let t_mod = tx.hypot(ty);
+        if t_mod > 0.0 {
+            moving += 1;
+            let module_err = (vx.hypot(vy) - t_mod).abs() / t_mod;
+            let dir_err = angle_diff(vy.atan2(vx), ty.atan2(tx));
+            assert!(
+                module_err < 0.03,
+                "frame {k}: module error {module_err:.4} ({vx}, {vy}) vs ({tx}, {ty})"
+            );
+            assert!(
+                dir_err < 0.02,
+                "frame {k}: direction error {dir_err:.4} rad"
+            );
+            module_err_sum += module_err;
+            dir_err_sum += dir_err;
+            assert!(
+                scroll_seqs.contains(&(k as u64)),
+                "frame {k} moved but did not scroll"
+            );
+        } else {
+            resting += 1;
+            assert!(
+                vx.hypot(vy) < 0.05,
+                "frame {k} at rest measured ({vx}, {vy})"
+            );
+            assert!(
+                !scroll_seqs.contains(&(k as u64)),
+                "frame {k} at rest scrolled"
+            );
+        }
+    }
+    assert!(
+        moving >= 40 && resting >= 8,
+        "{moving} moving, {resting} resting frames checked"
+    );
+    let (module_mean, dir_mean) = (module_err_sum / moving as f64, dir_err_sum / moving as f64);
+    // The paper reports 5-7 % and 0.02-0.03 rad; on this planar clip we must do far better.
+    assert!(module_mean < 0.01, "mean module error {module_mean:.4}");
+    assert!(dir_mean < 0.005, "mean direction error {dir_mean:.4} rad");
+
+    // The path is closed: the integrated motion returns near its start (drift).
+    let end = motion
+        .iter()
+        .fold((0.0, 0.0), |(x, y), m| (x + f(m, "vx"), y + f(m, "vy")));
+    let length: f64 = truth.iter().map(|(x, y)| x.hypot(*y)).sum();
+    assert!(
+        end.0.hypot(end.1) < 0.01 * length,
+        "integrated path ends at {end:?} after {length} px"
+    );
+    // Moving right scrolls right, moving down scrolls down (positive dy).
+    let scrolls = of_type(&msgs, "scroll");
+    let right = scrolls.iter().find(|s| (8..20).contains(&seq(s))).unwrap();
+    assert!(
+        f(right, "dx") > 2.0 && f(right, "dy").abs() < 0.25,
+        "{right}"
+    );
+    let down = scrolls.iter().find(|s| (24..32).contains(&seq(s))).unwrap();
+    assert!(f(down, "dy") > 2.0 && f(down, "dx").abs() < 0.25, "{down}");
+}
+
+#[test]
+fn camera_at_rest_gives_no_scroll() {
+    let msgs = replay_messages(&replay_settings(&fixture("rest.y4m"), &[]));
+    assert!(of_type(&msgs, "scroll").is_empty(), "scrolled at rest");
+    let motion = motions(&msgs);
+    assert_eq!(motion.len(), 24);
+    assert_eq!(motion[0]["state"], "starting");
+    for m in &motion[1..] {
+        assert_eq!(m["state"], "tracking", "{m}");
+        assert!(f(m, "vx").hypot(f(m, "vy")) < 0.05, "jitter at rest: {m}");
+        assert!(f(m, "quality") > 0.5);
+    }
+}
+
+#[test]
+fn blank_wall_is_lost_and_never_scrolls() {
+    let msgs = replay_messages(&replay_settings(&fixture("uniform.y4m"), &[]));
+    assert!(
+        of_type(&msgs, "scroll").is_empty(),
+        "phantom scrolling on a blank wall"
+    );
+    let motion = motions(&msgs);
+    assert!(motion.len() > 20);
+    for m in &motion[1..] {
+        assert_eq!(m["state"], "lost", "{m}");
+        assert_eq!(
+            (f(m, "vx"), f(m, "vy")),
+            (0.0, 0.0),
+            "motion guessed while lost: {m}"
+        );
+    }
+    let lost = of_type(&msgs, "status")
+        .into_iter()
+        .find(|s| s["state"] == "lost")
+        .expect("a status message announces 'lost'");
+    assert!(
+        lost["reason"].as_str().unwrap().contains("features"),
+        "{lost}"
+    );
+}
+
+/// Reads every luma frame of a y4m file.
+fn read_frames(path: &Path) -> Vec<Frame> {
+    let mut src = Y4mSource::open(path).unwrap();
+    let mut frames = Vec::new();
+    loop {
+        let mut f = Frame::default();
+        match src.read_frame(&mut f).unwrap() {
+            Read::Frame => frames.push(f),
+            Read::End => return frames,
+            Read::Idle => unreachable!(),
+        }
+    }
+}
+
+#[test]
+fn the_papers_mean_is_exactly_the_mean() {
+    let frames = read_frames(&fixture("rectangle.y4m"));
+    let params = TrackerParams {
+        aggregate: Aggregate::Mean,
+        ..TrackerParams::default()
+    };
+    let mut tracker = Tracker::new(params).unwrap();
+    let mut direct = Vec::new();
+    let mut checked = 0;
+    for frame in &frames {
+        let e = tracker.process(frame).unwrap();
+        let good: Vec<_> = tracker.vectors().iter().filter(|v| v.good).collect();
+        if e.measured && e.reliable {
+            // The same sum in the same order, computed here independently.
+            let n = good.len() as f64;
+            let mx = good.iter().map(|v| f64::from(v.dx)).sum::<f64>() / n;
+            let my = good.iter().map(|v| f64::from(v.dy)).sum::<f64>() / n;
+            assert_eq!((e.vx, e.vy), (-mx, -my));
+            assert_eq!(e.tracked, good.len());
+            // No forward-backward check in the paper's method.
+            assert!(tracker.vectors().iter().all(|v| v.fb_error.is_none()));
+            checked += 1;
+        }
+        direct.push((e.vx, e.vy));
+    }
+    assert!(checked > 50);
+    // The pipeline with aggregate = mean reports exactly these values.
+    let msgs = replay_messages(&replay_settings(
+        &fixture("rectangle.y4m"),
+        &["tracker.aggregate=mean"],
+    ));
+    let piped: Vec<(f64, f64)> = motions(&msgs)
+        .iter()
+        .map(|m| (f(m, "vx"), f(m, "vy")))
+        .collect();
+    assert_eq!(piped, direct);
+}
+
+/// The luma plane of `frames` written in another container or pixel format must give exactly
+/// the same motion.
+#[test]
+fn every_input_format_gives_the_same_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = read_frames(&fixture("rectangle.y4m"));
+    let (w, h) = (frames[0].width, frames[0].height);
+    let reference: Vec<Value> = motions(&replay_messages(&replay_settings(
+        &fixture("rectangle.y4m"),
+        &[],
+    )))
+    .into_iter()
+    .cloned()
+    .collect();
+    // y4m in three chroma layouts.
+    for (pf, name) in [
+        (PixelFormat::Yuv420p, "c420.y4m"),
+        (PixelFormat::Yuv422p, "c422.y4m"),
+        (PixelFormat::Yuv444p, "c444.y4m"),
+    ] {
+        let path = dir.path().join(name);
+        let file = std::fs::File::create(&path).unwrap();
+        let mut wtr = Y4mWriter::new(std::io::BufWriter::new(file), w, h, 30.0, pf).unwrap();
+        for f in &frames {
+            wtr.write_luma(&f.luma).unwrap();
+        }
+        wtr.finish().unwrap().flush().unwrap();
+        let got = replay_messages(&replay_settings(&path, &[]));
+        assert_eq!(
+            motions(&got),
+            reference.iter().collect::<Vec<_>>(),
+            "{name}"
+        );
+    }
+    // Raw files in every packed layout.
+    let (wu, hu) = (w as usize, h as usize);
+    for pf in ["gray", "yuyv", "uyvy", "nv12", "yuv420p", "yvu420p"] {
+        let path = dir.path().join(format!("clip-{pf}.yuv"));
+        let mut bytes = Vec::new();
+        for f in &frames {
+            match pf {
+                "yuyv" => f.luma.iter().for_each(|&y| bytes.extend([y, 128])),
+                "uyvy" => f.luma.iter().for_each(|&y| bytes.extend([128, y])),
+                "gray" => bytes.extend(&f.luma),
+                _ => {
+                    bytes.extend(&f.luma);
+                    bytes.extend(std::iter::repeat_n(
+                        128u8,
+                        2 * wu.div_ceil(2) * hu.div_ceil(2),
+                    ));
+                }
+            }
+        }
+        std::fs::write(&path, &bytes).unwrap();
+        let o = camscroll::config::Overrides {
+            replay: Some(path.clone()),
+            size: Some(format!("{w}x{h}")),
+            pixel_format: Some(pf.parse().unwrap()),
+            fps: Some(30.0),
+            ..Default::default()
+        };
+        let settings = camscroll::config::from_str("", "test", &o).unwrap();
+        let got = replay_messages(&settings);
+        let got_motion: Vec<&Value> = motions(&got);
+        assert_eq!(got_motion.len(), reference.len(), "{pf}");
+        for (a, b) in got_motion.iter().zip(&reference) {
+            assert_eq!(
+                (a["vx"].clone(), a["vy"].clone()),
+                (b["vx"].clone(), b["vy"].clone()),
+                "{pf}"
+            );
+        }
+        assert_eq!(got[0]["source"]["pixel_format"], pf, "{pf}");
+    }
+}
+
+#[test]
+fn realtime_replay_is_paced_at_the_files_rate() {
+    // 24 frames at 30 fps: at least 23 frame intervals must pass (a lower bound only).
+    let start = Instant::now();
+    let o = camscroll::config::Overrides {
+        replay: Some(fixture("rest.y4m")),
+        realtime: true,
+        ..Default::default()
+    };
+    let msgs = replay_messages(&camscroll::config::from_str("", "test", &o).unwrap());
+    assert!(
+        start.elapsed().as_secs_f64() >= 23.0 / 30.0 - 0.01,
+        "{:?}",
+        start.elapsed()
+    );
+    assert_eq!(motions(&msgs).len(), 24);
+}
+
+#[test]
+fn the_replay_command_prints_json_lines_and_a_summary() {
+    let out = run_bin(&["replay", fixture("rectangle.y4m").to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let msgs = parse_lines(&out.stdout);
+    assert_eq!(msgs[0]["type"], "hello");
+    assert_eq!(msgs[0]["protocol"], 1);
+    assert_eq!(msgs[0]["source"]["width"], 160);
+    assert_eq!(motions(&msgs).len(), 65);
+    let last = msgs.last().unwrap();
+    assert_eq!(
+        (last["type"].as_str(), last["state"].as_str()),
+        (Some("status"), Some("ended"))
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("65 frames") && stderr.contains("scroll events"),
+        "{stderr}"
+    );
+    // The same messages as the in-process pipeline, in the same order.
+    let in_process = replay_messages(&replay_settings(&fixture("rectangle.y4m"), &[]));
+    assert_eq!(msgs.len(), in_process.len());
+    assert_eq!(msgs[1..], in_process[1..]);
+}
