@@ -31,6 +31,51 @@ fn motions(msgs: &[Value]) -> Vec<&Value> {
     of_type(msgs, "motion")
 }
 
+/// Mean module and direction errors over the steady moving frames of a replay.
+fn steady_errors(msgs: &[Value], truth: &[(f64, f64)]) -> (f64, f64) {
+    let motion = motions(msgs);
+    let (mut n, mut module, mut dir) = (0.0, 0.0, 0.0);
+    for k in steady_frames(truth) {
+        let (tx, ty) = truth[k];
+        if tx == 0.0 && ty == 0.0 {
+            continue;
+        }
+        let (vx, vy) = (f(motion[k], "vx"), f(motion[k], "vy"));
+        n += 1.0;
+        module += (vx.hypot(vy) - tx.hypot(ty)).abs() / tx.hypot(ty);
+        dir += angle_diff(vy.atan2(vx), ty.atan2(tx));
+    }
+    (module / n, dir / n)
+}
+
+#[test]
+fn the_robust_estimator_beats_the_papers_mean() {
+    let truth = truth("rectangle");
+    let robust = steady_errors(
+        &replay_messages(&replay_settings(&fixture("rectangle.y4m"), &[])),
+        &truth,
+    );
+    let mean = steady_errors(
+        &replay_messages(&replay_settings(
+            &fixture("rectangle.y4m"),
+            &["tracker.aggregate=mean"],
+        )),
+        &truth,
+    );
+    assert!(
+        robust.0 < mean.0 / 2.0,
+        "module: robust {:.4} vs mean {:.4}",
+        robust.0,
+        mean.0
+    );
+    assert!(
+        robust.1 < mean.1 / 2.0,
+        "direction: robust {:.4} vs mean {:.4}",
+        robust.1,
+        mean.1
+    );
+}
+
 #[test]
 fn rectangle_path_is_measured_in_direction_and_module() {
     let truth = truth("rectangle");
