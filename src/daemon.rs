@@ -101,15 +101,16 @@ pub async fn run(
     shutdown: CancellationToken,
 ) -> Result<RunSummary, DaemonError> {
     let socket_path = settings.socket_path()?.to_path_buf();
+    // The socket first: a second daemon must fail on it before it touches the camera.
+    let mut bound = BoundSocket::bind(&socket_path)?;
+    let listener = bound
+        .take_listener()
+        .expect("a fresh socket has its listener");
     let spec = settings.source.clone();
     let source = tokio::task::spawn_blocking(move || source::open(&spec))
         .await
         .map_err(|_| PipelineError::Panicked("open"))??;
     let info = source.info().clone();
-    let mut bound = BoundSocket::bind(&socket_path)?;
-    let listener = bound
-        .take_listener()
-        .expect("a fresh socket has its listener");
     let started = Instant::now();
     let (pipeline, mut rx) = Pipeline::start(source, &settings, shutdown.clone())?;
     let stats = pipeline.stats().clone();

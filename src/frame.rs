@@ -55,6 +55,18 @@ pub enum PixelFormat {
 }
 
 impl PixelFormat {
+    /// Every pixel format camscroll reads.
+    pub const ALL: [PixelFormat; 8] = [
+        PixelFormat::Gray,
+        PixelFormat::Yuyv,
+        PixelFormat::Uyvy,
+        PixelFormat::Nv12,
+        PixelFormat::Yuv420p,
+        PixelFormat::Yvu420p,
+        PixelFormat::Yuv422p,
+        PixelFormat::Yuv444p,
+    ];
+
     /// The name used on the command line, in config and in the protocol.
     pub fn name(self) -> &'static str {
         match self {
@@ -208,16 +220,7 @@ mod tests {
 
     #[test]
     fn names_round_trip() {
-        for f in [
-            PixelFormat::Gray,
-            PixelFormat::Yuyv,
-            PixelFormat::Uyvy,
-            PixelFormat::Nv12,
-            PixelFormat::Yuv420p,
-            PixelFormat::Yvu420p,
-            PixelFormat::Yuv422p,
-            PixelFormat::Yuv444p,
-        ] {
+        for f in PixelFormat::ALL {
             assert_eq!(f.name().parse::<PixelFormat>(), Ok(f));
         }
         assert!(

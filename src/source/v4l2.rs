@@ -38,16 +38,9 @@ pub fn fourcc_of(format: PixelFormat) -> Option<[u8; 4]> {
 }
 
 fn format_of(fourcc: FourCC) -> Option<PixelFormat> {
-    [
-        PixelFormat::Gray,
-        PixelFormat::Yuyv,
-        PixelFormat::Uyvy,
-        PixelFormat::Nv12,
-        PixelFormat::Yuv420p,
-        PixelFormat::Yvu420p,
-    ]
-    .into_iter()
-    .find(|f| fourcc_of(*f).map(|c| FourCC::new(&c)) == Some(fourcc))
+    PixelFormat::ALL
+        .into_iter()
+        .find(|f| fourcc_of(*f).map(|c| FourCC::new(&c)) == Some(fourcc))
 }
 
 fn device_error<'a>(
@@ -59,6 +52,23 @@ fn device_error<'a>(
         what,
         source,
     }
+}
+
+/// Opens `path`; `None` when it is not a video capture device (a UVC metadata node, say).
+fn open_capture(
+    path: &Path,
+) -> Result<Option<(Device, v4l::capability::Capabilities)>, SourceError> {
+    let device = Device::with_path(path).map_err(|source| SourceError::Open {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let caps = device
+        .query_caps()
+        .map_err(device_error(path, "VIDIOC_QUERYCAP"))?;
+    Ok(caps
+        .capabilities
+        .contains(CapFlags::VIDEO_CAPTURE)
+        .then_some((device, caps)))
 }
 
 /// A camera, negotiated and streaming.
@@ -79,18 +89,9 @@ pub struct V4l2Source {
 impl V4l2Source {
     pub fn open(spec: &DeviceSpec) -> Result<V4l2Source, SourceError> {
         let path = spec.path.as_path();
-        let device = Device::with_path(path).map_err(|source| SourceError::Open {
+        let (device, _) = open_capture(path)?.ok_or_else(|| SourceError::NotCapture {
             path: path.to_path_buf(),
-            source,
         })?;
-        let caps = device
-            .query_caps()
-            .map_err(device_error(path, "VIDIOC_QUERYCAP"))?;
-        if !caps.capabilities.contains(CapFlags::VIDEO_CAPTURE) {
-            return Err(SourceError::NotCapture {
-                path: path.to_path_buf(),
-            });
-        }
         let offered: Vec<FourCC> = device
             .enum_formats()
             .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
@@ -345,16 +346,9 @@ fn video_nodes() -> Vec<PathBuf> {
 /// Describes one device node, or `None` when it is not a video capture device (for example a
 /// UVC metadata node).
 pub fn describe(path: &Path) -> Result<Option<DeviceReport>, SourceError> {
-    let device = Device::with_path(path).map_err(|source| SourceError::Open {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let caps = device
-        .query_caps()
-        .map_err(device_error(path, "VIDIOC_QUERYCAP"))?;
-    if !caps.capabilities.contains(CapFlags::VIDEO_CAPTURE) {
+    let Some((device, caps)) = open_capture(path)? else {
         return Ok(None);
-    }
+    };
     let mut formats = Vec::new();
     for desc in device
         .enum_formats()
