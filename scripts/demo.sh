@@ -17,6 +17,7 @@ cleanup() {
   rmdir "$dir" 2>/dev/null || true
 }
 trap cleanup EXIT
+trap "exit 130" INT TERM HUP PIPE
 
 for _ in $(seq 100); do [ -S "$sock" ] && break; sleep 0.1; done
 echo "demo: the camera follows a rectangle (right, down, left, up) on fixtures/rectangle.y4m" >&2

@@ -195,7 +195,8 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
             })?;
             let (s, file) = summary;
             let secs = s.elapsed.as_secs_f64();
-            eprintln!(
+            let _ = writeln!(
+                std::io::stderr(),
                 "camscroll replay: {} frames of {} in {:.3} s ({:.0} frames/s): {} scroll events, {} frames lost, {} dropped",
                 s.frames,
                 file.display(),
@@ -240,7 +241,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
                 }
             }
             for e in &errors {
-                eprintln!("camscroll: {e}");
+                let _ = writeln!(std::io::stderr(), "camscroll: {e}");
             }
             Ok(if errors.is_empty() {
                 ExitCode::SUCCESS

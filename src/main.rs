@@ -2,7 +2,7 @@
 //! (0 ok, 1 runtime failure, 2 usage or config error).
 
 use clap::Parser;
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::process::ExitCode;
 use tracing_subscriber::EnvFilter;
 
@@ -18,13 +18,15 @@ fn main() -> ExitCode {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .with_ansi(std::io::stderr().is_terminal())
+        // A closed stderr (a journal gone, a pipe whose reader quit) must not panic a thread.
+        .log_internal_errors(false)
         .with_target(false)
         .init();
     match camscroll::cli::execute(cli) {
         Ok(code) => code,
         Err(e) => {
             let code = e.exit_code();
-            eprintln!("camscroll: {e}");
+            let _ = writeln!(std::io::stderr(), "camscroll: {e}");
             ExitCode::from(code)
         }
     }

@@ -303,6 +303,47 @@ impl Drop for Killer {
 }
 
 #[test]
+fn sigterm_works_even_when_stderr_is_closed() {
+    // A log reader that went away (a pipe whose reader quit) must not break shutdown.
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let mut daemon = Killer(Some(
+        bin()
+            .args([
+                "run",
+                "--replay",
+                fixture("rest.y4m").to_str().unwrap(),
+                "--realtime",
+                "--loop",
+            ])
+            .args(["--socket", sock.to_str().unwrap()])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    ));
+    drop(daemon.child().stderr.take());
+    wait_for(&sock);
+    // A client makes the daemon log (to the closed pipe) before the signal.
+    let c = std::os::unix::net::UnixStream::connect(&sock).unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    unsafe { libc::kill(daemon.child().id() as i32, libc::SIGTERM) };
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    let status = loop {
+        if let Some(s) = daemon.child().try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the daemon ignored SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    drop(c);
+    assert!(status.success(), "{status:?}");
+    assert!(!sock.exists());
+}
+
+#[test]
 fn the_binary_serves_watch_and_removes_its_socket_on_sigterm() {
     let dir = tempfile::tempdir().unwrap();
     let sock: PathBuf = dir.path().join("cs.sock");
