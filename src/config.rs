@@ -117,6 +117,8 @@ pub struct TrackerSection {
     pub inlier_radius: f64,
     pub min_inlier_ratio: f64,
     pub threads: u32,
+    pub max_width: u32,
+    pub detect_level: u32,
 }
 
 impl Default for TrackerSection {
@@ -138,6 +140,8 @@ impl Default for TrackerSection {
             inlier_radius: f64::from(d.rules.inlier_radius),
             min_inlier_ratio: f64::from(d.rules.min_inlier_ratio),
             threads: d.threads,
+            max_width: d.max_width,
+            detect_level: d.detect_level,
         }
     }
 }
@@ -392,6 +396,21 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
     range("tracker.inlier_radius", t.inlier_radius, 1e-3, 100.0)?;
     range("tracker.min_inlier_ratio", t.min_inlier_ratio, 0.0, 1.0)?;
     range("tracker.threads", f64::from(t.threads), 0.0, 64.0)?;
+    if t.max_width != 0 && t.max_width < 64 {
+        return Err(key_err(
+            "tracker.max_width",
+            format!(
+                "{} is out of range (expected 0 for full resolution, or at least 64)",
+                t.max_width
+            ),
+        ));
+    }
+    range(
+        "tracker.detect_level",
+        f64::from(t.detect_level),
+        0.0,
+        f64::from(t.pyramid_levels),
+    )?;
     let tracker = TrackerParams {
         features: t.features as usize,
         window: t.window,
@@ -410,6 +429,8 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
             min_inlier_ratio: t.min_inlier_ratio as f32,
         },
         threads: t.threads,
+        max_width: t.max_width,
+        detect_level: t.detect_level,
     };
 
     let s = &file.scroll;
@@ -588,6 +609,8 @@ mod tests {
             "inlier_radius",
             "min_inlier_ratio",
             "threads",
+            "max_width",
+            "detect_level",
             "scale_x",
             "scale_y",
             "threshold_x",

@@ -89,6 +89,29 @@ impl GrayImage {
         top + (bottom - top) * fy
     }
 
+    /// A `width` x `height` image that repeats this one, mirrored at every edge so that the
+    /// texture has no seams (for clips larger than the photograph).
+    pub fn mirror_tiled(&self, width: u32, height: u32) -> GrayImage {
+        let fold = |v: u32, n: u32| {
+            let period = 2 * n;
+            let m = v % period;
+            if m < n { m } else { period - 1 - m }
+        };
+        let mut data = Vec::with_capacity(width as usize * height as usize);
+        for y in 0..height {
+            let sy = fold(y, self.height) as usize;
+            for x in 0..width {
+                let sx = fold(x, self.width) as usize;
+                data.push(self.data[sy * self.width as usize + sx]);
+            }
+        }
+        GrayImage {
+            width,
+            height,
+            data,
+        }
+    }
+
     /// A near-uniform surface (a blank wall): a faint gradient and faint large blotches, about
     /// two grey levels in all.
     pub fn blank_wall(width: u32, height: u32, seed: u64) -> GrayImage {
@@ -401,6 +424,17 @@ mod tests {
         assert_eq!(img.sample(0.5, 0.5), 100.0);
         assert_eq!(img.sample(1.0, 0.0), 100.0);
         assert_eq!(img.sample(-3.0, 9.0), 100.0);
+    }
+
+    #[test]
+    fn mirror_tiling_reflects_at_the_edges() {
+        let img = GrayImage {
+            width: 2,
+            height: 1,
+            data: vec![1, 2],
+        };
+        let big = img.mirror_tiled(7, 2);
+        assert_eq!(big.data, vec![1, 2, 2, 1, 1, 2, 2, 1, 2, 2, 1, 1, 2, 2]);
     }
 
     #[test]

@@ -11,6 +11,7 @@ use crate::motion::{self, Aggregate, FeatureVector, FrameMotion, QualityRules};
 use opencv::core::{
     Mat, Point2f, Size, TermCriteria, TermCriteria_COUNT, TermCriteria_EPS, Vector,
 };
+use opencv::prelude::MatTraitConst;
 use opencv::{imgproc, video};
 
 /// Tracker settings (validated by the config module).
@@ -41,6 +42,12 @@ pub struct TrackerParams {
     pub rules: QualityRules,
     /// OpenCV worker threads (cv::setNumThreads); 1 keeps OpenCV on the tracker's thread.
     pub threads: u32,
+    /// Frames wider than this are halved (pyrDown) until they fit, and tracked at that size;
+    /// motion is scaled back to source pixels. 0 tracks at full resolution always.
+    pub max_width: u32,
+    /// Pyramid level on which features are selected (0 = full resolution); corners found on a
+    /// coarser level are as good to track and cost a quarter per level.
+    pub detect_level: u32,
 }
 
 impl Default for TrackerParams {
@@ -63,6 +70,8 @@ impl Default for TrackerParams {
                 min_inlier_ratio: 0.5,
             },
             threads: 1,
+            max_width: 320,
+            detect_level: 1,
         }
     }
 }
@@ -98,7 +107,7 @@ pub struct Estimate {
     /// Good features behind the estimate.
     pub tracked: usize,
     pub requested: usize,
-    /// Median distance of the features' vectors from the estimate, pixels.
+    /// Median distance of the features' vectors from the estimate, source pixels.
     pub spread: f64,
     /// Whether motion was measured: false on the first frame of a track (nothing to compare
     /// with yet), which is neither `tracking` nor `lost`.
@@ -144,6 +153,10 @@ impl LostReason {
 pub struct Tracker {
     params: TrackerParams,
     size: Option<(u32, u32)>,
+    /// Halved copies of the frame for reduced-resolution tracking, reused.
+    down: Vec<Mat>,
+    /// Source pixels per tracking pixel (a power of two).
+    scale: f64,
     prev_pyr: Vector<Mat>,
     cur_pyr: Vector<Mat>,
     prev_pts: Vector<Point2f>,
@@ -177,6 +190,8 @@ impl Tracker {
             scratch: Vec::with_capacity(params.features),
             params,
             size: None,
+            down: Vec::new(),
+            scale: 1.0,
             prev_pyr: Vector::new(),
             cur_pyr: Vector::new(),
             criteria,
@@ -187,9 +202,26 @@ impl Tracker {
         &self.params
     }
 
-    /// The per-feature vectors of the last processed frame (empty after the first frame).
+    /// The per-feature vectors of the last processed frame (empty after the first frame), in
+    /// tracking pixels: multiply by [`Tracker::scale`] for source pixels.
     pub fn vectors(&self) -> &[FeatureVector] {
         &self.vectors
+    }
+
+    /// Source pixels per tracking pixel: 1 unless frames are wider than `max_width`.
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// How many times a frame `width` pixels wide is halved before tracking.
+    fn halvings(&self, width: u32) -> usize {
+        let mut n = 0;
+        let mut w = width;
+        while self.params.max_width > 0 && w > self.params.max_width && w >= 64 {
+            w = w.div_ceil(2);
+            n += 1;
+        }
+        n
     }
 
     /// Forgets the previous frame: the next frame starts a new track (after a gap or a rewind).
@@ -203,21 +235,35 @@ impl Tracker {
         Size::new(self.params.window as i32, self.params.window as i32)
     }
 
-    fn detect(&mut self, image: &impl opencv::core::ToInputArray) -> Result<(), TrackerError> {
+    /// Selects features on pyramid level `level` of the current pyramid (whose pyramid holds
+    /// image and derivatives per level), in tracking-resolution coordinates.
+    fn detect(&mut self, level: usize) -> Result<(), TrackerError> {
+        let image = self.cur_pyr.get(2 * level).map_err(cv("pyramid level"))?;
+        let factor = (1u32 << level) as f32;
         imgproc::good_features_to_track(
-            image,
+            &image,
             &mut self.prev_pts,
             self.params.features as i32,
             self.params.quality,
-            self.params.min_distance,
+            self.params.min_distance / f64::from(factor),
             &opencv::core::no_array(),
             3,
             false,
             0.04,
         )
-        .map_err(cv("goodFeaturesToTrack"))
+        .map_err(cv("goodFeaturesToTrack"))?;
+        if level > 0 {
+            for i in 0..self.prev_pts.len() {
+                let p = self.prev_pts.get(i).map_err(cv("points"))?;
+                self.prev_pts
+                    .set(i, Point2f::new(p.x * factor, p.y * factor))
+                    .map_err(cv("points"))?;
+            }
+        }
+        Ok(())
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn lk(
         &self,
         from: &Vector<Mat>,
@@ -226,6 +272,7 @@ impl Tracker {
         out: &mut Vector<Point2f>,
         status: &mut Vector<u8>,
         err: &mut Vector<f32>,
+        flags: i32,
     ) -> Result<(), TrackerError> {
         video::calc_optical_flow_pyr_lk(
             from,
@@ -237,7 +284,7 @@ impl Tracker {
             self.win(),
             self.params.pyramid_levels as i32,
             self.criteria,
-            0,
+            flags,
             self.params.min_eigen,
         )
         .map_err(cv("calcOpticalFlowPyrLK"))
@@ -248,19 +295,53 @@ impl Tracker {
         let (w, h) = (frame.width, frame.height);
         let image = Mat::new_rows_cols_with_data::<u8>(h as i32, w as i32, &frame.luma)
             .map_err(cv("Mat from frame"))?;
+        let halvings = self.halvings(w);
+        if self.down.len() < halvings {
+            self.down.resize_with(halvings, Mat::default);
+        }
+        for i in 0..halvings {
+            let (done, rest) = self.down.split_at_mut(i);
+            let dst = &mut rest[0];
+            let result = match done.last() {
+                None => imgproc::pyr_down_def(&image, dst),
+                Some(src) => imgproc::pyr_down_def(src, dst),
+            };
+            result.map_err(cv("pyrDown"))?;
+        }
+        self.scale = f64::from(1u32 << halvings);
+        let (tw, th) = if halvings == 0 {
+            (w, h)
+        } else {
+            let m = &self.down[halvings - 1];
+            (m.cols() as u32, m.rows() as u32)
+        };
         let win = self.win();
-        video::build_optical_flow_pyramid(
-            &image,
-            &mut self.cur_pyr,
-            win,
-            self.params.pyramid_levels as i32,
-            true,
-            opencv::core::BORDER_REFLECT_101,
-            opencv::core::BORDER_CONSTANT,
-            // Never alias the frame buffer: it is recycled once this call returns.
-            false,
-        )
+        let built = if halvings == 0 {
+            video::build_optical_flow_pyramid(
+                &image,
+                &mut self.cur_pyr,
+                win,
+                self.params.pyramid_levels as i32,
+                true,
+                opencv::core::BORDER_REFLECT_101,
+                opencv::core::BORDER_CONSTANT,
+                // Never alias the frame buffer: it is recycled once this call returns.
+                false,
+            )
+        } else {
+            video::build_optical_flow_pyramid(
+                &self.down[halvings - 1],
+                &mut self.cur_pyr,
+                win,
+                self.params.pyramid_levels as i32,
+                true,
+                opencv::core::BORDER_REFLECT_101,
+                opencv::core::BORDER_CONSTANT,
+                false,
+            )
+        }
         .map_err(cv("buildOpticalFlowPyramid"))?;
+        let detect_level = (self.params.detect_level as usize).min(built.max(0) as usize);
 
         let requested = self.params.features;
         let first = match self.size {
@@ -290,16 +371,16 @@ impl Tracker {
         if !first && !self.prev_pts.is_empty() {
             let motion = self.track()?;
             estimate.tracked = motion.tracked;
-            estimate.spread = motion.spread;
             estimate.reliable = motion.reliable;
+            estimate.spread = motion.spread * self.scale;
             if motion.reliable {
-                estimate.vx = -motion.mx;
-                estimate.vy = -motion.my;
+                estimate.vx = -motion.mx * self.scale;
+                estimate.vy = -motion.my * self.scale;
                 estimate.lost_reason = None;
             } else if motion.tracked >= self.params.rules.min_tracked {
                 estimate.lost_reason = Some(LostReason::Inconsistent);
             }
-            self.keep_good_points(w, h);
+            self.keep_good_points(tw, th);
         }
 
         let survivors = self.prev_pts.len();
@@ -307,7 +388,7 @@ impl Tracker {
             || !estimate.reliable
             || (survivors as f64) < self.params.redetect_below * requested as f64
         {
-            self.detect(&image)?;
+            self.detect(detect_level)?;
             estimate.redetected = true;
         }
         if first {
@@ -331,13 +412,19 @@ impl Tracker {
             &mut next,
             &mut status,
             &mut err,
+            0,
         );
         self.next_pts = next;
         self.status = status;
         forward?;
         let check_fb = self.params.aggregate == Aggregate::Median;
         if check_fb {
+            // Start the backward pass where a consistent feature must end: its start point.
             let mut back = std::mem::take(&mut self.back_pts);
+            back.clear();
+            for p in self.prev_pts.iter() {
+                back.push(p);
+            }
             let mut back_status = std::mem::take(&mut self.back_status);
             let backward = self.lk(
                 &self.cur_pyr,
@@ -346,6 +433,7 @@ impl Tracker {
                 &mut back,
                 &mut back_status,
                 &mut err,
+                video::OPTFLOW_USE_INITIAL_FLOW,
             );
             self.back_pts = back;
             self.back_status = back_status;
