@@ -54,12 +54,12 @@ impl Default for TrackerParams {
     fn default() -> Self {
         TrackerParams {
             features: 40,
-            window: 21,
+            window: 15,
             pyramid_levels: 3,
             quality: 0.01,
             min_distance: 8.0,
             max_iterations: 30,
-            epsilon: 0.01,
+            epsilon: 0.03,
             min_eigen: 1e-3,
             aggregate: Aggregate::Median,
             fb_threshold: 0.5,
@@ -157,6 +157,8 @@ pub struct Tracker {
     down: Vec<Mat>,
     /// Source pixels per tracking pixel (a power of two).
     scale: f64,
+    /// The last reliable image motion (tracking pixels), for the forward pass's prediction.
+    last_motion: Option<(f32, f32)>,
     prev_pyr: Vector<Mat>,
     cur_pyr: Vector<Mat>,
     prev_pts: Vector<Point2f>,
@@ -192,6 +194,7 @@ impl Tracker {
             size: None,
             down: Vec::new(),
             scale: 1.0,
+            last_motion: None,
             prev_pyr: Vector::new(),
             cur_pyr: Vector::new(),
             criteria,
@@ -227,6 +230,7 @@ impl Tracker {
     /// Forgets the previous frame: the next frame starts a new track (after a gap or a rewind).
     pub fn reset(&mut self) {
         self.size = None;
+        self.last_motion = None;
         self.prev_pts.clear();
         self.vectors.clear();
     }
@@ -273,6 +277,7 @@ impl Tracker {
         status: &mut Vector<u8>,
         err: &mut Vector<f32>,
         flags: i32,
+        levels: u32,
     ) -> Result<(), TrackerError> {
         video::calc_optical_flow_pyr_lk(
             from,
@@ -282,7 +287,7 @@ impl Tracker {
             status,
             err,
             self.win(),
-            self.params.pyramid_levels as i32,
+            levels as i32,
             self.criteria,
             flags,
             self.params.min_eigen,
@@ -370,6 +375,9 @@ impl Tracker {
         };
         if !first && !self.prev_pts.is_empty() {
             let motion = self.track()?;
+            self.last_motion = motion
+                .reliable
+                .then_some((motion.mx as f32, motion.my as f32));
             estimate.tracked = motion.tracked;
             estimate.reliable = motion.reliable;
             estimate.spread = motion.spread * self.scale;
@@ -405,6 +413,13 @@ impl Tracker {
         let mut next = std::mem::take(&mut self.next_pts);
         let mut status = std::mem::take(&mut self.status);
         let mut err = std::mem::take(&mut self.err);
+        // Constant-velocity prediction: start each feature where the last motion would put it.
+        // Fewer iterations, and motion faster than the pyramid alone could follow.
+        let (px, py) = self.last_motion.unwrap_or((0.0, 0.0));
+        next.clear();
+        for p in self.prev_pts.iter() {
+            next.push(Point2f::new(p.x + px, p.y + py));
+        }
         let forward = self.lk(
             &self.prev_pyr,
             &self.cur_pyr,
@@ -412,7 +427,8 @@ impl Tracker {
             &mut next,
             &mut status,
             &mut err,
-            0,
+            video::OPTFLOW_USE_INITIAL_FLOW,
+            self.params.pyramid_levels,
         );
         self.next_pts = next;
         self.status = status;
@@ -434,6 +450,9 @@ impl Tracker {
                 &mut back_status,
                 &mut err,
                 video::OPTFLOW_USE_INITIAL_FLOW,
+                // Seeded at the answer, a consistent feature needs no coarse levels; an
+                // inconsistent one fails to converge and is rejected, as it should be.
+                self.params.pyramid_levels.min(1),
             );
             self.back_pts = back;
             self.back_status = back_status;

@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""The job camscroll's flow worker does, written as a user would in OpenCV-Python.
+
+Modelled on OpenCV's own samples/python/lk_track.py, with its parameters: goodFeaturesToTrack
+(up to 500 corners, quality 0.3, min distance 7, block 7) re-run every 5 frames on a mask that
+excludes the current tracks; pyramidal Lucas-Kanade (window 15, 2 pyramid levels, 10
+iterations / eps 0.03) forward and backward on plain images; tracks kept when the
+forward-backward error is below 1 px. The device motion of a frame is minus the per-axis median
+of the surviving tracks' vectors.
+
+Usage: lk_track.py CLIP.y4m [--threads N]
+Prints one JSON object: per-frame compute time (ms, file reading excluded) and the device
+motion of every frame.
+"""
+import argparse
+import json
+import sys
+import time
+
+import cv2
+import numpy as np
+
+LK_PARAMS = dict(
+    winSize=(15, 15),
+    maxLevel=2,
+    criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.03),
+)
+FEATURE_PARAMS = dict(maxCorners=500, qualityLevel=0.3, minDistance=7, blockSize=7)
+DETECT_INTERVAL = 5
+
+
+def frames(path):
+    with open(path, "rb") as f:
+        header = f.readline().split()
+        if not header or header[0] != b"YUV4MPEG2":
+            sys.exit(f"{path}: not a YUV4MPEG2 file")
+        tags = {t[:1]: t[1:].decode() for t in header[1:]}
+        w, h = int(tags[b"W"]), int(tags[b"H"])
+        cs = tags.get(b"C", "420jpeg")
+        size = w * h if cs == "mono" else w * h + 2 * ((w + 1) // 2) * ((h + 1) // 2)
+        while f.readline():
+            data = f.read(size)
+            if len(data) < size:
+                sys.exit(f"{path}: truncated frame")
+            yield np.frombuffer(data, np.uint8, w * h).reshape(h, w)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("clip")
+    ap.add_argument("--threads", type=int, default=-1, help="cv2.setNumThreads (default: OpenCV's)")
+    a = ap.parse_args()
+    if a.threads >= 0:
+        cv2.setNumThreads(a.threads)
+    prev = None
+    tracks = np.empty((0, 1, 2), np.float32)
+    times, motion = [], []
+    for idx, img in enumerate(frames(a.clip)):
+        t0 = time.perf_counter()
+        v = (0.0, 0.0)
+        if prev is not None and len(tracks) > 0:
+            p1, _st, _err = cv2.calcOpticalFlowPyrLK(prev, img, tracks, None, **LK_PARAMS)
+            p0r, _st, _err = cv2.calcOpticalFlowPyrLK(img, prev, p1, None, **LK_PARAMS)
+            good = np.abs(tracks - p0r).reshape(-1, 2).max(-1) < 1
+            if good.any():
+                m = np.median((p1 - tracks).reshape(-1, 2)[good], axis=0)
+                v = (-float(m[0]), -float(m[1]))
+            tracks = p1[good].reshape(-1, 1, 2)
+        if idx % DETECT_INTERVAL == 0:
+            mask = np.full_like(img, 255)
+            for x, y in np.int32(tracks).reshape(-1, 2):
+                cv2.circle(mask, (int(x), int(y)), 5, 0, -1)
+            p = cv2.goodFeaturesToTrack(img, mask=mask, **FEATURE_PARAMS)
+            if p is not None:
+                tracks = np.concatenate([tracks, np.float32(p).reshape(-1, 1, 2)])
+        prev = img
+        times.append((time.perf_counter() - t0) * 1e3)
+        motion.append(v)
+    json.dump({"opencv": cv2.__version__, "frame_ms": times, "motion": motion}, sys.stdout)
+
+
+if __name__ == "__main__":
+    main()
