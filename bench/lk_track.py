@@ -1,16 +1,22 @@
 #!/usr/bin/env python3
 """The job camscroll's flow worker does, written as a user would in OpenCV-Python.
 
-Modelled on OpenCV's own samples/python/lk_track.py, with its parameters: goodFeaturesToTrack
-(up to 500 corners, quality 0.3, min distance 7, block 7) re-run every 5 frames on a mask that
-excludes the current tracks; pyramidal Lucas-Kanade (window 15, 2 pyramid levels, 10
-iterations / eps 0.03) forward and backward on plain images; tracks kept when the
-forward-backward error is below 1 px. The device motion of a frame is minus the per-axis median
-of the surviving tracks' vectors.
+Modelled on OpenCV's own samples/python/lk_track.py: tracks followed with pyramidal
+Lucas-Kanade forward and backward on plain images (calcOpticalFlowPyrLK as the sample calls
+it), kept when the forward-backward error is below 1 px, new corners from goodFeaturesToTrack
+every 5 frames on a mask that excludes the current tracks. The device motion of a frame is
+minus the per-axis median of the surviving tracks' vectors.
 
-Usage: lk_track.py CLIP.y4m [--threads N]
-Prints one JSON object: per-frame compute time (ms, file reading excluded) and the device
-motion of every frame.
+Two parameter sets:
+  --params paper    (default) the paper's 40 features (quality 0.01, min distance 8) and
+                    OpenCV's default LK parameters: window 21, 3 pyramid levels, 30 iterations,
+                    eps 0.01. The same feature budget as camscroll.
+  --params sample   lk_track.py's own: up to 500 corners (quality 0.3, min distance 7,
+                    block 7), window 15, 2 levels, 10 iterations, eps 0.03.
+
+Usage: lk_track.py CLIP.y4m [--params paper|sample] [--threads N]
+Prints one JSON object: per-frame compute time (ms, file reading excluded), the device motion
+of every frame, and the median number of tracks.
 """
 import argparse
 import json
@@ -20,12 +26,18 @@ import time
 import cv2
 import numpy as np
 
-LK_PARAMS = dict(
-    winSize=(15, 15),
-    maxLevel=2,
-    criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.03),
-)
-FEATURE_PARAMS = dict(maxCorners=500, qualityLevel=0.3, minDistance=7, blockSize=7)
+PARAMS = {
+    "paper": (
+        dict(winSize=(21, 21), maxLevel=3,
+             criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)),
+        dict(maxCorners=40, qualityLevel=0.01, minDistance=8, blockSize=3),
+    ),
+    "sample": (
+        dict(winSize=(15, 15), maxLevel=2,
+             criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 0.03)),
+        dict(maxCorners=500, qualityLevel=0.3, minDistance=7, blockSize=7),
+    ),
+}
 DETECT_INTERVAL = 5
 
 
@@ -48,35 +60,42 @@ def frames(path):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("clip")
+    ap.add_argument("--params", choices=sorted(PARAMS), default="paper")
     ap.add_argument("--threads", type=int, default=-1, help="cv2.setNumThreads (default: OpenCV's)")
     a = ap.parse_args()
+    lk_params, feature_params = PARAMS[a.params]
+    max_tracks = feature_params["maxCorners"]
     if a.threads >= 0:
         cv2.setNumThreads(a.threads)
     prev = None
     tracks = np.empty((0, 1, 2), np.float32)
-    times, motion = [], []
+    times, motion, counts = [], [], []
     for idx, img in enumerate(frames(a.clip)):
         t0 = time.perf_counter()
         v = (0.0, 0.0)
         if prev is not None and len(tracks) > 0:
-            p1, _st, _err = cv2.calcOpticalFlowPyrLK(prev, img, tracks, None, **LK_PARAMS)
-            p0r, _st, _err = cv2.calcOpticalFlowPyrLK(img, prev, p1, None, **LK_PARAMS)
+            p1, _st, _err = cv2.calcOpticalFlowPyrLK(prev, img, tracks, None, **lk_params)
+            p0r, _st, _err = cv2.calcOpticalFlowPyrLK(img, prev, p1, None, **lk_params)
             good = np.abs(tracks - p0r).reshape(-1, 2).max(-1) < 1
             if good.any():
                 m = np.median((p1 - tracks).reshape(-1, 2)[good], axis=0)
                 v = (-float(m[0]), -float(m[1]))
             tracks = p1[good].reshape(-1, 1, 2)
-        if idx % DETECT_INTERVAL == 0:
+        if idx % DETECT_INTERVAL == 0 and len(tracks) < max_tracks:
             mask = np.full_like(img, 255)
             for x, y in np.int32(tracks).reshape(-1, 2):
                 cv2.circle(mask, (int(x), int(y)), 5, 0, -1)
-            p = cv2.goodFeaturesToTrack(img, mask=mask, **FEATURE_PARAMS)
+            params = dict(feature_params, maxCorners=max_tracks - len(tracks))
+            p = cv2.goodFeaturesToTrack(img, mask=mask, **params)
             if p is not None:
                 tracks = np.concatenate([tracks, np.float32(p).reshape(-1, 1, 2)])
+        counts.append(len(tracks))
         prev = img
         times.append((time.perf_counter() - t0) * 1e3)
         motion.append(v)
-    json.dump({"opencv": cv2.__version__, "frame_ms": times, "motion": motion}, sys.stdout)
+    counts.sort()
+    json.dump({"opencv": cv2.__version__, "params": a.params, "frame_ms": times, "motion": motion,
+               "tracks": counts[len(counts) // 2]}, sys.stdout)
 
 
 if __name__ == "__main__":

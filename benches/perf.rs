@@ -6,13 +6,20 @@
 //! generated deterministically and cached in target/bench-cache/.
 
 use camscroll::config::{self, Overrides, Settings};
+use camscroll::daemon::Daemon;
 use camscroll::frame::{Frame, PixelFormat};
 use camscroll::source::y4m::Y4mSource;
 use camscroll::source::{FrameSource, Read};
 use camscroll::synth::{self, ClipSpec, GrayImage};
 use camscroll::tracker::Tracker;
+use serde_json::{Value, json};
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
 use std::time::Instant;
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt};
+use tokio_util::sync::CancellationToken;
 
 const FRAMES: usize = 200;
 
@@ -126,30 +133,365 @@ fn tracker_times(frames: &[Frame], sets: &[String], file: &Path) -> (f64, f64, V
     (percentile(&times, 0.5), percentile(&times, 0.99), motion)
 }
 
+/// Creates (once) the venv with the Python reference's requirements; returns its python.
+fn python_env() -> Option<PathBuf> {
+    let venv = root().join("target/bench-venv");
+    let python = venv.join("bin/python");
+    let stamp = venv.join("requirements.stamp");
+    let wanted = std::fs::read_to_string(root().join("bench/requirements.txt")).ok()?;
+    if std::fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
+        eprintln!(
+            "bench: creating {} (opencv-python-headless from PyPI)",
+            venv.display()
+        );
+        let ok = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(&venv)
+            .status()
+            .ok()?
+            .success()
+            && Command::new(&python)
+                .args(["-m", "pip", "install", "-q", "-r"])
+                .arg(root().join("bench/requirements.txt"))
+                .status()
+                .ok()?
+                .success();
+        if !ok {
+            eprintln!("bench: could not set up the Python reference; skipping it");
+            return None;
+        }
+        std::fs::write(&stamp, wanted).ok()?;
+    }
+    Some(python)
+}
+
+/// Runs bench/lk_track.py on `clip`: (median ms, p99 ms, motion, median track count).
+fn python_run(
+    python: &Path,
+    clip: &Path,
+    params: &str,
+) -> Option<(f64, f64, Vec<(f64, f64)>, u64)> {
+    let out = Command::new(python)
+        .arg(root().join("bench/lk_track.py"))
+        .arg(clip)
+        .args(["--params", params])
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        eprintln!(
+            "bench: lk_track.py failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        return None;
+    }
+    let v: Value = serde_json::from_slice(&out.stdout).ok()?;
+    let mut times: Vec<f64> = v["frame_ms"]
+        .as_array()?
+        .iter()
+        .filter_map(Value::as_f64)
+        .collect();
+    times.sort_by(f64::total_cmp);
+    let motion = v["motion"]
+        .as_array()?
+        .iter()
+        .map(|m| (m[0].as_f64().unwrap_or(0.0), m[1].as_f64().unwrap_or(0.0)))
+        .collect();
+    let tracks = v["tracks"].as_u64().unwrap_or(0);
+    Some((
+        percentile(&times, 0.5),
+        percentile(&times, 0.99),
+        motion,
+        tracks,
+    ))
+}
+
+/// Daemon-added latency (ms, p50 and p99): from the worker taking a frame to its `motion`
+/// line being read on each of `clients` subscribed sockets.
+fn latency(clip: &Path, clients: usize, seconds: f64) -> (f64, f64, usize) {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let dir = tempfile::tempdir().unwrap();
+        let o = Overrides {
+            replay: Some(clip.to_path_buf()),
+            socket: Some(dir.path().join("bench.sock")),
+            realtime: true,
+            looped: true,
+            ..Overrides::default()
+        };
+        let settings = config::from_str("", "bench", &o).unwrap();
+        let shutdown = CancellationToken::new();
+        let daemon = Daemon::start(settings, shutdown.clone()).await.unwrap();
+        let stats = daemon.stats().clone();
+        let sock = daemon.socket_path().to_path_buf();
+        let serving = tokio::spawn(daemon.serve());
+        let mut readers = Vec::new();
+        for _ in 0..clients {
+            let stream = tokio::net::UnixStream::connect(&sock).await.unwrap();
+            let (r, mut w) = stream.into_split();
+            w.write_all(b"{\"cmd\":\"subscribe\",\"streams\":[\"motion\"]}\n")
+                .await
+                .unwrap();
+            let stats = stats.clone();
+            readers.push(tokio::spawn(async move {
+                let _keep = w;
+                let mut lines = tokio::io::BufReader::new(r).lines();
+                let mut lat = Vec::new();
+                let end = tokio::time::Instant::now() + Duration::from_secs_f64(seconds);
+                while let Ok(Ok(Some(line))) = tokio::time::timeout_at(end, lines.next_line()).await
+                {
+                    let now = Instant::now();
+                    // {"type":"motion","seq":N,... : read N without a full parse.
+                    let seq = line
+                        .strip_prefix("{\"type\":\"motion\",\"seq\":")
+                        .and_then(|rest| rest.split(',').next())
+                        .and_then(|n| n.parse::<u64>().ok());
+                    if let Some(t) = seq.and_then(|s| stats.handoff_time(s)) {
+                        lat.push(now.duration_since(t).as_secs_f64() * 1e3);
+                    }
+                }
+                lat
+            }));
+        }
+        let mut all = Vec::new();
+        for r in readers {
+            all.extend(r.await.unwrap());
+        }
+        shutdown.cancel();
+        serving.await.unwrap().unwrap();
+        all.sort_by(f64::total_cmp);
+        (percentile(&all, 0.5), percentile(&all, 0.99), all.len())
+    })
+}
+
+fn proc_field(pid: u32, file: &str, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/{file}")).ok()?;
+    text.lines()
+        .find(|l| l.starts_with(key))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+/// utime + stime of a process, seconds.
+fn cpu_seconds(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+    let after = &stat[stat.rfind(')').unwrap() + 2..];
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks: u64 = f[11].parse::<u64>().unwrap() + f[12].parse::<u64>().unwrap();
+    ticks as f64 / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64
+}
+
+/// CPU share of one core and memory of the daemon replaying `clip` in real time.
+fn cpu_and_rss(clip: &Path, seconds: f64) -> (f64, u64, u64) {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cpu.sock");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_camscroll"))
+        .args(["run", "--realtime", "--loop", "--replay"])
+        .arg(clip)
+        .arg("--socket")
+        .arg(&sock)
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    std::thread::sleep(Duration::from_secs(2));
+    let (c0, t0) = (cpu_seconds(pid), Instant::now());
+    std::thread::sleep(Duration::from_secs_f64(seconds));
+    let (c1, t1) = (cpu_seconds(pid), Instant::now());
+    let rss = proc_field(pid, "status", "VmRSS:").unwrap_or(0);
+    let hwm = proc_field(pid, "status", "VmHWM:").unwrap_or(0);
+    unsafe { libc::kill(pid as i32, libc::SIGTERM) };
+    let _ = child.wait();
+    (
+        (c1 - c0) / t1.duration_since(t0).as_secs_f64() * 100.0,
+        rss,
+        hwm,
+    )
+}
+
+/// RSS (kB) of `camscroll replay --loop` after 1 000 and after 10 000 frames.
+fn rss_growth(clip: &Path) -> (u64, u64) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_camscroll"))
+        .args(["replay", "--loop"])
+        .arg(clip)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let mut frames = 0u64;
+    let (mut at_1k, mut at_10k) = (0, 0);
+    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+        if line.unwrap().starts_with("{\"type\":\"motion\"") {
+            frames += 1;
+            if frames == 1_000 {
+                at_1k = proc_field(pid, "status", "VmRSS:").unwrap_or(0);
+            }
+            if frames == 10_000 {
+                at_10k = proc_field(pid, "status", "VmRSS:").unwrap_or(0);
+                break;
+            }
+        }
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    (at_1k, at_10k)
+}
+
 fn main() {
-    // Extra settings for experiments: cargo bench --bench perf -- --set tracker.window=15
     let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    // Extra settings for experiments: cargo bench --bench perf -- --set tracker.window=21
     let extra: Vec<String> = args
         .windows(2)
         .filter(|w| w[0] == "--set")
         .map(|w| w[1].clone())
         .collect();
-    println!(
-        "| clip | estimator | median ms/frame | p99 ms/frame | module error | direction error (rad) |"
-    );
+    let cpu_secs = if quick { 10.0 } else { 60.0 };
+    let mut report = json!({});
+
+    println!("## Flow worker compute per frame (tracker.process, 3 passes over 200 frames)\n");
+    println!("| clip | estimator | median ms | p99 ms | module error | direction error (rad) |");
     println!("|---|---|---|---|---|---|");
+    let mut ours = std::collections::HashMap::new();
     for (w, h) in [(320, 240), (640, 480), (1280, 720)] {
         let (path, truth) = perf_clip(w, h);
         let frames = read_frames(&path);
-        for (name, agg) in [("median", "median"), ("mean", "mean")] {
+        for agg in ["median", "mean"] {
             let mut sets = vec![format!("tracker.aggregate={agg}")];
             sets.extend(extra.iter().cloned());
             let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
             let (m, d) = accuracy(&motion, &truth);
             println!(
-                "| {w}x{h} | {name} | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
+                "| {w}x{h} | {agg} | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
                 m * 100.0
             );
+            report["compute"][format!("{w}x{h}")][agg] =
+                json!({"p50_ms": p50, "p99_ms": p99, "module_error": m, "direction_error": d});
+            ours.insert((w, agg), (p50, m, d));
+        }
+        if w > 320 {
+            // What reduced-resolution tracking costs in accuracy: the same clip at full size.
+            let mut sets = vec!["tracker.max_width=0".to_string()];
+            sets.extend(extra.iter().cloned());
+            let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
+            let (m, d) = accuracy(&motion, &truth);
+            println!(
+                "| {w}x{h} | median, full resolution | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
+                m * 100.0
+            );
+            report["compute"][format!("{w}x{h}")]["median_full_resolution"] =
+                json!({"p50_ms": p50, "p99_ms": p99, "module_error": m, "direction_error": d});
         }
     }
+
+    if args.iter().any(|a| a == "--compute-only") {
+        return;
+    }
+    println!(
+        "\n## End to end: `camscroll replay CLIP > /dev/null` (the binary, JSON lines written)\n"
+    );
+    println!("| clip | frames/s |");
+    println!("|---|---|");
+    for (w, h) in [(320, 240), (640, 480), (1280, 720)] {
+        let (path, _) = perf_clip(w, h);
+        let t = Instant::now();
+        let status = Command::new(env!("CARGO_BIN_EXE_camscroll"))
+            .arg("replay")
+            .arg(&path)
+            .args(extra.iter().flat_map(|e| ["--set", e.as_str()]))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let fps = FRAMES as f64 / t.elapsed().as_secs_f64();
+        println!("| {w}x{h} | {fps:.0} |");
+        report["replay_fps"][format!("{w}x{h}")] = json!(fps);
+    }
+
+    println!(
+        "\n## Side by side with OpenCV-Python (bench/lk_track.py, lk_track style), same clips\n"
+    );
+    match python_env() {
+        Some(python) => {
+            println!(
+                "| clip | Python parameters | Python median ms | camscroll median ms | speed-up | Python module / direction error | camscroll module / direction error |"
+            );
+            println!("|---|---|---|---|---|---|---|");
+            for params in ["paper", "sample"] {
+                for (w, h) in [(320, 240), (640, 480)] {
+                    let (path, truth) = perf_clip(w, h);
+                    if let Some((p50, _p99, motion, tracks)) = python_run(&python, &path, params) {
+                        let (pm, pd) = accuracy(&motion, &truth);
+                        let (c50, cm, cd) = ours[&(w, "median")];
+                        println!(
+                            "| {w}x{h} | {params} ({tracks} tracks) | {p50:.3} | {c50:.3} | {:.1}x | {:.2} % / {pd:.4} | {:.2} % / {cd:.4} |",
+                            p50 / c50,
+                            pm * 100.0,
+                            cm * 100.0
+                        );
+                        report["python"][params][format!("{w}x{h}")] = json!({"p50_ms": p50, "speedup": p50 / c50, "module_error": pm, "direction_error": pd, "tracks": tracks});
+                    }
+                }
+            }
+        }
+        None => println!("(skipped: no Python reference)"),
+    }
+
+    println!(
+        "\n## Daemon-added latency: worker takes the frame -> `motion` line read by a client\n"
+    );
+    println!("| clients | p50 ms | p99 ms | samples |");
+    println!("|---|---|---|---|");
+    let (clip320, _) = perf_clip(320, 240);
+    for n in [1, 10, 100] {
+        let (p50, p99, count) = latency(&clip320, n, if quick { 2.0 } else { 5.0 });
+        println!("| {n} | {p50:.3} | {p99:.3} | {count} |");
+        report["latency"][n.to_string()] = json!({"p50_ms": p50, "p99_ms": p99, "samples": count});
+    }
+
+    println!("\n## The daemon replaying 640x480 in real time at 30 fps ({cpu_secs:.0} s)\n");
+    let (clip640, _) = perf_clip(640, 480);
+    let (cpu, rss, hwm) = cpu_and_rss(&clip640, cpu_secs);
+    println!("| CPU (% of one core) | RSS | peak RSS |");
+    println!("|---|---|---|");
+    println!(
+        "| {cpu:.2} % | {:.1} MB | {:.1} MB |",
+        rss as f64 / 1024.0,
+        hwm as f64 / 1024.0
+    );
+    report["realtime_640x480"] =
+        json!({"cpu_percent": cpu, "rss_kb": rss, "peak_rss_kb": hwm, "seconds": cpu_secs});
+
+    let (r1k, r10k) = rss_growth(&clip320);
+    println!("\n## Memory over time (`camscroll replay --loop`, 320x240)\n");
+    println!("| RSS after 1 000 frames | RSS after 10 000 frames | growth |");
+    println!("|---|---|---|");
+    println!("| {r1k} kB | {r10k} kB | {} kB |", r10k as i64 - r1k as i64);
+    report["rss_growth"] = json!({"after_1000_kb": r1k, "after_10000_kb": r10k});
+
+    let machine = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_default();
+    println!(
+        "\nMachine: {machine}, {} cores",
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(0)
+    );
+    report["machine"] = json!(machine);
+    let out = cache().join("perf.json");
+    std::fs::write(&out, serde_json::to_string_pretty(&report).unwrap()).unwrap();
+    println!("Figures also written to {}", out.display());
 }

@@ -101,122 +101,182 @@ pub async fn run(
     settings: Settings,
     shutdown: CancellationToken,
 ) -> Result<RunSummary, DaemonError> {
-    let socket_path = settings.socket_path()?.to_path_buf();
-    // The socket first: a second daemon must fail on it before it touches the camera.
-    let mut bound = BoundSocket::bind(&socket_path)?;
-    let listener = bound
-        .take_listener()
-        .expect("a fresh socket has its listener");
-    let spec = settings.source.clone();
-    let source = tokio::task::spawn_blocking(move || source::open(&spec))
-        .await
-        .map_err(|_| PipelineError::Panicked("open"))??;
-    let info = source.info().clone();
-    let started = Instant::now();
-    let (pipeline, mut rx) = Pipeline::start(source, &settings, shutdown.clone())?;
-    let stats = pipeline.stats().clone();
+    Daemon::start(settings, shutdown).await?.serve().await
+}
 
-    let hub = {
-        let stats = stats.clone();
-        let info = info.clone();
-        let view = settings_view(&settings);
-        Hub::new(
-            &hello(&info),
-            settings.client_queue,
-            settings.max_line,
-            Box::new(move |clients| {
-                let (state, seq, t, fps) = stats.live();
-                ServerMessage::Status(protocol::Status {
-                    state,
-                    seq,
-                    t,
-                    reason: None,
-                    snapshot: Some(protocol::Snapshot {
-                        source: info.clone(),
-                        fps,
-                        frames: stats.frames.load(Ordering::Relaxed),
-                        dropped: stats.dropped(),
-                        clients,
-                        uptime: started.elapsed().as_secs_f64(),
-                        settings: view.clone(),
-                    }),
-                })
-            }),
-        )
-    };
-    let server_cancel = CancellationToken::new();
-    let tasks = TaskTracker::new();
-    let server = tokio::spawn(crate::server::serve(
-        listener,
-        hub.clone(),
-        server_cancel.clone(),
-        tasks.clone(),
-    ));
-    tracing::info!(
-        socket = %socket_path.display(),
-        source = %info.path,
-        "camscroll {} listening ({}x{} {} at {} fps)",
-        env!("CARGO_PKG_VERSION"), info.width, info.height, info.pixel_format, info.fps
-    );
+/// A started daemon: socket bound and listening, source open, pipeline running.
+pub struct Daemon {
+    shutdown: CancellationToken,
+    bound: BoundSocket,
+    pipeline: Pipeline,
+    rx: tokio::sync::mpsc::Receiver<ServerMessage>,
+    stats: Arc<PipelineStats>,
+    hub: Arc<Hub>,
+    server_cancel: CancellationToken,
+    tasks: TaskTracker,
+    server: tokio::task::JoinHandle<()>,
+    started: Instant,
+}
 
-    let mut pipeline = Some(pipeline);
-    let mut failure = None;
-    loop {
-        let msg = tokio::select! {
-            _ = shutdown.cancelled() => break,
-            m = rx.recv() => m,
+impl Daemon {
+    /// Binds the socket, opens the source and starts the pipeline and the accept loop.
+    pub async fn start(
+        settings: Settings,
+        shutdown: CancellationToken,
+    ) -> Result<Daemon, DaemonError> {
+        let socket_path = settings.socket_path()?.to_path_buf();
+        // The socket first: a second daemon must fail on it before it touches the camera.
+        let mut bound = BoundSocket::bind(&socket_path)?;
+        let listener = bound
+            .take_listener()
+            .expect("a fresh socket has its listener");
+        let spec = settings.source.clone();
+        let source = tokio::task::spawn_blocking(move || source::open(&spec))
+            .await
+            .map_err(|_| PipelineError::Panicked("open"))??;
+        let info = source.info().clone();
+        let started = Instant::now();
+        let (pipeline, rx) = Pipeline::start(source, &settings, shutdown.clone())?;
+        let stats = pipeline.stats().clone();
+        let hub = {
+            let stats = stats.clone();
+            let info = info.clone();
+            let view = settings_view(&settings);
+            Hub::new(
+                &hello(&info),
+                settings.client_queue,
+                settings.max_line,
+                Box::new(move |clients| {
+                    let (state, seq, t, fps) = stats.live();
+                    ServerMessage::Status(protocol::Status {
+                        state,
+                        seq,
+                        t,
+                        reason: None,
+                        snapshot: Some(protocol::Snapshot {
+                            source: info.clone(),
+                            fps,
+                            frames: stats.frames.load(Ordering::Relaxed),
+                            dropped: stats.dropped(),
+                            clients,
+                            uptime: started.elapsed().as_secs_f64(),
+                            settings: view.clone(),
+                        }),
+                    })
+                }),
+            )
         };
-        match msg {
-            Some(ServerMessage::Error(e)) => {
-                tracing::error!(code = %e.code, "{}", e.message);
-                hub.publish_as(StreamKind::Status, &ServerMessage::Error(e));
-            }
-            Some(m) => hub.publish(&m),
-            None => {
-                // The pipeline ended: a file without --loop, or a failure.
-                let p = pipeline.take().expect("joined once");
-                match tokio::task::spawn_blocking(move || p.join()).await {
-                    Ok(Ok(())) => {
-                        tracing::info!("the source ended; serving until stopped");
-                        shutdown.cancelled().await;
-                    }
-                    Ok(Err(e)) => failure = Some(e),
-                    Err(_) => failure = Some(PipelineError::Panicked("flow")),
-                }
-                break;
-            }
-        }
+        let server_cancel = CancellationToken::new();
+        let tasks = TaskTracker::new();
+        let server = tokio::spawn(crate::server::serve(
+            listener,
+            hub.clone(),
+            server_cancel.clone(),
+            tasks.clone(),
+        ));
+        tracing::info!(
+            socket = %socket_path.display(),
+            source = %info.path,
+            "camscroll {} listening ({}x{} {} at {} fps)",
+            env!("CARGO_PKG_VERSION"), info.width, info.height, info.pixel_format, info.fps
+        );
+        Ok(Daemon {
+            shutdown,
+            bound,
+            pipeline,
+            rx,
+            stats,
+            hub,
+            server_cancel,
+            tasks,
+            server,
+            started,
+        })
     }
 
-    // Ordered shutdown: pipeline, clients, tasks, socket file.
-    if let Some(p) = pipeline.take() {
-        p.stop();
-        match tokio::task::spawn_blocking(move || p.join()).await {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => failure = failure.or(Some(e)),
-            Err(_) => failure = failure.or(Some(PipelineError::Panicked("flow"))),
+    /// The pipeline's live figures.
+    pub fn stats(&self) -> &Arc<PipelineStats> {
+        &self.stats
+    }
+
+    /// The socket the daemon serves.
+    pub fn socket_path(&self) -> &std::path::Path {
+        self.bound.path()
+    }
+
+    /// Streams messages to clients until shutdown (or a source failure), then shuts down in
+    /// order: pipeline, clients, tasks, socket file.
+    pub async fn serve(self) -> Result<RunSummary, DaemonError> {
+        let Daemon {
+            shutdown,
+            bound,
+            pipeline,
+            mut rx,
+            stats,
+            hub,
+            server_cancel,
+            tasks,
+            server,
+            started,
+        } = self;
+        let mut pipeline = Some(pipeline);
+        let mut failure = None;
+        loop {
+            let msg = tokio::select! {
+                _ = shutdown.cancelled() => break,
+                m = rx.recv() => m,
+            };
+            match msg {
+                Some(ServerMessage::Error(e)) => {
+                    tracing::error!(code = %e.code, "{}", e.message);
+                    hub.publish_as(StreamKind::Status, &ServerMessage::Error(e));
+                }
+                Some(m) => hub.publish(&m),
+                None => {
+                    // The pipeline ended: a file without --loop, or a failure.
+                    let p = pipeline.take().expect("joined once");
+                    match tokio::task::spawn_blocking(move || p.join()).await {
+                        Ok(Ok(())) => {
+                            tracing::info!("the source ended; serving until stopped");
+                            shutdown.cancelled().await;
+                        }
+                        Ok(Err(e)) => failure = Some(e),
+                        Err(_) => failure = Some(PipelineError::Panicked("flow")),
+                    }
+                    break;
+                }
+            }
         }
-    }
-    server_cancel.cancel();
-    tasks.close();
-    if tokio::time::timeout(CLIENT_DRAIN, tasks.wait())
-        .await
-        .is_err()
-    {
-        tracing::warn!("some clients did not take their goodbye in time");
-    }
-    let _ = server.await;
-    drop(bound);
-    let summary = RunSummary::from_stats(&stats, started);
-    tracing::info!(
-        frames = summary.frames,
-        scrolls = summary.scrolls,
-        dropped = summary.dropped,
-        "stopped"
-    );
-    match failure {
-        Some(e) => Err(e.into()),
-        None => Ok(summary),
+
+        if let Some(p) = pipeline.take() {
+            p.stop();
+            match tokio::task::spawn_blocking(move || p.join()).await {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => failure = failure.or(Some(e)),
+                Err(_) => failure = failure.or(Some(PipelineError::Panicked("flow"))),
+            }
+        }
+        server_cancel.cancel();
+        tasks.close();
+        if tokio::time::timeout(CLIENT_DRAIN, tasks.wait())
+            .await
+            .is_err()
+        {
+            tracing::warn!("some clients did not take their goodbye in time");
+        }
+        let _ = server.await;
+        drop(bound);
+        let summary = RunSummary::from_stats(&stats, started);
+        tracing::info!(
+            frames = summary.frames,
+            scrolls = summary.scrolls,
+            dropped = summary.dropped,
+            "stopped"
+        );
+        match failure {
+            Some(e) => Err(e.into()),
+            None => Ok(summary),
+        }
     }
 }
 

@@ -48,7 +48,12 @@ pub struct PipelineStats {
     pub capture: Arc<CaptureStats>,
     slot: Arc<FrameSlot>,
     live: Mutex<Live>,
+    /// When the worker took each of the last frames (seq, instant), for latency measurement.
+    handoffs: Mutex<std::collections::VecDeque<(u64, Instant)>>,
 }
+
+/// Frames whose hand-off instant is remembered.
+const HANDOFF_LOG: usize = 512;
 
 #[derive(Debug, Clone, Copy)]
 struct Live {
@@ -86,6 +91,20 @@ impl PipelineStats {
             l.window_start = Some(now);
             l.window_frames = 0;
         }
+    }
+
+    /// When the worker took frame `seq` from the capture thread (the last 512 frames only).
+    pub fn handoff_time(&self, seq: u64) -> Option<Instant> {
+        let log = self.handoffs.lock().unwrap_or_else(|e| e.into_inner());
+        log.iter().rev().find(|(s, _)| *s == seq).map(|(_, t)| *t)
+    }
+
+    fn note_handoff(&self, seq: u64) {
+        let mut log = self.handoffs.lock().unwrap_or_else(|e| e.into_inner());
+        if log.len() == HANDOFF_LOG {
+            log.pop_front();
+        }
+        log.push_back((seq, Instant::now()));
     }
 
     fn set_state(&self, state: State) {
@@ -130,6 +149,7 @@ impl Pipeline {
                 window_start: None,
                 window_frames: 0,
             }),
+            handoffs: Mutex::new(std::collections::VecDeque::with_capacity(HANDOFF_LOG)),
         });
         let (tx, rx) = mpsc::channel(EVENT_QUEUE);
         let worker = {
@@ -246,7 +266,10 @@ fn worker_loop(
     let send = |msg: ServerMessage| tx.blocking_send(msg).is_ok();
     loop {
         let frame = match slot.next(Duration::from_millis(100)) {
-            Next::Frame(f) => f,
+            Next::Frame(f) => {
+                stats.note_handoff(f.seq);
+                f
+            }
             Next::Timeout => {
                 if cancel.is_cancelled() {
                     return Ok(());

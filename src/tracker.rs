@@ -14,6 +14,9 @@ use opencv::core::{
 use opencv::prelude::MatTraitConst;
 use opencv::{imgproc, video};
 
+/// Pyramid levels of the backward (consistency) pass, which starts at the answer.
+const BACKWARD_LEVELS: u32 = 0;
+
 /// Tracker settings (validated by the config module).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerParams {
@@ -54,7 +57,7 @@ impl Default for TrackerParams {
     fn default() -> Self {
         TrackerParams {
             features: 40,
-            window: 15,
+            window: 13,
             pyramid_levels: 3,
             quality: 0.01,
             min_distance: 8.0,
@@ -452,7 +455,7 @@ impl Tracker {
                 video::OPTFLOW_USE_INITIAL_FLOW,
                 // Seeded at the answer, a consistent feature needs no coarse levels; an
                 // inconsistent one fails to converge and is rejected, as it should be.
-                self.params.pyramid_levels.min(1),
+                self.params.pyramid_levels.min(BACKWARD_LEVELS),
             );
             self.back_pts = back;
             self.back_status = back_status;

@@ -367,3 +367,47 @@ fn the_replay_command_prints_json_lines_and_a_summary() {
     assert_eq!(msgs.len(), in_process.len());
     assert_eq!(msgs[1..], in_process[1..]);
 }
+
+/// A sudden start at speed (from rest to 20 px/frame, then a turn) at 320x240: the pyramid
+/// must catch what the constant-velocity prediction cannot.
+#[test]
+fn fast_sudden_motion_is_followed() {
+    use camscroll::synth::{self, ClipSpec, GrayImage};
+    let dir = tempfile::tempdir().unwrap();
+    let photo = GrayImage::load_pgm(&fixture("photos/coffee.pgm"))
+        .unwrap()
+        .mirror_tiled(1200, 900);
+    let spec = ClipSpec {
+        width: 320,
+        height: 240,
+        zoom: 1.0,
+        path: synth::path_with_legs((40.0, 40.0), 20.0, &[(12, 0), (0, 12), (-12, 0)], 3),
+        blur_samples: 4,
+        exposure: 0.5,
+        noise_sigma: 2.0,
+        seed: 99,
+        fps: 30.0,
+    };
+    let clip = dir.path().join("fast.y4m");
+    let truth = synth::write_clip(&photo, &spec, PixelFormat::Gray, &clip).unwrap();
+    let msgs = replay_messages(&replay_settings(&clip, &[]));
+    let motion = motions(&msgs);
+    let mut checked = 0;
+    for k in steady_frames(&truth) {
+        let (tx, ty) = truth[k];
+        if tx == 0.0 && ty == 0.0 {
+            continue;
+        }
+        let m = motion[k];
+        assert_eq!(m["state"], "tracking", "frame {k}: {m}");
+        let (vx, vy) = (f(m, "vx"), f(m, "vy"));
+        let module_err = (vx.hypot(vy) - 20.0).abs() / 20.0;
+        assert!(module_err < 0.02, "frame {k}: ({vx}, {vy}) vs ({tx}, {ty})");
+        assert!(
+            angle_diff(vy.atan2(vx), ty.atan2(tx)) < 0.01,
+            "frame {k}: ({vx}, {vy})"
+        );
+        checked += 1;
+    }
+    assert!(checked >= 30, "{checked}");
+}
