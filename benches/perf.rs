@@ -165,12 +165,16 @@ fn python_env() -> Option<PathBuf> {
     Some(python)
 }
 
-/// Runs bench/lk_track.py on `clip`: (median ms, p99 ms, motion, median track count).
-fn python_run(
-    python: &Path,
-    clip: &Path,
-    params: &str,
-) -> Option<(f64, f64, Vec<(f64, f64)>, u64)> {
+/// What one run of the Python reference measured.
+struct PythonRun {
+    p50_ms: f64,
+    motion: Vec<(f64, f64)>,
+    /// Median number of tracks.
+    tracks: u64,
+}
+
+/// Runs bench/lk_track.py on `clip` with one of its parameter sets.
+fn python_run(python: &Path, clip: &Path, params: &str) -> Option<PythonRun> {
     let out = Command::new(python)
         .arg(root().join("bench/lk_track.py"))
         .arg(clip)
@@ -196,13 +200,11 @@ fn python_run(
         .iter()
         .map(|m| (m[0].as_f64().unwrap_or(0.0), m[1].as_f64().unwrap_or(0.0)))
         .collect();
-    let tracks = v["tracks"].as_u64().unwrap_or(0);
-    Some((
-        percentile(&times, 0.5),
-        percentile(&times, 0.99),
+    Some(PythonRun {
+        p50_ms: percentile(&times, 0.5),
         motion,
-        tracks,
-    ))
+        tracks: v["tracks"].as_u64().unwrap_or(0),
+    })
 }
 
 /// Daemon-added latency (ms, p50 and p99): from the worker taking a frame to its `motion`
@@ -355,7 +357,7 @@ fn main() {
     let cpu_secs = if quick { 10.0 } else { 60.0 };
     let mut report = json!({});
 
-    println!("## Flow worker compute per frame (tracker.process, 3 passes over 200 frames)\n");
+    println!("### Flow worker compute per frame (tracker.process, 3 passes over 200 frames)\n");
     println!("| clip | estimator | median ms | p99 ms | module error | direction error (rad) |");
     println!("|---|---|---|---|---|---|");
     let mut ours = std::collections::HashMap::new();
@@ -427,7 +429,12 @@ fn main() {
             for params in ["paper", "sample"] {
                 for (w, h) in [(320, 240), (640, 480)] {
                     let (path, truth) = perf_clip(w, h);
-                    if let Some((p50, _p99, motion, tracks)) = python_run(&python, &path, params) {
+                    if let Some(PythonRun {
+                        p50_ms: p50,
+                        motion,
+                        tracks,
+                    }) = python_run(&python, &path, params)
+                    {
                         let (pm, pd) = accuracy(&motion, &truth);
                         let (c50, cm, cd) = ours[&(w, "median")];
                         println!(
@@ -456,7 +463,7 @@ fn main() {
         report["latency"][n.to_string()] = json!({"p50_ms": p50, "p99_ms": p99, "samples": count});
     }
 
-    println!("\n## The daemon replaying 640x480 in real time at 30 fps ({cpu_secs:.0} s)\n");
+    println!("\n### The daemon replaying 640x480 in real time at 30 fps ({cpu_secs:.0} s)\n");
     let (clip640, _) = perf_clip(640, 480);
     let (cpu, rss, hwm) = cpu_and_rss(&clip640, cpu_secs);
     println!("| CPU (% of one core) | RSS | peak RSS |");
@@ -470,7 +477,7 @@ fn main() {
         json!({"cpu_percent": cpu, "rss_kb": rss, "peak_rss_kb": hwm, "seconds": cpu_secs});
 
     let (r1k, r10k) = rss_growth(&clip320);
-    println!("\n## Memory over time (`camscroll replay --loop`, 320x240)\n");
+    println!("\n### Memory over time (`camscroll replay --loop`, 320x240)\n");
     println!("| RSS after 1 000 frames | RSS after 10 000 frames | growth |");
     println!("|---|---|---|");
     println!("| {r1k} kB | {r10k} kB | {} kB |", r10k as i64 - r1k as i64);

@@ -455,7 +455,7 @@ impl Tracker {
                 video::OPTFLOW_USE_INITIAL_FLOW,
                 // Seeded at the answer, a consistent feature needs no coarse levels; an
                 // inconsistent one fails to converge and is rejected, as it should be.
-                self.params.pyramid_levels.min(BACKWARD_LEVELS),
+                BACKWARD_LEVELS,
             );
             self.back_pts = back;
             self.back_status = back_status;
