@@ -396,7 +396,7 @@ fn main() {
         return;
     }
     println!(
-        "\n## End to end: `camscroll replay CLIP > /dev/null` (the binary, JSON lines written)\n"
+        "\n### End to end: `camscroll replay CLIP > /dev/null` (the binary, JSON lines written)\n"
     );
     println!("| clip | frames/s |");
     println!("|---|---|");
@@ -418,7 +418,7 @@ fn main() {
     }
 
     println!(
-        "\n## Side by side with OpenCV-Python (bench/lk_track.py, lk_track style), same clips\n"
+        "\n### Side by side with OpenCV-Python (bench/lk_track.py, lk_track style), same clips\n"
     );
     match python_env() {
         Some(python) => {
@@ -452,7 +452,7 @@ fn main() {
     }
 
     println!(
-        "\n## Daemon-added latency: worker takes the frame -> `motion` line read by a client\n"
+        "\n### Daemon-added latency: worker takes the frame -> `motion` line read by a client\n"
     );
     println!("| clients | p50 ms | p99 ms | samples |");
     println!("|---|---|---|---|");
