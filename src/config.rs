@@ -115,10 +115,12 @@ pub struct TrackerSection {
     pub redetect_below: f64,
     pub min_tracked: u32,
     pub inlier_radius: f64,
+    pub inlier_relative: f64,
     pub min_inlier_ratio: f64,
     pub threads: u32,
     pub max_width: u32,
     pub detect_level: u32,
+    pub spread_grid: u32,
 }
 
 impl Default for TrackerSection {
@@ -138,10 +140,12 @@ impl Default for TrackerSection {
             redetect_below: d.redetect_below,
             min_tracked: d.rules.min_tracked as u32,
             inlier_radius: f64::from(d.rules.inlier_radius),
+            inlier_relative: f64::from(d.rules.inlier_relative),
             min_inlier_ratio: f64::from(d.rules.min_inlier_ratio),
             threads: d.threads,
             max_width: d.max_width,
             detect_level: d.detect_level,
+            spread_grid: d.spread_grid,
         }
     }
 }
@@ -394,6 +398,7 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
         f64::from(t.features),
     )?;
     range("tracker.inlier_radius", t.inlier_radius, 1e-3, 100.0)?;
+    range("tracker.inlier_relative", t.inlier_relative, 0.0, 1.0)?;
     range("tracker.min_inlier_ratio", t.min_inlier_ratio, 0.0, 1.0)?;
     range("tracker.threads", f64::from(t.threads), 0.0, 64.0)?;
     if t.max_width != 0 && t.max_width < 64 {
@@ -405,6 +410,7 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
             ),
         ));
     }
+    range("tracker.spread_grid", f64::from(t.spread_grid), 0.0, 16.0)?;
     range(
         "tracker.detect_level",
         f64::from(t.detect_level),
@@ -426,11 +432,13 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
         rules: QualityRules {
             min_tracked: t.min_tracked as usize,
             inlier_radius: t.inlier_radius as f32,
+            inlier_relative: t.inlier_relative as f32,
             min_inlier_ratio: t.min_inlier_ratio as f32,
         },
         threads: t.threads,
         max_width: t.max_width,
         detect_level: t.detect_level,
+        spread_grid: t.spread_grid,
     };
 
     let s = &file.scroll;
@@ -607,10 +615,12 @@ mod tests {
             "redetect_below",
             "min_tracked",
             "inlier_radius",
+            "inlier_relative",
             "min_inlier_ratio",
             "threads",
             "max_width",
             "detect_level",
+            "spread_grid",
             "scale_x",
             "scale_y",
             "threshold_x",

@@ -14,6 +14,11 @@ pub enum Aggregate {
     Mean,
     /// Per-axis median of the features that pass the forward-backward check.
     Median,
+    /// The largest group of forward-backward-checked features that move alike (every member
+    /// within `inlier_radius` of one of them), then the per-axis median of that group. With
+    /// parallax (a near floor, objects before a wall) the features of one surface agree with
+    /// each other and the rest spread out; the median of all of them lands between surfaces.
+    Consensus,
 }
 
 impl Aggregate {
@@ -21,6 +26,7 @@ impl Aggregate {
         match self {
             Aggregate::Mean => "mean",
             Aggregate::Median => "median",
+            Aggregate::Consensus => "consensus",
         }
     }
 }
@@ -46,11 +52,21 @@ pub struct FeatureVector {
 pub struct QualityRules {
     /// Fewer good features than this: `lost`.
     pub min_tracked: usize,
-    /// A feature within this distance (pixels) of the aggregate counts as an inlier.
+    /// A feature within this distance (pixels) of the aggregate counts as an inlier...
     pub inlier_radius: f32,
+    /// ...or within this fraction of the aggregate's length, if that is larger (parallax
+    /// separates surfaces by a ratio of their speeds, not by a fixed distance).
+    pub inlier_relative: f32,
     /// Fewer inliers than this fraction of the good features: `lost` (the vectors disagree, as
     /// on noise or a blank wall).
     pub min_inlier_ratio: f32,
+}
+
+impl QualityRules {
+    /// The inlier radius around a motion of length `len`.
+    pub fn radius(&self, len: f64) -> f64 {
+        f64::from(self.inlier_radius).max(f64::from(self.inlier_relative) * len)
+    }
 }
 
 /// The verdict for one frame.
@@ -105,10 +121,32 @@ pub fn aggregate(
             let my = median(scratch);
             (mx, my)
         }
+        Aggregate::Consensus => {
+            let near = |a: &FeatureVector, b: &FeatureVector| {
+                let r = rules.radius(f64::from(a.dx).hypot(f64::from(a.dy)));
+                f64::from(a.dx - b.dx).hypot(f64::from(a.dy - b.dy)) <= r
+            };
+            // The feature with the most neighbours; the first one on ties (deterministic).
+            let mut best: Option<(&FeatureVector, usize)> = None;
+            for a in good() {
+                let n = good().filter(|b| near(a, b)).count();
+                if best.is_none_or(|(_, m)| n > m) {
+                    best = Some((a, n));
+                }
+            }
+            let centre = best.expect("tracked > 0").0;
+            scratch.clear();
+            scratch.extend(good().filter(|b| near(centre, b)).map(|f| f64::from(f.dx)));
+            let mx = median(scratch);
+            scratch.clear();
+            scratch.extend(good().filter(|b| near(centre, b)).map(|f| f64::from(f.dy)));
+            let my = median(scratch);
+            (mx, my)
+        }
     };
     scratch.clear();
     scratch.extend(good().map(|f| (f64::from(f.dx) - mx).hypot(f64::from(f.dy) - my)));
-    let radius = f64::from(rules.inlier_radius);
+    let radius = rules.radius(mx.hypot(my));
     let inliers = scratch.iter().filter(|d| **d <= radius).count();
     let spread = median(scratch);
     let reliable = tracked >= rules.min_tracked
@@ -147,6 +185,7 @@ mod tests {
     const RULES: QualityRules = QualityRules {
         min_tracked: 3,
         inlier_radius: 0.5,
+        inlier_relative: 0.0,
         min_inlier_ratio: 0.5,
     };
 
@@ -186,6 +225,25 @@ mod tests {
         // The mean is dragged away by the same outliers: the paper's weakness.
         let mean = aggregate(&fs, Aggregate::Mean, &RULES, &mut Vec::new());
         assert!((mean.mx - 2.0).abs() > 1.0);
+    }
+
+    #[test]
+    fn consensus_finds_the_largest_coherent_group() {
+        // A wall (12 features at 1.0 px) and a near floor whose features spread from 1.2 to
+        // 2.6 px (16 of them): the median of all lands on the floor; the consensus on the wall.
+        let mut fs: Vec<_> = (0..12)
+            .map(|i| v(1.0 + 0.01 * (i % 3) as f32, 0.0))
+            .collect();
+        fs.extend((0..16).map(|i| v(1.2 + 0.09 * i as f32, 0.0)));
+        let rules = QualityRules {
+            min_inlier_ratio: 0.3,
+            ..RULES
+        };
+        let c = aggregate(&fs, Aggregate::Consensus, &rules, &mut Vec::new());
+        assert!((c.mx - 1.01).abs() < 0.02, "{c:?}");
+        assert!(c.reliable);
+        let m = aggregate(&fs, Aggregate::Median, &rules, &mut Vec::new());
+        assert!(m.mx > 1.2, "{m:?}");
     }
 
     #[test]

@@ -51,6 +51,9 @@ pub struct TrackerParams {
     /// Pyramid level on which features are selected (0 = full resolution); corners found on a
     /// coarser level are as good to track and cost a quarter per level.
     pub detect_level: u32,
+    /// Features are spread over a `spread_grid` x `spread_grid` grid of cells (0 or 1: the
+    /// strongest corners wherever they are).
+    pub spread_grid: u32,
 }
 
 impl Default for TrackerParams {
@@ -70,11 +73,13 @@ impl Default for TrackerParams {
             rules: QualityRules {
                 min_tracked: 8,
                 inlier_radius: 0.5,
+                inlier_relative: 0.0,
                 min_inlier_ratio: 0.5,
             },
             threads: 1,
             max_width: 320,
             detect_level: 1,
+            spread_grid: 0,
         }
     }
 }
@@ -162,6 +167,9 @@ pub struct Tracker {
     scale: f64,
     /// The last reliable image motion (tracking pixels), for the forward pass's prediction.
     last_motion: Option<(f32, f32)>,
+    /// Feature candidates and the spread grid's cells, reused.
+    candidates: Vector<Point2f>,
+    cells: Vec<Vec<Point2f>>,
     prev_pyr: Vector<Mat>,
     cur_pyr: Vector<Mat>,
     prev_pts: Vector<Point2f>,
@@ -198,6 +206,8 @@ impl Tracker {
             down: Vec::new(),
             scale: 1.0,
             last_motion: None,
+            candidates: Vector::new(),
+            cells: Vec::new(),
             prev_pyr: Vector::new(),
             cur_pyr: Vector::new(),
             criteria,
@@ -247,10 +257,18 @@ impl Tracker {
     fn detect(&mut self, level: usize) -> Result<(), TrackerError> {
         let image = self.cur_pyr.get(2 * level).map_err(cv("pyramid level"))?;
         let factor = (1u32 << level) as f32;
+        let grid = self.params.spread_grid as usize;
+        // With a spread grid, ask for more candidates and keep the best of each cell in turn,
+        // so that features cover the whole view instead of its most textured surface.
+        let candidates = if grid > 1 {
+            self.params.features * 3
+        } else {
+            self.params.features
+        };
         imgproc::good_features_to_track(
             &image,
-            &mut self.prev_pts,
-            self.params.features as i32,
+            &mut self.candidates,
+            candidates as i32,
             self.params.quality,
             self.params.min_distance / f64::from(factor),
             &opencv::core::no_array(),
@@ -259,12 +277,38 @@ impl Tracker {
             0.04,
         )
         .map_err(cv("goodFeaturesToTrack"))?;
-        if level > 0 {
-            for i in 0..self.prev_pts.len() {
-                let p = self.prev_pts.get(i).map_err(cv("points"))?;
-                self.prev_pts
-                    .set(i, Point2f::new(p.x * factor, p.y * factor))
-                    .map_err(cv("points"))?;
+        self.prev_pts.clear();
+        if grid > 1 {
+            // Corners come strongest first: deal them into cells, then take round-robin.
+            let (w, h) = (image.cols().max(1) as f32, image.rows().max(1) as f32);
+            self.cells.resize_with(grid * grid, Vec::new);
+            for cell in &mut self.cells {
+                cell.clear();
+            }
+            for p in self.candidates.iter() {
+                let cx = ((p.x / w * grid as f32) as usize).min(grid - 1);
+                let cy = ((p.y / h * grid as f32) as usize).min(grid - 1);
+                self.cells[cy * grid + cx].push(p);
+            }
+            let mut round = 0;
+            while self.prev_pts.len() < self.params.features {
+                let mut any = false;
+                for cell in &self.cells {
+                    if let Some(p) = cell.get(round) {
+                        any = true;
+                        if self.prev_pts.len() < self.params.features {
+                            self.prev_pts.push(Point2f::new(p.x * factor, p.y * factor));
+                        }
+                    }
+                }
+                if !any {
+                    break;
+                }
+                round += 1;
+            }
+        } else {
+            for p in self.candidates.iter() {
+                self.prev_pts.push(Point2f::new(p.x * factor, p.y * factor));
             }
         }
         Ok(())
@@ -436,7 +480,7 @@ impl Tracker {
         self.next_pts = next;
         self.status = status;
         forward?;
-        let check_fb = self.params.aggregate == Aggregate::Median;
+        let check_fb = self.params.aggregate != Aggregate::Mean;
         if check_fb {
             // Start the backward pass where a consistent feature must end: its start point.
             let mut back = std::mem::take(&mut self.back_pts);

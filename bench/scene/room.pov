@@ -1,0 +1,65 @@
+// camscroll accuracy benchmark: the paper's experiment (Davanzo et al. 2008, section 4.1).
+// A cube and a sphere (diffuse colours) on a floor before a background wall, photographic
+// textures on wall and floor, the camera translating on a closed rectangle, always looking
+// perpendicular to the plane of its path (pure translation).
+//
+// Rendered by bench/render.sh as an animation: frame_number 0..99 gives the camera position.
+// Declared on the command line (Declare=...): Speed (units per frame), Leg (frames per side).
+#version 3.7;
+global_settings { assumed_gamma 1.0 }
+
+#ifndef (Speed) #declare Speed = 0.0433; #end
+#ifndef (Leg) #declare Leg = 25; #end
+#declare WallZ = 6;
+
+// The rectangle: right, down, left, up, Leg frames each, back to the start.
+#declare N = frame_number;
+#declare Side = int(N / Leg);
+#declare T = N - Side * Leg;
+#declare D = Leg * Speed;
+#switch (Side)
+  #case (0) #declare CX = T * Speed;     #declare CY = 0;              #break
+  #case (1) #declare CX = D;             #declare CY = -T * Speed;     #break
+  #case (2) #declare CX = D - T * Speed; #declare CY = -D;             #break
+  #else     #declare CX = 0;             #declare CY = -D + T * Speed; #break
+#end
+
+camera {
+  perspective
+  location <CX, CY, 0>
+  direction z
+  right x * image_width / image_height
+  up y
+  angle 60
+}
+
+light_source { <3, 5, -4> color rgb 1.0 }
+light_source { <-4, 3, -2> color rgb 0.45 shadowless }
+
+// Background wall: CC0 brick photograph (CC0Textures Bricks25, via scikit-image).
+plane {
+  z, WallZ
+  pigment { image_map { pgm "brick.pgm" interpolate 2 } scale 2.4 translate <-1.3, -1.7, 0> }
+  finish { ambient 0.25 diffuse 0.75 }
+}
+
+// Floor: CC0 gravel photograph (CC0Textures Gravel04, via scikit-image).
+plane {
+  y, -1.3
+  pigment { image_map { pgm "gravel.pgm" interpolate 2 } scale 1.6 rotate x * 90 }
+  finish { ambient 0.25 diffuse 0.75 }
+}
+
+// Near objects in plain diffuse colours, as in the paper.
+box {
+  <-0.45, -0.45, -0.45>, <0.45, 0.45, 0.45>
+  rotate y * 35
+  translate <-0.9, -0.85, 3.0>
+  pigment { color rgb <0.75, 0.15, 0.1> }
+  finish { ambient 0.2 diffuse 0.8 }
+}
+sphere {
+  <1.35, -0.7, 3.9>, 0.6
+  pigment { color rgb <0.15, 0.3, 0.8> }
+  finish { ambient 0.2 diffuse 0.8 }
+}
