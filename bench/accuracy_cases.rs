@@ -128,42 +128,57 @@ pub fn render_scene(cache: &Path, width: u32, height: u32, frames: usize) -> Vec
     files.iter().map(|(_, p)| read_ppm_luma(p).2).collect()
 }
 
-/// Resizes a luma plane to `dw` x `dh` by area averaging (each output pixel is the mean of the
-/// source area it covers, fractional pixels weighted): a smaller sensor seeing the same view.
+/// Resizes a luma plane to `dw` x `dh` as a smaller sensor seeing the same view would: an
+/// anti-aliasing Gaussian (sigma 0.5 source pixels per unit of the scale factor), then bilinear
+/// sampling at the output pixel centres. Unlike fractional box averaging, this responds the
+/// same way whatever the sub-pixel phase of the content, so motion stays smooth.
 pub fn resize_area(src: &[u8], w: u32, h: u32, dw: u32, dh: u32) -> Vec<u8> {
-    let (sx, sy) = (f64::from(w) / f64::from(dw), f64::from(h) / f64::from(dh));
-    // Per output column: (source index, weight) pairs; the same for rows.
-    let spans = |n: u32, scale: f64, limit: u32| -> Vec<Vec<(usize, f64)>> {
-        (0..n)
-            .map(|o| {
-                let (a, b) = (f64::from(o) * scale, f64::from(o + 1) * scale);
-                let mut v = Vec::new();
-                let mut i = a.floor() as u32;
-                while f64::from(i) < b && i < limit {
-                    let lo = f64::from(i).max(a);
-                    let hi = f64::from(i + 1).min(b);
-                    if hi > lo {
-                        v.push((i as usize, hi - lo));
-                    }
-                    i += 1;
-                }
-                v
-            })
-            .collect()
+    let (wu, hu) = (w as usize, h as usize);
+    let scale = f64::from(w) / f64::from(dw);
+    let sigma = 0.5 * scale;
+    let radius = (3.0 * sigma).ceil() as isize;
+    let kernel: Vec<f64> = (-radius..=radius)
+        .map(|k| (-(k * k) as f64 / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let norm: f64 = kernel.iter().sum();
+    let blur = |get: &dyn Fn(isize) -> f64, n: usize, i: usize| -> f64 {
+        let mut acc = 0.0;
+        for (t, kv) in kernel.iter().enumerate() {
+            let j = (i as isize + t as isize - radius).clamp(0, n as isize - 1);
+            acc += kv * get(j);
+        }
+        acc / norm
     };
-    let cols = spans(dw, sx, w);
-    let rows = spans(dh, sy, h);
+    let mut tmp = vec![0.0; wu * hu];
+    for y in 0..hu {
+        for x in 0..wu {
+            tmp[y * wu + x] = blur(&|j| f64::from(src[y * wu + j as usize]), wu, x);
+        }
+    }
+    let mut smooth = vec![0.0; wu * hu];
+    for y in 0..hu {
+        for x in 0..wu {
+            smooth[y * wu + x] = blur(&|j| tmp[j as usize * wu + x], hu, y);
+        }
+    }
+    let sample = |x: f64, y: f64| {
+        let x = x.clamp(0.0, (wu - 1) as f64);
+        let y = y.clamp(0.0, (hu - 1) as f64);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(wu - 1), (y0 + 1).min(hu - 1));
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let p = |xx: usize, yy: usize| smooth[yy * wu + xx];
+        let top = p(x0, y0) + (p(x1, y0) - p(x0, y0)) * fx;
+        let bottom = p(x0, y1) + (p(x1, y1) - p(x0, y1)) * fx;
+        top + (bottom - top) * fy
+    };
+    let sy = f64::from(h) / f64::from(dh);
     let mut out = Vec::with_capacity(dw as usize * dh as usize);
-    for r in &rows {
-        for c in &cols {
-            let (mut acc, mut wsum) = (0.0, 0.0);
-            for &(y, wy) in r {
-                for &(x, wx) in c {
-                    acc += f64::from(src[y * w as usize + x]) * wx * wy;
-                    wsum += wx * wy;
-                }
-            }
-            out.push((acc / wsum).round().clamp(0.0, 255.0) as u8);
+    for oy in 0..dh {
+        for ox in 0..dw {
+            let x = (f64::from(ox) + 0.5) * scale - 0.5;
+            let y = (f64::from(oy) + 0.5) * sy - 0.5;
+            out.push(sample(x, y).round().clamp(0.0, 255.0) as u8);
         }
     }
     out

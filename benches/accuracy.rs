@@ -22,10 +22,21 @@ const RESOLUTIONS: [(f64, u32, u32); 5] = [
 ];
 const SPEEDS: [usize; 5] = [1, 2, 3, 4, 5];
 const FRAMES: usize = 100;
-const ESTIMATORS: [(&str, &str); 2] = [
-    ("median", "median (camscroll default)"),
+const ESTIMATORS: [(&str, &str); 3] = [
+    ("consensus", "consensus (camscroll default)"),
+    ("median", "median"),
     ("mean", "mean (the paper)"),
 ];
+
+/// Settings for one estimator. The paper's mean is run as the paper ran it: every feature
+/// found again is averaged, with no consistency rule that could declare the frame lost.
+fn estimator_sets(agg: &str) -> Vec<String> {
+    let mut sets = vec![format!("tracker.aggregate={agg}")];
+    if agg == "mean" {
+        sets.push("tracker.min_inlier_ratio=0".into());
+    }
+    sets
+}
 /// The paper's published figures (section 4.1): per resolution, module 5-7 % and direction
 /// 0.02-0.03 rad; module rising about linearly with s.
 const PAPER_MODULE: &str = "5-7 %";
@@ -52,7 +63,7 @@ fn main() {
     let run = |clip: &Path, truth: &[(f64, f64)], case: String, rows: &mut Vec<Row>| {
         let mut measured = Vec::new();
         for (agg, _) in ESTIMATORS {
-            let m = measure(clip, &[format!("tracker.aggregate={agg}")]);
+            let m = measure(clip, &estimator_sets(agg));
             rows.push(Row {
                 case: case.clone(),
                 estimator: agg,
@@ -129,7 +140,7 @@ fn main() {
     let uniform: Vec<_> = ESTIMATORS
         .iter()
         .map(|(agg, _)| {
-            let m = measure(&clip, &[format!("tracker.aggregate={agg}")]);
+            let m = measure(&clip, &estimator_sets(agg));
             let false_motion = m.motion.iter().map(|v| v.0.hypot(v.1)).sum::<f64>() / m.motion.len() as f64;
             json!({"estimator": agg, "frames": m.motion.len(), "lost": m.lost.len(), "scrolls": m.scrolls.len(), "false_motion": false_motion})
         })
@@ -172,26 +183,36 @@ fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
     let mut md = String::new();
     let pct = |v: f64| format!("{:.2} %", v * 100.0);
     md.push_str("### The rendered scene, by resolution (s = 1)\n\n");
-    md.push_str("| r | size | paper module | paper direction | median: module | median: direction | mean: module | mean: direction | steps used / left out |\n|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| r | size | paper (mean): module | paper (mean): direction | consensus (default): module | direction | median: module | direction | mean here: module | direction | steps used / left out |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (r, w, h) in RESOLUTIONS {
         let case = format!("scene r={r}");
-        let (a, b) = (find(rows, &case, "median"), find(rows, &case, "mean"));
+        let (a, m, b) = (
+            find(rows, &case, "consensus"),
+            find(rows, &case, "median"),
+            find(rows, &case, "mean"),
+        );
         md.push_str(&format!(
-            "| {r} | {w}x{h} | {PAPER_MODULE} | {PAPER_DIRECTION} | {} | {:.4} | {} | {:.4} | {} / {} |\n",
-            pct(a.module), a.direction, pct(b.module), b.direction, a.steps_used, a.steps_left_out
+            "| {r} | {w}x{h} | {PAPER_MODULE} | {PAPER_DIRECTION} | {} | {:.4} | {} | {:.4} | {} | {:.4} | {} / {} |\n",
+            pct(a.module), a.direction, pct(m.module), m.direction, pct(b.module), b.direction, a.steps_used, a.steps_left_out
         ));
     }
     md.push_str("\n### The rendered scene, by speed (r = 1, 320x240)\n\n");
-    md.push_str("| s | frames | median: module | median: direction | median: abs error (px) | mean: module | mean: direction | steps used / left out |\n|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| s | frames | consensus (default): module | direction | abs error (px/frame) | median: module | direction | mean here: module | direction | steps used / left out |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for s in SPEEDS {
         let case = format!("scene s={s}");
-        let (a, b) = (find(rows, &case, "median"), find(rows, &case, "mean"));
+        let (a, m, b) = (
+            find(rows, &case, "consensus"),
+            find(rows, &case, "median"),
+            find(rows, &case, "mean"),
+        );
         md.push_str(&format!(
-            "| {s} | {} | {} | {:.4} | {:.4} | {} | {:.4} | {} / {} |\n",
+            "| {s} | {} | {} | {:.4} | {:.4} | {} | {:.4} | {} | {:.4} | {} / {} |\n",
             FRAMES.div_ceil(s),
             pct(a.module),
             a.direction,
             a.abs_error,
+            pct(m.module),
+            m.direction,
             pct(b.module),
             b.direction,
             a.steps_used,
@@ -281,7 +302,7 @@ fn plot_trajectories(path: &Path, series: &[(&str, Vec<(f64, f64)>)]) {
         .y_desc("up (px)")
         .draw()
         .unwrap();
-    let colours = [BLACK, BLUE, RED];
+    let colours = [BLACK, BLUE, GREEN, RED];
     for ((name, s), colour) in series.iter().zip(colours) {
         chart
             .draw_series(LineSeries::new(
@@ -333,7 +354,7 @@ fn plot_sweep(path: &Path, rows: &[Row], prefix: &str, xlabel: &str, xs: &[f64])
             .build_cartesian_2d(xs[0] - 0.2..xs[xs.len() - 1] + 0.2, 0.0..ymax)
             .unwrap();
         chart.configure_mesh().x_desc(xlabel).draw().unwrap();
-        for (((_, label), v), colour) in ESTIMATORS.iter().zip(&values).zip([BLUE, RED]) {
+        for (((_, label), v), colour) in ESTIMATORS.iter().zip(&values).zip([BLUE, GREEN, RED]) {
             chart
                 .draw_series(
                     LineSeries::new(v.iter().copied(), colour.stroke_width(2)).point_size(4),

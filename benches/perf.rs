@@ -364,7 +364,7 @@ fn main() {
     for (w, h) in [(320, 240), (640, 480), (1280, 720)] {
         let (path, truth) = perf_clip(w, h);
         let frames = read_frames(&path);
-        for agg in ["median", "mean"] {
+        for agg in ["consensus", "mean"] {
             let mut sets = vec![format!("tracker.aggregate={agg}")];
             sets.extend(extra.iter().cloned());
             let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
@@ -384,10 +384,10 @@ fn main() {
             let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
             let (m, d) = accuracy(&motion, &truth);
             println!(
-                "| {w}x{h} | median, full resolution | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
+                "| {w}x{h} | consensus, full resolution | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
                 m * 100.0
             );
-            report["compute"][format!("{w}x{h}")]["median_full_resolution"] =
+            report["compute"][format!("{w}x{h}")]["consensus_full_resolution"] =
                 json!({"p50_ms": p50, "p99_ms": p99, "module_error": m, "direction_error": d});
         }
     }
@@ -436,7 +436,7 @@ fn main() {
                     }) = python_run(&python, &path, params)
                     {
                         let (pm, pd) = accuracy(&motion, &truth);
-                        let (c50, cm, cd) = ours[&(w, "median")];
+                        let (c50, cm, cd) = ours[&(w, "consensus")];
                         println!(
                             "| {w}x{h} | {params} ({tracks} tracks) | {p50:.3} | {c50:.3} | {:.1}x | {:.2} % / {pd:.4} | {:.2} % / {cd:.4} |",
                             p50 / c50,

@@ -575,7 +575,7 @@ mod tests {
     fn defaults_are_the_papers_and_ours() {
         let s = parse("", &[]).unwrap();
         assert_eq!(s.tracker.features, 40);
-        assert_eq!(s.tracker.aggregate, Aggregate::Median);
+        assert_eq!(s.tracker.aggregate, Aggregate::Consensus);
         assert_eq!(s.scroll, ScrollParams::default());
         match s.source {
             SourceSpec::Device(d) => assert_eq!(d.path, PathBuf::from("/dev/video0")),

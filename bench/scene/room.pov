@@ -23,6 +23,8 @@ global_settings { assumed_gamma 1.0 }
   #case (2) #declare CX = D - T * Speed; #declare CY = -D;             #break
   #else     #declare CX = 0;             #declare CY = -D + T * Speed; #break
 #end
+// The rectangle's top edge is 0.5 above the origin, so that the camera stays above the floor.
+#declare CY = CY + 0.5;
 
 camera {
   perspective
@@ -36,17 +38,18 @@ camera {
 light_source { <3, 5, -4> color rgb 1.0 }
 light_source { <-4, 3, -2> color rgb 0.45 shadowless }
 
-// Background wall: CC0 brick photograph (CC0Textures Bricks25, via scikit-image).
+// Background wall: a CC0 photograph (chelsea, by Stefan van der Walt, via scikit-image), one
+// print covering the visible wall, so that it has texture at every resolution of the sweep.
 plane {
   z, WallZ
-  pigment { image_map { pgm "brick.pgm" interpolate 2 } scale 2.4 translate <-1.3, -1.7, 0> }
+  pigment { image_map { pgm "chelsea.pgm" interpolate 2 once } scale <10.5, 7.0, 1> translate <-4.7, -3.54, 0> }
   finish { ambient 0.25 diffuse 0.75 }
 }
 
 // Floor: CC0 gravel photograph (CC0Textures Gravel04, via scikit-image).
 plane {
-  y, -1.3
-  pigment { image_map { pgm "gravel.pgm" interpolate 2 } scale 1.6 rotate x * 90 }
+  y, -1.25
+  pigment { image_map { pgm "gravel.pgm" interpolate 2 } scale 3.0 rotate x * 90 }
   finish { ambient 0.25 diffuse 0.75 }
 }
 
@@ -54,12 +57,12 @@ plane {
 box {
   <-0.45, -0.45, -0.45>, <0.45, 0.45, 0.45>
   rotate y * 35
-  translate <-0.9, -0.85, 3.0>
+  translate <-0.9, -0.8, 3.5>
   pigment { color rgb <0.75, 0.15, 0.1> }
   finish { ambient 0.2 diffuse 0.8 }
 }
 sphere {
-  <1.35, -0.7, 3.9>, 0.6
+  <1.5, -0.65, 4.4>, 0.6
   pigment { color rgb <0.15, 0.3, 0.8> }
   finish { ambient 0.2 diffuse 0.8 }
 }
