@@ -94,6 +94,20 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i]
 }
 
+/// Mean absolute vector error |v - truth| (px/frame) on the steady moving frames.
+fn vector_error(motion: &[(f64, f64)], truth: &[(f64, f64)]) -> f64 {
+    let (mut n, mut e) = (0.0, 0.0);
+    for k in 1..truth.len() {
+        let (tx, ty) = truth[k];
+        if truth[k] != truth[k - 1] || (tx == 0.0 && ty == 0.0) {
+            continue;
+        }
+        n += 1.0;
+        e += (motion[k].0 - tx).hypot(motion[k].1 - ty);
+    }
+    e / n
+}
+
 /// Mean relative module error and direction error (rad) on the steady moving frames.
 fn accuracy(motion: &[(f64, f64)], truth: &[(f64, f64)]) -> (f64, f64) {
     let (mut n, mut m, mut d) = (0.0, 0.0, 0.0);
@@ -370,12 +384,12 @@ fn main() {
             let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
             let (m, d) = accuracy(&motion, &truth);
             println!(
-                "| {w}x{h} | {agg} | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
+                "| {w}x{h} | {agg} | {p50:.3} | {p99:.3} | {:.2} % | {d:.5} |",
                 m * 100.0
             );
             report["compute"][format!("{w}x{h}")][agg] =
                 json!({"p50_ms": p50, "p99_ms": p99, "module_error": m, "direction_error": d});
-            ours.insert((w, agg), (p50, m, d));
+            ours.insert((w, agg), (p50, m, d, vector_error(&motion, &truth)));
         }
         if w > 320 {
             // What reduced-resolution tracking costs in accuracy: the same clip at full size.
@@ -423,7 +437,7 @@ fn main() {
     match python_env() {
         Some(python) => {
             println!(
-                "| clip | Python parameters | Python median ms | camscroll median ms | speed-up | Python module / direction error | camscroll module / direction error |"
+                "| clip | Python parameters | Python median ms | camscroll median ms | speed-up | Python error: vector (px/frame) / module / direction (rad) | camscroll error: vector / module / direction |"
             );
             println!("|---|---|---|---|---|---|---|");
             for params in ["paper", "sample"] {
@@ -436,14 +450,15 @@ fn main() {
                     }) = python_run(&python, &path, params)
                     {
                         let (pm, pd) = accuracy(&motion, &truth);
-                        let (c50, cm, cd) = ours[&(w, "consensus")];
+                        let (c50, cm, cd, ce) = ours[&(w, "consensus")];
+                        let pe = vector_error(&motion, &truth);
                         println!(
-                            "| {w}x{h} | {params} ({tracks} tracks) | {p50:.3} | {c50:.3} | {:.1}x | {:.2} % / {pd:.4} | {:.2} % / {cd:.4} |",
+                            "| {w}x{h} | {params} ({tracks} tracks) | {p50:.3} | {c50:.3} | {:.1}x | {pe:.4} / {:.2} % / {pd:.5} | {ce:.4} / {:.2} % / {cd:.5} |",
                             p50 / c50,
                             pm * 100.0,
                             cm * 100.0
                         );
-                        report["python"][params][format!("{w}x{h}")] = json!({"p50_ms": p50, "speedup": p50 / c50, "module_error": pm, "direction_error": pd, "tracks": tracks});
+                        report["python"][params][format!("{w}x{h}")] = json!({"p50_ms": p50, "speedup": p50 / c50, "vector_error": pe, "module_error": pm, "direction_error": pd, "tracks": tracks, "camscroll_vector_error": ce});
                     }
                 }
             }

@@ -141,7 +141,20 @@ pub fn aggregate(
             scratch.clear();
             scratch.extend(good().filter(|b| near(centre, b)).map(|f| f64::from(f.dy)));
             let my = median(scratch);
-            (mx, my)
+            // Re-centre once: the group around its own median, not around one noisy member.
+            let r = rules.radius(mx.hypot(my));
+            let close =
+                |f: &&FeatureVector| (f64::from(f.dx) - mx).hypot(f64::from(f.dy) - my) <= r;
+            scratch.clear();
+            scratch.extend(good().filter(close).map(|f| f64::from(f.dx)));
+            if scratch.is_empty() {
+                (mx, my)
+            } else {
+                let rx = median(scratch);
+                scratch.clear();
+                scratch.extend(good().filter(close).map(|f| f64::from(f.dy)));
+                (rx, median(scratch))
+            }
         }
     };
     scratch.clear();

@@ -119,7 +119,7 @@ pub struct Scroll {
 ///
 /// State change: `{"type":"status","state":"lost","seq":40,"t":1.333,"reason":"too few trackable features"}`
 ///
-/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"clients":2,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"median","features":40}}`
+/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"clients":2,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Status {
     pub state: State,
@@ -314,7 +314,7 @@ mod tests {
             r#"{"type":"motion","seq":12,"t":0.4,"vx":2.5,"vy":0.0,"tracked":38,"quality":0.95,"spread":0.02,"state":"tracking"}"#,
             r#"{"type":"scroll","seq":12,"t":0.4,"dx":2.5,"dy":0.0}"#,
             r#"{"type":"status","state":"lost","seq":40,"t":1.333,"reason":"too few trackable features"}"#,
-            r#"{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"clients":2,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"median","features":40}}"#,
+            r#"{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"clients":2,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}"#,
             r#"{"type":"ack","cmd":"subscribe","streams":["scroll","status"]}"#,
             r#"{"type":"error","code":"invalid_json","message":"line 1: expected value at line 1 column 1"}"#,
         ];

@@ -58,7 +58,7 @@ fn the_robust_estimator_beats_the_papers_mean() {
     let mean = steady_errors(
         &replay_messages(&replay_settings(
             &fixture("rectangle.y4m"),
-            &["tracker.aggregate=mean"],
+            &["tracker.aggregate=mean", "tracker.min_inlier_ratio=0"],
         )),
         &truth,
     );
