@@ -157,6 +157,28 @@ impl LostReason {
     }
 }
 
+/// Builds the LK pyramid (images and derivatives per level) of `image` into `pyramid`;
+/// returns the number of levels built.
+fn build_pyramid(
+    image: &impl opencv::core::ToInputArray,
+    pyramid: &mut Vector<Mat>,
+    win: Size,
+    levels: i32,
+) -> Result<i32, TrackerError> {
+    video::build_optical_flow_pyramid(
+        image,
+        pyramid,
+        win,
+        levels,
+        true,
+        opencv::core::BORDER_REFLECT_101,
+        opencv::core::BORDER_CONSTANT,
+        // Never alias the source: the frame buffer is recycled once process() returns.
+        false,
+    )
+    .map_err(cv("buildOpticalFlowPyramid"))
+}
+
 /// KLT tracker state: pyramids, points and scratch buffers, all reused across frames.
 pub struct Tracker {
     params: TrackerParams,
@@ -368,31 +390,12 @@ impl Tracker {
             (m.cols() as u32, m.rows() as u32)
         };
         let win = self.win();
+        let levels = self.params.pyramid_levels as i32;
         let built = if halvings == 0 {
-            video::build_optical_flow_pyramid(
-                &image,
-                &mut self.cur_pyr,
-                win,
-                self.params.pyramid_levels as i32,
-                true,
-                opencv::core::BORDER_REFLECT_101,
-                opencv::core::BORDER_CONSTANT,
-                // Never alias the frame buffer: it is recycled once this call returns.
-                false,
-            )
+            build_pyramid(&image, &mut self.cur_pyr, win, levels)?
         } else {
-            video::build_optical_flow_pyramid(
-                &self.down[halvings - 1],
-                &mut self.cur_pyr,
-                win,
-                self.params.pyramid_levels as i32,
-                true,
-                opencv::core::BORDER_REFLECT_101,
-                opencv::core::BORDER_CONSTANT,
-                false,
-            )
-        }
-        .map_err(cv("buildOpticalFlowPyramid"))?;
+            build_pyramid(&self.down[halvings - 1], &mut self.cur_pyr, win, levels)?
+        };
         let detect_level = (self.params.detect_level as usize).min(built.max(0) as usize);
 
         let requested = self.params.features;
