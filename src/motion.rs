@@ -45,6 +45,9 @@ pub struct FeatureVector {
     pub fb_error: Option<f32>,
     /// Found again in the next frame (LK status), and, when checked, consistent forward-backward.
     pub good: bool,
+    /// How well the feature's window constrains its motion (the smaller eigenvalue of its
+    /// gradient matrix); the consensus estimator weighs features by it. 1 when unknown.
+    pub weight: f32,
 }
 
 /// Thresholds that decide whether a frame's estimate is trustworthy.
@@ -91,7 +94,7 @@ pub fn aggregate(
     features: &[FeatureVector],
     method: Aggregate,
     rules: &QualityRules,
-    scratch: &mut Vec<f64>,
+    scratch: &mut Scratch,
 ) -> FrameMotion {
     let good = || features.iter().filter(|f| f.good);
     let tracked = good().count();
@@ -113,12 +116,13 @@ pub fn aggregate(
             (sx / tracked as f64, sy / tracked as f64)
         }
         Aggregate::Median => {
-            scratch.clear();
-            scratch.extend(good().map(|f| f64::from(f.dx)));
-            let mx = median(scratch);
-            scratch.clear();
-            scratch.extend(good().map(|f| f64::from(f.dy)));
-            let my = median(scratch);
+            let values = &mut scratch.values;
+            values.clear();
+            values.extend(good().map(|f| f64::from(f.dx)));
+            let mx = median(values);
+            values.clear();
+            values.extend(good().map(|f| f64::from(f.dy)));
+            let my = median(values);
             (mx, my)
         }
         Aggregate::Consensus => {
@@ -135,33 +139,25 @@ pub fn aggregate(
                 }
             }
             let centre = best.expect("tracked > 0").0;
-            scratch.clear();
-            scratch.extend(good().filter(|b| near(centre, b)).map(|f| f64::from(f.dx)));
-            let mx = median(scratch);
-            scratch.clear();
-            scratch.extend(good().filter(|b| near(centre, b)).map(|f| f64::from(f.dy)));
-            let my = median(scratch);
+            let pairs = &mut scratch.pairs;
+            let (mx, my) = weighted_median_2d(good().filter(|b| near(centre, b)), pairs);
             // Re-centre once: the group around its own median, not around one noisy member.
             let r = rules.radius(mx.hypot(my));
             let close =
                 |f: &&FeatureVector| (f64::from(f.dx) - mx).hypot(f64::from(f.dy) - my) <= r;
-            scratch.clear();
-            scratch.extend(good().filter(close).map(|f| f64::from(f.dx)));
-            if scratch.is_empty() {
-                (mx, my)
+            if good().any(|f| close(&f)) {
+                weighted_median_2d(good().filter(close), pairs)
             } else {
-                let rx = median(scratch);
-                scratch.clear();
-                scratch.extend(good().filter(close).map(|f| f64::from(f.dy)));
-                (rx, median(scratch))
+                (mx, my)
             }
         }
     };
-    scratch.clear();
-    scratch.extend(good().map(|f| (f64::from(f.dx) - mx).hypot(f64::from(f.dy) - my)));
+    let values = &mut scratch.values;
+    values.clear();
+    values.extend(good().map(|f| (f64::from(f.dx) - mx).hypot(f64::from(f.dy) - my)));
     let radius = rules.radius(mx.hypot(my));
-    let inliers = scratch.iter().filter(|d| **d <= radius).count();
-    let spread = median(scratch);
+    let inliers = values.iter().filter(|d| **d <= radius).count();
+    let spread = median(values);
     let reliable = tracked >= rules.min_tracked
         && inliers as f64 >= f64::from(rules.min_inlier_ratio) * tracked as f64;
     FrameMotion {
@@ -172,6 +168,44 @@ pub fn aggregate(
         spread,
         reliable,
     }
+}
+
+/// Buffers reused between calls of [`aggregate`], so that no allocation happens per frame.
+#[derive(Debug, Default)]
+pub struct Scratch {
+    values: Vec<f64>,
+    pairs: Vec<(f64, f64)>,
+}
+
+/// Per-axis median of the features' vectors, each weighted by its `weight`.
+fn weighted_median_2d<'a>(
+    features: impl Iterator<Item = &'a FeatureVector> + Clone,
+    v: &mut Vec<(f64, f64)>,
+) -> (f64, f64) {
+    let mut axis = |pick: fn(&FeatureVector) -> f32| {
+        v.clear();
+        v.extend(
+            features
+                .clone()
+                .map(|f| (f64::from(pick(f)), f64::from(f.weight).max(1e-12))),
+        );
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let total: f64 = v.iter().map(|p| p.1).sum();
+        let mut acc = 0.0;
+        for (i, (x, w)) in v.iter().enumerate() {
+            acc += w;
+            if acc >= total / 2.0 {
+                // Exactly half: the midpoint with the next value, as the plain median does.
+                if (acc - total / 2.0).abs() < 1e-12 * total && i + 1 < v.len() {
+                    return (x + v[i + 1].0) / 2.0;
+                }
+                return *x;
+            }
+        }
+        v.last().map_or(0.0, |p| p.0)
+    };
+    let x = axis(|f| f.dx);
+    (x, axis(|f| f.dy))
 }
 
 /// Median of `values` (reordered in place); the mean of the two middle values for an even count.
@@ -210,6 +244,7 @@ mod tests {
             dy,
             fb_error: None,
             good: true,
+            weight: 1.0,
         }
     }
 
@@ -220,7 +255,7 @@ mod tests {
             good: false,
             ..v(100.0, 100.0)
         });
-        let m = aggregate(&fs, Aggregate::Mean, &RULES, &mut Vec::new());
+        let m = aggregate(&fs, Aggregate::Mean, &RULES, &mut Scratch::default());
         assert_eq!(m.mx, 3.0);
         assert_eq!(m.my, 1.0);
         assert_eq!(m.tracked, 3);
@@ -230,13 +265,13 @@ mod tests {
     fn median_ignores_a_minority_of_outliers() {
         let mut fs: Vec<_> = (0..7).map(|i| v(2.0 + 0.01 * i as f32, -1.0)).collect();
         fs.extend([v(40.0, 40.0), v(-30.0, 10.0), v(15.0, -9.0)]);
-        let m = aggregate(&fs, Aggregate::Median, &RULES, &mut Vec::new());
+        let m = aggregate(&fs, Aggregate::Median, &RULES, &mut Scratch::default());
         assert!((m.mx - 2.035).abs() < 1e-6, "{m:?}");
         assert_eq!(m.my, -1.0);
         assert_eq!(m.inliers, 7);
         assert!(m.reliable);
         // The mean is dragged away by the same outliers: the paper's weakness.
-        let mean = aggregate(&fs, Aggregate::Mean, &RULES, &mut Vec::new());
+        let mean = aggregate(&fs, Aggregate::Mean, &RULES, &mut Scratch::default());
         assert!((mean.mx - 2.0).abs() > 1.0);
     }
 
@@ -252,11 +287,31 @@ mod tests {
             min_inlier_ratio: 0.3,
             ..RULES
         };
-        let c = aggregate(&fs, Aggregate::Consensus, &rules, &mut Vec::new());
+        let c = aggregate(&fs, Aggregate::Consensus, &rules, &mut Scratch::default());
         assert!((c.mx - 1.01).abs() < 0.02, "{c:?}");
         assert!(c.reliable);
-        let m = aggregate(&fs, Aggregate::Median, &rules, &mut Vec::new());
+        let m = aggregate(&fs, Aggregate::Median, &rules, &mut Scratch::default());
         assert!(m.mx > 1.2, "{m:?}");
+    }
+
+    #[test]
+    fn consensus_weighs_features_by_how_well_they_are_constrained() {
+        // Five agreeing features: three weak ones at 1.04, two strong ones at 1.00.
+        let mut fs: Vec<_> = (0..3)
+            .map(|_| FeatureVector {
+                weight: 0.1,
+                ..v(1.04, 0.0)
+            })
+            .collect();
+        fs.extend((0..2).map(|_| FeatureVector {
+            weight: 10.0,
+            ..v(1.0, 0.0)
+        }));
+        let c = aggregate(&fs, Aggregate::Consensus, &RULES, &mut Scratch::default());
+        assert!((c.mx - 1.0).abs() < 1e-6, "{c:?}");
+        // Unweighted, the median is a weak feature's value.
+        let m = aggregate(&fs, Aggregate::Median, &RULES, &mut Scratch::default());
+        assert!((m.mx - 1.04).abs() < 1e-6, "{m:?}");
     }
 
     #[test]
@@ -264,7 +319,7 @@ mod tests {
         let fs: Vec<_> = (0..10)
             .map(|i| v((i as f32 * 2.3) % 5.0 - 2.5, (i as f32 * 1.7) % 4.0 - 2.0))
             .collect();
-        let m = aggregate(&fs, Aggregate::Median, &RULES, &mut Vec::new());
+        let m = aggregate(&fs, Aggregate::Median, &RULES, &mut Scratch::default());
         assert!(!m.reliable, "{m:?}");
         assert!(m.spread > 0.5);
     }
@@ -275,10 +330,10 @@ mod tests {
             &[v(1.0, 1.0), v(1.0, 1.0)],
             Aggregate::Median,
             &RULES,
-            &mut Vec::new(),
+            &mut Scratch::default(),
         );
         assert!(!m.reliable);
-        let none = aggregate(&[], Aggregate::Median, &RULES, &mut Vec::new());
+        let none = aggregate(&[], Aggregate::Median, &RULES, &mut Scratch::default());
         assert_eq!(
             (none.mx, none.my, none.tracked, none.reliable),
             (0.0, 0.0, 0, false)

@@ -68,7 +68,7 @@ impl Default for TrackerParams {
             epsilon: 0.03,
             min_eigen: 1e-3,
             aggregate: Aggregate::Consensus,
-            fb_threshold: 0.5,
+            fb_threshold: 0.1,
             redetect_below: 0.75,
             rules: QualityRules {
                 min_tracked: 8,
@@ -200,8 +200,9 @@ pub struct Tracker {
     status: Vector<u8>,
     back_status: Vector<u8>,
     err: Vector<f32>,
+    back_err: Vector<f32>,
     vectors: Vec<FeatureVector>,
-    scratch: Vec<f64>,
+    scratch: motion::Scratch,
     criteria: TermCriteria,
 }
 
@@ -221,8 +222,9 @@ impl Tracker {
             status: Vector::with_capacity(params.features),
             back_status: Vector::with_capacity(params.features),
             err: Vector::with_capacity(params.features),
+            back_err: Vector::with_capacity(params.features),
             vectors: Vec::with_capacity(params.features),
-            scratch: Vec::with_capacity(params.features),
+            scratch: motion::Scratch::default(),
             params,
             size: None,
             down: Vec::new(),
@@ -470,6 +472,14 @@ impl Tracker {
         for p in self.prev_pts.iter() {
             next.push(Point2f::new(p.x + px, p.y + py));
         }
+        // The consensus weighs features by their minimum eigenvalue, which LK reports instead
+        // of its patch error on request.
+        let weigh = self.params.aggregate == Aggregate::Consensus;
+        let eigen_flag = if weigh {
+            video::OPTFLOW_LK_GET_MIN_EIGENVALS
+        } else {
+            0
+        };
         let forward = self.lk(
             &self.prev_pyr,
             &self.cur_pyr,
@@ -477,7 +487,7 @@ impl Tracker {
             &mut next,
             &mut status,
             &mut err,
-            video::OPTFLOW_USE_INITIAL_FLOW,
+            video::OPTFLOW_USE_INITIAL_FLOW | eigen_flag,
             self.params.pyramid_levels,
         );
         self.next_pts = next;
@@ -492,13 +502,14 @@ impl Tracker {
                 back.push(p);
             }
             let mut back_status = std::mem::take(&mut self.back_status);
+            let mut back_err = std::mem::take(&mut self.back_err);
             let backward = self.lk(
                 &self.cur_pyr,
                 &self.prev_pyr,
                 &self.next_pts,
                 &mut back,
                 &mut back_status,
-                &mut err,
+                &mut back_err,
                 video::OPTFLOW_USE_INITIAL_FLOW,
                 // Seeded at the answer, a consistent feature needs no coarse levels; an
                 // inconsistent one fails to converge and is rejected, as it should be.
@@ -506,6 +517,7 @@ impl Tracker {
             );
             self.back_pts = back;
             self.back_status = back_status;
+            self.back_err = back_err;
             backward?;
         }
         self.err = err;
@@ -528,6 +540,11 @@ impl Tracker {
                 dy: q.y - p.y,
                 fb_error,
                 good: good && q.x.is_finite() && q.y.is_finite(),
+                weight: if weigh {
+                    self.err.get(i).map_err(cv("min eigenvalues"))?
+                } else {
+                    1.0
+                },
             });
         }
         Ok(motion::aggregate(
