@@ -94,10 +94,16 @@ pub fn read_ppm_luma(path: &Path) -> (u32, u32, Vec<u8>) {
     (w, h, luma)
 }
 
-/// Renders the scene at `width` x `height` (`frames` frames) into `cache`, once; returns the
-/// luma frames.
-pub fn render_scene(cache: &Path, width: u32, height: u32, frames: usize) -> Vec<Vec<u8>> {
-    let dir = cache.join(format!("scene-{width}x{height}-{frames}"));
+/// Renders the scene (variant 0: the benchmark; 1: the check scene) at `width` x `height`
+/// (`frames` frames) into `cache`, once; returns the luma frames.
+pub fn render_scene(
+    cache: &Path,
+    width: u32,
+    height: u32,
+    frames: usize,
+    variant: u32,
+) -> Vec<Vec<u8>> {
+    let dir = cache.join(format!("scene{variant}-{width}x{height}-{frames}"));
     let done = dir.join("done");
     if !done.exists() {
         let _ = std::fs::remove_dir_all(&dir);
@@ -105,6 +111,7 @@ pub fn render_scene(cache: &Path, width: u32, height: u32, frames: usize) -> Vec
             .args([width.to_string(), height.to_string()])
             .arg(&dir)
             .arg(frames.to_string())
+            .arg(variant.to_string())
             .status()
             .expect("bench/render.sh runs");
         assert!(status.success(), "rendering the scene failed");

@@ -2,7 +2,8 @@
 //! `cargo bench --bench accuracy` (README, "Accuracy benchmark"). Renders the POV-Ray scene at
 //! the paper's five resolutions (cached in target/bench-cache/), runs every estimator through
 //! the production pipeline, and writes accuracy.{md,json} and fig2/3/4.png into
-//! target/bench-cache/accuracy/results/. Needs the Debian packages povray and fonts-dejavu-core.
+//! target/bench-cache/accuracy/results/ (or docs/bench/ with `-- --publish`). Needs the Debian
+//! packages povray and fonts-dejavu-core.
 
 #[path = "../bench/accuracy_cases.rs"]
 mod cases;
@@ -21,6 +22,13 @@ const RESOLUTIONS: [(f64, u32, u32); 5] = [
     (4.0, 80, 60),
 ];
 const SPEEDS: [usize; 5] = [1, 2, 3, 4, 5];
+/// The check scene's cases: (r, s, width, height).
+const CHECK_CASES: [(f64, usize, u32, u32); 4] = [
+    (1.0, 1, 320, 240),
+    (2.0, 1, 160, 120),
+    (4.0, 1, 80, 60),
+    (1.0, 5, 320, 240),
+];
 const FRAMES: usize = 100;
 const ESTIMATORS: [(&str, &str); 3] = [
     ("consensus", "consensus (camscroll default)"),
@@ -50,12 +58,16 @@ struct Row {
 
 fn main() {
     let cache = root().join("target/bench-cache/accuracy");
-    // Results are published to bench/results/ once the targets of the accuracy issue are met;
-    // until then they stay with the cache.
-    let out = cache.join("results");
+    // `-- --publish` writes the tables and plots where the README shows them (docs/bench/).
+    let publish = std::env::args().any(|a| a == "--publish");
+    let out = if publish {
+        root().join("docs/bench")
+    } else {
+        cache.join("results")
+    };
     std::fs::create_dir_all(&cache).unwrap();
     std::fs::create_dir_all(&out).unwrap();
-    let steps = RESOLUTIONS.len() + SPEEDS.len() + 4;
+    let steps = RESOLUTIONS.len() + SPEEDS.len() + CHECK_CASES.len() + 4;
     let bar = ProgressBar::new(steps as u64)
         .with_style(ProgressStyle::with_template("{bar:40} {pos}/{len} {msg}").unwrap());
     let mut rows: Vec<Row> = Vec::new();
@@ -77,7 +89,7 @@ fn main() {
     // The rendered scene at 320x240; the resolution sweep resizes it by r, as the paper did
     // ("r (linear resize)"), with area averaging: a smaller sensor seeing the same view.
     bar.set_message("rendering the scene with POV-Ray (cached)");
-    let full = render_scene(&cache, 320, 240, FRAMES);
+    let full = render_scene(&cache, 320, 240, FRAMES, 0);
     for (r, w, h) in RESOLUTIONS {
         bar.set_message(format!("scene r = {r} ({w}x{h})"));
         let frames: Vec<Vec<u8>> = full
@@ -107,6 +119,27 @@ fn main() {
             &clip,
             &scene_truth(FRAMES, s, 320),
             format!("scene s={s}"),
+            &mut rows,
+        );
+        bar.inc(1);
+    }
+    // The check scene: other photographs, objects moved; no setting was tuned on it.
+    bar.set_message("rendering the check scene (cached)");
+    let check = render_scene(&cache, 320, 240, FRAMES, 1);
+    for (r, s, w, h) in CHECK_CASES {
+        bar.set_message(format!("check scene r = {r}, s = {s}"));
+        let frames: Vec<Vec<u8>> = check
+            .iter()
+            .step_by(s)
+            .map(|f| resize_area(f, 320, 240, w, h))
+            .collect();
+        let clip = cache.join(format!("check-{w}x{h}-s{s}.y4m"));
+        let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
+        write_y4m(&clip, w, h, &refs);
+        run(
+            &clip,
+            &scene_truth(FRAMES, s, w),
+            format!("check r={r} s={s}"),
             &mut rows,
         );
         bar.inc(1);
@@ -220,6 +253,27 @@ fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
         ));
     }
     md.push_str("\n(The paper: module rises about linearly with s; direction falls at low s, then stays flat.)\n");
+    md.push_str(
+        "\n### The check scene (other photographs, objects moved; not used for tuning)\n\n",
+    );
+    md.push_str("| r | s | consensus (default): module | direction | median: module | direction | mean here: module | direction |\n|---|---|---|---|---|---|---|---|\n");
+    for (r, s, _, _) in CHECK_CASES {
+        let case = format!("check r={r} s={s}");
+        let (a, m, b) = (
+            find(rows, &case, "consensus"),
+            find(rows, &case, "median"),
+            find(rows, &case, "mean"),
+        );
+        md.push_str(&format!(
+            "| {r} | {s} | {} | {:.4} | {} | {:.4} | {} | {:.4} |\n",
+            pct(a.module),
+            a.direction,
+            pct(m.module),
+            m.direction,
+            pct(b.module),
+            b.direction
+        ));
+    }
     md.push_str("\n### Planar cases with exact truth (320x240, blur, noise, JPEG quality 80, pauses at rest)\n\n");
     md.push_str("| photo | estimator | module | direction | drift | jitter at rest (px/frame) | scroll events at rest | lost frames |\n|---|---|---|---|---|---|---|---|\n");
     for r in rows.iter().filter(|r| r.case.starts_with("planar")) {

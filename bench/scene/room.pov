@@ -10,6 +10,8 @@ global_settings { assumed_gamma 1.0 }
 
 #ifndef (Speed) #declare Speed = 0.0433; #end
 #ifndef (Leg) #declare Leg = 25; #end
+// Variant 1 is a check scene that no setting was tuned on: other photographs, objects moved.
+#ifndef (Variant) #declare Variant = 0; #end
 #declare WallZ = 6;
 
 // The rectangle: right, down, left, up, Leg frames each, back to the start.
@@ -38,18 +40,35 @@ camera {
 light_source { <3, 5, -4> color rgb 1.0 }
 light_source { <-4, 3, -2> color rgb 0.45 shadowless }
 
-// Background wall: a CC0 photograph (chelsea, by Stefan van der Walt, via scikit-image), one
-// print covering the visible wall, so that it has texture at every resolution of the sweep.
+#if (Variant = 1)
+  #declare WallPhoto = "astronaut.pgm";
+  #declare WallScale = <7.7, 7.7, 1>;
+  #declare WallShift = <-3.3, -3.6, 0>;
+  #declare FloorPhoto = "brick.pgm";
+  #declare CubeAt = <1.2, -0.8, 3.2>;
+  #declare SphereAt = <-1.4, -0.65, 4.6>;
+#else
+  #declare WallPhoto = "chelsea.pgm";
+  #declare WallScale = <10.5, 7.0, 1>;
+  #declare WallShift = <-4.7, -3.54, 0>;
+  #declare FloorPhoto = "gravel.pgm";
+  #declare CubeAt = <-0.9, -0.8, 3.5>;
+  #declare SphereAt = <1.5, -0.65, 4.4>;
+#end
+
+// Background wall: one photographic print covering the visible wall, so that it has texture at
+// every resolution of the sweep (chelsea, CC0, by Stefan van der Walt; the check scene: NASA's
+// astronaut, public domain; both via scikit-image).
 plane {
   z, WallZ
-  pigment { image_map { pgm "chelsea.pgm" interpolate 2 once } scale <10.5, 7.0, 1> translate <-4.7, -3.54, 0> }
+  pigment { image_map { pgm WallPhoto interpolate 2 once } scale WallScale translate WallShift }
   finish { ambient 0.25 diffuse 0.75 }
 }
 
-// Floor: CC0 gravel photograph (CC0Textures Gravel04, via scikit-image).
+// Floor: CC0 photographs (CC0Textures Gravel04; the check scene: Bricks25; via scikit-image).
 plane {
   y, -1.25
-  pigment { image_map { pgm "gravel.pgm" interpolate 2 } scale 3.0 rotate x * 90 }
+  pigment { image_map { pgm FloorPhoto interpolate 2 } scale 3.0 rotate x * 90 }
   finish { ambient 0.25 diffuse 0.75 }
 }
 
@@ -57,12 +76,12 @@ plane {
 box {
   <-0.45, -0.45, -0.45>, <0.45, 0.45, 0.45>
   rotate y * 35
-  translate <-0.9, -0.8, 3.5>
+  translate CubeAt
   pigment { color rgb <0.75, 0.15, 0.1> }
   finish { ambient 0.2 diffuse 0.8 }
 }
 sphere {
-  <1.5, -0.65, 4.4>, 0.6
+  SphereAt, 0.6
   pigment { color rgb <0.15, 0.3, 0.8> }
   finish { ambient 0.2 diffuse 0.8 }
 }

@@ -1,5 +1,6 @@
 //! Integration tests: one binary, shared helpers in `common`.
 
+mod accuracy;
 mod common;
 mod errors;
 mod fixtures;
