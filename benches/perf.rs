@@ -23,9 +23,9 @@ use tokio_util::sync::CancellationToken;
 
 const FRAMES: usize = 200;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+#[path = "../bench/accuracy_cases.rs"]
+mod cases;
+use cases::root;
 
 fn cache() -> PathBuf {
     let dir = root().join("target/bench-cache");
@@ -94,35 +94,15 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i]
 }
 
-/// Mean absolute vector error |v - truth| (px/frame) on the steady moving frames.
-fn vector_error(motion: &[(f64, f64)], truth: &[(f64, f64)]) -> f64 {
-    let (mut n, mut e) = (0.0, 0.0);
-    for k in 1..truth.len() {
-        let (tx, ty) = truth[k];
-        if truth[k] != truth[k - 1] || (tx == 0.0 && ty == 0.0) {
-            continue;
-        }
-        n += 1.0;
-        e += (motion[k].0 - tx).hypot(motion[k].1 - ty);
-    }
-    e / n
-}
-
-/// Mean relative module error and direction error (rad) on the steady moving frames.
-fn accuracy(motion: &[(f64, f64)], truth: &[(f64, f64)]) -> (f64, f64) {
-    let (mut n, mut m, mut d) = (0.0, 0.0, 0.0);
-    for k in 1..truth.len() {
-        let (tx, ty) = truth[k];
-        if truth[k] != truth[k - 1] || (tx == 0.0 && ty == 0.0) {
-            continue;
-        }
-        let (vx, vy) = motion[k];
-        n += 1.0;
-        m += (vx.hypot(vy) - tx.hypot(ty)).abs() / tx.hypot(ty);
-        let e = (vy.atan2(vx) - ty.atan2(tx)).rem_euclid(std::f64::consts::TAU);
-        d += e.min(std::f64::consts::TAU - e);
-    }
-    (m / n, d / n)
+/// Module error, direction error (rad) and vector error (px/frame) of `motion`, as the
+/// accuracy benchmark defines them (steady moving steps only).
+fn accuracy(motion: &[(f64, f64)], truth: &[(f64, f64)]) -> (f64, f64, f64) {
+    let measured = cases::Measured {
+        motion: motion.to_vec(),
+        ..cases::Measured::default()
+    };
+    let ix = cases::indexes(&measured, truth);
+    (ix.module, ix.direction, ix.abs_error)
 }
 
 /// Per-frame compute time of the tracker (ms): median and p99 over three passes, plus the
@@ -382,21 +362,21 @@ fn main() {
             let mut sets = vec![format!("tracker.aggregate={agg}")];
             sets.extend(extra.iter().cloned());
             let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
-            let (m, d) = accuracy(&motion, &truth);
+            let (m, d, e) = accuracy(&motion, &truth);
             println!(
                 "| {w}x{h} | {agg} | {p50:.3} | {p99:.3} | {:.2} % | {d:.5} |",
                 m * 100.0
             );
             report["compute"][format!("{w}x{h}")][agg] =
                 json!({"p50_ms": p50, "p99_ms": p99, "module_error": m, "direction_error": d});
-            ours.insert((w, agg), (p50, m, d, vector_error(&motion, &truth)));
+            ours.insert((w, agg), (p50, m, d, e));
         }
         if w > 320 {
             // What reduced-resolution tracking costs in accuracy: the same clip at full size.
             let mut sets = vec!["tracker.max_width=0".to_string()];
             sets.extend(extra.iter().cloned());
             let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
-            let (m, d) = accuracy(&motion, &truth);
+            let (m, d, _) = accuracy(&motion, &truth);
             println!(
                 "| {w}x{h} | consensus, full resolution | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
                 m * 100.0
@@ -449,9 +429,8 @@ fn main() {
                         tracks,
                     }) = python_run(&python, &path, params)
                     {
-                        let (pm, pd) = accuracy(&motion, &truth);
+                        let (pm, pd, pe) = accuracy(&motion, &truth);
                         let (c50, cm, cd, ce) = ours[&(w, "consensus")];
-                        let pe = vector_error(&motion, &truth);
                         println!(
                             "| {w}x{h} | {params} ({tracks} tracks) | {p50:.3} | {c50:.3} | {:.1}x | {pe:.4} / {:.2} % / {pd:.5} | {ce:.4} / {:.2} % / {cd:.5} |",
                             p50 / c50,

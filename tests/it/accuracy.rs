@@ -2,10 +2,7 @@
 //! 160x120 with 40 frames, a short planar case with exact truth and a near-uniform surface, asserted
 //! against the benchmark's targets and against the paper's mean on the same frames.
 
-#[path = "../../bench/accuracy_cases.rs"]
-mod cases;
-
-use cases::*;
+use crate::cases::*;
 use std::path::PathBuf;
 
 fn cache() -> PathBuf {

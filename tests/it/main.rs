@@ -1,6 +1,8 @@
 //! Integration tests: one binary, shared helpers in `common`.
 
 mod accuracy;
+#[path = "../../bench/accuracy_cases.rs"]
+mod cases;
 mod common;
 mod errors;
 mod fixtures;

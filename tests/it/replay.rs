@@ -31,37 +31,18 @@ fn motions(msgs: &[Value]) -> Vec<&Value> {
     of_type(msgs, "motion")
 }
 
-/// Mean module and direction errors over the steady moving frames of a replay.
-fn steady_errors(msgs: &[Value], truth: &[(f64, f64)]) -> (f64, f64) {
-    let motion = motions(msgs);
-    let (mut n, mut module, mut dir) = (0.0, 0.0, 0.0);
-    for k in steady_frames(truth) {
-        let (tx, ty) = truth[k];
-        if tx == 0.0 && ty == 0.0 {
-            continue;
-        }
-        let (vx, vy) = (f(motion[k], "vx"), f(motion[k], "vy"));
-        n += 1.0;
-        module += (vx.hypot(vy) - tx.hypot(ty)).abs() / tx.hypot(ty);
-        dir += angle_diff(vy.atan2(vx), ty.atan2(tx));
-    }
-    (module / n, dir / n)
-}
-
 #[test]
 fn the_robust_estimator_beats_the_papers_mean() {
     let truth = truth("rectangle");
-    let robust = steady_errors(
-        &replay_messages(&replay_settings(&fixture("rectangle.y4m"), &[])),
-        &truth,
-    );
-    let mean = steady_errors(
-        &replay_messages(&replay_settings(
-            &fixture("rectangle.y4m"),
-            &["tracker.aggregate=mean", "tracker.min_inlier_ratio=0"],
-        )),
-        &truth,
-    );
+    // The benchmark's index definitions (bench/accuracy_cases.rs), on the production pipeline.
+    let clip = fixture("rectangle.y4m");
+    let ix = |sets: &[&str]| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let i = crate::cases::indexes(&crate::cases::measure(&clip, &sets), &truth);
+        (i.module, i.direction)
+    };
+    let robust = ix(&[]);
+    let mean = ix(&["tracker.aggregate=mean", "tracker.min_inlier_ratio=0"]);
     assert!(
         robust.0 < mean.0 / 2.0,
         "module: robust {:.4} vs mean {:.4}",
