@@ -392,3 +392,52 @@ fn fast_sudden_motion_is_followed() {
     }
     assert!(checked >= 30, "{checked}");
 }
+
+/// `tracker.spread_grid` spreads features over the view instead of crowding the most textured
+/// part of it.
+#[test]
+fn the_spread_grid_covers_the_view() {
+    use camscroll::synth::GrayImage;
+    // Strong texture in the top-left quarter, weaker texture elsewhere.
+    let gravel = GrayImage::load_pgm(&fixture("photos/gravel.pgm")).unwrap();
+    let astro = GrayImage::load_pgm(&fixture("photos/astronaut.pgm")).unwrap();
+    let (w, h) = (320u32, 240u32);
+    let mut luma = Vec::with_capacity((w * h) as usize);
+    for y in 0..h {
+        for x in 0..w {
+            let v = if x < w / 2 && y < h / 2 {
+                f64::from(gravel.data[(y * gravel.width + x) as usize])
+            } else {
+                128.0 + 0.6 * (f64::from(astro.data[(y * astro.width + x) as usize]) - 128.0)
+            };
+            luma.push(v as u8);
+        }
+    }
+    let cells = |grid: u32| {
+        let params = TrackerParams {
+            spread_grid: grid,
+            ..TrackerParams::default()
+        };
+        let mut tracker = Tracker::new(params).unwrap();
+        let frame = Frame {
+            seq: 0,
+            timestamp: Default::default(),
+            width: w,
+            height: h,
+            luma: luma.clone(),
+        };
+        tracker.process(&frame).unwrap();
+        tracker.process(&Frame { seq: 1, ..frame }).unwrap();
+        let used: HashSet<(u32, u32)> = tracker
+            .vectors()
+            .iter()
+            .map(|v| ((v.x / w as f32 * 4.0) as u32, (v.y / h as f32 * 4.0) as u32))
+            .collect();
+        used.len()
+    };
+    let (plain, spread) = (cells(0), cells(4));
+    assert!(
+        spread >= 12 && spread > plain,
+        "cells covered: {plain} plain, {spread} spread"
+    );
+}
