@@ -66,11 +66,9 @@ fn planar_case_meets_the_targets() {
     assert!(ours.module <= 0.004, "module {:.5}", ours.module);
     assert!(ours.direction <= 0.003, "direction {:.5}", ours.direction);
     assert!(ours.drift <= 0.0005, "drift {:.5}", ours.drift);
-    // The benchmark's target is 0.005 px/frame: its three published planar cases meet it
-    // (0.0042-0.0049); this shorter one measures 0.0053. This bound guards against regressions;
-    // the gap to 0.005 is open work.
+    // The benchmark's target; this case measures 0.0043 px/frame.
     assert!(
-        ours.jitter_at_rest.unwrap() <= 0.006,
+        ours.jitter_at_rest.unwrap() <= 0.005,
         "jitter {:?}",
         ours.jitter_at_rest
     );
