@@ -61,6 +61,11 @@ pub struct FrameSlot {
 const FREE_LIST: usize = 4;
 
 impl FrameSlot {
+    /// Whether this slot replaces or waits.
+    pub fn policy(&self) -> SlotPolicy {
+        self.policy
+    }
+
     pub fn new(policy: SlotPolicy) -> FrameSlot {
         FrameSlot {
             inner: Mutex::new(Inner {

@@ -10,7 +10,7 @@ use crate::motion::{Aggregate, QualityRules};
 use crate::protocol::DEFAULT_MAX_LINE;
 use crate::source::{DeviceSpec, RawParams, SourceSpec};
 use crate::tracker::TrackerParams;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -38,7 +38,7 @@ pub enum ConfigError {
 }
 
 /// The file's layout. Every section and key is optional; defaults are built in.
-#[derive(Debug, Clone, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct ConfigFile {
     pub source: SourceSection,
@@ -48,7 +48,7 @@ pub struct ConfigFile {
     pub server: ServerSection,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SourceSection {
     /// Camera device node or stable path (/dev/v4l/by-id/...).
@@ -83,7 +83,7 @@ impl Default for SourceSection {
     }
 }
 
-#[derive(Debug, Clone, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReplaySection {
     /// A recording to replay instead of a camera.
@@ -99,7 +99,7 @@ pub struct ReplaySection {
     pub fps: Option<f64>,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrackerSection {
     pub features: u32,
@@ -150,7 +150,7 @@ impl Default for TrackerSection {
     }
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ScrollSection {
     pub scale_x: f64,
@@ -159,6 +159,8 @@ pub struct ScrollSection {
     pub threshold_y: f64,
     pub invert_x: bool,
     pub invert_y: bool,
+    /// Start with scrolling paused (the clutch out) until a client sends `resume`.
+    pub start_paused: bool,
 }
 
 impl Default for ScrollSection {
@@ -171,19 +173,31 @@ impl Default for ScrollSection {
             threshold_y: d.threshold_y,
             invert_x: d.invert_x,
             invert_y: d.invert_y,
+            start_paused: false,
         }
     }
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServerSection {
     /// Socket path; default `$XDG_RUNTIME_DIR/camscroll.sock`, or `/run/camscroll.sock` for root.
     pub socket: Option<PathBuf>,
     /// Longest request line, bytes.
     pub max_line: usize,
-    /// Messages buffered per client before it is told it lagged.
+    /// Messages queued per client; beyond it, its scroll deltas are merged and its motion
+    /// lines dropped (and counted) until it catches up.
     pub client_queue: usize,
+    /// Clients connected at once; one more gets an error line and is closed.
+    pub max_clients: usize,
+    /// Requests per second per client (a burst of as many is allowed); more get an error.
+    pub max_requests_per_second: u32,
+    /// Group of the socket file (a name or a number); default: the daemon's own group.
+    pub socket_group: Option<String>,
+    /// When either list is non-empty, only these users (uids) and groups (gids, primary or
+    /// supplementary) may connect; the daemon's own uid always may.
+    pub allow_uids: Vec<u32>,
+    pub allow_gids: Vec<u32>,
 }
 
 impl Default for ServerSection {
@@ -191,9 +205,43 @@ impl Default for ServerSection {
         ServerSection {
             socket: None,
             max_line: DEFAULT_MAX_LINE,
-            client_queue: 1024,
+            client_queue: 256,
+            max_clients: 256,
+            max_requests_per_second: 100,
+            socket_group: None,
+            allow_uids: Vec::new(),
+            allow_gids: Vec::new(),
         }
     }
+}
+
+/// Limits the socket server applies to each client.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    pub max_line: usize,
+    pub client_queue: usize,
+    pub max_clients: usize,
+    pub max_requests_per_second: u32,
+}
+
+/// Who may connect, and the socket file's group.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Access {
+    pub socket_group: Option<String>,
+    pub allow_uids: Vec<u32>,
+    pub allow_gids: Vec<u32>,
+}
+
+/// Where settings came from, so that they can be changed live (`set`) or reloaded (SIGHUP)
+/// with exactly the validation of the start.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Origin {
+    /// The config file, if any.
+    pub file: Option<PathBuf>,
+    /// The command line's overrides.
+    pub overrides: Overrides,
+    /// The file's table with every live `set` applied (the overrides are applied on top).
+    pub table: toml::Table,
 }
 
 /// How frames are paced and repeated when replaying a file.
@@ -212,8 +260,15 @@ pub struct Settings {
     pub scroll: ScrollParams,
     /// Socket path; `None` when no default exists (not root and no `XDG_RUNTIME_DIR`).
     pub socket: Option<PathBuf>,
-    pub max_line: usize,
-    pub client_queue: usize,
+    pub limits: Limits,
+    pub access: Access,
+    /// Start with scrolling paused.
+    pub start_paused: bool,
+    /// Every key's effective value (defaults filled in), as `get` reports them.
+    pub effective: ConfigFile,
+    /// A listening socket passed by systemd (socket activation), set by the command line.
+    pub listen_fd: Option<i32>,
+    pub origin: Origin,
 }
 
 impl Settings {
@@ -228,7 +283,7 @@ impl Settings {
 }
 
 /// Overrides that the command line applies on top of the file.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
     /// `key=value` pairs from `--set`, applied in order.
     pub set: Vec<String>,
@@ -254,17 +309,28 @@ pub fn load(path: Option<&Path>, overrides: &Overrides) -> Result<Settings, Conf
         ),
         None => (String::new(), "built-in defaults".to_string()),
     };
-    from_str(&text, &origin, overrides)
+    let mut settings = from_str(&text, &origin, overrides)?;
+    settings.origin.file = path.map(Path::to_path_buf);
+    Ok(settings)
 }
 
 /// Parses settings from TOML text. `origin` names the text in errors.
 pub fn from_str(text: &str, origin: &str, overrides: &Overrides) -> Result<Settings, ConfigError> {
-    let mut table: toml::Table =
-        text.parse()
-            .map_err(|e: toml::de::Error| ConfigError::Syntax {
-                origin: origin.to_string(),
-                message: e.to_string().trim_end().to_string(),
-            })?;
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| ConfigError::Syntax {
+            origin: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+    from_table(table, origin, overrides)
+}
+
+fn from_table(
+    base: toml::Table,
+    origin: &str,
+    overrides: &Overrides,
+) -> Result<Settings, ConfigError> {
+    let mut table = base.clone();
     for arg in &overrides.set {
         apply_set(&mut table, arg)?;
     }
@@ -287,7 +353,75 @@ pub fn from_str(text: &str, origin: &str, overrides: &Overrides) -> Result<Setti
                 message: message.trim_end().to_string(),
             }
         })?;
-    validate(file, &origin_with_sets, overrides)
+    let mut settings = validate(file, &origin_with_sets, overrides)?;
+    settings.origin = Origin {
+        file: None,
+        overrides: overrides.clone(),
+        table: base,
+    };
+    Ok(settings)
+}
+
+/// Reads the config file again (SIGHUP) with the same command-line overrides. Live `set`
+/// changes are forgotten: the file is the truth again.
+pub fn reload(current: &Settings) -> Result<Settings, ConfigError> {
+    load(current.origin.file.as_deref(), &current.origin.overrides)
+}
+
+/// `current` with `changes` (dotted key, JSON value) applied, validated as at start. Keys that
+/// only take effect on restart are refused. The command line's overrides still win, as they do
+/// over the file.
+pub fn with_changes(
+    current: &Settings,
+    changes: &[(String, serde_json::Value)],
+) -> Result<Settings, ConfigError> {
+    let mut table = current.origin.table.clone();
+    for (key, value) in changes {
+        if let Some(section) = RESTART_ONLY
+            .iter()
+            .find(|s| key == *s || key.starts_with(&format!("{s}.")))
+        {
+            return Err(ConfigError::Key {
+                origin: "set".into(),
+                key: key.clone(),
+                message: format!(
+                    "'{section}' takes effect on restart only; edit the config file and restart"
+                ),
+            });
+        }
+        let value = json_to_toml(value).ok_or_else(|| ConfigError::Key {
+            origin: "set".into(),
+            key: key.clone(),
+            message: "null has no meaning here; give a number, boolean, string or list".into(),
+        })?;
+        set_value(&mut table, key, value, &format!("{key}=..."))?;
+    }
+    let mut settings = from_table(table, "set", &current.origin.overrides)?;
+    settings.origin.file = current.origin.file.clone();
+    Ok(settings)
+}
+
+/// Keys (sections or single keys) a running daemon cannot change.
+pub const RESTART_ONLY: [&str; 4] = ["source", "replay", "server.socket", "server.socket_group"];
+
+fn json_to_toml(v: &serde_json::Value) -> Option<toml::Value> {
+    Some(match v {
+        serde_json::Value::Null => return None,
+        serde_json::Value::Bool(b) => toml::Value::Boolean(*b),
+        serde_json::Value::Number(n) => match n.as_i64() {
+            Some(i) => toml::Value::Integer(i),
+            None => toml::Value::Float(n.as_f64()?),
+        },
+        serde_json::Value::String(s) => toml::Value::String(s.clone()),
+        serde_json::Value::Array(a) => {
+            toml::Value::Array(a.iter().map(json_to_toml).collect::<Option<_>>()?)
+        }
+        serde_json::Value::Object(o) => toml::Value::Table(
+            o.iter()
+                .map(|(k, v)| Some((k.clone(), json_to_toml(v)?)))
+                .collect::<Option<_>>()?,
+        ),
+    })
 }
 
 /// Applies one `key=value`: the value is TOML (`40`, `true`, `"median"`, `[1, 2]`), or a bare
@@ -304,6 +438,16 @@ fn apply_set(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError> {
         .ok()
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| toml::Value::String(raw.to_string()));
+    set_value(table, key, value, arg)
+}
+
+/// Sets dotted `key` in `table`; `arg` names the request in errors.
+fn set_value(
+    table: &mut toml::Table,
+    key: &str,
+    value: toml::Value,
+    arg: &str,
+) -> Result<(), ConfigError> {
     let parts: Vec<&str> = key.split('.').collect();
     let mut node = table;
     for (i, part) in parts.iter().enumerate() {
@@ -541,6 +685,18 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
         16.0,
         1_048_576.0,
     )?;
+    range("server.max_clients", sv.max_clients as f64, 1.0, 65_536.0)?;
+    range(
+        "server.max_requests_per_second",
+        f64::from(sv.max_requests_per_second),
+        1.0,
+        1_000_000.0,
+    )?;
+    if let Some(g) = &sv.socket_group
+        && g.trim().is_empty()
+    {
+        return Err(key_err("server.socket_group", "the name is empty".into()));
+    }
     Ok(Settings {
         source,
         replay: ReplayMode {
@@ -554,8 +710,21 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
             .clone()
             .or_else(|| sv.socket.clone())
             .or_else(default_socket),
-        max_line: sv.max_line,
-        client_queue: sv.client_queue,
+        limits: Limits {
+            max_line: sv.max_line,
+            client_queue: sv.client_queue,
+            max_clients: sv.max_clients,
+            max_requests_per_second: sv.max_requests_per_second,
+        },
+        access: Access {
+            socket_group: sv.socket_group.clone(),
+            allow_uids: sv.allow_uids.clone(),
+            allow_gids: sv.allow_gids.clone(),
+        },
+        start_paused: file.scroll.start_paused,
+        origin: Origin::default(),
+        listen_fd: None,
+        effective: file,
     })
 }
 

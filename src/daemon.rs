@@ -4,15 +4,17 @@
 //! Shutdown is ordered: the pipeline stops (capture, then the worker drains), clients are told
 //! and closed, tasks are joined, and the socket file is unlinked last.
 
-use crate::config::{ConfigError, Settings};
-use crate::pipeline::{Pipeline, PipelineError, PipelineStats, settings_view};
-use crate::protocol::{self, Hello, PROTOCOL_VERSION, ServerMessage, StreamKind};
-use crate::server::{BoundSocket, Hub, ServerError};
+use crate::config::{self, ConfigError, Settings};
+use crate::frame::SourceInfo;
+use crate::pipeline::{Control, Pipeline, PipelineError, PipelineStats, settings_view};
+use crate::protocol::{self, ClientCommand, Hello, PROTOCOL_VERSION, ServerMessage, StreamKind};
+use crate::server::{BoundSocket, ClientTokens, ControlRequest, Hub, ServerError};
 use crate::source::{self, SourceError};
 use std::io::Write;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
@@ -32,6 +34,8 @@ pub enum DaemonError {
     Pipeline(#[from] PipelineError),
     #[error("cannot write the output: {0}")]
     Output(#[source] std::io::Error),
+    #[error("cannot listen for SIGHUP: {0}")]
+    Signal(#[source] std::io::Error),
 }
 
 impl DaemonError {
@@ -39,6 +43,7 @@ impl DaemonError {
     pub fn exit_code(&self) -> u8 {
         match self {
             DaemonError::Config(_) => 2,
+            DaemonError::Server(e) if e.is_usage() => 2,
             DaemonError::Source(e) | DaemonError::Pipeline(PipelineError::Source(e))
                 if e.is_usage() =>
             {
@@ -107,26 +112,36 @@ pub async fn run(
 /// A started daemon: socket bound and listening, source open, pipeline running.
 pub struct Daemon {
     shutdown: CancellationToken,
+    settings: Settings,
     bound: BoundSocket,
+    info: SourceInfo,
     pipeline: Pipeline,
-    rx: tokio::sync::mpsc::Receiver<ServerMessage>,
+    rx: mpsc::Receiver<ServerMessage>,
+    control_rx: mpsc::Receiver<ControlRequest>,
     stats: Arc<PipelineStats>,
     hub: Arc<Hub>,
     server_cancel: CancellationToken,
+    tokens: ClientTokens,
     tasks: TaskTracker,
     server: tokio::task::JoinHandle<()>,
     started: Instant,
 }
 
 impl Daemon {
-    /// Binds the socket, opens the source and starts the pipeline and the accept loop.
+    /// Binds the socket (or takes systemd's), opens the source and starts the pipeline and
+    /// the accept loop; tells systemd READY=1 when `NOTIFY_SOCKET` is set.
     pub async fn start(
         settings: Settings,
         shutdown: CancellationToken,
     ) -> Result<Daemon, DaemonError> {
-        let socket_path = settings.socket_path()?.to_path_buf();
         // The socket first: a second daemon must fail on it before it touches the camera.
-        let mut bound = BoundSocket::bind(&socket_path)?;
+        let mut bound = match settings.listen_fd {
+            Some(fd) => BoundSocket::from_fd(fd)?,
+            None => BoundSocket::bind(
+                settings.socket_path()?,
+                settings.access.socket_group.as_deref(),
+            )?,
+        };
         let listener = bound
             .take_listener()
             .expect("a fresh socket has its listener");
@@ -138,56 +153,52 @@ impl Daemon {
         let started = Instant::now();
         let (pipeline, rx) = Pipeline::start(source, &settings, shutdown.clone())?;
         let stats = pipeline.stats().clone();
-        let hub = {
-            let stats = stats.clone();
-            let info = info.clone();
-            let view = settings_view(&settings);
-            Hub::new(
-                &hello(&info),
-                settings.client_queue,
-                settings.max_line,
-                Box::new(move |clients| {
-                    let (state, seq, t, fps) = stats.live();
-                    ServerMessage::Status(protocol::Status {
-                        state,
-                        seq,
-                        t,
-                        reason: None,
-                        snapshot: Some(protocol::Snapshot {
-                            source: info.clone(),
-                            fps,
-                            frames: stats.frames.load(Ordering::Relaxed),
-                            dropped: stats.dropped(),
-                            clients,
-                            uptime: started.elapsed().as_secs_f64(),
-                            settings: view.clone(),
-                        }),
-                    })
-                }),
-            )
-        };
+        let (control_tx, control_rx) = mpsc::channel(64);
+        let hub = Hub::new(
+            &hello(&info),
+            settings.limits,
+            settings.access.clone(),
+            control_tx,
+        );
         let server_cancel = CancellationToken::new();
+        let tokens = ClientTokens {
+            stop: CancellationToken::new(),
+            kill: CancellationToken::new(),
+        };
         let tasks = TaskTracker::new();
         let server = tokio::spawn(crate::server::serve(
             listener,
             hub.clone(),
             server_cancel.clone(),
+            tokens.clone(),
             tasks.clone(),
         ));
         tracing::info!(
-            socket = %socket_path.display(),
+            socket = %bound.path().display(),
+            activated = bound.is_activated(),
             source = %info.path,
             "camscroll {} listening ({}x{} {} at {} fps)",
             env!("CARGO_PKG_VERSION"), info.width, info.height, info.pixel_format, info.fps
         );
+        notify(&[
+            sd_notify::NotifyState::Ready,
+            sd_notify::NotifyState::Status(&format!(
+                "starting: {} {}x{} {}",
+                info.path, info.width, info.height, info.pixel_format
+            )),
+        ]);
         Ok(Daemon {
             shutdown,
+            settings,
             bound,
+            info,
             pipeline,
             rx,
+            control_rx,
             stats,
             hub,
             server_cancel,
+            tokens,
             tasks,
             server,
             started,
@@ -204,67 +215,128 @@ impl Daemon {
         self.bound.path()
     }
 
-    /// Streams messages to clients until shutdown (or a source failure), then shuts down in
-    /// order: pipeline, clients, tasks, socket file.
+    /// Messages queued for clients now, over all clients.
+    pub fn queued(&self) -> usize {
+        self.hub.queued()
+    }
+
+    /// Streams messages to clients and answers their commands until shutdown (or a source
+    /// failure), then shuts down in order: stop accepting, tell clients `stopping`, stop
+    /// capture, drain the worker, join the threads, deliver the clients' queues and close
+    /// them, unlink the socket file.
     pub async fn serve(self) -> Result<RunSummary, DaemonError> {
         let Daemon {
             shutdown,
+            mut settings,
             bound,
+            info,
             pipeline,
             mut rx,
+            mut control_rx,
             stats,
             hub,
             server_cancel,
+            tokens,
             tasks,
             server,
             started,
         } = self;
         let mut pipeline = Some(pipeline);
         let mut failure = None;
+        let mut hangup = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::hangup())
+            .map_err(DaemonError::Signal)?;
+        let watchdog = sd_notify::watchdog_enabled();
+        let mut watchdog_tick =
+            tokio::time::interval(watchdog.map_or(Duration::from_secs(3600), |d| {
+                (d / 2).max(Duration::from_millis(10))
+            }));
+        let mut pipeline_done = false;
         loop {
-            let msg = tokio::select! {
+            tokio::select! {
                 _ = shutdown.cancelled() => break,
-                m = rx.recv() => m,
-            };
-            match msg {
-                Some(ServerMessage::Error(e)) => {
-                    tracing::error!(code = %e.code, "{}", e.message);
-                    hub.publish_as(StreamKind::Status, &ServerMessage::Error(e));
+                _ = watchdog_tick.tick(), if watchdog.is_some() => {
+                    notify(&[sd_notify::NotifyState::Watchdog]);
                 }
-                Some(m) => hub.publish(&m),
-                None => {
-                    // The pipeline ended: a file without --loop, or a failure.
-                    let p = pipeline.take().expect("joined once");
-                    match tokio::task::spawn_blocking(move || p.join()).await {
-                        Ok(Ok(())) => {
-                            tracing::info!("the source ended; serving until stopped");
-                            shutdown.cancelled().await;
-                        }
-                        Ok(Err(e)) => failure = Some(e),
-                        Err(_) => failure = Some(PipelineError::Panicked("flow")),
+                _ = hangup.recv() => {
+                    let ctx = Ctx { settings: &mut settings, pipeline: pipeline.as_ref(), hub: &hub, stats: &stats, info: &info, started };
+                    reload(ctx);
+                }
+                Some(req) = control_rx.recv() => {
+                    let ctx = Ctx { settings: &mut settings, pipeline: pipeline.as_ref(), hub: &hub, stats: &stats, info: &info, started };
+                    let reply = answer(ctx, req.command);
+                    let _ = req.reply.send(reply);
+                }
+                m = rx.recv(), if !pipeline_done => match m {
+                    Some(ServerMessage::Error(e)) => {
+                        tracing::error!(code = %e.code, "{}", e.message);
+                        hub.publish_as(StreamKind::Status, &ServerMessage::Error(e));
                     }
-                    break;
+                    Some(m) => {
+                        if let ServerMessage::Status(s) = &m {
+                            notify(&[sd_notify::NotifyState::Status(&format!(
+                                "{}: {}{}", s.state.name(), info.path,
+                                s.reason.as_ref().map(|r| format!(" ({r})")).unwrap_or_default()
+                            ))]);
+                        }
+                        hub.publish(&m);
+                    }
+                    None => {
+                        // The pipeline ended: a file without --loop, or a failure.
+                        pipeline_done = true;
+                        let p = pipeline.take().expect("joined once");
+                        match tokio::task::spawn_blocking(move || p.join()).await {
+                            Ok(Ok(())) => {
+                                tracing::info!("the source ended; serving until stopped");
+                            }
+                            Ok(Err(e)) => {
+                                failure = Some(e);
+                                break;
+                            }
+                            Err(_) => {
+                                failure = Some(PipelineError::Panicked("flow"));
+                                break;
+                            }
+                        }
+                    }
                 }
             }
         }
 
+        notify(&[sd_notify::NotifyState::Stopping]);
+        // 1. No new clients.
+        server_cancel.cancel();
+        let _ = server.await;
+        // 2. Everyone connected hears that the daemon stops.
+        hub.tell_everyone(&ServerMessage::Status(protocol::Status {
+            state: protocol::State::Stopping,
+            seq: None,
+            t: None,
+            reason: Some("the daemon is shutting down".into()),
+            snapshot: None,
+        }));
+        // 3. Capture stops and the worker drains; `stopping` stays the last line clients get.
         if let Some(p) = pipeline.take() {
             p.stop();
+            while rx.recv().await.is_some() {}
             match tokio::task::spawn_blocking(move || p.join()).await {
                 Ok(Ok(())) => {}
                 Ok(Err(e)) => failure = failure.or(Some(e)),
                 Err(_) => failure = failure.or(Some(PipelineError::Panicked("flow"))),
             }
         }
-        server_cancel.cancel();
+        // 4. Clients get what is queued, then their connection closes.
+        tokens.stop.cancel();
+        hub.close_all();
         tasks.close();
         if tokio::time::timeout(CLIENT_DRAIN, tasks.wait())
             .await
             .is_err()
         {
             tracing::warn!("some clients did not take their goodbye in time");
+            tokens.kill.cancel();
+            let _ = tokio::time::timeout(Duration::from_millis(100), tasks.wait()).await;
         }
-        let _ = server.await;
+        // 5. The socket file goes last (systemd's own stays).
         drop(bound);
         let summary = RunSummary::from_stats(&stats, started);
         tracing::info!(
@@ -278,6 +350,176 @@ impl Daemon {
             None => Ok(summary),
         }
     }
+}
+
+/// What answering a command needs.
+struct Ctx<'a> {
+    settings: &'a mut Settings,
+    pipeline: Option<&'a Pipeline>,
+    hub: &'a Hub,
+    stats: &'a PipelineStats,
+    info: &'a SourceInfo,
+    started: Instant,
+}
+
+/// Sends `states` to systemd when it supervises the daemon (a no-op otherwise).
+fn notify(states: &[sd_notify::NotifyState]) {
+    if let Err(e) = sd_notify::notify(states) {
+        tracing::debug!(error = %e, "cannot notify the service manager");
+    }
+}
+
+fn snapshot(ctx: &Ctx) -> ServerMessage {
+    let (state, seq, t, fps) = ctx.stats.live();
+    ServerMessage::Status(protocol::Status {
+        state,
+        seq,
+        t,
+        reason: None,
+        snapshot: Some(protocol::Snapshot {
+            source: ctx.info.clone(),
+            fps,
+            frames: ctx.stats.frames.load(Ordering::Relaxed),
+            dropped: ctx.stats.dropped(),
+            clients: ctx.hub.clients(),
+            lost_frames: ctx.stats.lost_frames.load(Ordering::Relaxed),
+            scrolls: ctx.stats.scrolls.load(Ordering::Relaxed),
+            uptime: ctx.started.elapsed().as_secs_f64(),
+            settings: settings_view(ctx.settings),
+        }),
+    })
+}
+
+fn settings_message(
+    settings: &Settings,
+    changed: Option<Vec<String>>,
+    reason: Option<&str>,
+) -> ServerMessage {
+    ServerMessage::Settings(protocol::SettingsMessage {
+        settings: serde_json::to_value(&settings.effective).expect("settings serialize"),
+        changed,
+        reason: reason.map(str::to_string),
+    })
+}
+
+/// The dotted keys whose values differ between two effective configurations.
+fn changed_keys(a: &Settings, b: &Settings) -> Vec<String> {
+    let (a, b) = (
+        serde_json::to_value(&a.effective).expect("settings serialize"),
+        serde_json::to_value(&b.effective).expect("settings serialize"),
+    );
+    let mut keys = Vec::new();
+    if let (Some(a), Some(b)) = (a.as_object(), b.as_object()) {
+        for (section, av) in a {
+            let bv = &b[section];
+            if let (Some(ao), Some(bo)) = (av.as_object(), bv.as_object()) {
+                for (k, v) in ao {
+                    if bo.get(k) != Some(v) {
+                        keys.push(format!("{section}.{k}"));
+                    }
+                }
+            }
+        }
+    }
+    keys
+}
+
+/// Puts `new` into effect: the worker's tracker and scroll settings, the server's limits.
+fn apply(ctx: &mut Ctx, new: Settings) {
+    if let Some(p) = ctx.pipeline
+        && (new.tracker != ctx.settings.tracker || new.scroll != ctx.settings.scroll)
+    {
+        p.control(Control::Settings {
+            tracker: new.tracker.clone(),
+            scroll: new.scroll,
+        });
+    }
+    ctx.hub.set_limits(new.limits);
+    ctx.hub.set_access(new.access.clone());
+    *ctx.settings = new;
+}
+
+fn answer(mut ctx: Ctx, command: ClientCommand) -> ServerMessage {
+    let control = |ctx: &Ctx, c: Control, cmd: &str| match ctx.pipeline {
+        Some(p) => {
+            p.control(c);
+            protocol::Ack::of(cmd)
+        }
+        None => ServerMessage::error(
+            "invalid_request",
+            format!("'{cmd}': the source has ended; nothing to control"),
+        ),
+    };
+    match command {
+        ClientCommand::Status => snapshot(&ctx),
+        ClientCommand::Pause => control(&ctx, Control::Pause, "pause"),
+        ClientCommand::Resume => control(&ctx, Control::Resume, "resume"),
+        ClientCommand::Recenter => control(&ctx, Control::Recenter, "recenter"),
+        ClientCommand::Get => settings_message(ctx.settings, None, None),
+        ClientCommand::Set { settings: changes } => {
+            let changes: Vec<(String, serde_json::Value)> = changes.into_iter().collect();
+            match config::with_changes(ctx.settings, &changes) {
+                Ok(new) => {
+                    let changed = changed_keys(ctx.settings, &new);
+                    tracing::info!(keys = ?changed, "settings changed by a client");
+                    apply(&mut ctx, new);
+                    let msg = settings_message(ctx.settings, Some(changed), Some("set"));
+                    ctx.hub.publish_as(StreamKind::Status, &msg);
+                    msg
+                }
+                Err(e) => ServerMessage::error("invalid_setting", e.to_string()),
+            }
+        }
+        // Answered by the server itself.
+        ClientCommand::Subscribe { .. } | ClientCommand::Unsubscribe | ClientCommand::Poll => {
+            ServerMessage::error("internal", "the server answers this command itself")
+        }
+    }
+}
+
+/// SIGHUP: reads the config file again. An invalid file is rejected (the reason logged and
+/// sent to status subscribers) and the running settings stay.
+fn reload(mut ctx: Ctx) {
+    notify(&[sd_notify::NotifyState::Reloading]);
+    match config::reload(ctx.settings) {
+        Ok(mut new) => {
+            // What only a restart can change keeps its running value.
+            let ignored: Vec<String> = changed_keys(ctx.settings, &new)
+                .into_iter()
+                .filter(|k| {
+                    config::RESTART_ONLY
+                        .iter()
+                        .any(|r| k == r || k.starts_with(&format!("{r}.")))
+                })
+                .collect();
+            if !ignored.is_empty() {
+                tracing::warn!(keys = ?ignored, "SIGHUP: these settings take effect on restart only");
+            }
+            new.source = ctx.settings.source.clone();
+            new.replay = ctx.settings.replay;
+            new.socket = ctx.settings.socket.clone();
+            new.listen_fd = ctx.settings.listen_fd;
+            new.access.socket_group = ctx.settings.access.socket_group.clone();
+            let changed = changed_keys(ctx.settings, &new);
+            tracing::info!(keys = ?changed, "SIGHUP: configuration reloaded");
+            apply(&mut ctx, new);
+            ctx.hub.publish_as(
+                StreamKind::Status,
+                &settings_message(ctx.settings, Some(changed), Some("reload")),
+            );
+        }
+        Err(e) => {
+            tracing::error!("SIGHUP: configuration rejected, the running one stays: {e}");
+            ctx.hub.publish_as(
+                StreamKind::Status,
+                &ServerMessage::error(
+                    "config_error",
+                    format!("reload rejected, the running configuration stays: {e}"),
+                ),
+            );
+        }
+    }
+    notify(&[sd_notify::NotifyState::Ready]);
 }
 
 /// Replays the configured file through the pipeline, writing every message as a JSON line to

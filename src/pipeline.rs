@@ -6,10 +6,10 @@
 
 use crate::capture::{CaptureHandle, CaptureStats, Closed, FrameSlot, Next, SlotPolicy};
 use crate::config::Settings;
-use crate::gesture::{GesturePipeline, Vec2};
+use crate::gesture::{GesturePipeline, ScrollParams, Vec2};
 use crate::protocol::{self, ServerMessage, State};
 use crate::source::{FrameSource, SourceError};
-use crate::tracker::{Tracker, TrackerError};
+use crate::tracker::{Tracker, TrackerError, TrackerParams};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -35,6 +35,22 @@ pub enum PipelineError {
     },
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
+}
+
+/// A change the daemon asks of the running worker.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Control {
+    /// Stop tracking and scrolling. A file holds its place; a camera's frames are discarded.
+    Pause,
+    /// Scroll again from a new reference (the first frame after is `starting`).
+    Resume,
+    /// Start a new track now: new features, new reference, gesture state forgotten.
+    Recenter,
+    /// New live settings; a changed tracker is rebuilt (a new track starts).
+    Settings {
+        tracker: TrackerParams,
+        scroll: ScrollParams,
+    },
 }
 
 /// Live figures of a running pipeline, for `status`.
@@ -118,6 +134,7 @@ pub struct Pipeline {
     worker: Option<JoinHandle<Result<(), PipelineError>>>,
     stats: Arc<PipelineStats>,
     cancel: CancellationToken,
+    control: std::sync::mpsc::Sender<Control>,
 }
 
 impl Pipeline {
@@ -152,6 +169,10 @@ impl Pipeline {
             handoffs: Mutex::new(std::collections::VecDeque::with_capacity(HANDOFF_LOG)),
         });
         let (tx, rx) = mpsc::channel(EVENT_QUEUE);
+        let (control, control_rx) = std::sync::mpsc::channel();
+        if settings.start_paused {
+            let _ = control.send(Control::Pause);
+        }
         let worker = {
             let slot = slot.clone();
             let stats = stats.clone();
@@ -160,7 +181,7 @@ impl Pipeline {
             std::thread::Builder::new()
                 .name("camscroll-flow".into())
                 .spawn(move || {
-                    let result = worker_loop(&slot, &settings, &stats, &tx, &cancel);
+                    let result = worker_loop(&slot, &settings, &stats, &tx, &control_rx, &cancel);
                     if let Err(e) = &result {
                         let code = match e {
                             PipelineError::Source(_) => "source_error",
@@ -197,9 +218,16 @@ impl Pipeline {
                 worker: Some(worker),
                 stats,
                 cancel,
+                control,
             },
             rx,
         ))
+    }
+
+    /// Passes a change to the worker; it takes effect before the next frame.
+    pub fn control(&self, c: Control) {
+        // A send error means the worker has ended: nothing left to change.
+        let _ = self.control.send(c);
     }
 
     pub fn stats(&self) -> &Arc<PipelineStats> {
@@ -256,16 +284,84 @@ fn worker_loop(
     settings: &Settings,
     stats: &PipelineStats,
     tx: &mpsc::Sender<ServerMessage>,
+    control: &std::sync::mpsc::Receiver<Control>,
     cancel: &CancellationToken,
 ) -> Result<(), PipelineError> {
-    let mut tracker = Tracker::new(settings.tracker.clone())?;
+    let mut params = settings.tracker.clone();
+    let mut tracker = Tracker::new(params.clone())?;
     let mut gesture = GesturePipeline::new(&settings.scroll);
     let mut state = State::Starting;
+    let mut paused = false;
+    // Why the next track starts, for its `starting` status.
+    let mut restart_reason: Option<&str> = None;
     let mut last_seq: Option<u64> = None;
     // A closed receiver means nobody listens any more: stop quietly.
     let send = |msg: ServerMessage| tx.blocking_send(msg).is_ok();
+    let status = |state: State, seq: Option<u64>, t: Option<f64>, reason: &str| {
+        ServerMessage::Status(protocol::Status {
+            state,
+            seq,
+            t,
+            reason: Some(reason.into()),
+            snapshot: None,
+        })
+    };
     loop {
-        let frame = match slot.next(Duration::from_millis(100)) {
+        while let Ok(c) = control.try_recv() {
+            match c {
+                Control::Pause if !paused => {
+                    paused = true;
+                    state = State::Paused;
+                    stats.set_state(State::Paused);
+                    let (_, seq, t, _) = stats.live();
+                    if !send(status(State::Paused, seq, t, "paused by a client")) {
+                        return Ok(());
+                    }
+                }
+                Control::Resume if paused => {
+                    paused = false;
+                    tracker.reset();
+                    gesture.reset();
+                    restart_reason = Some("resumed: motion is measured from here");
+                }
+                Control::Pause | Control::Resume => {}
+                Control::Recenter => {
+                    tracker.reset();
+                    gesture.reset();
+                    restart_reason = Some("recentered: a new reference");
+                }
+                Control::Settings { tracker: t, scroll } => {
+                    gesture = GesturePipeline::new(&scroll);
+                    if t != params {
+                        tracker = Tracker::new(t.clone())?;
+                        params = t;
+                        restart_reason = Some("new tracker settings");
+                    }
+                }
+            }
+        }
+        if paused {
+            // A file waits where it is (its capture thread blocks on the full slot); a camera
+            // keeps streaming and its frames are taken and discarded, not counted as dropped.
+            if slot.policy() == crate::capture::SlotPolicy::Lossless {
+                if cancel.is_cancelled() {
+                    return Ok(());
+                }
+                std::thread::sleep(Duration::from_millis(10));
+                continue;
+            }
+            match slot.next(Duration::from_millis(100)) {
+                Next::Frame(f) => slot.recycle(f),
+                Next::Timeout => {}
+                Next::Closed(Closed::Failed(e)) => return Err(e.into()),
+                Next::Closed(_) => return Ok(()),
+            }
+            if cancel.is_cancelled() {
+                return Ok(());
+            }
+            continue;
+        }
+        let frame = match slot.next(Duration::from_millis(50)) {
             Next::Frame(f) => {
                 stats.note_handoff(f.seq);
                 f
@@ -280,13 +376,7 @@ fn worker_loop(
             Next::Closed(Closed::End) => {
                 stats.set_state(State::Ended);
                 let (_, seq, t, _) = stats.live();
-                send(ServerMessage::Status(protocol::Status {
-                    state: State::Ended,
-                    seq,
-                    t,
-                    reason: Some("end of file".into()),
-                    snapshot: None,
-                }));
+                send(status(State::Ended, seq, t, "end of file"));
                 return Ok(());
             }
             Next::Closed(Closed::Failed(e)) => return Err(e.into()),
@@ -312,11 +402,14 @@ fn worker_loop(
             stats.lost_frames.fetch_add(1, Ordering::Relaxed);
         }
         stats.record(new_state, seq, t);
-        if new_state != state {
+        let reason_now = restart_reason.take();
+        if new_state != state || (new_state == State::Starting && reason_now.is_some()) {
             state = new_state;
             let reason = match estimate.lost_reason {
                 Some(r) => Some(r.describe().to_string()),
-                None if state == State::Starting => Some("first frame of a new track".into()),
+                None if state == State::Starting => {
+                    Some(reason_now.unwrap_or("first frame of a new track").into())
+                }
                 None => None,
             };
             if !send(ServerMessage::Status(protocol::Status {
@@ -348,6 +441,8 @@ fn worker_loop(
                 t,
                 dx: d.x,
                 dy: d.y,
+                first_seq: None,
+                merged: None,
             })) {
                 return Ok(());
             }

@@ -29,6 +29,8 @@ pub enum State {
     Lost,
     /// A replayed file ended (without `--loop`).
     Ended,
+    /// Scrolling is paused (`pause`, or `scroll.start_paused`); frames are not tracked.
+    Paused,
     /// The daemon is shutting down.
     Stopping,
 }
@@ -40,6 +42,7 @@ impl State {
             State::Tracking => "tracking",
             State::Lost => "lost",
             State::Ended => "ended",
+            State::Paused => "paused",
             State::Stopping => "stopping",
         }
     }
@@ -69,6 +72,17 @@ impl StreamKind {
     pub fn parse(name: &str) -> Option<StreamKind> {
         StreamKind::ALL.into_iter().find(|s| s.name() == name)
     }
+}
+
+/// How a client receives the scroll stream.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScrollMode {
+    /// Every delta as it comes (merged only while the client lags).
+    #[default]
+    Stream,
+    /// Deltas are summed until the client sends `{"cmd":"poll"}`; the reply is the sum.
+    Accumulate,
 }
 
 /// Sent once, first, on every connection.
@@ -103,23 +117,63 @@ pub struct Motion {
     pub state: State,
 }
 
-/// A non-zero scroll delta.
+/// A non-zero scroll delta, or the sum of several.
 ///
-/// `{"type":"scroll","seq":12,"t":0.4,"dx":2.5,"dy":0.0}`
+/// One frame's delta: `{"type":"scroll","seq":12,"t":0.4,"dx":2.5,"dy":0.0}`
+///
+/// A sum (a lagging client's merged deltas, or the reply to `poll`):
+/// `{"type":"scroll","seq":20,"t":0.667,"dx":21.5,"dy":-3.0,"first_seq":12,"merged":9}`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scroll {
+    /// The (last) frame of the delta; for a `poll` with nothing to report, the last frame
+    /// processed (0 before the first).
     pub seq: u64,
     pub t: f64,
     /// Scroll delta in page pixels; positive dy scrolls down, as a DOM WheelEvent's deltaY.
     pub dx: f64,
     pub dy: f64,
+    /// For a sum: the first frame in it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_seq: Option<u64>,
+    /// For a sum: how many deltas it adds up (0 for a `poll` with nothing to report).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub merged: Option<u64>,
+}
+
+/// What a lagging client missed since its last notice; sent before its merged scroll.
+///
+/// `{"type":"lagged","motion_dropped":120,"status_dropped":0,"scroll_merged":57}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Lagged {
+    /// `motion` lines dropped.
+    pub motion_dropped: u64,
+    /// `status` lines dropped (only when even the status reserve was full).
+    pub status_dropped: u64,
+    /// Scroll deltas delivered merged into one `scroll` (their sum is exact).
+    pub scroll_merged: u64,
+}
+
+/// The live settings: the reply to `get` and `set`, and broadcast to `status` subscribers
+/// when they change. `settings` has config/camscroll.toml's sections and keys, defaults
+/// filled in; `changed` lists the dotted keys that changed (absent in a `get` reply).
+///
+/// `{"type":"settings","settings":{"scroll":{"scale_x":2.0,"scale_y":1.0}},"changed":["scroll.scale_x"]}`
+/// (sections shortened here).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SettingsMessage {
+    pub settings: serde_json::Value,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub changed: Option<Vec<String>>,
+    /// Why they changed: `set`, `reload`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
 }
 
 /// A state change, or (with the snapshot fields) the reply to `{"cmd":"status"}`.
 ///
 /// State change: `{"type":"status","state":"lost","seq":40,"t":1.333,"reason":"too few trackable features"}`
 ///
-/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"clients":2,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}`
+/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Status {
     pub state: State,
@@ -146,6 +200,10 @@ pub struct Snapshot {
     pub dropped: u64,
     /// Connected clients.
     pub clients: u64,
+    /// Frames processed while `lost`.
+    pub lost_frames: u64,
+    /// Scroll deltas emitted.
+    pub scrolls: u64,
     /// Seconds since the daemon started.
     pub uptime: f64,
     pub settings: SettingsView,
@@ -164,14 +222,29 @@ pub struct SettingsView {
     pub features: u32,
 }
 
-/// The reply to a successful subscribe or unsubscribe.
+/// The reply to a successful command that has no other reply.
 ///
-/// `{"type":"ack","cmd":"subscribe","streams":["scroll","status"]}`
+/// `{"type":"ack","cmd":"subscribe","streams":["scroll","status"],"mode":"stream"}`,
+/// `{"type":"ack","cmd":"pause"}`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Ack {
     pub cmd: String,
-    /// The streams the client now receives.
-    pub streams: Vec<StreamKind>,
+    /// `subscribe`, `unsubscribe`: the streams the client now receives.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub streams: Option<Vec<StreamKind>>,
+    /// `subscribe`: the scroll delivery mode.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<ScrollMode>,
+}
+
+impl Ack {
+    pub fn of(cmd: &str) -> ServerMessage {
+        ServerMessage::Ack(Ack {
+            cmd: cmd.into(),
+            streams: None,
+            mode: None,
+        })
+    }
 }
 
 /// Something went wrong; the connection stays open unless stated otherwise.
@@ -180,7 +253,8 @@ pub struct Ack {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ErrorMessage {
     /// Stable, machine-readable: `invalid_json`, `invalid_request`, `unknown_command`,
-    /// `line_too_long`, `lagged`, `source_error`.
+    /// `invalid_setting`, `rate_limited`, `line_too_long`, `too_many_clients`, `forbidden`,
+    /// `source_error`, `config_error`, `internal`.
     pub code: String,
     /// For humans.
     pub message: String,
@@ -195,6 +269,8 @@ pub enum ServerMessage {
     Scroll(Scroll),
     Status(Status),
     Ack(Ack),
+    Settings(SettingsMessage),
+    Lagged(Lagged),
     Error(ErrorMessage),
 }
 
@@ -211,7 +287,7 @@ impl ServerMessage {
         match self {
             ServerMessage::Motion(_) => Some(StreamKind::Motion),
             ServerMessage::Scroll(_) => Some(StreamKind::Scroll),
-            ServerMessage::Status(_) => Some(StreamKind::Status),
+            ServerMessage::Status(_) | ServerMessage::Settings(_) => Some(StreamKind::Status),
             _ => None,
         }
     }
@@ -225,18 +301,37 @@ impl ServerMessage {
 }
 
 /// Every command a client can send.
-///
-/// `{"cmd":"subscribe","streams":["scroll","motion","status"]}` (streams default to all three),
-/// `{"cmd":"unsubscribe"}`, `{"cmd":"status"}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "cmd", rename_all = "lowercase")]
 pub enum ClientCommand {
+    /// `{"cmd":"subscribe","streams":["scroll","status"],"mode":"accumulate"}`; streams default
+    /// to all three, mode to `stream`. Replaces the previous subscription.
     Subscribe {
         #[serde(default = "all_streams")]
         streams: Vec<StreamKind>,
+        #[serde(default)]
+        mode: ScrollMode,
     },
+    /// `{"cmd":"unsubscribe"}`
     Unsubscribe,
+    /// `{"cmd":"poll"}`: the scroll summed since the last poll (accumulate mode).
+    Poll,
+    /// `{"cmd":"status"}`: a snapshot.
     Status,
+    /// `{"cmd":"pause"}`: stop scrolling (and tracking) until `resume`.
+    Pause,
+    /// `{"cmd":"resume"}`: scroll again, from a fresh reference (the clutch: motion while paused
+    /// never scrolls).
+    Resume,
+    /// `{"cmd":"recenter"}`: drop the current reference and features and start a new track.
+    Recenter,
+    /// `{"cmd":"get"}`: the live settings.
+    Get,
+    /// `{"cmd":"set","settings":{"scroll.scale_x":2.0,"tracker.aggregate":"median"}}`: change
+    /// live settings (config keys, dotted); all or none are applied.
+    Set {
+        settings: serde_json::Map<String, serde_json::Value>,
+    },
 }
 
 fn all_streams() -> Vec<StreamKind> {
@@ -256,7 +351,17 @@ impl RequestError {
     }
 }
 
-const COMMANDS: [&str; 3] = ["subscribe", "unsubscribe", "status"];
+const COMMANDS: [&str; 9] = [
+    "subscribe",
+    "unsubscribe",
+    "poll",
+    "status",
+    "pause",
+    "resume",
+    "recenter",
+    "get",
+    "set",
+];
 
 /// Parses one request line (without its newline).
 pub fn parse_command(line: &[u8]) -> Result<ClientCommand, RequestError> {
@@ -289,7 +394,8 @@ pub fn parse_command(line: &[u8]) -> Result<ClientCommand, RequestError> {
         ));
     }
     let allowed: &[&str] = match cmd {
-        "subscribe" => &["cmd", "streams"],
+        "subscribe" => &["cmd", "streams", "mode"],
+        "set" => &["cmd", "settings"],
         _ => &["cmd"],
     };
     if let Some(extra) = object.keys().find(|k| !allowed.contains(&k.as_str())) {
@@ -298,7 +404,17 @@ pub fn parse_command(line: &[u8]) -> Result<ClientCommand, RequestError> {
             format!("'{cmd}' takes no field '{extra}'"),
         ));
     }
-    serde_json::from_value(value).map_err(|e| bad("invalid_request", format!("'{cmd}': {e}")))
+    let parsed: ClientCommand = serde_json::from_value(value)
+        .map_err(|e| bad("invalid_request", format!("'{cmd}': {e}")))?;
+    if let ClientCommand::Set { settings } = &parsed
+        && settings.is_empty()
+    {
+        return Err(bad(
+            "invalid_request",
+            "'set': \"settings\" names no key".into(),
+        ));
+    }
+    Ok(parsed)
 }
 
 #[cfg(test)]
@@ -313,9 +429,14 @@ mod tests {
             r#"{"type":"hello","protocol":1,"version":"0.1.0","source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"}}"#,
             r#"{"type":"motion","seq":12,"t":0.4,"vx":2.5,"vy":0.0,"tracked":38,"quality":0.95,"spread":0.02,"state":"tracking"}"#,
             r#"{"type":"scroll","seq":12,"t":0.4,"dx":2.5,"dy":0.0}"#,
+            r#"{"type":"scroll","seq":20,"t":0.667,"dx":21.5,"dy":-3.0,"first_seq":12,"merged":9}"#,
+            r#"{"type":"lagged","motion_dropped":120,"status_dropped":0,"scroll_merged":57}"#,
+            r#"{"type":"settings","settings":{"scroll":{"scale_x":2.0,"scale_y":1.0}},"changed":["scroll.scale_x"]}"#,
+            r#"{"type":"ack","cmd":"pause"}"#,
+            r#"{"type":"status","state":"paused","seq":90,"t":3.0,"reason":"paused by a client"}"#,
             r#"{"type":"status","state":"lost","seq":40,"t":1.333,"reason":"too few trackable features"}"#,
-            r#"{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"clients":2,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}"#,
-            r#"{"type":"ack","cmd":"subscribe","streams":["scroll","status"]}"#,
+            r#"{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}"#,
+            r#"{"type":"ack","cmd":"subscribe","streams":["scroll","status"],"mode":"stream"}"#,
             r#"{"type":"error","code":"invalid_json","message":"line 1: expected value at line 1 column 1"}"#,
         ];
         for line in examples {
@@ -356,13 +477,15 @@ mod tests {
         assert_eq!(
             parse_command(br#"{"cmd":"subscribe","streams":["scroll","motion"]}"#),
             Ok(ClientCommand::Subscribe {
-                streams: vec![StreamKind::Scroll, StreamKind::Motion]
+                streams: vec![StreamKind::Scroll, StreamKind::Motion],
+                mode: ScrollMode::Stream,
             })
         );
         assert_eq!(
             parse_command(br#"{"cmd":"subscribe"}"#),
             Ok(ClientCommand::Subscribe {
-                streams: StreamKind::ALL.to_vec()
+                streams: StreamKind::ALL.to_vec(),
+                mode: ScrollMode::Stream,
             })
         );
         assert_eq!(
@@ -373,6 +496,28 @@ mod tests {
             parse_command(br#"{"cmd":"status"}"#),
             Ok(ClientCommand::Status)
         );
+        assert_eq!(
+            parse_command(br#"{"cmd":"subscribe","streams":["scroll"],"mode":"accumulate"}"#),
+            Ok(ClientCommand::Subscribe {
+                streams: vec![StreamKind::Scroll],
+                mode: ScrollMode::Accumulate,
+            })
+        );
+        for (line, cmd) in [
+            (&br#"{"cmd":"poll"}"#[..], ClientCommand::Poll),
+            (br#"{"cmd":"pause"}"#, ClientCommand::Pause),
+            (br#"{"cmd":"resume"}"#, ClientCommand::Resume),
+            (br#"{"cmd":"recenter"}"#, ClientCommand::Recenter),
+            (br#"{"cmd":"get"}"#, ClientCommand::Get),
+        ] {
+            assert_eq!(parse_command(line), Ok(cmd));
+        }
+        let Ok(ClientCommand::Set { settings }) =
+            parse_command(br#"{"cmd":"set","settings":{"scroll.scale_x":2.0}}"#)
+        else {
+            panic!("set does not parse");
+        };
+        assert_eq!(settings["scroll.scale_x"], 2.0);
     }
 
     #[test]
@@ -396,5 +541,12 @@ mod tests {
             "invalid_request"
         );
         assert!(msg(br#"{"cmd":"status","verbose":true}"#).contains("'verbose'"));
+        assert_eq!(
+            code(br#"{"cmd":"subscribe","mode":"sometimes"}"#),
+            "invalid_request"
+        );
+        assert_eq!(code(br#"{"cmd":"set"}"#), "invalid_request");
+        assert_eq!(code(br#"{"cmd":"set","settings":{}}"#), "invalid_request");
+        assert_eq!(code(br#"{"cmd":"set","settings":[1]}"#), "invalid_request");
     }
 }

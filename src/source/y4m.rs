@@ -176,10 +176,14 @@ fn read_full<R: io::Read>(r: &mut R, buf: &mut [u8]) -> io::Result<usize> {
     Ok(filled)
 }
 
+/// What a [`Y4mSource`] reads from: a file, or bytes in memory.
+pub trait ReadSeek: io::Read + Seek + Send {}
+impl<T: io::Read + Seek + Send> ReadSeek for T {}
+
 /// Replays a `.y4m` file.
 pub struct Y4mSource {
     path: PathBuf,
-    reader: BufReader<File>,
+    reader: BufReader<Box<dyn ReadSeek>>,
     header: Y4mHeader,
     info: SourceInfo,
     data_start: u64,
@@ -195,7 +199,12 @@ impl Y4mSource {
             path: path.to_path_buf(),
             source,
         })?;
-        let mut reader = BufReader::with_capacity(1 << 16, file);
+        Y4mSource::from_reader(path, Box::new(file))
+    }
+
+    /// Reads a stream from `inner` (`path` names it in errors): for in-memory data and fuzzing.
+    pub fn from_reader(path: &Path, inner: Box<dyn ReadSeek>) -> Result<Y4mSource, SourceError> {
+        let mut reader = BufReader::with_capacity(1 << 16, inner);
         let mut line = Vec::with_capacity(MAX_HEADER + 1);
         let (consumed, complete) =
             read_header_line(&mut reader, &mut line).map_err(|source| SourceError::Read {
