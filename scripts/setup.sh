@@ -4,7 +4,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-packages=(libopencv-dev clang libclang-dev pkg-config build-essential povray fonts-dejavu-core)
+# systemd: systemd-analyze and systemd-socket-activate for the service tests.
+packages=(libopencv-dev clang libclang-dev pkg-config build-essential povray fonts-dejavu-core systemd)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

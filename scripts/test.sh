@@ -8,8 +8,11 @@ rustup component add rustfmt clippy >/dev/null 2>&1 || true
 
 echo "== cargo fmt --check" >&2
 cargo fmt --all -- --check
+cargo fmt --manifest-path fuzz/Cargo.toml --all -- --check
 echo "== cargo clippy" >&2
 cargo clippy --release --locked --all-targets -- -D warnings
+# The fuzz targets (their own workspace; running them needs cargo-fuzz: fuzz/run.sh).
+cargo clippy --release --locked --manifest-path fuzz/Cargo.toml --target-dir target --all-targets -- -D warnings
 echo "== cargo doc" >&2
 RUSTDOCFLAGS="-D warnings" cargo doc --release --locked --no-deps
 echo "== cargo test" >&2

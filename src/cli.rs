@@ -32,6 +32,8 @@ pub enum Command {
     Replay(ReplayArgs),
     /// Connect to a running daemon and print its messages.
     Watch(WatchArgs),
+    /// Control a running daemon: pause, resume, recenter, status, get, set.
+    Ctl(CtlArgs),
     /// List the V4L2 capture devices with their formats, sizes and frame rates.
     Devices,
 }
@@ -104,6 +106,38 @@ pub struct WatchArgs {
     pub streams: Vec<StreamKind>,
 }
 
+#[derive(Debug, Args)]
+pub struct CtlArgs {
+    /// Socket path (default as for `run`).
+    #[arg(long, value_name = "PATH")]
+    pub socket: Option<PathBuf>,
+    #[command(subcommand)]
+    pub action: CtlAction,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum CtlAction {
+    /// Stop scrolling (the clutch out); tracking stops too.
+    Pause,
+    /// Scroll again, from a new reference: motion while paused never scrolls.
+    Resume,
+    /// Start a new track now (new features, new reference).
+    Recenter,
+    /// Print a status snapshot (JSON).
+    Status,
+    /// Print the live settings (JSON), or one key's value.
+    Get {
+        /// A dotted key, e.g. scroll.scale_x.
+        key: Option<String>,
+    },
+    /// Change live settings, e.g. `set scroll.scale_x=2 scroll.invert_y=true`; all or none
+    /// are applied.
+    Set {
+        #[arg(value_name = "KEY=VALUE", required = true)]
+        pairs: Vec<String>,
+    },
+}
+
 fn parse_stream(s: &str) -> Result<StreamKind, String> {
     StreamKind::parse(s)
         .ok_or_else(|| format!("unknown stream '{s}' (expected scroll, motion, status)"))
@@ -122,13 +156,20 @@ pub enum CliError {
     NoDevices,
     #[error("cannot start: {0}")]
     Runtime(#[source] std::io::Error),
+    #[error("{0}")]
+    Usage(String),
+    #[error("the daemon refused: {code}: {message}")]
+    Refused { code: String, message: String },
+    #[error("cannot write the output: {0}")]
+    Output(#[source] std::io::Error),
 }
 
 impl CliError {
     pub fn exit_code(&self) -> u8 {
         match self {
             CliError::Daemon(e) => e.exit_code(),
-            CliError::Config(_) => 2,
+            CliError::Config(_) | CliError::Usage(_) => 2,
+            CliError::Refused { code, .. } if code == "invalid_setting" => 2,
             _ => 1,
         }
     }
@@ -164,7 +205,8 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
                 socket: args.socket.clone(),
                 ..overrides(&args.settings, &args.file)
             };
-            let settings = config::load(args.settings.config.as_deref(), &o)?;
+            let mut settings = config::load(args.settings.config.as_deref(), &o)?;
+            settings.listen_fd = activation_fd()?;
             let rt = runtime()?;
             rt.block_on(async {
                 let shutdown = CancellationToken::new();
@@ -227,6 +269,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
                 Ok(ExitCode::SUCCESS)
             })
         }
+        Command::Ctl(args) => ctl(args),
         Command::Devices => {
             let reports = v4l2::list_devices();
             if reports.is_empty() {
@@ -250,6 +293,86 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
             })
         }
     }
+}
+
+/// The listening socket systemd passed (socket activation), if any. Reads and clears
+/// LISTEN_PID/LISTEN_FDS, so it must run before any thread starts.
+fn activation_fd() -> Result<Option<i32>, CliError> {
+    // SAFETY: called from `execute` on the main thread before the runtime (or any other
+    // thread) starts, as listen_fds_and_unset_env requires.
+    let fds = unsafe { sd_notify::listen_fds_and_unset_env() }.map_err(|e| {
+        CliError::Usage(format!(
+            "LISTEN_FDS/LISTEN_PID from the service manager are invalid: {e}"
+        ))
+    })?;
+    let fds: Vec<i32> = fds.collect();
+    if fds.len() > 1 {
+        tracing::warn!(
+            count = fds.len(),
+            "systemd passed several sockets; serving the first only"
+        );
+    }
+    Ok(fds.first().copied())
+}
+
+/// A `--set`-style value: JSON when it parses (2, true, "x", [1,2]), else a bare string.
+fn ctl_value(raw: &str) -> serde_json::Value {
+    serde_json::from_str(raw).unwrap_or_else(|_| serde_json::Value::String(raw.to_string()))
+}
+
+fn ctl(args: CtlArgs) -> Result<ExitCode, CliError> {
+    use crate::protocol::{ClientCommand, ServerMessage};
+    let o = Overrides {
+        socket: args.socket.clone(),
+        ..Overrides::default()
+    };
+    let path = config::from_str("", "defaults", &o)?
+        .socket_path()?
+        .to_path_buf();
+    let mut key = None;
+    let command = match args.action {
+        CtlAction::Pause => ClientCommand::Pause,
+        CtlAction::Resume => ClientCommand::Resume,
+        CtlAction::Recenter => ClientCommand::Recenter,
+        CtlAction::Status => ClientCommand::Status,
+        CtlAction::Get { key: k } => {
+            key = k;
+            ClientCommand::Get
+        }
+        CtlAction::Set { pairs } => {
+            let mut settings = serde_json::Map::new();
+            for pair in pairs {
+                let (k, v) = pair
+                    .split_once('=')
+                    .filter(|(k, _)| !k.trim().is_empty())
+                    .ok_or_else(|| CliError::Usage(format!("'{pair}': expected KEY=VALUE")))?;
+                settings.insert(k.trim().to_string(), ctl_value(v.trim()));
+            }
+            ClientCommand::Set { settings }
+        }
+    };
+    let rt = runtime()?;
+    let reply = rt.block_on(crate::server::request(&path, &command))?;
+    if let ServerMessage::Error(e) = reply {
+        return Err(CliError::Refused {
+            code: e.code,
+            message: e.message,
+        });
+    }
+    let mut out = std::io::stdout().lock();
+    let text = match (&reply, key) {
+        (ServerMessage::Settings(s), Some(k)) => {
+            let value = k
+                .split('.')
+                .try_fold(&s.settings, |v, part| v.get(part))
+                .ok_or_else(|| CliError::Usage(format!("no setting named '{k}'")))?;
+            value.to_string()
+        }
+        (ServerMessage::Ack(a), None) => format!("ok: {}", a.cmd),
+        _ => reply.to_line().trim_end().to_string(),
+    };
+    writeln!(out, "{text}").map_err(CliError::Output)?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn print_device(out: &mut impl Write, r: &v4l2::DeviceReport) -> std::io::Result<()> {

@@ -136,12 +136,12 @@ impl Default for TrackerSection {
             epsilon: d.epsilon,
             min_eigen: d.min_eigen,
             aggregate: d.aggregate,
-            fb_threshold: f64::from(d.fb_threshold),
+            fb_threshold: shortest_f64(d.fb_threshold),
             redetect_below: d.redetect_below,
             min_tracked: d.rules.min_tracked as u32,
-            inlier_radius: f64::from(d.rules.inlier_radius),
-            inlier_relative: f64::from(d.rules.inlier_relative),
-            min_inlier_ratio: f64::from(d.rules.min_inlier_ratio),
+            inlier_radius: shortest_f64(d.rules.inlier_radius),
+            inlier_relative: shortest_f64(d.rules.inlier_relative),
+            min_inlier_ratio: shortest_f64(d.rules.min_inlier_ratio),
             threads: d.threads,
             max_width: d.max_width,
             detect_level: d.detect_level,
@@ -350,7 +350,8 @@ fn from_table(
                 } else {
                     key
                 },
-                message: message.trim_end().to_string(),
+                // The first line: toml adds "in `key`", which the key already says.
+                message: message.lines().next().unwrap_or("").trim_end().to_string(),
             }
         })?;
     let mut settings = validate(file, &origin_with_sets, overrides)?;
@@ -399,6 +400,41 @@ pub fn with_changes(
     let mut settings = from_table(table, "set", &current.origin.overrides)?;
     settings.origin.file = current.origin.file.clone();
     Ok(settings)
+}
+
+/// An f32 as the f64 with the same shortest decimal form (0.1f32 as 0.1, not 0.10000000149).
+fn shortest_f64(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
+}
+
+/// Gives `new` the running values of everything only a restart can change (the source, the
+/// replay mode, the socket), in its settings, its effective view and its table.
+pub fn keep_restart_only(new: &mut Settings, running: &Settings) {
+    new.source = running.source.clone();
+    new.replay = running.replay;
+    new.socket = running.socket.clone();
+    new.listen_fd = running.listen_fd;
+    new.access.socket_group = running.access.socket_group.clone();
+    new.effective.source = running.effective.source.clone();
+    new.effective.replay = running.effective.replay.clone();
+    new.effective.server.socket = running.effective.server.socket.clone();
+    new.effective.server.socket_group = running.effective.server.socket_group.clone();
+    let (table, old) = (&mut new.origin.table, &running.origin.table);
+    for section in ["source", "replay"] {
+        match old.get(section) {
+            Some(v) => table.insert(section.into(), v.clone()),
+            None => table.remove(section),
+        };
+    }
+    let old_server = old.get("server").and_then(|v| v.as_table());
+    if let Some(toml::Value::Table(server)) = table.get_mut("server") {
+        for key in ["socket", "socket_group"] {
+            match old_server.and_then(|s| s.get(key)) {
+                Some(v) => server.insert(key.into(), v.clone()),
+                None => server.remove(key),
+            };
+        }
+    }
 }
 
 /// Keys (sections or single keys) a running daemon cannot change.

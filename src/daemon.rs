@@ -215,9 +215,9 @@ impl Daemon {
         self.bound.path()
     }
 
-    /// Messages queued for clients now, over all clients.
-    pub fn queued(&self) -> usize {
-        self.hub.queued()
+    /// The clients' side: connected clients, queued lines.
+    pub fn hub(&self) -> &Arc<Hub> {
+        &self.hub
     }
 
     /// Streams messages to clients and answers their commands until shutdown (or a source
@@ -495,11 +495,7 @@ fn reload(mut ctx: Ctx) {
             if !ignored.is_empty() {
                 tracing::warn!(keys = ?ignored, "SIGHUP: these settings take effect on restart only");
             }
-            new.source = ctx.settings.source.clone();
-            new.replay = ctx.settings.replay;
-            new.socket = ctx.settings.socket.clone();
-            new.listen_fd = ctx.settings.listen_fd;
-            new.access.socket_group = ctx.settings.access.socket_group.clone();
+            config::keep_restart_only(&mut new, ctx.settings);
             let changed = changed_keys(ctx.settings, &new);
             tracing::info!(keys = ?changed, "SIGHUP: configuration reloaded");
             apply(&mut ctx, new);

@@ -311,6 +311,29 @@ impl Outbox {
     fn lagging(&self) -> bool {
         self.merged.is_some() || self.motion_dropped > 0 || self.status_dropped > 0
     }
+
+    /// The `lagged` notice and the merged scroll, if any, taking the counters.
+    fn take_lag(&mut self) -> Vec<Item> {
+        if !self.lagging() {
+            return Vec::new();
+        }
+        let merged = self.merged.take();
+        let notice = ServerMessage::Lagged(protocol::Lagged {
+            motion_dropped: std::mem::take(&mut self.motion_dropped),
+            status_dropped: std::mem::take(&mut self.status_dropped),
+            scroll_merged: merged.map_or(0, |m| m.count),
+        });
+        std::iter::once(notice)
+            .chain(merged.map(|m| m.message()))
+            .map(|m| Item::Own(m.to_line()))
+            .collect()
+    }
+
+    /// Queues the `lagged` notice and the merged scroll now.
+    fn flush_lag(&mut self) {
+        let items = self.take_lag();
+        self.queue.extend(items);
+    }
 }
 
 struct ClientSlot {
@@ -443,7 +466,11 @@ impl Hub {
                     out.status_dropped += 1;
                     continue;
                 }
-                (StreamKind::Status, _) => {}
+                (StreamKind::Status, _) => {
+                    // Scroll merged so far happened before this status: it goes first, so
+                    // that a client sees every scroll before, say, `ended`.
+                    out.flush_lag();
+                }
                 _ if full => {
                     out.motion_dropped += 1;
                     continue;
@@ -728,24 +755,14 @@ async fn writer(
     kill: &CancellationToken,
 ) -> io::Result<()> {
     loop {
-        let (batch, lagged, merged, closing) = {
+        let (batch, closing) = {
             let mut out = slot.lock();
-            let lagged = out.lagging().then(|| {
-                ServerMessage::Lagged(protocol::Lagged {
-                    motion_dropped: std::mem::take(&mut out.motion_dropped),
-                    status_dropped: std::mem::take(&mut out.status_dropped),
-                    scroll_merged: out.merged.map_or(0, |m| m.count),
-                })
-            });
-            (
-                std::mem::take(&mut out.queue),
-                lagged,
-                out.merged.take(),
-                out.closing,
-            )
+            // The lag since the queue filled is newer than everything queued: it goes last.
+            out.flush_lag();
+            (std::mem::take(&mut out.queue), out.closing)
         };
         slot.space.notify_one();
-        if batch.is_empty() && lagged.is_none() {
+        if batch.is_empty() {
             if closing {
                 let _ = write.shutdown().await;
                 return Ok(());
@@ -755,12 +772,7 @@ async fn writer(
                 _ = slot.ready.notified() => continue,
             }
         }
-        let extra = lagged
-            .iter()
-            .chain(merged.map(|m| m.message()).as_ref())
-            .map(|m| Item::Own(m.to_line()))
-            .collect::<Vec<_>>();
-        for item in batch.iter().chain(extra.iter()) {
+        for item in &batch {
             let bytes = match item {
                 Item::Shared(l) => l.as_bytes(),
                 Item::Own(l) => l.as_bytes(),
@@ -972,14 +984,14 @@ pub async fn request(path: &Path, command: &ClientCommand) -> Result<ServerMessa
         })?;
     let (read, mut write) = stream.into_split();
     let line = serde_json::to_string(command).expect("commands serialize");
-    write
-        .write_all(format!("{line}\n").as_bytes())
-        .await
-        .map_err(io_err)?;
+    // A daemon that refuses the connection writes why and closes: read that line even
+    // when the request could not be written.
+    let sent = write.write_all(format!("{line}\n").as_bytes()).await;
     let mut lines = BufReader::new(read).lines();
     while let Some(l) = lines.next_line().await.map_err(io_err)? {
         match serde_json::from_str::<ServerMessage>(&l) {
             Ok(ServerMessage::Hello(_)) => continue,
+            Ok(msg) if sent.is_err() && !matches!(msg, ServerMessage::Error(_)) => continue,
             Ok(msg) => return Ok(msg),
             Err(e) => {
                 return Err(io_err(io::Error::new(
@@ -989,6 +1001,7 @@ pub async fn request(path: &Path, command: &ClientCommand) -> Result<ServerMessa
             }
         }
     }
+    sent.map_err(io_err)?;
     Err(ServerError::NoReply {
         path: path.to_path_buf(),
     })

@@ -28,10 +28,14 @@ pub struct Y4mHeader {
 impl Y4mHeader {
     /// Parses a stream header line (without its trailing newline).
     pub fn parse(path: &Path, line: &[u8]) -> Result<Y4mHeader, SourceError> {
-        let text = std::str::from_utf8(line).map_err(|_| SourceError::Header {
-            path: path.to_path_buf(),
-            reason: "the header is not ASCII text".into(),
-        })?;
+        // ASCII only: tags are split after their first byte.
+        let text = std::str::from_utf8(line)
+            .ok()
+            .filter(|t| t.is_ascii())
+            .ok_or_else(|| SourceError::Header {
+                path: path.to_path_buf(),
+                reason: "the header is not ASCII text".into(),
+            })?;
         let bad = |reason: String| SourceError::Header {
             path: path.to_path_buf(),
             reason,

@@ -6,5 +6,10 @@ mod cases;
 mod common;
 mod errors;
 mod fixtures;
+#[path = "../../fuzz/checks.rs"]
+mod fuzz_checks;
+mod fuzz_regressions;
 mod replay;
+mod service;
 mod socket;
+mod systemd;

@@ -13,9 +13,9 @@ use tokio::net::UnixStream;
 use tokio::net::unix::{OwnedReadHalf, OwnedWriteHalf};
 use tokio_util::sync::CancellationToken;
 
-const WAIT: Duration = Duration::from_secs(20);
+pub(crate) const WAIT: Duration = Duration::from_secs(20);
 
-fn daemon_settings(socket: &Path, file: &str, sets: &[&str]) -> Settings {
+pub(crate) fn daemon_settings(socket: &Path, file: &str, sets: &[&str]) -> Settings {
     let o = Overrides {
         replay: Some(fixture(file)),
         socket: Some(socket.to_path_buf()),
@@ -27,13 +27,13 @@ fn daemon_settings(socket: &Path, file: &str, sets: &[&str]) -> Settings {
     config::from_str("", "test", &o).unwrap()
 }
 
-struct Client {
+pub(crate) struct Client {
     lines: tokio::io::Lines<BufReader<OwnedReadHalf>>,
     write: OwnedWriteHalf,
 }
 
 impl Client {
-    async fn connect(path: &Path) -> Client {
+    pub(crate) async fn connect(path: &Path) -> Client {
         let deadline = tokio::time::Instant::now() + WAIT;
         let stream = loop {
             match UnixStream::connect(path).await {
@@ -51,12 +51,12 @@ impl Client {
         }
     }
 
-    async fn send(&mut self, line: &[u8]) {
+    pub(crate) async fn send(&mut self, line: &[u8]) {
         self.write.write_all(line).await.unwrap();
     }
 
     /// The next message, or None when the server closed the connection.
-    async fn next(&mut self) -> Option<Value> {
+    pub(crate) async fn next(&mut self) -> Option<Value> {
         let line = tokio::time::timeout(WAIT, self.lines.next_line())
             .await
             .expect("a message within the timeout")
@@ -64,7 +64,7 @@ impl Client {
         Some(serde_json::from_str(&line).unwrap_or_else(|e| panic!("{line:?}: {e}")))
     }
 
-    async fn next_of(&mut self, t: &str) -> Value {
+    pub(crate) async fn next_of(&mut self, t: &str) -> Value {
         loop {
             let m = self.next().await.expect("connection open");
             if m["type"] == t {
@@ -74,7 +74,7 @@ impl Client {
     }
 }
 
-fn start(
+pub(crate) fn start(
     settings: Settings,
 ) -> (
     CancellationToken,
@@ -271,7 +271,7 @@ async fn a_live_socket_is_never_stolen_and_a_stale_one_is_replaced() {
     assert_eq!(std::fs::read(&sock).unwrap(), b"precious");
 }
 
-fn wait_for(path: &Path) {
+pub(crate) fn wait_for(path: &Path) {
     let deadline = std::time::Instant::now() + WAIT;
     while std::os::unix::net::UnixStream::connect(path).is_err() {
         assert!(
@@ -284,12 +284,12 @@ fn wait_for(path: &Path) {
 }
 
 /// Kills the child on drop unless it was taken out.
-struct Killer(Option<std::process::Child>);
+pub(crate) struct Killer(pub(crate) Option<std::process::Child>);
 impl Killer {
-    fn child(&mut self) -> &mut std::process::Child {
+    pub(crate) fn child(&mut self) -> &mut std::process::Child {
         self.0.as_mut().expect("not taken")
     }
-    fn take(&mut self) -> std::process::Child {
+    pub(crate) fn take(&mut self) -> std::process::Child {
         self.0.take().expect("not taken")
     }
 }

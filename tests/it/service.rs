@@ -1,0 +1,786 @@
+//! The daemon as a service: many and slow clients, the protocol's control commands, limits,
+//! bad requests. Real daemon (in process), real sockets.
+
+use crate::common::*;
+use crate::socket::{Client, WAIT, daemon_settings, start};
+use camscroll::config::{self, Overrides, Settings};
+use camscroll::daemon::Daemon;
+use camscroll::synth::{ClipSpec, GrayImage, path_with_legs, write_clip};
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+use tokio::io::AsyncWriteExt;
+use tokio::net::UnixStream;
+use tokio_util::sync::CancellationToken;
+
+/// A long clip (2500 frames of 128x96), enough output (about 650 kB of JSON lines) to
+/// overflow a socket's kernel buffer: made once per test run.
+fn long_clip() -> &'static Path {
+    static CLIP: OnceLock<PathBuf> = OnceLock::new();
+    CLIP.get_or_init(|| {
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+        let path = dir.join("service-long.y4m");
+        let photo = GrayImage::load_pgm(&root().join("fixtures/photos/gravel.pgm")).unwrap();
+        let mut legs = Vec::new();
+        for _ in 0..48 {
+            legs.extend_from_slice(&[(15, 0), (0, 12), (-15, 0), (0, -12)]);
+        }
+        let spec = ClipSpec {
+            width: 128,
+            height: 96,
+            zoom: 1.0,
+            path: path_with_legs((40.0, 40.0), 2.0, &legs, 20),
+            blur_samples: 2,
+            exposure: 0.5,
+            noise_sigma: 2.0,
+            seed: 5,
+            fps: 30.0,
+        };
+        let tmp = dir.join(format!("service-long.{}.tmp", std::process::id()));
+        write_clip(&photo, &spec, camscroll::frame::PixelFormat::Gray, &tmp).unwrap();
+        std::fs::rename(&tmp, &path).unwrap();
+        path
+    })
+}
+
+/// What the pipeline emits on `clip`: frames, and the exact sum of its scroll deltas.
+async fn reference(clip: &'static Path) -> (u64, f64, f64, u64) {
+    tokio::task::spawn_blocking(move || reference_blocking(clip))
+        .await
+        .unwrap()
+}
+
+fn reference_blocking(clip: &Path) -> (u64, f64, f64, u64) {
+    let msgs = replay_messages(&replay_settings(clip, &[]));
+    let scrolls = of_type(&msgs, "scroll");
+    let (sx, sy) = scrolls
+        .iter()
+        .fold((0.0, 0.0), |(x, y), s| (x + f(s, "dx"), y + f(s, "dy")));
+    (
+        of_type(&msgs, "motion").len() as u64,
+        sx,
+        sy,
+        scrolls.len() as u64,
+    )
+}
+
+/// A daemon on `clip` at full speed, paused until a client resumes it.
+fn paused_settings(sock: &Path, clip: &Path, sets: &[&str]) -> Settings {
+    let mut set = vec!["scroll.start_paused=true".to_string()];
+    set.extend(sets.iter().map(|s| s.to_string()));
+    let o = Overrides {
+        replay: Some(clip.to_path_buf()),
+        socket: Some(sock.to_path_buf()),
+        set,
+        ..Overrides::default()
+    };
+    config::from_str("", "test", &o).unwrap()
+}
+
+async fn subscribed(sock: &Path, request: &str) -> Client {
+    let mut c = Client::connect(sock).await;
+    c.next_of("hello").await;
+    c.send(format!("{request}\n").as_bytes()).await;
+    let ack = c.next_of("ack").await;
+    assert_eq!(ack["cmd"], "subscribe", "{ack}");
+    c
+}
+
+async fn command(sock: &Path, request: &str) -> Value {
+    let mut c = Client::connect(sock).await;
+    c.next_of("hello").await;
+    c.send(format!("{request}\n").as_bytes()).await;
+    c.next().await.expect("a reply")
+}
+
+/// What one client received until `ended`.
+#[derive(Debug, Default)]
+struct Received {
+    dx: f64,
+    dy: f64,
+    deltas: u64,
+    motion: u64,
+    motion_dropped: u64,
+    lagged: u64,
+}
+
+async fn read_until_ended(mut c: Client) -> Received {
+    let mut r = Received::default();
+    loop {
+        let m = c.next().await.expect("connection open until ended");
+        match m["type"].as_str() {
+            Some("scroll") => {
+                r.dx += f(&m, "dx");
+                r.dy += f(&m, "dy");
+                r.deltas += m["merged"].as_u64().unwrap_or(1);
+            }
+            Some("motion") => r.motion += 1,
+            Some("lagged") => {
+                r.lagged += 1;
+                r.motion_dropped += m["motion_dropped"].as_u64().unwrap();
+            }
+            Some("status") if m["state"] == "ended" => return r,
+            _ => {}
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_hundred_clients_each_get_the_exact_scroll_sum_and_every_frame() {
+    let clip = long_clip();
+    let (frames, sx, sy, deltas) = reference(clip).await;
+    assert!(
+        frames >= 2500 && deltas > 1000,
+        "{frames} frames, {deltas} deltas"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let (shutdown, daemon) = start(paused_settings(&sock, clip, &["server.max_clients=300"]));
+    let mut readers = Vec::new();
+    for _ in 0..200 {
+        let c = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
+        readers.push(tokio::spawn(read_until_ended(c)));
+    }
+    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    let mut lagging = 0;
+    for (i, r) in readers.into_iter().enumerate() {
+        let r = r.await.unwrap();
+        assert!(
+            (r.dx - sx).abs() < 1e-9 && (r.dy - sy).abs() < 1e-9,
+            "client {i}: ({}, {}) against ({sx}, {sy})",
+            r.dx,
+            r.dy
+        );
+        assert_eq!(r.deltas, deltas, "client {i}: every delta counted once");
+        assert_eq!(r.motion + r.motion_dropped, frames, "client {i}: {r:?}");
+        lagging += usize::from(r.lagged > 0);
+    }
+    eprintln!("200 clients: {lagging} of them lagged at some point");
+    shutdown.cancel();
+    daemon.await.unwrap().unwrap();
+}
+
+/// Replays `clip` with one reading client (and a stuck one if `stuck`); returns the frames per
+/// second from resume to `ended` and the most lines ever queued.
+async fn timed_run(clip: &Path, stuck: bool) -> (f64, usize) {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let shutdown = CancellationToken::new();
+    let daemon = Daemon::start(
+        paused_settings(&sock, clip, &["server.client_queue=64"]),
+        shutdown.clone(),
+    )
+    .await
+    .unwrap();
+    let hub = daemon.hub().clone();
+    let serving = tokio::spawn(daemon.serve());
+    let slow = if stuck {
+        Some(subscribed(&sock, r#"{"cmd":"subscribe"}"#).await)
+    } else {
+        None
+    };
+    let reader = subscribed(
+        &sock,
+        r#"{"cmd":"subscribe","streams":["scroll","status"]}"#,
+    )
+    .await;
+    let sampling = CancellationToken::new();
+    let sampler = {
+        let (hub, sampling) = (hub.clone(), sampling.clone());
+        tokio::spawn(async move {
+            let mut most = 0;
+            while !sampling.is_cancelled() {
+                most = most.max(hub.queued());
+                tokio::time::sleep(Duration::from_millis(2)).await;
+            }
+            most
+        })
+    };
+    let t0 = Instant::now();
+    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    read_until_ended(reader).await;
+    let fps = 2500.0 / t0.elapsed().as_secs_f64();
+    sampling.cancel();
+    let most = sampler.await.unwrap();
+    drop(slow);
+    shutdown.cancel();
+    serving.await.unwrap().unwrap();
+    (fps, most)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_never_reads_costs_no_speed_and_then_gets_the_exact_sum() {
+    let clip = long_clip();
+    let (frames, sx, sy, deltas) = reference(clip).await;
+    // Speed: best of two runs each way (the machines are noisy).
+    let mut without = 0.0f64;
+    let mut with = 0.0f64;
+    for _ in 0..2 {
+        without = without.max(timed_run(clip, false).await.0);
+        with = with.max(timed_run(clip, true).await.0);
+    }
+    eprintln!("replay: {without:.0} frames/s without a stuck client, {with:.0} with one");
+    assert!(
+        with >= 0.9 * without,
+        "a stuck client slowed the replay from {without:.0} to {with:.0} frames/s"
+    );
+
+    // Memory and exactness: a stuck client, then it reads.
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let shutdown = CancellationToken::new();
+    let daemon = Daemon::start(
+        paused_settings(&sock, clip, &["server.client_queue=64"]),
+        shutdown.clone(),
+    )
+    .await
+    .unwrap();
+    let hub = daemon.hub().clone();
+    let serving = tokio::spawn(daemon.serve());
+    let slow = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
+    let watcher = subscribed(&sock, r#"{"cmd":"subscribe","streams":["status"]}"#).await;
+    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    let mut most = 0;
+    let watching = tokio::spawn(read_until_ended(watcher));
+    while !watching.is_finished() {
+        most = most.max(hub.queued());
+        tokio::time::sleep(Duration::from_millis(2)).await;
+    }
+    // The queue (64) plus the reserves for status lines and replies (64 each), for both
+    // clients at most; never the whole clip's 5000 lines.
+    assert!(most <= 2 * (64 + 64 + 64), "{most} lines queued");
+    let r = read_until_ended(slow).await;
+    assert!(r.lagged > 0, "the client never lagged: {r:?}");
+    assert!(
+        (r.dx - sx).abs() < 1e-9 && (r.dy - sy).abs() < 1e-9,
+        "({}, {}) against ({sx}, {sy})",
+        r.dx,
+        r.dy
+    );
+    assert_eq!(r.motion + r.motion_dropped, frames, "{r:?}");
+    assert_eq!(r.deltas, deltas, "{r:?}");
+    eprintln!("stuck client: {r:?}, at most {most} lines queued");
+    shutdown.cancel();
+    serving.await.unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn accumulate_mode_sums_until_poll() {
+    let clip = long_clip();
+    let (_, sx, sy, deltas) = reference(clip).await;
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let (shutdown, daemon) = start(paused_settings(&sock, clip, &[]));
+    let mut acc = subscribed(
+        &sock,
+        r#"{"cmd":"subscribe","streams":["scroll","status"],"mode":"accumulate"}"#,
+    )
+    .await;
+    // Nothing yet: an empty sum.
+    acc.send(b"{\"cmd\":\"poll\"}\n").await;
+    let empty = acc.next_of("scroll").await;
+    assert_eq!((f(&empty, "dx"), f(&empty, "dy")), (0.0, 0.0));
+    assert_eq!(empty["merged"], 0);
+    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    // Poll while it plays, then once more after the end: the sums add up exactly.
+    let (mut x, mut y, mut n) = (0.0, 0.0, 0);
+    let mut ended = false;
+    while !ended {
+        tokio::time::sleep(Duration::from_millis(30)).await;
+        acc.send(b"{\"cmd\":\"poll\"}\n").await;
+        loop {
+            let m = acc.next().await.unwrap();
+            match m["type"].as_str() {
+                Some("status") if m["state"] == "ended" => ended = true,
+                Some("scroll") => {
+                    assert!(m["merged"].is_u64(), "{m}");
+                    x += f(&m, "dx");
+                    y += f(&m, "dy");
+                    n += m["merged"].as_u64().unwrap();
+                    break;
+                }
+                _ => {}
+            }
+        }
+    }
+    acc.send(b"{\"cmd\":\"poll\"}\n").await;
+    let last = acc.next_of("scroll").await;
+    x += f(&last, "dx");
+    y += f(&last, "dy");
+    n += last["merged"].as_u64().unwrap();
+    assert!(
+        (x - sx).abs() < 1e-9 && (y - sy).abs() < 1e-9,
+        "({x}, {y}) against ({sx}, {sy})"
+    );
+    assert_eq!(n, deltas);
+    // poll without accumulate mode is an error, not silence.
+    let mut s = subscribed(&sock, r#"{"cmd":"subscribe","streams":["scroll"]}"#).await;
+    s.send(b"{\"cmd\":\"poll\"}\n").await;
+    assert_eq!(s.next_of("error").await["code"], "invalid_request");
+    shutdown.cancel();
+    daemon.await.unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn pause_resume_recenter_and_live_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let (shutdown, daemon) = start(daemon_settings(&sock, "rectangle.y4m", &[]));
+    let mut c = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
+    c.next_of("scroll").await;
+
+    // Pause: a `paused` status, then no motion and no scroll.
+    c.send(b"{\"cmd\":\"pause\"}\n").await;
+    loop {
+        let m = c.next().await.unwrap();
+        if m["type"] == "status" && m["state"] == "paused" {
+            break;
+        }
+    }
+    let quiet = tokio::time::timeout(Duration::from_millis(400), async {
+        loop {
+            let m = c.next().await.unwrap();
+            if m["type"] == "scroll" || m["type"] == "motion" {
+                return m;
+            }
+        }
+    })
+    .await;
+    assert!(quiet.is_err(), "paused, yet: {quiet:?}");
+    let status = command(&sock, r#"{"cmd":"status"}"#).await;
+    assert_eq!(status["state"], "paused", "{status}");
+
+    // Resume: a new track (zero captured): `starting` with zero motion, then tracking.
+    c.send(b"{\"cmd\":\"resume\"}\n").await;
+    let starting = c.next_of("status").await;
+    assert_eq!(starting["state"], "starting", "{starting}");
+    assert!(starting["reason"].as_str().unwrap().contains("resumed"));
+    let first = c.next_of("motion").await;
+    assert_eq!((f(&first, "vx"), f(&first, "vy")), (0.0, 0.0), "{first}");
+
+    // Recenter: a new track too.
+    c.send(b"{\"cmd\":\"recenter\"}\n").await;
+    loop {
+        let m = c.next_of("status").await;
+        if m["state"] == "starting" {
+            assert!(m["reason"].as_str().unwrap().contains("recentered"), "{m}");
+            break;
+        }
+    }
+
+    // set: validated, applied, broadcast; scale 3 triples the scroll.
+    c.send(b"{\"cmd\":\"set\",\"settings\":{\"scroll.scale_x\":3,\"scroll.scale_y\":3}}\n")
+        .await;
+    let broadcast = c.next_of("settings").await;
+    assert_eq!(broadcast["settings"]["scroll"]["scale_x"], 3.0);
+    assert_eq!(
+        broadcast["changed"],
+        json!(["scroll.scale_x", "scroll.scale_y"])
+    );
+    // The frame being tracked while the change arrived still has the old scale.
+    let after = c.next_of("motion").await["seq"].as_u64().unwrap();
+    let (mut motion, mut checked) = (None, 0);
+    while checked < 5 {
+        let m = c.next().await.unwrap();
+        match m["type"].as_str() {
+            Some("motion") => motion = Some(m),
+            Some("scroll") if m["seq"].as_u64().unwrap() <= after => {}
+            Some("scroll") => {
+                let v = motion.take().expect("motion before its scroll");
+                assert_eq!(v["seq"], m["seq"]);
+                for (d, vv) in [("dx", "vx"), ("dy", "vy")] {
+                    if f(&m, d) != 0.0 {
+                        assert!((f(&m, d) - 3.0 * f(&v, vv)).abs() < 1e-9, "{m} {v}");
+                    }
+                }
+                checked += 1;
+            }
+            _ => {}
+        }
+    }
+    let got = command(&sock, r#"{"cmd":"get"}"#).await;
+    assert_eq!(got["type"], "settings");
+    assert_eq!(got["settings"]["scroll"]["scale_y"], 3.0);
+    assert!(got.get("changed").is_none());
+    let status = command(&sock, r#"{"cmd":"status"}"#).await;
+    assert_eq!(status["settings"]["scale_x"], 3.0, "{status}");
+    for field in [
+        "fps",
+        "frames",
+        "dropped",
+        "clients",
+        "uptime",
+        "lost_frames",
+    ] {
+        assert!(status[field].is_number(), "{field} in {status}");
+    }
+
+    // A bad set changes nothing and names the key.
+    for (req, key) in [
+        (
+            r#"{"cmd":"set","settings":{"scroll.scale_x":"fast"}}"#,
+            "scroll.scale_x",
+        ),
+        (
+            r#"{"cmd":"set","settings":{"scroll.threshold_x":-1}}"#,
+            "scroll.threshold_x",
+        ),
+        (
+            r#"{"cmd":"set","settings":{"tracker.featurs":60}}"#,
+            "featurs",
+        ),
+        (
+            r#"{"cmd":"set","settings":{"source.width":320}}"#,
+            "source.width",
+        ),
+        (
+            r#"{"cmd":"set","settings":{"scroll.scale_x":1,"scroll.scale_y":null}}"#,
+            "scroll.scale_y",
+        ),
+    ] {
+        let e = command(&sock, req).await;
+        assert_eq!(e["code"], "invalid_setting", "{req}: {e}");
+        assert!(e["message"].as_str().unwrap().contains(key), "{req}: {e}");
+    }
+    let got = command(&sock, r#"{"cmd":"get"}"#).await;
+    assert_eq!(got["settings"]["scroll"]["scale_x"], 3.0, "all or nothing");
+    shutdown.cancel();
+    daemon.await.unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn limits_on_clients_and_request_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let (shutdown, daemon) = start(daemon_settings(
+        &sock,
+        "rest.y4m",
+        &["server.max_clients=3", "server.max_requests_per_second=5"],
+    ));
+    let mut held = Vec::new();
+    for _ in 0..3 {
+        let mut c = Client::connect(&sock).await;
+        c.next_of("hello").await;
+        held.push(c);
+    }
+    let mut over = Client::connect(&sock).await;
+    let refused = over.next().await.unwrap();
+    assert_eq!(refused["code"], "too_many_clients", "{refused}");
+    assert!(over.next().await.is_none(), "closed after the error");
+
+    // A burst of 20 requests: 5 answered, the rest refused, the connection stays.
+    let c = &mut held[0];
+    let burst = "{\"cmd\":\"status\"}\n".repeat(20);
+    c.send(burst.as_bytes()).await;
+    let (mut answered, mut limited) = (0, 0);
+    for _ in 0..20 {
+        let m = c.next().await.unwrap();
+        match (m["type"].as_str(), m["code"].as_str()) {
+            (Some("status"), _) => answered += 1,
+            (Some("error"), Some("rate_limited")) => limited += 1,
+            _ => panic!("{m}"),
+        }
+    }
+    assert!(
+        answered >= 5 && limited >= 10,
+        "{answered} answered, {limited} limited"
+    );
+    // A client leaving frees its place.
+    drop(held.pop());
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let mut again = Client::connect(&sock).await;
+    assert_eq!(again.next().await.unwrap()["type"], "hello");
+    shutdown.cancel();
+    daemon.await.unwrap().unwrap();
+}
+
+/// A request that must be answered with an error `code`, or make the daemon close the
+/// connection (`None`).
+struct Bad {
+    what: &'static str,
+    bytes: Vec<u8>,
+    code: Option<&'static str>,
+}
+
+fn bad(what: &'static str, bytes: impl Into<Vec<u8>>, code: Option<&'static str>) -> Bad {
+    Bad {
+        what,
+        bytes: bytes.into(),
+        code,
+    }
+}
+
+fn corpus() -> Vec<Bad> {
+    let nested = format!("{}{}\n", "[".repeat(2000), "]".repeat(2000));
+    vec![
+        bad("invalid JSON", "{not json\n", Some("invalid_json")),
+        bad(
+            "truncated JSON",
+            "{\"cmd\":\"subscribe\"\n",
+            Some("invalid_json"),
+        ),
+        bad(
+            "binary junk",
+            b"\x00\x01\x02\xff\xfe\x7f\n".to_vec(),
+            Some("invalid_json"),
+        ),
+        bad(
+            "not UTF-8",
+            b"{\"cmd\":\"st\xc3\x28tus\"}\n".to_vec(),
+            Some("invalid_json"),
+        ),
+        bad("a JSON array", "[1,2,3]\n", Some("invalid_request")),
+        bad("a JSON number", "42\n", Some("invalid_request")),
+        bad("a JSON string", "\"status\"\n", Some("invalid_request")),
+        bad("null", "null\n", Some("invalid_request")),
+        bad(
+            "no cmd",
+            "{\"streams\":[\"scroll\"]}\n",
+            Some("invalid_request"),
+        ),
+        bad("cmd not a string", "{\"cmd\":7}\n", Some("invalid_request")),
+        bad(
+            "unknown cmd",
+            "{\"cmd\":\"launch\"}\n",
+            Some("unknown_command"),
+        ),
+        bad(
+            "cmd with a NUL",
+            "{\"cmd\":\"sta\\u0000tus\"}\n",
+            Some("unknown_command"),
+        ),
+        bad(
+            "unknown field",
+            "{\"cmd\":\"status\",\"verbose\":true}\n",
+            Some("invalid_request"),
+        ),
+        bad(
+            "streams not a list",
+            "{\"cmd\":\"subscribe\",\"streams\":\"scroll\"}\n",
+            Some("invalid_request"),
+        ),
+        bad(
+            "unknown stream",
+            "{\"cmd\":\"subscribe\",\"streams\":[\"video\"]}\n",
+            Some("invalid_request"),
+        ),
+        bad(
+            "unknown mode",
+            "{\"cmd\":\"subscribe\",\"mode\":\"later\"}\n",
+            Some("invalid_request"),
+        ),
+        bad(
+            "set without settings",
+            "{\"cmd\":\"set\"}\n",
+            Some("invalid_request"),
+        ),
+        bad(
+            "set with no key",
+            "{\"cmd\":\"set\",\"settings\":{}}\n",
+            Some("invalid_request"),
+        ),
+        bad(
+            "set of an unknown key",
+            "{\"cmd\":\"set\",\"settings\":{\"scroll.speed\":2}}\n",
+            Some("invalid_setting"),
+        ),
+        bad(
+            "set of a wrong type",
+            "{\"cmd\":\"set\",\"settings\":{\"scroll.invert_x\":\"yes\"}}\n",
+            Some("invalid_setting"),
+        ),
+        bad(
+            "set out of range",
+            "{\"cmd\":\"set\",\"settings\":{\"tracker.features\":1}}\n",
+            Some("invalid_setting"),
+        ),
+        bad(
+            "set of a restart-only key",
+            "{\"cmd\":\"set\",\"settings\":{\"server.socket\":\"/tmp/x\"}}\n",
+            Some("invalid_setting"),
+        ),
+        bad(
+            "a number out of range",
+            "{\"cmd\":\"set\",\"settings\":{\"scroll.scale_x\":1e999}}\n",
+            Some("invalid_json"),
+        ),
+        bad("deep nesting", nested, Some("invalid_json")),
+        bad(
+            "poll without accumulate",
+            "{\"cmd\":\"poll\"}\n",
+            Some("invalid_request"),
+        ),
+        bad(
+            "a huge line",
+            format!("{{\"cmd\":\"{}\"}}\n", "x".repeat(10_000)),
+            None,
+        ),
+        bad("a huge line without newline", "y".repeat(100_000), None),
+    ]
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_corpus_of_bad_requests_gets_errors_and_the_daemon_keeps_serving() {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let (shutdown, daemon) = start(daemon_settings(&sock, "rectangle.y4m", &[]));
+    // A well-behaved client that must be served throughout.
+    let mut good = subscribed(&sock, r#"{"cmd":"subscribe","streams":["motion"]}"#).await;
+    let cases = corpus();
+    assert!(cases.len() >= 20);
+    for case in &cases {
+        let mut c = Client::connect(&sock).await;
+        c.next_of("hello").await;
+        c.send(&case.bytes).await;
+        match case.code {
+            Some(code) => {
+                let m = c
+                    .next()
+                    .await
+                    .unwrap_or_else(|| panic!("{}: closed", case.what));
+                assert_eq!(m["type"], "error", "{}: {m}", case.what);
+                assert_eq!(m["code"], code, "{}: {m}", case.what);
+                // The connection stays usable.
+                c.send(b"{\"cmd\":\"status\"}\n").await;
+                assert_eq!(c.next_of("status").await["type"], "status", "{}", case.what);
+            }
+            None => {
+                // An error line may come first; then the daemon closes.
+                loop {
+                    match c.next().await {
+                        None => break,
+                        Some(m) => assert_eq!(m["code"], "line_too_long", "{}: {m}", case.what),
+                    }
+                }
+            }
+        }
+        assert_eq!(
+            good.next_of("motion").await["type"],
+            "motion",
+            "after {}",
+            case.what
+        );
+    }
+
+    // Half a line, then a disconnect; empty lines; rapid connect/disconnect.
+    for _ in 0..50 {
+        let mut s = UnixStream::connect(&sock).await.unwrap();
+        s.write_all(b"{\"cmd\":\"subsc").await.unwrap();
+    }
+    for _ in 0..200 {
+        drop(UnixStream::connect(&sock).await.unwrap());
+    }
+    let mut c = Client::connect(&sock).await;
+    c.next_of("hello").await;
+    c.send(b"\n\n   \n\r\n{\"cmd\":\"status\"}\r\n").await;
+    let status = c.next().await.unwrap();
+    assert_eq!(
+        status["type"], "status",
+        "blank lines are ignored: {status}"
+    );
+    good.next_of("motion").await;
+    // Every refused or dropped connection is gone from the count.
+    tokio::time::timeout(WAIT, async {
+        loop {
+            let s = command(&sock, r#"{"cmd":"status"}"#).await;
+            // `good`, `c` and the asking client.
+            if s["clients"] == 3 {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await
+    .expect("connections are released");
+    shutdown.cancel();
+    daemon.await.unwrap().unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_socket_gets_its_group_and_unknown_groups_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    // SAFETY: getegid has no preconditions.
+    let gid = unsafe { libc::getegid() };
+    let (shutdown, daemon) = start(daemon_settings(
+        &sock,
+        "rest.y4m",
+        &[&format!("server.socket_group=\"{gid}\"")],
+    ));
+    Client::connect(&sock).await.next_of("hello").await;
+    use std::os::unix::fs::MetadataExt;
+    let meta = std::fs::metadata(&sock).unwrap();
+    assert_eq!(meta.gid(), gid);
+    assert_eq!(meta.mode() & 0o777, 0o660);
+    shutdown.cancel();
+    daemon.await.unwrap().unwrap();
+
+    let settings = daemon_settings(
+        &dir.path().join("other.sock"),
+        "rest.y4m",
+        &["server.socket_group=no-such-group-here"],
+    );
+    let err = camscroll::daemon::run(settings, CancellationToken::new())
+        .await
+        .unwrap_err();
+    assert_eq!(err.exit_code(), 2, "{err}");
+    assert!(err.to_string().contains("no-such-group-here"), "{err}");
+    assert!(!dir.path().join("other.sock").exists());
+}
+
+#[test]
+fn only_allowed_users_may_connect() {
+    // Needs a second user: root can run a client as nobody.
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("skipped: only root can run a client as another user here");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::set_permissions(
+        dir.path(),
+        std::os::unix::fs::PermissionsExt::from_mode(0o777),
+    )
+    .unwrap();
+    let sock = dir.path().join("cs.sock");
+    let bin = PathBuf::from(env!("CARGO_BIN_EXE_camscroll"));
+    let ctl_sock = sock.clone();
+    let ctl_as = move |uid: u32| {
+        use std::os::unix::process::CommandExt;
+        std::process::Command::new(&bin)
+            .args(["ctl", "--socket"])
+            .arg(&ctl_sock)
+            .arg("status")
+            .uid(uid)
+            .gid(uid)
+            .output()
+            .unwrap()
+    };
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(async {
+        let (shutdown, daemon) = start(daemon_settings(
+            &sock,
+            "rest.y4m",
+            &["server.allow_uids=[4242]", "server.allow_gids=[4343]"],
+        ));
+        Client::connect(&sock).await.next_of("hello").await;
+        std::fs::set_permissions(&sock, std::os::unix::fs::PermissionsExt::from_mode(0o666))
+            .unwrap();
+        let nobody = tokio::task::spawn_blocking(move || ctl_as(65534))
+            .await
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&nobody.stderr);
+        if stderr.contains("Permission denied") && stderr.contains("exec") {
+            eprintln!("skipped: the test binary is not executable by nobody: {stderr}");
+        } else {
+            assert_eq!(nobody.status.code(), Some(1), "{stderr}");
+            assert!(stderr.contains("forbidden"), "{stderr}");
+        }
+        // The daemon's own user always may.
+        let me = command(&sock, r#"{"cmd":"status"}"#).await;
+        assert_eq!(me["type"], "status");
+        shutdown.cancel();
+        daemon.await.unwrap().unwrap();
+    });
+}
