@@ -202,5 +202,6 @@ pub fn open(spec: &SourceSpec) -> Result<Box<dyn FrameSource>, SourceError> {
 
 /// Timestamp of frame `index` in a file at `fps` frames per second.
 pub(crate) fn file_timestamp(index: u64, fps: f64) -> Duration {
-    Duration::from_secs_f64(index as f64 / fps)
+    // Headers are validated; this only guards against what validation let through.
+    Duration::try_from_secs_f64(index as f64 / fps).unwrap_or(Duration::MAX)
 }

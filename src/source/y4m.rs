@@ -12,6 +12,9 @@ use std::path::{Path, PathBuf};
 /// Longest stream or frame header accepted.
 const MAX_HEADER: usize = 1024;
 const MAGIC: &[u8] = b"YUV4MPEG2";
+/// Frame rates accepted in a header, frames per second.
+const MIN_FPS: f64 = 0.01;
+const MAX_FPS: f64 = 100_000.0;
 
 /// A parsed stream header.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,7 +74,13 @@ impl Y4mHeader {
                                 "bad frame rate 'F{value}' (expected F<num>:<den>, both > 0)"
                             ))
                         })?;
-                    fps = Some(rate.0 as f64 / rate.1 as f64);
+                    let rate = rate.0 as f64 / rate.1 as f64;
+                    if !(MIN_FPS..=MAX_FPS).contains(&rate) {
+                        return Err(bad(format!(
+                            "frame rate 'F{value}' is {rate} frames/s (expected {MIN_FPS} to {MAX_FPS})"
+                        )));
+                    }
+                    fps = Some(rate);
                 }
                 "I" => {
                     if !matches!(value, "p" | "t" | "b" | "m" | "?") {

@@ -66,7 +66,7 @@ fn a_truncated_file_names_the_frame_after_delivering_the_others() {
 #[test]
 fn malformed_y4m_files_say_what_is_wrong() {
     let dir = tempfile::tempdir().unwrap();
-    let cases: [(&str, &[u8], &str); 7] = [
+    let cases: [(&str, &[u8], &str); 9] = [
         ("empty.y4m", b"", "the file is empty"),
         ("riff.y4m", b"RIFF\0\0\0\0WAVE", "not a YUV4MPEG2 file"),
         (
@@ -93,6 +93,18 @@ fn malformed_y4m_files_say_what_is_wrong() {
             "rate.y4m",
             b"YUV4MPEG2 W64 H64 F30:0 Cmono\nFRAME\n",
             "bad frame rate",
+        ),
+        (
+            // Found by fuzzing: the timestamps of so slow a rate overflow.
+            "slow.y4m",
+            b"YUV4MPEG2 W64 H64 F1:1000000 Cmono\nFRAME\n",
+            "expected 0.01 to 100000",
+        ),
+        (
+            // Found by fuzzing: a tag that starts with a multi-byte character.
+            "tag.y4m",
+            "YUV4MPEG2 W64 H64 \u{3dc}x Cmono\nFRAME\n".as_bytes(),
+            "not ASCII",
         ),
     ];
     for (name, bytes, needle) in cases {

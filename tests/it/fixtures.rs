@@ -30,3 +30,56 @@ fn fixtures_stay_small() {
         .sum();
     assert!(total < 4 << 20, "fixtures hold {total} bytes");
 }
+
+/// Every JSON example in docs/protocol.md is a message or command of the protocol as built.
+#[test]
+fn the_protocol_reference_examples_parse() {
+    use camscroll::protocol::{ServerMessage, parse_command};
+    let doc = std::fs::read_to_string(root().join("docs/protocol.md")).unwrap();
+    let (mut messages, mut commands) = (0, 0);
+    for line in doc.split(['`', '\n']) {
+        let line = line
+            .trim()
+            .trim_start_matches("S: ")
+            .trim_start_matches("C: ");
+        if line.starts_with("{\"type\"") {
+            serde_json::from_str::<ServerMessage>(line)
+                .unwrap_or_else(|e| panic!("docs/protocol.md: {line}: {e}"));
+            messages += 1;
+        } else if line.starts_with("{\"cmd\"") {
+            parse_command(line.as_bytes())
+                .unwrap_or_else(|e| panic!("docs/protocol.md: {line}: {e:?}"));
+            commands += 1;
+        }
+    }
+    assert!(
+        messages >= 12 && commands >= 10,
+        "{messages} messages, {commands} commands"
+    );
+}
+
+/// config/camscroll.toml documents every key with its built-in default.
+#[test]
+fn the_example_config_shows_the_defaults() {
+    use camscroll::config::{self, Overrides};
+    let path = root().join("config/camscroll.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let example = config::from_str(&text, "example", &Overrides::default()).unwrap();
+    let defaults = config::from_str("", "defaults", &Overrides::default()).unwrap();
+    assert_eq!(example.effective, defaults.effective);
+    // Every key of every section is written out (or shown commented out, for paths).
+    let all = serde_json::to_value(&defaults.effective).unwrap();
+    for (section, keys) in all.as_object().unwrap() {
+        assert!(
+            text.contains(&format!("[{section}]")),
+            "[{section}] missing"
+        );
+        for key in keys.as_object().unwrap().keys() {
+            let shown = text.lines().any(|l| {
+                let l = l.trim_start_matches("# ").trim_start();
+                l.starts_with(&format!("{key} =")) || (key == "looped" && l.starts_with("loop ="))
+            });
+            assert!(shown, "{section}.{key} is not in config/camscroll.toml");
+        }
+    }
+}
