@@ -5,7 +5,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # systemd: systemd-analyze and systemd-socket-activate for the service tests.
-packages=(libopencv-dev clang libclang-dev pkg-config build-essential povray fonts-dejavu-core systemd)
+# qemu-system-x86 busybox-static v4l-utils kmod cpio: the VM of the real-driver test (tests/vm).
+packages=(libopencv-dev clang libclang-dev pkg-config build-essential povray fonts-dejavu-core systemd
+          qemu-system-x86 busybox-static v4l-utils kmod cpio)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -7,7 +7,7 @@
 
 use crate::config::ReplayMode;
 use crate::frame::Frame;
-use crate::source::{FrameSource, Read, SourceError};
+use crate::source::{FrameSource, Read, SourceError, SourceSpec};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
@@ -175,7 +175,30 @@ pub struct CaptureStats {
     pub captured: AtomicU64,
     /// Times a file was started over (`--loop`).
     pub loops: AtomicU64,
+    /// Frames the driver dropped (gaps in its sequence numbers) before the last reconnection.
+    pub sequence_gaps: AtomicU64,
+    /// ... and since it.
+    pub current_gaps: AtomicU64,
+    /// Times the camera came back after it went away.
+    pub reconnects: AtomicU64,
+    /// Why the camera is gone, while it is (`None` while it streams).
+    lost: Mutex<Option<String>>,
 }
+
+impl CaptureStats {
+    /// Why the source is gone, while the capture thread waits for it to come back.
+    pub fn lost(&self) -> Option<String> {
+        self.lost.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    fn set_lost(&self, why: Option<String>) {
+        *self.lost.lock().unwrap_or_else(|e| e.into_inner()) = why;
+    }
+}
+
+/// Waits between attempts to reopen a camera that went away: 0.25 s, doubling, at most 3 s.
+const REOPEN_FIRST: Duration = Duration::from_millis(250);
+const REOPEN_MAX: Duration = Duration::from_secs(3);
 
 /// Owns the capture thread; joining it on drop.
 pub struct CaptureHandle {
@@ -184,8 +207,11 @@ pub struct CaptureHandle {
 
 impl CaptureHandle {
     /// Starts reading `source` into `slot` on a new thread.
+    /// `reopen`: for a camera, what to open again when it goes away (hot-plug); the thread
+    /// then waits for it instead of ending.
     pub fn spawn(
         mut source: Box<dyn FrameSource>,
+        reopen: Option<SourceSpec>,
         slot: Arc<FrameSlot>,
         mode: ReplayMode,
         stats: Arc<CaptureStats>,
@@ -194,7 +220,31 @@ impl CaptureHandle {
         let thread = std::thread::Builder::new()
             .name("camscroll-capture".into())
             .spawn(move || {
-                let why = capture_loop(source.as_mut(), &slot, mode, &stats, &cancel);
+                let why = loop {
+                    let why = capture_loop(source.as_mut(), &slot, mode, &stats, &cancel);
+                    let (Closed::Failed(e), Some(spec)) = (&why, &reopen) else {
+                        break why;
+                    };
+                    if !e.is_gone() {
+                        break why;
+                    }
+                    tracing::warn!("{e}; waiting for the camera to come back");
+                    stats.set_lost(Some(e.to_string()));
+                    let gaps = stats.current_gaps.swap(0, Ordering::Relaxed);
+                    stats.sequence_gaps.fetch_add(gaps, Ordering::Relaxed);
+                    // Close the dead device before opening it again.
+                    let info = source.info().clone();
+                    drop(std::mem::replace(&mut source, Box::new(Gone(info))));
+                    match reopen_source(spec, &cancel) {
+                        Some(s) => {
+                            tracing::info!(device = %s.info().path, "the camera is back");
+                            source = s;
+                            stats.reconnects.fetch_add(1, Ordering::Relaxed);
+                            stats.set_lost(None);
+                        }
+                        None => break Closed::Cancelled,
+                    }
+                };
                 slot.close(why);
             })?;
         Ok(CaptureHandle {
@@ -219,6 +269,43 @@ impl CaptureHandle {
 impl Drop for CaptureHandle {
     fn drop(&mut self) {
         self.join_inner();
+    }
+}
+
+/// Opens `spec` until it works or `cancel` fires (then `None`), backing off between attempts.
+fn reopen_source(spec: &SourceSpec, cancel: &CancellationToken) -> Option<Box<dyn FrameSource>> {
+    let mut wait = REOPEN_FIRST;
+    loop {
+        let until = Instant::now() + wait;
+        while Instant::now() < until {
+            if cancel.is_cancelled() {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        match crate::source::open(spec) {
+            Ok(s) => return Some(s),
+            Err(e) => tracing::debug!(error = %e, "the camera is not back yet"),
+        }
+        wait = (wait * 2).min(REOPEN_MAX);
+    }
+}
+
+/// What the capture thread holds between a camera that went away and its return.
+struct Gone(crate::frame::SourceInfo);
+
+impl FrameSource for Gone {
+    fn info(&self) -> &crate::frame::SourceInfo {
+        &self.0
+    }
+    fn read_frame(&mut self, _: &mut Frame) -> Result<Read, SourceError> {
+        Ok(Read::End)
+    }
+    fn rewind(&mut self) -> Result<(), SourceError> {
+        Ok(())
+    }
+    fn is_live(&self) -> bool {
+        true
     }
 }
 
@@ -250,6 +337,11 @@ fn capture_loop(
                     last = (frame.seq, frame.timestamp);
                 }
                 stats.captured.fetch_add(1, Ordering::Relaxed);
+                if live {
+                    stats
+                        .current_gaps
+                        .store(source.sequence_gaps(), Ordering::Relaxed);
+                }
                 if pace {
                     let due = started + frame.timestamp;
                     // Sleep in short steps so that shutdown is noticed.

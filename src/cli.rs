@@ -30,6 +30,9 @@ pub enum Command {
     Run(RunArgs),
     /// Run the pipeline on a recording and print every message as a JSON line on stdout.
     Replay(ReplayArgs),
+    /// Record what the camera (or a recording) shows into a .y4m file, printing the messages
+    /// as `replay` does; replaying the file gives the same motion, frame for frame.
+    Record(RecordArgs),
     /// Connect to a running daemon and print its messages.
     Watch(WatchArgs),
     /// Control a running daemon: pause, resume, recenter, status, get, set.
@@ -94,6 +97,29 @@ pub struct ReplayArgs {
     pub settings: SettingsArgs,
     #[command(flatten)]
     pub file_args: FileArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct RecordArgs {
+    /// Camera device (default /dev/video0, or source.device from the config).
+    #[arg(long, value_name = "PATH", conflicts_with = "replay")]
+    pub device: Option<PathBuf>,
+    /// Record from a recording instead (to trim or convert it).
+    #[arg(long, value_name = "FILE")]
+    pub replay: Option<PathBuf>,
+    /// The .y4m file to write (mono: the luma camscroll tracks).
+    #[arg(long, short = 'o', value_name = "FILE.y4m")]
+    pub output: PathBuf,
+    /// Stop after this many frames.
+    #[arg(long, value_name = "N", conflicts_with = "seconds")]
+    pub frames: Option<u64>,
+    /// Stop after this many seconds.
+    #[arg(long, value_name = "S")]
+    pub seconds: Option<f64>,
+    #[command(flatten)]
+    pub settings: SettingsArgs,
+    #[command(flatten)]
+    pub file: FileArgs,
 }
 
 #[derive(Debug, Args)]
@@ -270,6 +296,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
             })
         }
         Command::Ctl(args) => ctl(args),
+        Command::Record(args) => record(args),
         Command::Devices => {
             let reports = v4l2::list_devices();
             if reports.is_empty() {
@@ -277,9 +304,14 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
             }
             let mut out = std::io::stdout().lock();
             let mut errors = Vec::new();
+            // What `run` would ask for, with the defaults (and what the config says, if given).
+            let defaults = config::from_str("", "defaults", &Overrides::default())?;
+            let crate::source::SourceSpec::Device(want) = defaults.source else {
+                unreachable!("the defaults name a camera")
+            };
             for report in reports {
                 match report {
-                    Ok(r) => print_device(&mut out, &r).map_err(CliError::Runtime)?,
+                    Ok(r) => print_device(&mut out, &r, &want).map_err(CliError::Runtime)?,
                     Err(e) => errors.push(e),
                 }
             }
@@ -313,6 +345,65 @@ fn activation_fd() -> Result<Option<i32>, CliError> {
         );
     }
     Ok(fds.first().copied())
+}
+
+fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
+    if args.frames.is_none() && args.seconds.is_none() {
+        return Err(CliError::Usage(
+            "record: say how much, with --frames N or --seconds S".into(),
+        ));
+    }
+    if let Some(s) = args.seconds
+        && !(s.is_finite() && s > 0.0)
+    {
+        return Err(CliError::Usage(format!(
+            "record: --seconds {s}: expected a positive number"
+        )));
+    }
+    if args.frames == Some(0) {
+        return Err(CliError::Usage("record: --frames 0 records nothing".into()));
+    }
+    let o = Overrides {
+        device: args.device.clone(),
+        replay: args.replay.clone(),
+        ..overrides(&args.settings, &args.file)
+    };
+    let settings = config::load(args.settings.config.as_deref(), &o)?;
+    let limit = match args.frames {
+        Some(n) => daemon::RecordLimit::Frames(n),
+        None => daemon::RecordLimit::Unlimited,
+    };
+    let rt = runtime()?;
+    let cancel = CancellationToken::new();
+    let output = args.output.clone();
+    let (summary, frames) = rt.block_on(async {
+        daemon::cancel_on_signals(cancel.clone()).map_err(CliError::Runtime)?;
+        if let Some(s) = args.seconds {
+            let c = cancel.clone();
+            tokio::spawn(async move {
+                tokio::time::sleep(std::time::Duration::from_secs_f64(s)).await;
+                c.cancel();
+            });
+        }
+        let output = output.clone();
+        tokio::task::spawn_blocking(move || {
+            let stdout = std::io::stdout();
+            let mut out = std::io::BufWriter::with_capacity(1 << 16, stdout.lock());
+            daemon::record(&settings, &output, limit, &mut out, cancel)
+        })
+        .await
+        .map_err(|e| CliError::Runtime(std::io::Error::other(e)))?
+        .map_err(CliError::from)
+    })?;
+    let _ = writeln!(
+        std::io::stderr(),
+        "camscroll record: {frames} frames to {} in {:.1} s ({} dropped by camscroll, {} lost)",
+        args.output.display(),
+        summary.elapsed.as_secs_f64(),
+        summary.dropped,
+        summary.lost_frames
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 /// A `--set`-style value: JSON when it parses (2, true, "x", [1,2]), else a bare string.
@@ -375,7 +466,11 @@ fn ctl(args: CtlArgs) -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_device(out: &mut impl Write, r: &v4l2::DeviceReport) -> std::io::Result<()> {
+fn print_device(
+    out: &mut impl Write,
+    r: &v4l2::DeviceReport,
+    want: &crate::source::DeviceSpec,
+) -> std::io::Result<()> {
     writeln!(
         out,
         "{}: {} (driver {}, bus {})",
@@ -414,6 +509,35 @@ fn print_device(out: &mut impl Write, r: &v4l2::DeviceReport) -> std::io::Result
                 )?,
             }
         }
+    }
+    // The first of source.formats the device offers, and its offered size nearest the request.
+    let pick = want.formats.iter().find_map(|pf| {
+        let code = v4l2::fourcc_of(*pf)?;
+        let code = String::from_utf8_lossy(&code).into_owned();
+        r.formats.iter().find(|f| f.fourcc == code)
+    });
+    match pick {
+        Some(f) => {
+            let area = |w: u32, h: u32| i64::from(w) * i64::from(h);
+            let nearest = f
+                .sizes
+                .iter()
+                .filter(|s| s.range.is_none())
+                .min_by_key(|s| (area(s.width, s.height) - area(want.width, want.height)).abs());
+            let size = nearest.map_or_else(
+                || format!("{}x{}", want.width, want.height),
+                |s| format!("{}x{}", s.width, s.height),
+            );
+            writeln!(
+                out,
+                "  camscroll picks {} (the first of source.formats offered) and asks for {}x{} at {} fps: the driver grants the nearest, {}",
+                f.fourcc, want.width, want.height, want.fps, size
+            )?;
+        }
+        None => writeln!(
+            out,
+            "  camscroll cannot use this device: it offers none of source.formats"
+        )?,
     }
     Ok(())
 }

@@ -381,6 +381,7 @@ fn snapshot(ctx: &Ctx) -> ServerMessage {
             fps,
             frames: ctx.stats.frames.load(Ordering::Relaxed),
             dropped: ctx.stats.dropped(),
+            driver_dropped: ctx.stats.driver_dropped(),
             clients: ctx.hub.clients(),
             lost_frames: ctx.stats.lost_frames.load(Ordering::Relaxed),
             scrolls: ctx.stats.scrolls.load(Ordering::Relaxed),
@@ -526,9 +527,50 @@ pub fn replay(
     cancel: CancellationToken,
 ) -> Result<RunSummary, DaemonError> {
     let source = source::open(&settings.source)?;
+    to_writer(source, settings, out, cancel, None)
+}
+
+/// How much `record` records.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RecordLimit {
+    Frames(u64),
+    /// Until `cancel` fires (the caller times it).
+    Unlimited,
+}
+
+/// Runs the pipeline on the configured source (a camera, or a file) and records every frame
+/// it processes into `output` (mono `.y4m`), writing the messages to `out` as `replay` does.
+/// Replaying `output` gives the same motion, frame for frame.
+pub fn record(
+    settings: &Settings,
+    output: &std::path::Path,
+    limit: RecordLimit,
+    out: &mut dyn Write,
+    cancel: CancellationToken,
+) -> Result<(RunSummary, u64), DaemonError> {
+    let source = source::open(&settings.source)?;
+    let info = source.info();
+    let frames = match limit {
+        RecordLimit::Frames(n) => Some(n),
+        RecordLimit::Unlimited => None,
+    };
+    let recorder =
+        crate::record::Recorder::create(output, info.width, info.height, info.fps, frames)
+            .map_err(|e| DaemonError::Pipeline(e.into()))?;
+    let summary = to_writer(source, settings, out, cancel, Some(recorder))?;
+    Ok((summary.clone(), summary.frames))
+}
+
+fn to_writer(
+    source: Box<dyn crate::source::FrameSource>,
+    settings: &Settings,
+    out: &mut dyn Write,
+    cancel: CancellationToken,
+    recorder: Option<crate::record::Recorder>,
+) -> Result<RunSummary, DaemonError> {
     let started = Instant::now();
     let line = hello(source.info()).to_line();
-    let (pipeline, mut rx) = Pipeline::start(source, settings, cancel)?;
+    let (pipeline, mut rx) = Pipeline::start_recording(source, settings, cancel, recorder)?;
     let mut write = |line: &str| -> Result<bool, DaemonError> {
         match out.write_all(line.as_bytes()) {
             Ok(()) => Ok(true),

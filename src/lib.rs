@@ -22,6 +22,7 @@ pub mod gesture;
 pub mod motion;
 pub mod pipeline;
 pub mod protocol;
+pub mod record;
 pub mod server;
 pub mod source;
 pub mod synth;

@@ -8,6 +8,7 @@ use crate::capture::{CaptureHandle, CaptureStats, Closed, FrameSlot, Next, SlotP
 use crate::config::Settings;
 use crate::gesture::{GesturePipeline, ScrollParams, Vec2};
 use crate::protocol::{self, ServerMessage, State};
+use crate::record::Recorder;
 use crate::source::{FrameSource, SourceError};
 use crate::tracker::{Tracker, TrackerError, TrackerParams};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -35,6 +36,8 @@ pub enum PipelineError {
     },
     #[error("the {0} thread panicked")]
     Panicked(&'static str),
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
 }
 
 /// A change the daemon asks of the running worker.
@@ -85,6 +88,12 @@ impl PipelineStats {
     /// Frames the capture thread replaced before the worker took them.
     pub fn dropped(&self) -> u64 {
         self.slot.dropped()
+    }
+
+    /// Frames the driver dropped before camscroll saw them (sequence gaps), so far.
+    pub fn driver_dropped(&self) -> u64 {
+        self.capture.sequence_gaps.load(Ordering::Relaxed)
+            + self.capture.current_gaps.load(Ordering::Relaxed)
     }
 
     /// Current state, last seq and t, and frames per second over the last second.
@@ -145,6 +154,17 @@ impl Pipeline {
         settings: &Settings,
         cancel: CancellationToken,
     ) -> Result<(Pipeline, mpsc::Receiver<ServerMessage>), PipelineError> {
+        Pipeline::start_recording(source, settings, cancel, None)
+    }
+
+    /// As [`Pipeline::start`], with every frame the worker processes also written by
+    /// `recorder`; the pipeline ends when the recorder's frame limit is reached.
+    pub fn start_recording(
+        source: Box<dyn FrameSource>,
+        settings: &Settings,
+        cancel: CancellationToken,
+        recorder: Option<Recorder>,
+    ) -> Result<(Pipeline, mpsc::Receiver<ServerMessage>), PipelineError> {
         let cancel = cancel.child_token();
         let policy = if source.is_live() || settings.replay.realtime {
             SlotPolicy::NewestWins
@@ -181,7 +201,21 @@ impl Pipeline {
             std::thread::Builder::new()
                 .name("camscroll-flow".into())
                 .spawn(move || {
-                    let result = worker_loop(&slot, &settings, &stats, &tx, &control_rx, &cancel);
+                    let mut recorder = recorder;
+                    let mut result = worker_loop(
+                        &slot,
+                        &settings,
+                        &stats,
+                        &tx,
+                        &control_rx,
+                        &cancel,
+                        &mut recorder,
+                    );
+                    if let Some(r) = recorder
+                        && let Err(e) = r.finish()
+                    {
+                        result = result.and(Err(e.into()));
+                    }
                     if let Err(e) = &result {
                         let code = match e {
                             PipelineError::Source(_) => "source_error",
@@ -198,8 +232,10 @@ impl Pipeline {
                     source,
                 })?
         };
+        let reopen = source.is_live().then(|| settings.source.clone());
         let capture = CaptureHandle::spawn(
             source,
+            reopen,
             slot,
             settings.replay,
             stats.capture.clone(),
@@ -286,6 +322,7 @@ fn worker_loop(
     tx: &mpsc::Sender<ServerMessage>,
     control: &std::sync::mpsc::Receiver<Control>,
     cancel: &CancellationToken,
+    recorder: &mut Option<Recorder>,
 ) -> Result<(), PipelineError> {
     let mut params = settings.tracker.clone();
     let mut tracker = Tracker::new(params.clone())?;
@@ -370,6 +407,16 @@ fn worker_loop(
                 if cancel.is_cancelled() {
                     return Ok(());
                 }
+                if state != State::SourceLost
+                    && let Some(why) = stats.capture.lost()
+                {
+                    state = State::SourceLost;
+                    stats.set_state(State::SourceLost);
+                    let (_, seq, t, _) = stats.live();
+                    if !send(status(State::SourceLost, seq, t, &why)) {
+                        return Ok(());
+                    }
+                }
                 continue;
             }
             Next::Closed(Closed::Cancelled) => return Ok(()),
@@ -381,11 +428,26 @@ fn worker_loop(
             }
             Next::Closed(Closed::Failed(e)) => return Err(e.into()),
         };
-        // A sequence that goes backwards (a file started over) starts a new track.
-        if last_seq.is_some_and(|s| frame.seq <= s) {
+        // A sequence that goes backwards (a file started over, a camera back) starts a new
+        // track.
+        if last_seq.is_some_and(|s| frame.seq <= s) || state == State::SourceLost {
             tracker.reset();
+            gesture.reset();
+            if state == State::SourceLost {
+                restart_reason = Some("the camera is back");
+            }
         }
         last_seq = Some(frame.seq);
+        if let Some(rec) = recorder {
+            if rec.is_full() {
+                slot.recycle(frame);
+                return Ok(());
+            }
+            if let Err(e) = rec.record(&frame) {
+                slot.recycle(frame);
+                return Err(e.into());
+            }
+        }
         let estimate = tracker.process(&frame);
         let (seq, t) = (frame.seq, frame.timestamp.as_secs_f64());
         slot.recycle(frame);

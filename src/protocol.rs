@@ -31,6 +31,9 @@ pub enum State {
     Ended,
     /// Scrolling is paused (`pause`, or `scroll.start_paused`); frames are not tracked.
     Paused,
+    /// The camera went away (unplugged, its driver unbound); the daemon waits for it to come
+    /// back, keeping its clients.
+    SourceLost,
     /// The daemon is shutting down.
     Stopping,
 }
@@ -43,6 +46,7 @@ impl State {
             State::Lost => "lost",
             State::Ended => "ended",
             State::Paused => "paused",
+            State::SourceLost => "source_lost",
             State::Stopping => "stopping",
         }
     }
@@ -173,7 +177,7 @@ pub struct SettingsMessage {
 ///
 /// State change: `{"type":"status","state":"lost","seq":40,"t":1.333,"reason":"too few trackable features"}`
 ///
-/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}`
+/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"driver_dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Status {
     pub state: State,
@@ -198,6 +202,9 @@ pub struct Snapshot {
     pub frames: u64,
     /// Frames the capture thread dropped because the worker was busy (newest frame wins).
     pub dropped: u64,
+    /// Frames the camera's driver dropped before camscroll saw them (sequence gaps).
+    #[serde(default)]
+    pub driver_dropped: u64,
     /// Connected clients.
     pub clients: u64,
     /// Frames processed while `lost`.
@@ -435,7 +442,7 @@ mod tests {
             r#"{"type":"ack","cmd":"pause"}"#,
             r#"{"type":"status","state":"paused","seq":90,"t":3.0,"reason":"paused by a client"}"#,
             r#"{"type":"status","state":"lost","seq":40,"t":1.333,"reason":"too few trackable features"}"#,
-            r#"{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}"#,
+            r#"{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"driver_dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}"#,
             r#"{"type":"ack","cmd":"subscribe","streams":["scroll","status"],"mode":"stream"}"#,
             r#"{"type":"error","code":"invalid_json","message":"line 1: expected value at line 1 column 1"}"#,
         ];

@@ -33,6 +33,10 @@ pub trait FrameSource: Send {
     fn rewind(&mut self) -> Result<(), SourceError>;
     /// True for cameras: their frames must never wait for the worker.
     fn is_live(&self) -> bool;
+    /// Frames the driver dropped before camscroll saw them (gaps in its sequence numbers).
+    fn sequence_gaps(&self) -> u64 {
+        0
+    }
 }
 
 /// Parameters of a raw `.yuv` file, which has no header.
@@ -129,6 +133,8 @@ pub enum SourceError {
     },
     #[error("{path} is not a video capture device")]
     NotCapture { path: PathBuf },
+    #[error("{path} is busy: {holders}")]
+    Busy { path: PathBuf, holders: String },
     #[error(
         "{path}: none of the pixel formats camscroll can use without decoding is offered (device offers: {offered}; camscroll takes: {wanted})"
     )]
@@ -155,10 +161,26 @@ impl SourceError {
             | SourceError::Empty { .. }
             | SourceError::NotCapture { .. }
             | SourceError::NoUsableFormat { .. } => true,
+            SourceError::Busy { .. } => false,
             SourceError::Truncated { .. }
             | SourceError::FrameHeader { .. }
             | SourceError::Read { .. }
             | SourceError::Device { .. } => false,
+        }
+    }
+}
+
+impl SourceError {
+    /// True when a camera went away (unplugged, its driver unbound, its node removed): worth
+    /// waiting for it to come back rather than giving up.
+    pub fn is_gone(&self) -> bool {
+        let gone = |e: &io::Error| {
+            matches!(e.raw_os_error(), Some(libc::ENODEV) | Some(libc::ENXIO))
+                || e.kind() == io::ErrorKind::NotFound
+        };
+        match self {
+            SourceError::Device { source, .. } | SourceError::Open { source, .. } => gone(source),
+            _ => false,
         }
     }
 }

@@ -84,6 +84,9 @@ pub struct V4l2Source {
     frame_bytes: usize,
     /// Frames the driver flagged as corrupt and camscroll skipped.
     pub corrupt_frames: u64,
+    /// The driver's last sequence number, and the frames missing between the ones seen.
+    last_sequence: Option<u32>,
+    gaps: u64,
 }
 
 impl V4l2Source {
@@ -127,7 +130,8 @@ impl V4l2Source {
         // The driver answers with what it grants: that, not the request, is what we use.
         let granted = device
             .set_format(&format)
-            .map_err(device_error(path, "VIDIOC_S_FMT"))?;
+            .map_err(device_error(path, "VIDIOC_S_FMT"))
+            .map_err(|e| busy(path, e))?;
         let pixel_format =
             format_of(granted.fourcc).ok_or_else(|| SourceError::NoUsableFormat {
                 path: path.to_path_buf(),
@@ -174,8 +178,10 @@ impl V4l2Source {
             stride,
             frame_bytes,
             corrupt_frames: 0,
+            last_sequence: None,
+            gaps: 0,
         };
-        source.build_stream()?;
+        source.build_stream().map_err(|e| busy(path, e))?;
         Ok(source)
     }
 
@@ -264,6 +270,10 @@ impl FrameSource for V4l2Source {
                     h,
                     &mut frame.luma,
                 );
+                if let Some(last) = self.last_sequence {
+                    self.gaps += u64::from(sequence.wrapping_sub(last).saturating_sub(1));
+                }
+                self.last_sequence = Some(sequence);
                 frame.seq = u64::from(sequence);
                 frame.timestamp = Duration::new(
                     ts.sec.max(0) as u64,
@@ -278,11 +288,14 @@ impl FrameSource for V4l2Source {
             }
             Err(e) => {
                 self.drop_stream();
-                Err(SourceError::Device {
-                    path: self.path.clone(),
-                    what: "VIDIOC_DQBUF",
-                    source: e,
-                })
+                Err(busy(
+                    &self.path,
+                    SourceError::Device {
+                        path: self.path.clone(),
+                        what: "VIDIOC_DQBUF",
+                        source: e,
+                    },
+                ))
             }
         }
     }
@@ -294,6 +307,62 @@ impl FrameSource for V4l2Source {
     fn is_live(&self) -> bool {
         true
     }
+
+    fn sequence_gaps(&self) -> u64 {
+        self.gaps
+    }
+}
+
+/// An EBUSY from `path` as [`SourceError::Busy`], naming the processes that hold the device
+/// open (when /proc tells); other errors unchanged.
+fn busy(path: &Path, e: SourceError) -> SourceError {
+    match &e {
+        SourceError::Device { source, .. } if source.raw_os_error() == Some(libc::EBUSY) => {
+            let holders = holders(path);
+            SourceError::Busy {
+                path: path.to_path_buf(),
+                holders: if holders.is_empty() {
+                    "another program is streaming from it (no process that holds it is visible)"
+                        .into()
+                } else {
+                    format!(
+                        "another program is streaming from it: {}",
+                        holders.join(", ")
+                    )
+                },
+            }
+        }
+        _ => e,
+    }
+}
+
+/// Processes other than this one with `path` open, as "pid 123 (name)".
+fn holders(path: &Path) -> Vec<String> {
+    let Ok(target) = std::fs::canonicalize(path) else {
+        return Vec::new();
+    };
+    let me = std::process::id().to_string();
+    let mut out = Vec::new();
+    let Ok(procs) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for p in procs.flatten() {
+        let pid = p.file_name().to_string_lossy().into_owned();
+        if !pid.bytes().all(|b| b.is_ascii_digit()) || pid == me {
+            continue;
+        }
+        let Ok(fds) = std::fs::read_dir(p.path().join("fd")) else {
+            continue;
+        };
+        if fds
+            .flatten()
+            .any(|fd| std::fs::read_link(fd.path()).is_ok_and(|l| l == target))
+        {
+            let name = std::fs::read_to_string(p.path().join("comm")).unwrap_or_default();
+            out.push(format!("pid {pid} ({})", name.trim()));
+        }
+    }
+    out
 }
 
 /// One size a device offers for a format, with its frame rates.
@@ -325,6 +394,17 @@ pub struct DeviceReport {
     pub driver: String,
     pub bus: String,
     pub formats: Vec<FormatReport>,
+}
+
+/// A FourCC as text: its four characters, or hex when they are not printable (big-endian
+/// variants set the high bit).
+fn fourcc_text(code: FourCC) -> String {
+    let bytes = code.repr;
+    if bytes.iter().all(|b| (0x20..0x7f).contains(b)) {
+        String::from_utf8_lossy(&bytes).into_owned()
+    } else {
+        format!("0x{:08x}", u32::from_le_bytes(bytes))
+    }
 }
 
 /// The `/dev/video*` nodes, sorted by number.
@@ -393,7 +473,7 @@ pub fn describe(path: &Path) -> Result<Option<DeviceReport>, SourceError> {
             }
         }
         formats.push(FormatReport {
-            fourcc: desc.fourcc.to_string(),
+            fourcc: fourcc_text(desc.fourcc),
             description: desc.description.clone(),
             usable: format_of(desc.fourcc).is_some(),
             sizes,

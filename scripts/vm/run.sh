@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Boots the VM prepared by prepare.sh and runs JOB (a bash script) in it, as root, with the host's
+# root read-only at / and OUT_DIR writable at /mnt. JOB is copied to OUT_DIR/job.sh; its output
+# lands in OUT_DIR/job.log, its exit status in OUT_DIR/job.exit, the console in OUT_DIR/console.log.
+# Usage: scripts/vm/run.sh CACHE_DIR JOB OUT_DIR [TIMEOUT_SECONDS]
+set -euo pipefail
+cache=$(realpath "${1:?usage: run.sh CACHE_DIR JOB OUT_DIR [TIMEOUT]}")
+job=${2:?job}
+out=$(realpath -m "${3:?out dir}")
+timeout=${4:-600}
+mkdir -p "$out"
+cp "$job" "$out/job.sh"
+rm -f "$out/job.exit" "$out/job.log"
+# Software emulation: KVM here cannot boot a stock kernel.
+timeout "$timeout" qemu-system-x86_64 -accel tcg,thread=multi -smp 2 -m 1536 -nographic -no-reboot \
+  -kernel "$cache/vmlinuz" -initrd "$cache/initramfs.gz" \
+  -append "console=ttyS0 panic=-1 quiet loglevel=4" \
+  -virtfs local,path=/,mount_tag=hostroot,security_model=none,readonly=on,multidevs=remap \
+  -virtfs local,path="$out",mount_tag=out,security_model=none \
+  -monitor none -serial stdio < /dev/null > "$out/console.log" 2>&1 || true
+if [ ! -f "$out/job.exit" ]; then
+  echo "vm: the job did not finish; console:" >&2
+  tail -n 40 "$out/console.log" >&2
+  exit 1
+fi

@@ -1,0 +1,240 @@
+//! camscroll against a real kernel driver: vivid, the kernel's virtual video test driver,
+//! inside a VM (qemu in software emulation, Debian's kernel, the host's root read-only over
+//! 9p). scripts/vm/prepare.sh makes the VM, scripts/vm/run.sh boots it and runs
+//! tests/vm/vivid.sh inside; this test checks what that job left in its output directory.
+//! A failing step fails the test with the VM's logs.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn read(out: &Path, name: &str) -> String {
+    std::fs::read_to_string(out.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+fn lines(out: &Path, name: &str) -> Vec<Value> {
+    read(out, name)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{name}: {l:?}: {e}")))
+        .collect()
+}
+
+fn of<'a>(msgs: &'a [Value], t: &str) -> Vec<&'a Value> {
+    msgs.iter().filter(|m| m["type"] == t).collect()
+}
+
+fn f(v: &Value, k: &str) -> f64 {
+    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
+}
+
+/// The VM's logs, for a failure message.
+fn logs(out: &Path) -> String {
+    let mut s = String::new();
+    for name in ["steps", "job.log", "console.log"] {
+        if let Ok(text) = std::fs::read_to_string(out.join(name)) {
+            let tail: Vec<&str> = text.lines().rev().take(60).collect();
+            s.push_str(&format!("--- {name} (end)\n"));
+            for l in tail.into_iter().rev() {
+                s.push_str(l);
+                s.push('\n');
+            }
+        }
+    }
+    s
+}
+
+#[test]
+fn camscroll_on_the_kernels_vivid_driver() {
+    let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vm");
+    let status = Command::new("bash")
+        .arg(root().join("scripts/vm/prepare.sh"))
+        .arg(&cache)
+        .status()
+        .unwrap();
+    assert!(status.success(), "scripts/vm/prepare.sh failed");
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vm-out");
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let version = std::fs::read_to_string(cache.join("kernel-version")).unwrap();
+    let job = out.with_extension("job.sh");
+    std::fs::write(
+        &job,
+        format!(
+            "B={}\nK={}\nV={}\n{}",
+            env!("CARGO_BIN_EXE_camscroll"),
+            cache.join("kroot").display(),
+            version.trim(),
+            std::fs::read_to_string(root().join("tests/vm/vivid.sh")).unwrap()
+        ),
+    )
+    .unwrap();
+    let run = Command::new("bash")
+        .arg(root().join("scripts/vm/run.sh"))
+        .arg(&cache)
+        .arg(&job)
+        .arg(&out)
+        .arg("900")
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "the VM did not finish its job: {}\n{}",
+        String::from_utf8_lossy(&run.stderr),
+        logs(&out)
+    );
+    let steps = read(&out, "steps");
+    assert!(
+        steps.contains("done"),
+        "the job stopped early\n{}",
+        logs(&out)
+    );
+    let check = |ok: bool, what: String| assert!(ok, "{what}\n{}", logs(&out));
+
+    // `devices` lists vivid's capture node only (its output and VBI nodes are skipped).
+    let devices = read(&out, "devices.txt");
+    check(
+        devices.contains("devices exit 0"),
+        format!("devices: {devices}"),
+    );
+    let listed: Vec<&str> = devices.lines().filter(|l| l.starts_with("/dev/")).collect();
+    check(
+        listed.len() == 1 && listed[0].starts_with("/dev/video0: vivid"),
+        format!("listed: {listed:?}"),
+    );
+    check(
+        devices.contains("GREY") && devices.contains("YUYV"),
+        devices.clone(),
+    );
+    check(devices.contains("camscroll picks GREY"), devices.clone());
+
+    // Each movement of the test pattern, in three pixel formats. The pattern moving left is
+    // what a camera moving right sees: scroll right (dx > 0); moving up: scroll down (dy > 0).
+    for (fmt, expect) in [("default", "gray"), ("yuyv", "yuyv"), ("nv12", "nv12")] {
+        for (phase, sx, sy) in [
+            ("none", 0.0, 0.0),
+            ("left", 1.0, 0.0),
+            ("right", -1.0, 0.0),
+            ("up", 0.0, 1.0),
+            ("down", 0.0, -1.0),
+        ] {
+            let name = format!("{fmt}-{phase}.jsonl");
+            let msgs = lines(&out, &name);
+            let hello = of(&msgs, "hello");
+            check(
+                hello
+                    .first()
+                    .is_some_and(|h| h["source"]["pixel_format"] == expect),
+                format!("{name}: {hello:?}"),
+            );
+            let motion = of(&msgs, "motion");
+            check(
+                motion.len() >= 20,
+                format!("{name}: {} motion lines", motion.len()),
+            );
+            let tracking = motion.iter().filter(|m| m["state"] == "tracking").count();
+            check(
+                tracking * 10 >= motion.len() * 9,
+                format!("{name}: {tracking} of {} tracking", motion.len()),
+            );
+            let scrolls = of(&msgs, "scroll");
+            let (dx, dy) = scrolls
+                .iter()
+                .fold((0.0, 0.0), |(x, y), s| (x + f(s, "dx"), y + f(s, "dy")));
+            if phase == "none" {
+                check(
+                    scrolls.is_empty(),
+                    format!("{name}: scrolled at rest: {scrolls:?}"),
+                );
+                continue;
+            }
+            // Most frames scroll, along the right axis, the right way; the other axis stays.
+            check(
+                scrolls.len() * 10 >= motion.len() * 8,
+                format!(
+                    "{name}: {} scrolls for {} frames",
+                    scrolls.len(),
+                    motion.len()
+                ),
+            );
+            let (along, across) = if sx != 0.0 {
+                (dx * sx, dy)
+            } else {
+                (dy * sy, dx)
+            };
+            check(
+                along > 2.0 * scrolls.len() as f64 && across.abs() < 0.05 * along,
+                format!(
+                    "{name}: scroll sum ({dx:.1}, {dy:.1}) for {} scrolls",
+                    scrolls.len()
+                ),
+            );
+        }
+        let log = read(&out, &format!("daemon-{fmt}.log"));
+        check(
+            log.contains("daemon exit 0"),
+            format!("daemon-{fmt}.log: {log}"),
+        );
+    }
+
+    // Unbinding the driver mid-stream: source_lost, then the camera is back and tracked again,
+    // and scrolling resumes; same daemon, same client.
+    let hot = lines(&out, "hotplug.jsonl");
+    let states: Vec<&str> = of(&hot, "status")
+        .iter()
+        .map(|s| s["state"].as_str().unwrap())
+        .collect();
+    let lost = states.iter().position(|s| *s == "source_lost");
+    check(lost.is_some(), format!("hotplug states: {states:?}"));
+    let back = states[lost.unwrap()..]
+        .iter()
+        .position(|s| *s == "tracking");
+    check(back.is_some(), format!("hotplug states: {states:?}"));
+    let lost_seq = of(&hot, "status")
+        .iter()
+        .find(|s| s["state"] == "source_lost")
+        .map(|s| s["t"].as_f64().unwrap())
+        .unwrap();
+    let after = of(&hot, "scroll")
+        .iter()
+        .filter(|s| f(s, "t") > lost_seq && f(s, "dx") > 0.0)
+        .count();
+    check(
+        after >= 20,
+        format!("{after} scrolls after the camera came back"),
+    );
+    let status: Value = serde_json::from_str(&read(&out, "status-hotplug.json")).unwrap();
+    check(status["state"] == "tracking", format!("{status}"));
+    let log = read(&out, "daemon-hotplug.log");
+    check(
+        log.contains("the camera is back") && log.contains("daemon exit 0"),
+        log.clone(),
+    );
+
+    // A device another program streams from: a clear error naming it, exit 1.
+    let busy = read(&out, "busy.err");
+    check(
+        busy.contains("is busy") && busy.contains("v4l2-ctl") && busy.contains("exit 1"),
+        format!("busy: {busy}"),
+    );
+
+    // A recording replays to the same motion, frame for frame.
+    let rec_err = read(&out, "record.err");
+    check(rec_err.contains("exit 0"), format!("record: {rec_err}"));
+    let live = lines(&out, "record.jsonl");
+    let again = lines(&out, "replay.jsonl");
+    let key = |m: &&Value| {
+        (
+            m["vx"].to_string(),
+            m["vy"].to_string(),
+            m["state"].to_string(),
+        )
+    };
+    let live: Vec<_> = of(&live, "motion").iter().map(key).collect();
+    let again: Vec<_> = of(&again, "motion").iter().map(key).collect();
+    check(live.len() == 60, format!("{} frames recorded", live.len()));
+    check(live == again, format!("live {live:?}\nreplayed {again:?}"));
+}

@@ -1,0 +1,90 @@
+# The real-driver job, run inside the VM (scripts/vm/run.sh) as root, with the host's root
+# read-only at / and the output directory at /mnt. tests/it/vm.rs prepends B (the camscroll
+# binary), K (the kernel's module tree) and V (its version), then checks what this leaves in /mnt.
+set -u
+step() { echo "== $*"; echo "$*" >> /mnt/steps; }
+ctl() { v4l2-ctl -d /dev/video0 "$@"; }
+pattern() {
+  # A textured pattern (16x16 checkers), no OSD text over it, no movement.
+  ctl -c test_pattern=10 -c osd_text_mode=2 -c horizontal_movement=3 -c vertical_movement=3
+}
+wait_socket() {
+  for _ in $(seq 100); do [ -S "$1" ] && return 0; sleep 0.1; done
+  echo "no socket $1"; return 1
+}
+watch_for() {  # watch_for SECONDS FILE: the scroll, motion and status streams for a while
+  timeout -s INT "$1" "$B" watch --socket /tmp/cs.sock --streams scroll,motion,status > "$2" 2>/dev/null
+}
+
+step load vivid
+modprobe -d "$K" -S "$V" vivid n_devs=1 || exit 1
+ls -l /dev/video* /dev/v4l/by-path 2>&1
+step devices
+"$B" devices > /mnt/devices.txt 2> /mnt/devices.err
+echo "devices exit $?" >> /mnt/devices.txt
+pattern
+
+# Directions, for the format camscroll picks (GREY) and two it is told to take.
+for fmt in default yuyv nv12; do
+  step "format $fmt"
+  set_fmt=()
+  [ "$fmt" = default ] || set_fmt=(--set "source.formats=[\"$fmt\"]")
+  "$B" run --device /dev/video0 --socket /tmp/cs.sock --set source.width=320 --set source.height=180 \
+    "${set_fmt[@]}" 2> "/mnt/daemon-$fmt.log" &
+  daemon=$!
+  wait_socket /tmp/cs.sock || exit 1
+  "$B" ctl --socket /tmp/cs.sock status > "/mnt/status-$fmt.json"
+  for phase in none:3:3 left:1:3 right:5:3 up:3:1 down:3:5; do
+    IFS=: read -r name h v <<< "$phase"
+    ctl -c horizontal_movement="$h" -c vertical_movement="$v"
+    sleep 0.7
+    watch_for 2.5 "/mnt/$fmt-$name.jsonl"
+  done
+  pattern
+  kill -TERM "$daemon"; wait "$daemon"; echo "daemon exit $?" >> "/mnt/daemon-$fmt.log"
+done
+
+# Hot-plug: unbind the driver while the daemon streams (what unplugging a USB camera does; rmmod
+# is refused while the node is open), then bind it again.
+step hotplug
+"$B" run --device /dev/video0 --socket /tmp/cs.sock --set source.width=320 --set source.height=180 \
+  2> /mnt/daemon-hotplug.log &
+daemon=$!
+wait_socket /tmp/cs.sock || exit 1
+timeout -s INT 14 "$B" watch --socket /tmp/cs.sock --streams scroll,status > /mnt/hotplug.jsonl 2>/dev/null &
+watcher=$!
+ctl -c horizontal_movement=1
+sleep 2
+dev=$(basename "$(readlink -f /sys/class/video4linux/video0/device)")
+echo "$dev" > /sys/bus/platform/drivers/vivid/unbind
+step "unbound $dev"
+sleep 3
+echo "$dev" > /sys/bus/platform/drivers/vivid/bind
+step "bound $dev"
+for _ in $(seq 50); do [ -e /dev/video0 ] && break; sleep 0.1; done
+pattern
+ctl -c horizontal_movement=1
+wait "$watcher"
+"$B" ctl --socket /tmp/cs.sock status > /mnt/status-hotplug.json
+kill -TERM "$daemon"; wait "$daemon"; echo "daemon exit $?" >> /mnt/daemon-hotplug.log
+
+# A busy device: another program streams from it.
+step busy
+pattern
+v4l2-ctl -d /dev/video0 --stream-mmap --stream-count=100000 > /dev/null 2>&1 &
+streamer=$!
+sleep 1
+"$B" run --device /dev/video0 --socket /tmp/busy.sock > /dev/null 2> /mnt/busy.err
+echo "exit $?" >> /mnt/busy.err
+kill "$streamer"; wait "$streamer" 2>/dev/null
+
+# Record what the camera shows, then replay the recording.
+step record
+ctl -c horizontal_movement=5 -c vertical_movement=1
+"$B" record --device /dev/video0 --set source.width=320 --set source.height=180 \
+  --output /tmp/rec.y4m --frames 60 > /mnt/record.jsonl 2> /mnt/record.err
+echo "exit $?" >> /mnt/record.err
+"$B" replay /tmp/rec.y4m > /mnt/replay.jsonl 2> /mnt/replay.err
+echo "exit $?" >> /mnt/replay.err
+pattern
+step done
