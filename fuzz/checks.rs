@@ -43,3 +43,12 @@ pub fn y4m(data: &[u8]) {
         }
     }
 }
+
+/// The MJPEG decoder on arbitrary bytes (a camera's frame): decodes or refuses, never panics.
+pub fn mjpeg(data: &[u8]) {
+    let mut decoder = camscroll::source::mjpeg::MjpegDecoder::default();
+    for (w, h) in [(16, 16), (64, 48), (320, 240)] {
+        let mut out = vec![0; w as usize * h as usize];
+        let _ = decoder.decode_luma(data, w, h, &mut out);
+    }
+}

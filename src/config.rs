@@ -76,6 +76,7 @@ impl Default for SourceSection {
                 PixelFormat::Yvu420p,
                 PixelFormat::Yuyv,
                 PixelFormat::Uyvy,
+                PixelFormat::Mjpeg,
             ],
             buffers: 4,
             timeout_ms: 200,
@@ -652,7 +653,7 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
         return Err(key_err(
             "source.formats",
             format!(
-                "{bad} is not a camera format (expected gray, nv12, yuv420p, yvu420p, yuyv, uyvy)"
+                "{bad} is not a camera format (expected gray, nv12, yuv420p, yvu420p, yuyv, uyvy, mjpeg)"
             ),
         ));
     }
@@ -685,10 +686,19 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
                 .ok_or_else(|| key_err("replay.size", format!("'{size}' is not WxH")))?;
             let fps = fps.unwrap_or(30.0);
             range("replay.fps", fps, 0.1, 1000.0)?;
+            let pixel_format = pixel_format.unwrap_or(PixelFormat::Gray);
+            if !pixel_format.is_raw() {
+                return Err(key_err(
+                    "replay.pixel_format",
+                    format!(
+                        "{pixel_format} frames have no fixed size; a raw .yuv file cannot hold them"
+                    ),
+                ));
+            }
             Some(RawParams {
                 width,
                 height,
-                pixel_format: pixel_format.unwrap_or(PixelFormat::Gray),
+                pixel_format,
                 fps,
             })
         } else {

@@ -52,11 +52,13 @@ pub enum PixelFormat {
     Yuv422p,
     /// Planar 4:4:4 (y4m C444).
     Yuv444p,
+    /// Motion JPEG (V4L2 MJPG): every frame a JPEG, decoded to its luma by `source::mjpeg`.
+    Mjpeg,
 }
 
 impl PixelFormat {
     /// Every pixel format camscroll reads.
-    pub const ALL: [PixelFormat; 8] = [
+    pub const ALL: [PixelFormat; 9] = [
         PixelFormat::Gray,
         PixelFormat::Yuyv,
         PixelFormat::Uyvy,
@@ -65,7 +67,14 @@ impl PixelFormat {
         PixelFormat::Yvu420p,
         PixelFormat::Yuv422p,
         PixelFormat::Yuv444p,
+        PixelFormat::Mjpeg,
     ];
+
+    /// Whether frames have a fixed layout (everything but MJPEG): raw `.yuv` files and
+    /// [`PixelFormat::extract_luma`] need one.
+    pub fn is_raw(self) -> bool {
+        self != PixelFormat::Mjpeg
+    }
 
     /// The name used on the command line, in config and in the protocol.
     pub fn name(self) -> &'static str {
@@ -78,6 +87,7 @@ impl PixelFormat {
             PixelFormat::Yvu420p => "yvu420p",
             PixelFormat::Yuv422p => "yuv422p",
             PixelFormat::Yuv444p => "yuv444p",
+            PixelFormat::Mjpeg => "mjpeg",
         }
     }
 
@@ -97,6 +107,8 @@ impl PixelFormat {
             }
             PixelFormat::Yuv422p => luma.checked_add(cw.checked_mul(h)?.checked_mul(2)?),
             PixelFormat::Yuv444p => luma.checked_mul(3),
+            // Compressed: as large as the frame needs.
+            PixelFormat::Mjpeg => None,
         }
     }
 
@@ -104,12 +116,14 @@ impl PixelFormat {
     /// first plane) into `dst`, which must hold `width * height` bytes.
     ///
     /// For planar and semi-planar formats the luma plane is the first plane; for packed
-    /// 4:2:2 formats every other byte of each row.
+    /// 4:2:2 formats every other byte of each row. MJPEG frames are decoded elsewhere
+    /// (`source::mjpeg`); for them this does nothing.
     pub fn extract_luma(self, src: &[u8], stride: usize, width: u32, height: u32, dst: &mut [u8]) {
         let w = width as usize;
         let h = height as usize;
         debug_assert_eq!(dst.len(), w * h);
         match self {
+            PixelFormat::Mjpeg => {}
             PixelFormat::Yuyv | PixelFormat::Uyvy => {
                 let offset = usize::from(self == PixelFormat::Uyvy);
                 for (row, out) in dst.chunks_exact_mut(w).enumerate().take(h) {
@@ -158,6 +172,7 @@ impl std::str::FromStr for PixelFormat {
             "yvu420p" | "yv12" => PixelFormat::Yvu420p,
             "yuv422p" => PixelFormat::Yuv422p,
             "yuv444p" => PixelFormat::Yuv444p,
+            "mjpeg" | "mjpg" => PixelFormat::Mjpeg,
             other => {
                 return Err(format!(
                     "unknown pixel format '{other}' (expected one of gray, yuyv, uyvy, nv12, yuv420p, yvu420p, yuv422p, yuv444p)"

@@ -3,6 +3,7 @@
 //! Every source delivers the luma plane of each frame into a caller-owned [`Frame`] so that
 //! buffers are reused. Only [`v4l2`] touches the `v4l` crate; the file readers are plain Rust.
 
+pub mod mjpeg;
 pub mod raw;
 pub mod v4l2;
 pub mod y4m;

@@ -33,6 +33,7 @@ pub fn fourcc_of(format: PixelFormat) -> Option<[u8; 4]> {
         PixelFormat::Nv12 => *b"NV12",
         PixelFormat::Yuv420p => *b"YU12",
         PixelFormat::Yvu420p => *b"YV12",
+        PixelFormat::Mjpeg => *b"MJPG",
         PixelFormat::Yuv422p | PixelFormat::Yuv444p => return None,
     })
 }
@@ -87,11 +88,13 @@ pub struct V4l2Source {
     /// The driver's last sequence number, and the frames missing between the ones seen.
     last_sequence: Option<u32>,
     gaps: u64,
+    mjpeg: super::mjpeg::MjpegDecoder,
 }
 
 impl V4l2Source {
     pub fn open(spec: &DeviceSpec) -> Result<V4l2Source, SourceError> {
-        let path = spec.path.as_path();
+        let resolved = resolve_device(&spec.path);
+        let path = resolved.as_path();
         let (device, _) = open_capture(path)?.ok_or_else(|| SourceError::NotCapture {
             path: path.to_path_buf(),
         })?;
@@ -159,7 +162,12 @@ impl V4l2Source {
                 spec.width, spec.height, granted.width, granted.height
             );
         }
-        let frame_bytes = stride * (granted.height as usize - 1) + min_stride;
+        // A compressed frame has no fixed size: any buffer with a JPEG header may hold one.
+        let frame_bytes = if pixel_format.is_raw() {
+            stride * (granted.height as usize - 1) + min_stride
+        } else {
+            4
+        };
         let info = SourceInfo {
             kind: "v4l2".into(),
             path: path.display().to_string(),
@@ -180,6 +188,7 @@ impl V4l2Source {
             corrupt_frames: 0,
             last_sequence: None,
             gaps: 0,
+            mjpeg: Default::default(),
         };
         source.build_stream().map_err(|e| busy(path, e))?;
         Ok(source)
@@ -263,13 +272,18 @@ impl FrameSource for V4l2Source {
                 let data = unsafe { std::slice::from_raw_parts(ptr, len) };
                 let (w, h) = (self.info.width, self.info.height);
                 frame.reshape(w, h);
-                self.info.pixel_format.extract_luma(
-                    &data[..used.min(len)],
-                    self.stride,
-                    w,
-                    h,
-                    &mut frame.luma,
-                );
+                let data = &data[..used.min(len)];
+                if self.info.pixel_format == PixelFormat::Mjpeg {
+                    if let Err(e) = self.mjpeg.decode_luma(data, w, h, &mut frame.luma) {
+                        self.corrupt_frames += 1;
+                        tracing::debug!(device = %self.path.display(), sequence, error = %e, "skipping an MJPEG frame that does not decode");
+                        return Ok(Read::Idle);
+                    }
+                } else {
+                    self.info
+                        .pixel_format
+                        .extract_luma(data, self.stride, w, h, &mut frame.luma);
+                }
                 if let Some(last) = self.last_sequence {
                     self.gaps += u64::from(sequence.wrapping_sub(last).saturating_sub(1));
                 }
@@ -394,6 +408,21 @@ pub struct DeviceReport {
     pub driver: String,
     pub bus: String,
     pub formats: Vec<FormatReport>,
+}
+
+/// A device named without a directory (`usb-Logitech_HD_Webcam_C270-video-index0`) is looked
+/// up in /dev/v4l/by-id, then /dev/v4l/by-path; anything else is used as given. The stable
+/// names survive re-plugging, when the /dev/videoN number may change.
+pub fn resolve_device(path: &Path) -> PathBuf {
+    if path.components().count() == 1 && !path.as_os_str().is_empty() {
+        for dir in ["/dev/v4l/by-id", "/dev/v4l/by-path"] {
+            let candidate = Path::new(dir).join(path);
+            if candidate.exists() {
+                return candidate;
+            }
+        }
+    }
+    path.to_path_buf()
 }
 
 /// A FourCC as text: its four characters, or hex when they are not printable (big-endian

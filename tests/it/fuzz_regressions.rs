@@ -37,3 +37,13 @@ fn request_findings_are_refused_cleanly() {
         assert!(result.is_ok(), "{path} panics the request parser");
     }
 }
+
+#[test]
+fn mjpeg_findings_are_refused_cleanly() {
+    let found = inputs("mjpeg");
+    assert!(!found.is_empty());
+    for (path, data) in found {
+        let result = std::panic::catch_unwind(|| fuzz_checks::mjpeg(&data));
+        assert!(result.is_ok(), "{path} panics the MJPEG decoder");
+    }
+}

@@ -208,6 +208,10 @@ fn camscroll_on_the_kernels_vivid_driver() {
     );
     let status: Value = serde_json::from_str(&read(&out, "status-hotplug.json")).unwrap();
     check(status["state"] == "tracking", format!("{status}"));
+    check(
+        status["source"]["path"] == "/dev/v4l/by-id/vivid-test-video-index0",
+        format!("the stable name was not used: {status}"),
+    );
     let log = read(&out, "daemon-hotplug.log");
     check(
         log.contains("the camera is back") && log.contains("daemon exit 0"),

@@ -47,8 +47,11 @@ done
 # Hot-plug: unbind the driver while the daemon streams (what unplugging a USB camera does; rmmod
 # is refused while the node is open), then bind it again.
 step hotplug
-"$B" run --device /dev/video0 --socket /tmp/cs.sock --set source.width=320 --set source.height=180 \
-  2> /mnt/daemon-hotplug.log &
+# By a stable name, as udev would make it (the VM has no udev): looked up in /dev/v4l/by-id.
+mkdir -p /dev/v4l/by-id
+ln -sf ../../video0 /dev/v4l/by-id/vivid-test-video-index0
+"$B" run --device vivid-test-video-index0 --socket /tmp/cs.sock --set source.width=320 \
+  --set source.height=180 2> /mnt/daemon-hotplug.log &
 daemon=$!
 wait_socket /tmp/cs.sock || exit 1
 timeout -s INT 14 "$B" watch --socket /tmp/cs.sock --streams scroll,status > /mnt/hotplug.jsonl 2>/dev/null &

@@ -1,0 +1,173 @@
+//! Camera-side features that run without a camera: MJPEG decoding (as webcams send it, with
+//! and without Huffman tables) and `camscroll record`. The real driver is tests/vm.
+
+use crate::common::*;
+use camscroll::source::mjpeg::MjpegDecoder;
+use camscroll::synth::{ClipSpec, GrayImage, Rng, render_frame};
+
+/// A 320x240 frame of a photograph, as luma.
+fn frame() -> Vec<u8> {
+    let photo = GrayImage::load_pgm(&root().join("fixtures/photos/coffee.pgm")).unwrap();
+    let spec = ClipSpec {
+        width: 320,
+        height: 240,
+        zoom: 1.0,
+        path: vec![(20.0, 20.0)],
+        blur_samples: 1,
+        exposure: 0.0,
+        noise_sigma: 0.0,
+        seed: 1,
+        fps: 30.0,
+    };
+    let mut luma = vec![0; 320 * 240];
+    render_frame(&photo, &spec, 0, &mut Rng::new(1), &mut luma);
+    luma
+}
+
+/// `luma` as a 4:2:2 YCbCr JPEG (what UVC cameras send), from an RGB image of that luma with
+/// some colour so that the chroma planes are not flat.
+fn jpeg(luma: &[u8], w: u16, h: u16) -> Vec<u8> {
+    let mut rgb = Vec::with_capacity(luma.len() * 3);
+    for (i, &y) in luma.iter().enumerate() {
+        let tint = (i % 7) as u8;
+        rgb.extend_from_slice(&[y.saturating_add(tint), y, y.saturating_sub(tint)]);
+    }
+    let mut out = Vec::new();
+    let mut enc = jpeg_encoder::Encoder::new(&mut out, 92);
+    enc.set_sampling_factor(jpeg_encoder::SamplingFactor::R_4_2_2);
+    enc.encode(&rgb, w, h, jpeg_encoder::ColorType::Rgb)
+        .unwrap();
+    out
+}
+
+/// The frame without its DHT segments, as many webcams send it.
+fn without_huffman_tables(j: &[u8]) -> Vec<u8> {
+    let mut out = j[..2].to_vec();
+    let mut i = 2;
+    loop {
+        assert_eq!(j[i], 0xff);
+        if j[i + 1] == 0xda {
+            out.extend_from_slice(&j[i..]);
+            return out;
+        }
+        let len = usize::from(u16::from_be_bytes([j[i + 2], j[i + 3]]));
+        if j[i + 1] != 0xc4 {
+            out.extend_from_slice(&j[i..i + 2 + len]);
+        }
+        i += 2 + len;
+    }
+}
+
+#[test]
+fn mjpeg_frames_decode_to_their_luma_with_or_without_huffman_tables() {
+    let luma = frame();
+    let full = jpeg(&luma, 320, 240);
+    let bare = without_huffman_tables(&full);
+    assert!(bare.len() < full.len() && !bare.windows(2).any(|m| m == [0xff, 0xc4]));
+    let mut d = MjpegDecoder::default();
+    let mut a = vec![0; luma.len()];
+    let mut b = vec![0; luma.len()];
+    d.decode_luma(&full, 320, 240, &mut a).unwrap();
+    d.decode_luma(&bare, 320, 240, &mut b).unwrap();
+    // The encoder used the standard tables: the same frame either way.
+    assert_eq!(a, b);
+    let err: f64 = a
+        .iter()
+        .zip(&luma)
+        .map(|(x, y)| (f64::from(*x) - f64::from(*y)).abs())
+        .sum::<f64>()
+        / luma.len() as f64;
+    assert!(err < 3.0, "mean luma error {err:.2} grey levels");
+    // A frame of another size, or a broken one, is an error (the camera's frame is skipped).
+    assert!(
+        d.decode_luma(&full, 640, 480, &mut vec![0; 640 * 480])
+            .is_err()
+    );
+    assert!(
+        d.decode_luma(&full[..full.len() / 3], 320, 240, &mut a)
+            .is_err()
+    );
+}
+
+#[test]
+fn record_from_a_recording_replays_to_the_same_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rec.y4m");
+    let rec = run_bin(&[
+        "record",
+        "--replay",
+        fixture("rectangle.y4m").to_str().unwrap(),
+        "--output",
+        out.to_str().unwrap(),
+        "--frames",
+        "50",
+    ]);
+    assert!(
+        rec.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rec.stderr)
+    );
+    let live = parse_lines(&rec.stdout);
+    let again = parse_lines(&run_bin(&["replay", out.to_str().unwrap()]).stdout);
+    let key =
+        |m: &&serde_json::Value| (m["vx"].to_string(), m["vy"].to_string(), m["state"].clone());
+    let a: Vec<_> = of_type(&live, "motion").iter().map(key).collect();
+    let b: Vec<_> = of_type(&again, "motion").iter().map(key).collect();
+    assert_eq!(a.len(), 50);
+    assert_eq!(a, b);
+    // The file holds the frames themselves: the first 50 of the fixture.
+    let original = std::fs::read(fixture("rectangle.y4m")).unwrap();
+    let recorded = std::fs::read(&out).unwrap();
+    let frame = 160 * 120 + "FRAME\n".len();
+    let body = |f: &[u8]| f[f.iter().position(|&b| b == b'\n').unwrap() + 1..].to_vec();
+    assert_eq!(body(&recorded), body(&original)[..50 * frame]);
+
+    // --seconds stops a real-time recording; bad requests are usage errors.
+    let timed = run_bin(&[
+        "record",
+        "--replay",
+        fixture("rectangle.y4m").to_str().unwrap(),
+        "--realtime",
+        "--loop",
+        "--output",
+        dir.path().join("timed.y4m").to_str().unwrap(),
+        "--seconds",
+        "0.5",
+    ]);
+    assert!(
+        timed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&timed.stderr)
+    );
+    let n = of_type(&parse_lines(&timed.stdout), "motion").len();
+    assert!((5..=25).contains(&n), "{n} frames in 0.5 s at 30 fps");
+    for args in [
+        vec!["record", "--replay", "x.y4m", "--output", "o.y4m"],
+        vec![
+            "record", "--replay", "x.y4m", "--output", "o.y4m", "--frames", "0",
+        ],
+        vec![
+            "record",
+            "--replay",
+            "x.y4m",
+            "--output",
+            "o.y4m",
+            "--seconds",
+            "-1",
+        ],
+    ] {
+        let out = run_bin(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+    }
+    let unwritable = run_bin(&[
+        "record",
+        "--replay",
+        fixture("rectangle.y4m").to_str().unwrap(),
+        "--output",
+        "/nonexistent-dir/rec.y4m",
+        "--frames",
+        "5",
+    ]);
+    assert_ne!(unwritable.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&unwritable.stderr).contains("/nonexistent-dir/rec.y4m"));
+}
