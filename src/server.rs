@@ -66,6 +66,10 @@ pub enum ServerError {
     },
     #[error("{path}: the daemon closed the connection before it answered")]
     NoReply { path: PathBuf },
+    #[error(
+        "{path}: no answer within {after:?} (is the daemon starting, or stuck? a socket systemd holds answers only once the service runs)"
+    )]
+    Timeout { path: PathBuf, after: Duration },
 }
 
 impl ServerError {
@@ -969,9 +973,23 @@ pub async fn watch<W: tokio::io::AsyncWrite + Unpin>(
     }
 }
 
+/// How long `camscroll ctl` waits for an answer.
+const REQUEST_TIMEOUT: Duration = Duration::from_secs(10);
+
 /// Sends one command to a daemon and returns its reply (the first line after `hello` that is
-/// not a broadcast). Used by `camscroll ctl`.
+/// not a broadcast), within 10 s. Used by `camscroll ctl`.
 pub async fn request(path: &Path, command: &ClientCommand) -> Result<ServerMessage, ServerError> {
+    tokio::time::timeout(REQUEST_TIMEOUT, request_inner(path, command))
+        .await
+        .unwrap_or_else(|_| {
+            Err(ServerError::Timeout {
+                path: path.to_path_buf(),
+                after: REQUEST_TIMEOUT,
+            })
+        })
+}
+
+async fn request_inner(path: &Path, command: &ClientCommand) -> Result<ServerMessage, ServerError> {
     let io_err = |source| ServerError::Io {
         path: path.to_path_buf(),
         source,

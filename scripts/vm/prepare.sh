@@ -43,7 +43,7 @@ cp "$cache/kroot/boot/vmlinuz-$version" "$cache/vmlinuz"
 ir="$cache/initramfs"
 mkdir -p "$ir"/{bin,dev,proc,sys,host,modules}
 cp /bin/busybox "$ir/bin/busybox"
-for m in virtio_pci 9pnet_virtio 9p; do
+for m in virtio_pci 9pnet_virtio 9p overlay; do
   modprobe -d "$cache/kroot" -S "$version" --show-depends "$m" | awk '$1 == "insmod" {print $2}'
 done | awk '!seen[$0]++' > "$ir/modules/order"
 while read -r ko; do cp "$ko" "$ir/modules/"; done < "$ir/modules/order"

@@ -3,18 +3,27 @@
 # root read-only at / and OUT_DIR writable at /mnt. JOB is copied to OUT_DIR/job.sh; its output
 # lands in OUT_DIR/job.log, its exit status in OUT_DIR/job.exit, the console in OUT_DIR/console.log.
 # Usage: scripts/vm/run.sh CACHE_DIR JOB OUT_DIR [TIMEOUT_SECONDS]
+# With VM_MODE=systemd, JOB is instead a setup script run in a writable overlay over the host
+# root before real systemd boots there (see init); it must arrange for the job itself to run
+# under systemd and to write OUT_DIR/job.exit before it powers off.
 set -euo pipefail
 cache=$(realpath "${1:?usage: run.sh CACHE_DIR JOB OUT_DIR [TIMEOUT]}")
 job=${2:?job}
 out=$(realpath -m "${3:?out dir}")
 timeout=${4:-600}
 mkdir -p "$out"
-cp "$job" "$out/job.sh"
 rm -f "$out/job.exit" "$out/job.log"
+append="console=ttyS0 panic=-1 quiet loglevel=4"
+if [ "${VM_MODE:-job}" = systemd ]; then
+  cp "$job" "$out/setup.sh"
+  append="$append camscroll.mode=systemd systemd.show_status=0"
+else
+  cp "$job" "$out/job.sh"
+fi
 # Software emulation: KVM here cannot boot a stock kernel.
 timeout "$timeout" qemu-system-x86_64 -accel tcg,thread=multi -smp 2 -m 1536 -nographic -no-reboot \
   -kernel "$cache/vmlinuz" -initrd "$cache/initramfs.gz" \
-  -append "console=ttyS0 panic=-1 quiet loglevel=4" \
+  -append "$append" \
   -virtfs local,path=/,mount_tag=hostroot,security_model=none,readonly=on,multidevs=remap \
   -virtfs local,path="$out",mount_tag=out,security_model=none \
   -monitor none -serial stdio < /dev/null > "$out/console.log" 2>&1 || true

@@ -47,8 +47,11 @@ fn logs(out: &Path) -> String {
     s
 }
 
-#[test]
-fn camscroll_on_the_kernels_vivid_driver() {
+/// One VM at a time: each takes both cores.
+static VM: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The prepared VM's cache directory and kernel version.
+fn prepare() -> (PathBuf, String) {
     let cache = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vm");
     let status = Command::new("bash")
         .arg(root().join("scripts/vm/prepare.sh"))
@@ -56,10 +59,17 @@ fn camscroll_on_the_kernels_vivid_driver() {
         .status()
         .unwrap();
     assert!(status.success(), "scripts/vm/prepare.sh failed");
+    let version = std::fs::read_to_string(cache.join("kernel-version")).unwrap();
+    (cache, version.trim().to_string())
+}
+
+#[test]
+fn camscroll_on_the_kernels_vivid_driver() {
+    let _one = VM.lock().unwrap_or_else(|e| e.into_inner());
+    let (cache, version) = prepare();
     let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vm-out");
     let _ = std::fs::remove_dir_all(&out);
     std::fs::create_dir_all(&out).unwrap();
-    let version = std::fs::read_to_string(cache.join("kernel-version")).unwrap();
     let job = out.with_extension("job.sh");
     std::fs::write(
         &job,
@@ -67,7 +77,7 @@ fn camscroll_on_the_kernels_vivid_driver() {
             "B={}\nK={}\nV={}\n{}",
             env!("CARGO_BIN_EXE_camscroll"),
             cache.join("kroot").display(),
-            version.trim(),
+            version,
             std::fs::read_to_string(root().join("tests/vm/vivid.sh")).unwrap()
         ),
     )
@@ -241,4 +251,126 @@ fn camscroll_on_the_kernels_vivid_driver() {
     let again: Vec<_> = of(&again, "motion").iter().map(key).collect();
     check(live.len() == 60, format!("{} frames recorded", live.len()));
     check(live == again, format!("live {live:?}\nreplayed {again:?}"));
+}
+
+/// The shipped system units under real systemd, booted in the VM from the host root with a
+/// writable overlay (tests/vm/systemd-setup.sh installs them as a package would).
+#[test]
+fn the_shipped_units_under_real_systemd() {
+    let _one = VM.lock().unwrap_or_else(|e| e.into_inner());
+    let (cache, version) = prepare();
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vm-systemd-out");
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::copy(
+        root().join("tests/vm/systemd-job.sh"),
+        out.join("systemd-job.sh"),
+    )
+    .unwrap();
+    let setup = out.with_extension("setup.sh");
+    std::fs::write(
+        &setup,
+        format!(
+            "B={}\nR={}\nK={}\nV={}\n{}",
+            env!("CARGO_BIN_EXE_camscroll"),
+            root().display(),
+            cache.join("kroot").display(),
+            version,
+            std::fs::read_to_string(root().join("tests/vm/systemd-setup.sh")).unwrap()
+        ),
+    )
+    .unwrap();
+    let run = Command::new("bash")
+        .arg(root().join("scripts/vm/run.sh"))
+        .arg(&cache)
+        .arg(&setup)
+        .arg(&out)
+        .arg("900")
+        .env("VM_MODE", "systemd")
+        .output()
+        .unwrap();
+    let logs = || {
+        let mut s = logs(&out);
+        for name in [
+            "setup.log",
+            "sd-steps",
+            "sd-journal.txt",
+            "sd-journal-early.txt",
+        ] {
+            if let Ok(t) = std::fs::read_to_string(out.join(name)) {
+                s.push_str(&format!("--- {name}\n{t}\n"));
+            }
+        }
+        s
+    };
+    assert!(
+        run.status.success(),
+        "the VM did not finish: {}\n{}",
+        String::from_utf8_lossy(&run.stderr),
+        logs()
+    );
+    let check = |ok: bool, what: String| assert!(ok, "{what}\n{}", logs());
+    check(
+        read(&out, "sd-steps").contains("done"),
+        "the job stopped early".into(),
+    );
+    // The socket unit: mode 0660, group camscroll; the service not running before a client.
+    check(
+        read(&out, "sd-socket.txt").trim() == "660 camscroll socket",
+        read(&out, "sd-socket.txt"),
+    );
+    check(
+        read(&out, "sd-before.txt").contains("ActiveState=inactive"),
+        read(&out, "sd-before.txt"),
+    );
+    // The first client started it; READY=1 made it active; STATUS= carries the state.
+    let show = read(&out, "sd-show.txt");
+    check(
+        show.contains("ActiveState=active")
+            && show.contains("SubState=running")
+            && show.contains("NRestarts=0")
+            && show.contains("StatusText=tracking"),
+        show.clone(),
+    );
+    let watch = lines(&out, "sd-watch.jsonl");
+    let dx: f64 = of(&watch, "scroll").iter().map(|s| f(s, "dx")).sum();
+    check(
+        of(&watch, "hello").len() == 1 && of(&watch, "scroll").len() >= 20 && dx > 40.0,
+        format!("{} scrolls, dx sum {dx}", of(&watch, "scroll").len()),
+    );
+    let status: Value = serde_json::from_str(&read(&out, "sd-ctl-status.json")).unwrap();
+    check(status["state"] == "tracking", format!("{status}"));
+    let journal = read(&out, "sd-journal.txt");
+    check(journal.contains("activated=true"), journal.clone());
+    check(
+        read(&out, "sd-reload.txt").contains("ActiveState=active"),
+        read(&out, "sd-reload.txt"),
+    );
+    check(
+        journal.contains("SIGHUP: configuration reloaded"),
+        journal.clone(),
+    );
+    // Stopped cleanly, and no socket file left behind.
+    let stopped = read(&out, "sd-stopped.txt");
+    check(
+        stopped.contains("ActiveState=inactive") && stopped.contains("Result=success"),
+        stopped.clone(),
+    );
+    check(
+        read(&out, "sd-after.txt").trim() == "gone",
+        read(&out, "sd-after.txt"),
+    );
+    // `systemctl start` of the service itself.
+    check(
+        read(&out, "sd-started.txt").contains("ActiveState=active"),
+        read(&out, "sd-started.txt"),
+    );
+    check(
+        read(&out, "sd-started-status.json").contains("\"type\":\"status\""),
+        read(&out, "sd-started-status.json"),
+    );
+    check(
+        read(&out, "sd-after2.txt").trim() == "gone",
+        read(&out, "sd-after2.txt"),
+    );
 }

@@ -58,12 +58,21 @@ timeout -s INT 14 "$B" watch --socket /tmp/cs.sock --streams scroll,status > /mn
 watcher=$!
 ctl -c horizontal_movement=1
 sleep 2
-dev=$(basename "$(readlink -f /sys/class/video4linux/video0/device)")
-echo "$dev" > /sys/bus/platform/drivers/vivid/unbind
-step "unbound $dev"
-sleep 3
-echo "$dev" > /sys/bus/platform/drivers/vivid/bind
-step "bound $dev"
+# Unloading the module is what the issue asks; the kernel refuses it while a node is open (the
+# open file holds the module), so the same departure is made by unbinding the device.
+if rmmod vivid 2> /mnt/rmmod.err; then
+  step "unloaded vivid"
+  sleep 3
+  modprobe -d "$K" -S "$V" vivid n_devs=1
+  step "reloaded vivid"
+else
+  dev=$(basename "$(readlink -f /sys/class/video4linux/video0/device)")
+  echo "$dev" > /sys/bus/platform/drivers/vivid/unbind
+  step "unbound $dev"
+  sleep 3
+  echo "$dev" > /sys/bus/platform/drivers/vivid/bind
+  step "bound $dev"
+fi
 for _ in $(seq 50); do [ -e /dev/video0 ] && break; sleep 0.1; done
 pattern
 ctl -c horizontal_movement=1
