@@ -123,9 +123,16 @@ impl MjpegDecoder {
                 expected: format!("{} bytes", width as usize * height as usize),
             });
         }
-        decoder
-            .decode_into(out)
-            .map_err(|e| MjpegError::Malformed(format!("{e:?}")))
+        // A camera's corrupt frame must never end the daemon: should the decoder panic on one
+        // (zune-jpeg 0.4.21 has a debug assertion that fuzzed input reaches), it is refused.
+        let decoded =
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| decoder.decode_into(out)));
+        match decoded {
+            Ok(r) => r.map_err(|e| MjpegError::Malformed(format!("{e:?}"))),
+            Err(_) => Err(MjpegError::Malformed(
+                "the decoder gave up on this frame".into(),
+            )),
+        }
     }
 }
 
