@@ -37,8 +37,9 @@ pub enum Command {
     Watch(WatchArgs),
     /// Control a running daemon: pause, resume, recenter, status, get, set.
     Ctl(CtlArgs),
-    /// List the V4L2 capture devices with their formats, sizes and frame rates.
-    Devices,
+    /// List the V4L2 capture devices with their formats, sizes and frame rates, and what
+    /// camscroll would pick (with the given config).
+    Devices(SettingsArgs),
 }
 
 /// Options shared by every command that loads settings.
@@ -297,18 +298,27 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
         }
         Command::Ctl(args) => ctl(args),
         Command::Record(args) => record(args),
-        Command::Devices => {
+        Command::Devices(settings_args) => {
+            // What `run` would ask for with this config (source.formats, size, rate).
+            let o = Overrides {
+                set: settings_args.set.clone(),
+                ..Overrides::default()
+            };
+            let settings = config::load(settings_args.config.as_deref(), &o)?;
+            let want = match settings.source {
+                crate::source::SourceSpec::Device(d) => d,
+                crate::source::SourceSpec::File { .. } => {
+                    return Err(CliError::Usage(
+                        "devices: the config names a recording (replay.file), not a camera".into(),
+                    ));
+                }
+            };
             let reports = v4l2::list_devices();
             if reports.is_empty() {
                 return Err(CliError::NoDevices);
             }
             let mut out = std::io::stdout().lock();
             let mut errors = Vec::new();
-            // What `run` would ask for, with the defaults (and what the config says, if given).
-            let defaults = config::from_str("", "defaults", &Overrides::default())?;
-            let crate::source::SourceSpec::Device(want) = defaults.source else {
-                unreachable!("the defaults name a camera")
-            };
             for report in reports {
                 match report {
                     Ok(r) => print_device(&mut out, &r, &want).map_err(CliError::Runtime)?,

@@ -248,6 +248,12 @@ fn devices_without_cameras_says_so() {
         return; // a machine with a camera: nothing to check here
     }
     assert_fails(&run_bin(&["devices"]), 1, &["no capture devices found"]);
+    // The config is checked first: a bad key is the user's to fix, whatever the cameras.
+    assert_fails(
+        &run_bin(&["devices", "--set", "source.formats=[\"bayer\"]"]),
+        2,
+        &["source.formats"],
+    );
 }
 
 #[test]

@@ -120,6 +120,8 @@ fn camscroll_on_the_kernels_vivid_driver() {
         devices.clone(),
     );
     check(devices.contains("camscroll picks GREY"), devices.clone());
+    let nv12 = read(&out, "devices-nv12.txt");
+    check(nv12.contains("camscroll picks NV12"), nv12.clone());
 
     // Each movement of the test pattern, in three pixel formats. The pattern moving left is
     // what a camera moving right sees: scroll right (dx > 0); moving up: scroll down (dy > 0).

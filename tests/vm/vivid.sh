@@ -22,6 +22,8 @@ ls -l /dev/video* /dev/v4l/by-path 2>&1
 step devices
 "$B" devices > /mnt/devices.txt 2> /mnt/devices.err
 echo "devices exit $?" >> /mnt/devices.txt
+# With a config that prefers another format, the pick follows it.
+"$B" devices --set 'source.formats=["nv12","gray"]' > /mnt/devices-nv12.txt 2>&1
 pattern
 
 # Directions, for the format camscroll picks (GREY) and two it is told to take.
