@@ -20,12 +20,36 @@ if [ "${VM_MODE:-job}" = systemd ]; then
 else
   cp "$job" "$out/job.sh"
 fi
+# The VM mounts fresh tmpfs on /tmp and /run (and systemd empties /tmp at boot), hiding whatever
+# the host keeps there: a checkout or cache below them is shared on its own and mounted read-only
+# at the same path.
+repo=$(cd "$(dirname "$0")/../.." && pwd)
+shares=()
+for dir in "$repo" "$cache"; do
+  case "$dir/" in
+    /tmp/*|/run/*) ;;
+    *) continue ;;
+  esac
+  case "$dir" in
+    *[!A-Za-z0-9._/+-]*) echo "vm: cannot share $dir: only letters, digits and ._/+- are allowed in its path" >&2; exit 1 ;;
+  esac
+  covered=no
+  for s in "${shares[@]}"; do case "$dir/" in "$s"/*) covered=yes ;; esac; done
+  [ "$covered" = yes ] || shares+=("$dir")
+done
+virtfs=()
+for i in "${!shares[@]}"; do
+  virtfs+=(-virtfs "local,path=${shares[$i]},mount_tag=share$i,security_model=none,readonly=on,multidevs=remap")
+done
+if [ ${#shares[@]} -gt 0 ]; then
+  append="$append camscroll.shares=$(IFS=,; echo "${shares[*]}")"
+fi
 # Software emulation: KVM here cannot boot a stock kernel.
 timeout "$timeout" qemu-system-x86_64 -accel tcg,thread=multi -smp 2 -m 1536 -nographic -no-reboot \
   -kernel "$cache/vmlinuz" -initrd "$cache/initramfs.gz" \
   -append "$append" \
   -virtfs local,path=/,mount_tag=hostroot,security_model=none,readonly=on,multidevs=remap \
-  -virtfs local,path="$out",mount_tag=out,security_model=none \
+  -virtfs local,path="$out",mount_tag=out,security_model=none "${virtfs[@]}" \
   -monitor none -serial stdio < /dev/null > "$out/console.log" 2>&1 || true
 if [ ! -f "$out/job.exit" ]; then
   echo "vm: the job did not finish; console:" >&2
