@@ -254,8 +254,12 @@ pub struct Indexes {
     pub drift: f64,
     /// Mean |v| on steps at rest (None when the clip never rests).
     pub jitter_at_rest: Option<f64>,
-    /// Scroll events emitted on steps at rest.
+    /// Scroll events emitted on steps at rest, once the camera has stood still for
+    /// [`SETTLE`] frames (before that, the smoothing's tail of the last move may still scroll).
     pub scrolls_at_rest: usize,
+    /// Mean number of frames that still scrolled after the camera stopped (the smoothing's
+    /// lag; None when the clip never stops).
+    pub scroll_after_stop: Option<f64>,
     /// Steps used for module and direction; steps left out because the motion changed across
     /// them (a start, stop or corner of the path).
     pub steps_used: usize,
@@ -271,12 +275,38 @@ fn angle_diff(a: f64, b: f64) -> f64 {
     d.min(std::f64::consts::TAU - d)
 }
 
+/// Frames (0.2 s at 30 fps) after a stop before a scroll counts as a scroll at rest.
+pub const SETTLE: usize = 6;
+
 pub fn indexes(m: &Measured, truth: &[(f64, f64)]) -> Indexes {
     assert_eq!(m.motion.len(), truth.len(), "one motion per frame");
     let mut ix = Indexes {
         lost: m.lost.len(),
         ..Indexes::default()
     };
+    // How long the camera has stood still at each frame.
+    let still: Vec<usize> = truth
+        .iter()
+        .scan(0usize, |run, t| {
+            *run = if t.0 == 0.0 && t.1 == 0.0 {
+                *run + 1
+            } else {
+                0
+            };
+            Some(*run)
+        })
+        .collect();
+    // Per stop (a moving frame followed by a still one): how many frames still scrolled.
+    let tails: Vec<usize> = (1..truth.len())
+        .filter(|&k| still[k] == 1 && k >= 1 && still[k - 1] == 0)
+        .map(|k| {
+            (k..truth.len())
+                .take_while(|j| still[*j] > 0 && m.scrolls.contains(j))
+                .count()
+        })
+        .collect();
+    ix.scroll_after_stop =
+        (!tails.is_empty()).then(|| tails.iter().sum::<usize>() as f64 / tails.len() as f64);
     let (mut rest_sum, mut rest_n) = (0.0, 0usize);
     for k in 1..truth.len() {
         let (tx, ty) = truth[k];
@@ -289,7 +319,7 @@ pub fn indexes(m: &Measured, truth: &[(f64, f64)]) -> Indexes {
         if tx == 0.0 && ty == 0.0 {
             rest_sum += vx.hypot(vy);
             rest_n += 1;
-            ix.scrolls_at_rest += usize::from(m.scrolls.contains(&k));
+            ix.scrolls_at_rest += usize::from(still[k] > SETTLE && m.scrolls.contains(&k));
             continue;
         }
         let t_mod = tx.hypot(ty);

@@ -275,10 +275,10 @@ fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
         ));
     }
     md.push_str("\n### Planar cases with exact truth (320x240, blur, noise, JPEG quality 80, pauses at rest)\n\n");
-    md.push_str("| photo | estimator | module | direction | drift | jitter at rest (px/frame) | scroll events at rest | lost frames |\n|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| photo | estimator | module | direction | drift | jitter at rest (px/frame) | scroll events at rest (after 0.2 s) | frames scrolling after a stop | lost frames |\n|---|---|---|---|---|---|---|---|---|\n");
     for r in rows.iter().filter(|r| r.case.starts_with("planar")) {
         md.push_str(&format!(
-            "| {} | {} | {} | {:.4} | {:.3} % | {:.4} | {} | {} |\n",
+            "| {} | {} | {} | {:.4} | {:.3} % | {:.4} | {} | {:.1} | {} |\n",
             r.case.trim_start_matches("planar "),
             r.estimator,
             pct(r.ix.module),
@@ -286,6 +286,7 @@ fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
             r.ix.drift * 100.0,
             r.ix.jitter_at_rest.unwrap_or(0.0),
             r.ix.scrolls_at_rest,
+            r.ix.scroll_after_stop.unwrap_or(0.0),
             r.ix.lost
         ));
     }

@@ -431,8 +431,8 @@ fn apply(ctx: &mut Ctx, new: Settings) {
         && (new.tracker != ctx.settings.tracker || new.scroll != ctx.settings.scroll)
     {
         p.control(Control::Settings {
-            tracker: new.tracker.clone(),
-            scroll: new.scroll,
+            tracker: Box::new(new.tracker.clone()),
+            scroll: Box::new(new.scroll),
         });
     }
     ctx.hub.set_limits(new.limits);

@@ -6,7 +6,7 @@
 
 use crate::capture::{CaptureHandle, CaptureStats, Closed, FrameSlot, Next, SlotPolicy};
 use crate::config::Settings;
-use crate::gesture::{GesturePipeline, ScrollParams, Vec2};
+use crate::gesture::{Clutch, ClutchState, GesturePipeline, ScrollParams, Vec2};
 use crate::protocol::{self, ServerMessage, State};
 use crate::record::Recorder;
 use crate::source::{FrameSource, SourceError};
@@ -51,8 +51,8 @@ pub enum Control {
     Recenter,
     /// New live settings; a changed tracker is rebuilt (a new track starts).
     Settings {
-        tracker: TrackerParams,
-        scroll: ScrollParams,
+        tracker: Box<TrackerParams>,
+        scroll: Box<ScrollParams>,
     },
 }
 
@@ -327,6 +327,7 @@ fn worker_loop(
     let mut params = settings.tracker.clone();
     let mut tracker = Tracker::new(params.clone())?;
     let mut gesture = GesturePipeline::new(&settings.scroll);
+    let mut clutch = Clutch::new(settings.scroll.auto_pause);
     let mut state = State::Starting;
     let mut paused = false;
     // Why the next track starts, for its `starting` status.
@@ -348,6 +349,7 @@ fn worker_loop(
             match c {
                 Control::Pause if !paused => {
                     paused = true;
+                    clutch.reset();
                     state = State::Paused;
                     stats.set_state(State::Paused);
                     let (_, seq, t, _) = stats.live();
@@ -359,16 +361,22 @@ fn worker_loop(
                     paused = false;
                     tracker.reset();
                     gesture.reset();
+                    clutch.reset();
                     restart_reason = Some("resumed: motion is measured from here");
                 }
                 Control::Pause | Control::Resume => {}
                 Control::Recenter => {
                     tracker.reset();
                     gesture.reset();
+                    clutch.reset();
                     restart_reason = Some("recentered: a new reference");
                 }
                 Control::Settings { tracker: t, scroll } => {
+                    let (t, scroll) = (*t, *scroll);
                     gesture = GesturePipeline::new(&scroll);
+                    if scroll.auto_pause != clutch.params() {
+                        clutch = Clutch::new(scroll.auto_pause);
+                    }
                     if t != params {
                         tracker = Tracker::new(t.clone())?;
                         params = t;
@@ -433,6 +441,7 @@ fn worker_loop(
         if last_seq.is_some_and(|s| frame.seq <= s) || state == State::SourceLost {
             tracker.reset();
             gesture.reset();
+            clutch.reset();
             if state == State::SourceLost {
                 restart_reason = Some("the camera is back");
             }
@@ -452,27 +461,48 @@ fn worker_loop(
         let (seq, t) = (frame.seq, frame.timestamp.as_secs_f64());
         slot.recycle(frame);
         let estimate = estimate?;
-        let new_state = if !estimate.measured {
+        let measured_state = if !estimate.measured {
             State::Starting
         } else if estimate.reliable {
             State::Tracking
         } else {
             State::Lost
         };
+        // The auto-pause watches measured frames only; while it holds, nothing scrolls.
+        let clutch_change = if estimate.measured {
+            clutch.update(estimate.reliable, t)
+        } else {
+            None
+        };
+        let held = clutch.state() == ClutchState::Held;
+        let new_state = if held {
+            State::AutoPaused
+        } else {
+            measured_state
+        };
         stats.frames.fetch_add(1, Ordering::Relaxed);
-        if new_state == State::Lost {
+        if measured_state == State::Lost {
             stats.lost_frames.fetch_add(1, Ordering::Relaxed);
         }
         stats.record(new_state, seq, t);
         let reason_now = restart_reason.take();
         if new_state != state || (new_state == State::Starting && reason_now.is_some()) {
             state = new_state;
-            let reason = match estimate.lost_reason {
-                Some(r) => Some(r.describe().to_string()),
-                None if state == State::Starting => {
+            let ap = clutch.params();
+            let reason = match (clutch_change, estimate.lost_reason) {
+                (Some(ClutchState::Held), _) => Some(format!(
+                    "lost for {} s (lens covered, blank or dark): scrolling is held until tracking is stable for {} s",
+                    ap.after, ap.resume_after
+                )),
+                (Some(ClutchState::Engaged), _) => Some(format!(
+                    "tracking stable for {} s: scrolling again",
+                    ap.resume_after
+                )),
+                (None, Some(r)) => Some(r.describe().to_string()),
+                (None, None) if state == State::Starting => {
                     Some(reason_now.unwrap_or("first frame of a new track").into())
                 }
-                None => None,
+                (None, None) => None,
             };
             if !send(ServerMessage::Status(protocol::Status {
                 state,
@@ -484,11 +514,16 @@ fn worker_loop(
                 return Ok(());
             }
         }
+        let (vx, vy) = if held {
+            (0.0, 0.0)
+        } else {
+            (estimate.vx, estimate.vy)
+        };
         if !send(ServerMessage::Motion(protocol::Motion {
             seq,
             t,
-            vx: estimate.vx,
-            vy: estimate.vy,
+            vx,
+            vy,
             tracked: estimate.tracked as u32,
             quality: estimate.quality(),
             spread: estimate.spread,
@@ -496,7 +531,7 @@ fn worker_loop(
         })) {
             return Ok(());
         }
-        if let Some(d) = gesture.step(Vec2::new(estimate.vx, estimate.vy), estimate.reliable) {
+        if let Some(d) = gesture.step(Vec2::new(vx, vy), estimate.reliable && !held, t) {
             stats.scrolls.fetch_add(1, Ordering::Relaxed);
             if !send(ServerMessage::Scroll(protocol::Scroll {
                 seq,

@@ -31,6 +31,10 @@ pub enum State {
     Ended,
     /// Scrolling is paused (`pause`, or `scroll.start_paused`); frames are not tracked.
     Paused,
+    /// Tracking was lost for `scroll.auto_pause.after_s` (lens covered, blank or dark):
+    /// scrolling is held off, and motion reported as zero, until tracking has been stable for
+    /// `scroll.auto_pause.resume_after_s`. Frames are still tracked.
+    AutoPaused,
     /// The camera went away (unplugged, its driver unbound); the daemon waits for it to come
     /// back, keeping its clients.
     SourceLost,
@@ -46,6 +50,7 @@ impl State {
             State::Lost => "lost",
             State::Ended => "ended",
             State::Paused => "paused",
+            State::AutoPaused => "auto_paused",
             State::SourceLost => "source_lost",
             State::Stopping => "stopping",
         }

@@ -73,6 +73,9 @@ fn planar_case_meets_the_targets() {
         ours.jitter_at_rest
     );
     assert_eq!(ours.scrolls_at_rest, 0);
+    // The default smoothing's tail: scrolling ends within 5 frames of a stop.
+    let lag = ours.scroll_after_stop.unwrap();
+    assert!(lag <= 5.0, "scrolled {lag} frames after a stop");
     assert!(
         ours.module < paper.module && ours.direction < paper.direction,
         "{ours:?} {paper:?}"

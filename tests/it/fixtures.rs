@@ -67,19 +67,27 @@ fn the_example_config_shows_the_defaults() {
     let example = config::from_str(&text, "example", &Overrides::default()).unwrap();
     let defaults = config::from_str("", "defaults", &Overrides::default()).unwrap();
     assert_eq!(example.effective, defaults.effective);
-    // Every key of every section is written out (or shown commented out, for paths).
-    let all = serde_json::to_value(&defaults.effective).unwrap();
-    for (section, keys) in all.as_object().unwrap() {
+    // Every key of every section (and subsection) is written out (or shown commented out, for
+    // paths).
+    fn check(text: &str, section: &str, keys: &serde_json::Value) {
         assert!(
             text.contains(&format!("[{section}]")),
             "[{section}] missing"
         );
-        for key in keys.as_object().unwrap().keys() {
+        for (key, value) in keys.as_object().unwrap() {
+            if value.is_object() {
+                check(text, &format!("{section}.{key}"), value);
+                continue;
+            }
             let shown = text.lines().any(|l| {
                 let l = l.trim_start_matches("# ").trim_start();
                 l.starts_with(&format!("{key} =")) || (key == "looped" && l.starts_with("loop ="))
             });
             assert!(shown, "{section}.{key} is not in config/camscroll.toml");
         }
+    }
+    let all = serde_json::to_value(&defaults.effective).unwrap();
+    for (section, keys) in all.as_object().unwrap() {
+        check(&text, section, keys);
     }
 }

@@ -10,6 +10,7 @@ mod fixtures;
 #[path = "../../fuzz/checks.rs"]
 mod fuzz_checks;
 mod fuzz_regressions;
+mod gesture;
 mod replay;
 mod service;
 mod socket;

@@ -328,6 +328,14 @@ async fn pause_resume_recenter_and_live_settings() {
     let sock = dir.path().join("cs.sock");
     let (shutdown, daemon) = start(daemon_settings(&sock, "rectangle.y4m", &[]));
     let mut c = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
+    // Without smoothing, a scroll is exactly scale times its frame's motion.
+    c.send(b"{\"cmd\":\"set\",\"settings\":{\"scroll.smoothing.enabled\":false}}\n")
+        .await;
+    let broadcast = c.next_of("settings").await;
+    assert_eq!(
+        broadcast["settings"]["scroll"]["smoothing"]["enabled"],
+        false
+    );
     c.next_of("scroll").await;
 
     // Pause: a `paused` status, then no motion and no scroll.
@@ -399,6 +407,35 @@ async fn pause_resume_recenter_and_live_settings() {
             _ => {}
         }
     }
+    // A stage of the gesture pipeline switched on live: smoothed, the scroll is no longer
+    // exactly scale times the frame's motion.
+    c.send(b"{\"cmd\":\"set\",\"settings\":{\"scroll.smoothing.enabled\":true}}\n")
+        .await;
+    let broadcast = c.next_of("settings").await;
+    assert_eq!(
+        broadcast["settings"]["scroll"]["smoothing"]["enabled"],
+        true
+    );
+    let after = c.next_of("motion").await["seq"].as_u64().unwrap();
+    let (mut motion, mut checked, mut differ) = (None, 0, 0);
+    while checked < 10 {
+        let m = c.next().await.unwrap();
+        match m["type"].as_str() {
+            Some("motion") => motion = Some(m),
+            Some("scroll") if m["seq"].as_u64().unwrap() <= after => {}
+            Some("scroll") => {
+                let v = motion.take().expect("motion before its scroll");
+                // (An axis the axis lock zeroed says nothing about smoothing.)
+                differ +=
+                    usize::from([("dx", "vx"), ("dy", "vy")].iter().any(|(d, vv)| {
+                        f(&m, d) != 0.0 && (f(&m, d) - 3.0 * f(&v, vv)).abs() > 1e-6
+                    }));
+                checked += 1;
+            }
+            _ => {}
+        }
+    }
+    assert!(differ >= 5, "{differ} of 10 scrolls smoothed");
     let got = command(&sock, r#"{"cmd":"get"}"#).await;
     assert_eq!(got["type"], "settings");
     assert_eq!(got["settings"]["scroll"]["scale_y"], 3.0);
