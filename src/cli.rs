@@ -84,6 +84,10 @@ pub struct RunArgs {
     /// Socket path (default $XDG_RUNTIME_DIR/camscroll.sock, /run/camscroll.sock for root).
     #[arg(long, value_name = "PATH")]
     pub socket: Option<PathBuf>,
+    /// Also scroll every app: a virtual high-resolution mouse wheel through /dev/uinput
+    /// (output.uinput in the config).
+    #[arg(long)]
+    pub uinput: bool,
     #[command(flatten)]
     pub settings: SettingsArgs,
     #[command(flatten)]
@@ -131,6 +135,9 @@ pub struct WatchArgs {
     /// Streams to subscribe to.
     #[arg(long, value_delimiter = ',', default_value = "scroll,status", value_parser = parse_stream)]
     pub streams: Vec<StreamKind>,
+    /// Print the JSON lines as received instead of as words.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -230,6 +237,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
                 device: args.device.clone(),
                 replay: args.replay.clone(),
                 socket: args.socket.clone(),
+                uinput: args.uinput,
                 ..overrides(&args.settings, &args.file)
             };
             let mut settings = config::load(args.settings.config.as_deref(), &o)?;
@@ -292,7 +300,8 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
             rt.block_on(async {
                 let cancel = CancellationToken::new();
                 daemon::cancel_on_signals(cancel.clone()).map_err(CliError::Runtime)?;
-                crate::server::watch(&path, &args.streams, tokio::io::stdout(), cancel).await?;
+                crate::server::watch(&path, &args.streams, args.json, tokio::io::stdout(), cancel)
+                    .await?;
                 Ok(ExitCode::SUCCESS)
             })
         }

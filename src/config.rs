@@ -10,6 +10,7 @@ use crate::gesture::{
     SmoothingParams,
 };
 use crate::motion::{Aggregate, QualityRules};
+use crate::output::uinput::UinputParams;
 use crate::protocol::DEFAULT_MAX_LINE;
 use crate::source::{DeviceSpec, RawParams, SourceSpec};
 use crate::tracker::TrackerParams;
@@ -49,6 +50,35 @@ pub struct ConfigFile {
     pub tracker: TrackerSection,
     pub scroll: ScrollSection,
     pub server: ServerSection,
+    pub output: OutputSection,
+}
+
+/// `[output]`: outputs besides the socket.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSection {
+    pub uinput: UinputSection,
+}
+
+/// `[output.uinput]`: the virtual scroll wheel.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UinputSection {
+    pub enabled: bool,
+    /// Scroll pixels per wheel notch (120 high-resolution units).
+    pub pixels_per_notch: f64,
+    /// The virtual device's name.
+    pub name: String,
+}
+
+impl Default for UinputSection {
+    fn default() -> Self {
+        UinputSection {
+            enabled: false,
+            pixels_per_notch: 60.0,
+            name: "camscroll wheel".into(),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -387,6 +417,8 @@ pub struct Settings {
     pub access: Access,
     /// Start with scrolling paused.
     pub start_paused: bool,
+    /// The virtual scroll wheel, when on.
+    pub uinput: Option<UinputParams>,
     /// Every key's effective value (defaults filled in), as `get` reports them.
     pub effective: ConfigFile,
     /// A listening socket passed by systemd (socket activation), set by the command line.
@@ -418,6 +450,8 @@ pub struct Overrides {
     pub size: Option<String>,
     pub pixel_format: Option<PixelFormat>,
     pub fps: Option<f64>,
+    /// `--uinput`: the virtual scroll wheel on, whatever the file says.
+    pub uinput: bool,
 }
 
 /// Loads settings: the file (if any), then the overrides.
@@ -540,10 +574,12 @@ pub fn keep_restart_only(new: &mut Settings, running: &Settings) {
     new.access.socket_group = running.access.socket_group.clone();
     new.effective.source = running.effective.source.clone();
     new.effective.replay = running.effective.replay.clone();
+    new.uinput = running.uinput.clone();
+    new.effective.output = running.effective.output.clone();
     new.effective.server.socket = running.effective.server.socket.clone();
     new.effective.server.socket_group = running.effective.server.socket_group.clone();
     let (table, old) = (&mut new.origin.table, &running.origin.table);
-    for section in ["source", "replay"] {
+    for section in ["source", "replay", "output"] {
         match old.get(section) {
             Some(v) => table.insert(section.into(), v.clone()),
             None => table.remove(section),
@@ -561,7 +597,13 @@ pub fn keep_restart_only(new: &mut Settings, running: &Settings) {
 }
 
 /// Keys (sections or single keys) a running daemon cannot change.
-pub const RESTART_ONLY: [&str; 4] = ["source", "replay", "server.socket", "server.socket_group"];
+pub const RESTART_ONLY: [&str; 5] = [
+    "source",
+    "replay",
+    "server.socket",
+    "server.socket_group",
+    "output",
+];
 
 fn json_to_toml(v: &serde_json::Value) -> Option<toml::Value> {
     Some(match v {
@@ -931,12 +973,30 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
     {
         return Err(key_err("server.socket_group", "the name is empty".into()));
     }
-    Ok(Settings {
+    let u = &file.output.uinput;
+    range(
+        "output.uinput.pixels_per_notch",
+        u.pixels_per_notch,
+        0.1,
+        100_000.0,
+    )?;
+    if u.name.trim().is_empty() || u.name.len() > 79 {
+        return Err(key_err(
+            "output.uinput.name",
+            "must be 1 to 79 bytes (the kernel's limit)".into(),
+        ));
+    }
+    let uinput = (o.uinput || u.enabled).then(|| UinputParams {
+        pixels_per_notch: u.pixels_per_notch,
+        name: u.name.clone(),
+    });
+    let replay = ReplayMode {
+        realtime: o.realtime || r.realtime,
+        looped: o.looped || r.looped,
+    };
+    let mut settings = Settings {
         source,
-        replay: ReplayMode {
-            realtime: o.realtime || r.realtime,
-            looped: o.looped || r.looped,
-        },
+        replay,
         tracker,
         scroll,
         socket: o
@@ -956,10 +1016,13 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
             allow_gids: sv.allow_gids.clone(),
         },
         start_paused: file.scroll.start_paused,
+        uinput,
         origin: Origin::default(),
         listen_fd: None,
         effective: file,
-    })
+    };
+    settings.effective.output.uinput.enabled = settings.uinput.is_some();
+    Ok(settings)
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 
 use crate::config::{self, ConfigError, Settings};
 use crate::frame::SourceInfo;
+use crate::output::uinput::Uinput;
 use crate::pipeline::{Control, Pipeline, PipelineError, PipelineStats, settings_view};
 use crate::protocol::{self, ClientCommand, Hello, PROTOCOL_VERSION, ServerMessage, StreamKind};
 use crate::server::{BoundSocket, ClientTokens, ControlRequest, Hub, ServerError};
@@ -36,6 +37,8 @@ pub enum DaemonError {
     Output(#[source] std::io::Error),
     #[error("cannot listen for SIGHUP: {0}")]
     Signal(#[source] std::io::Error),
+    #[error(transparent)]
+    Uinput(#[from] crate::output::uinput::OutputError),
 }
 
 impl DaemonError {
@@ -125,6 +128,7 @@ pub struct Daemon {
     tasks: TaskTracker,
     server: tokio::task::JoinHandle<()>,
     started: Instant,
+    uinput: Option<Uinput>,
 }
 
 impl Daemon {
@@ -145,6 +149,21 @@ impl Daemon {
         let listener = bound
             .take_listener()
             .expect("a fresh socket has its listener");
+        // The virtual wheel next: asked for and impossible is fatal, before the camera opens.
+        let uinput = match &settings.uinput {
+            Some(params) => {
+                let params = params.clone();
+                let u = tokio::task::spawn_blocking(move || Uinput::open(&params))
+                    .await
+                    .map_err(|_| PipelineError::Panicked("uinput"))??;
+                tracing::info!(
+                    node = %u.node().map(|p| p.display().to_string()).unwrap_or_default(),
+                    "virtual scroll wheel created"
+                );
+                Some(u)
+            }
+            None => None,
+        };
         let spec = settings.source.clone();
         let source = tokio::task::spawn_blocking(move || source::open(&spec))
             .await
@@ -202,6 +221,7 @@ impl Daemon {
             tasks,
             server,
             started,
+            uinput,
         })
     }
 
@@ -240,6 +260,7 @@ impl Daemon {
             tasks,
             server,
             started,
+            uinput,
         } = self;
         let mut pipeline = Some(pipeline);
         let mut failure = None;
@@ -277,6 +298,9 @@ impl Daemon {
                                 "{}: {}{}", s.state.name(), info.path,
                                 s.reason.as_ref().map(|r| format!(" ({r})")).unwrap_or_default()
                             ))]);
+                        }
+                        if let (ServerMessage::Scroll(d), Some(u)) = (&m, &uinput) {
+                            u.push(d.dx, d.dy);
                         }
                         hub.publish(&m);
                     }
@@ -323,6 +347,10 @@ impl Daemon {
                 Ok(Err(e)) => failure = failure.or(Some(e)),
                 Err(_) => failure = failure.or(Some(PipelineError::Panicked("flow"))),
             }
+        }
+        // The virtual wheel sends what is pending and goes away.
+        if let Some(u) = uinput {
+            let _ = tokio::task::spawn_blocking(move || u.close()).await;
         }
         // 4. Clients get what is queued, then their connection closes.
         tokens.stop.cancel();

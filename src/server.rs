@@ -932,11 +932,13 @@ fn ordered(streams: &[bool; 3]) -> Vec<StreamKind> {
         .collect()
 }
 
-/// Connects to a daemon, subscribes to `streams` and copies every line to `out` until the
-/// daemon closes the connection or `cancel` fires. Used by `camscroll watch`.
+/// Connects to a daemon, subscribes to `streams` and writes every line to `out` (as received
+/// with `json`, else as words: [`crate::pretty`]) until the daemon closes the connection or
+/// `cancel` fires. Used by `camscroll watch`.
 pub async fn watch<W: tokio::io::AsyncWrite + Unpin>(
     path: &Path,
     streams: &[StreamKind],
+    json: bool,
     mut out: W,
     cancel: CancellationToken,
 ) -> Result<(), ServerError> {
@@ -957,6 +959,7 @@ pub async fn watch<W: tokio::io::AsyncWrite + Unpin>(
         .await
         .map_err(io_err)?;
     let mut lines = BufReader::new(read).lines();
+    let mut pretty = crate::pretty::Pretty::default();
     loop {
         let line = tokio::select! {
             _ = cancel.cancelled() => return Ok(()),
@@ -964,6 +967,7 @@ pub async fn watch<W: tokio::io::AsyncWrite + Unpin>(
         };
         match line {
             Some(l) => {
+                let l = if json { l } else { pretty.line(&l) };
                 out.write_all(l.as_bytes()).await.map_err(io_err)?;
                 out.write_all(b"\n").await.map_err(io_err)?;
                 out.flush().await.map_err(io_err)?;

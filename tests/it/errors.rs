@@ -279,3 +279,47 @@ fn watch_without_a_daemon_is_a_clear_error() {
     let out = run_bin(&["watch", "--socket", sock.to_str().unwrap()]);
     assert_fails(&out, 1, &[sock.to_str().unwrap(), "cannot connect"]);
 }
+
+#[test]
+fn uinput_without_the_module_says_how_to_load_it() {
+    // This machine has no /dev/uinput (no uinput module); the VM test covers a present but
+    // unwritable one, and a working one.
+    if Path::new("/dev/uinput").exists() {
+        eprintln!("skipped: /dev/uinput exists here");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("s.sock");
+    let clip = fixture("rectangle.y4m");
+    let out = run_bin(&[
+        "run",
+        "--uinput",
+        "--replay",
+        clip.to_str().unwrap(),
+        "--socket",
+        sock.to_str().unwrap(),
+    ]);
+    assert_fails(&out, 1, &["/dev/uinput does not exist", "modprobe uinput"]);
+    assert!(!sock.exists(), "the socket file is removed");
+    // The same from the config file's key, and a bad value there is a config error.
+    let out = run_bin(&[
+        "run",
+        "--set",
+        "output.uinput.enabled=true",
+        "--replay",
+        clip.to_str().unwrap(),
+        "--socket",
+        sock.to_str().unwrap(),
+    ]);
+    assert_fails(&out, 1, &["/dev/uinput does not exist"]);
+    let out = run_bin(&[
+        "run",
+        "--set",
+        "output.uinput.pixels_per_notch=0",
+        "--replay",
+        clip.to_str().unwrap(),
+        "--socket",
+        sock.to_str().unwrap(),
+    ]);
+    assert_fails(&out, 2, &["output.uinput.pixels_per_notch"]);
+}

@@ -6,6 +6,7 @@ mod camera;
 mod cases;
 mod common;
 mod errors;
+mod examples;
 mod fixtures;
 #[path = "../../fuzz/checks.rs"]
 mod fuzz_checks;

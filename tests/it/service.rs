@@ -45,7 +45,7 @@ fn long_clip() -> &'static Path {
 }
 
 /// What the pipeline emits on `clip`: frames, and the exact sum of its scroll deltas.
-async fn reference(clip: &'static Path) -> (u64, f64, f64, u64) {
+pub(crate) async fn reference(clip: &'static Path) -> (u64, f64, f64, u64) {
     tokio::task::spawn_blocking(move || reference_blocking(clip))
         .await
         .unwrap()
@@ -66,7 +66,7 @@ fn reference_blocking(clip: &Path) -> (u64, f64, f64, u64) {
 }
 
 /// A daemon on `clip` at full speed, paused until a client resumes it.
-fn paused_settings(sock: &Path, clip: &Path, sets: &[&str]) -> Settings {
+pub(crate) fn paused_settings(sock: &Path, clip: &Path, sets: &[&str]) -> Settings {
     let mut set = vec!["scroll.start_paused=true".to_string()];
     set.extend(sets.iter().map(|s| s.to_string()));
     let o = Overrides {
@@ -78,7 +78,7 @@ fn paused_settings(sock: &Path, clip: &Path, sets: &[&str]) -> Settings {
     config::from_str("", "test", &o).unwrap()
 }
 
-async fn subscribed(sock: &Path, request: &str) -> Client {
+pub(crate) async fn subscribed(sock: &Path, request: &str) -> Client {
     let mut c = Client::connect(sock).await;
     c.next_of("hello").await;
     c.send(format!("{request}\n").as_bytes()).await;
@@ -87,7 +87,7 @@ async fn subscribed(sock: &Path, request: &str) -> Client {
     c
 }
 
-async fn command(sock: &Path, request: &str) -> Value {
+pub(crate) async fn command(sock: &Path, request: &str) -> Value {
     let mut c = Client::connect(sock).await;
     c.next_of("hello").await;
     c.send(format!("{request}\n").as_bytes()).await;

@@ -363,18 +363,23 @@ fn the_binary_serves_watch_and_removes_its_socket_on_sigterm() {
         .unwrap();
     let mut daemon = Killer(Some(daemon));
     wait_for(&sock);
-    // Two watchers; each prints hello, the ack, then events.
-    let watchers: Vec<_> = (0..2)
-        .map(|_| {
-            Killer(Some(
-                bin()
-                    .args(["watch", "--socket", sock_s, "--streams", "scroll"])
-                    .stdout(std::process::Stdio::piped())
-                    .spawn()
-                    .unwrap(),
-            ))
-        })
-        .collect();
+    // Two watchers printing JSON lines (each prints hello, the ack, then events) and one
+    // printing words.
+    let watch = |json: bool| {
+        let mut args = vec!["watch", "--socket", sock_s, "--streams", "scroll"];
+        if json {
+            args.push("--json");
+        }
+        Killer(Some(
+            bin()
+                .args(args)
+                .stdout(std::process::Stdio::piped())
+                .spawn()
+                .unwrap(),
+        ))
+    };
+    let watchers: Vec<_> = (0..2).map(|_| watch(true)).collect();
+    let words = watch(false);
     std::thread::sleep(Duration::from_millis(1500));
     unsafe { libc::kill(daemon.child().id() as i32, libc::SIGTERM) };
     let status = daemon.child().wait().unwrap();
@@ -394,6 +399,41 @@ fn the_binary_serves_watch_and_removes_its_socket_on_sigterm() {
             scrolls.len() >= 10,
             "{} scroll events in 1.5 s",
             scrolls.len()
+        );
+    }
+    // In words: the source in the hello line, then scroll lines with a running total that
+    // adds up their deltas.
+    let out = { words }.take().wait_with_output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(
+        lines[0].starts_with("hello    camscroll") && lines[0].contains("rectangle.y4m"),
+        "{text}"
+    );
+    let scroll_lines: Vec<Vec<f64>> = lines
+        .iter()
+        .filter(|l| l.contains(" scroll  dx "))
+        .map(|l| {
+            l.split_whitespace()
+                .filter_map(|w| w.parse::<f64>().ok())
+                .collect()
+        })
+        .collect();
+    assert!(scroll_lines.len() >= 10, "{text}");
+    // seq, dx, dy, total x, total y (the time ends in "s" and does not parse).
+    let (mut x, mut y) = (0.0, 0.0);
+    for v in &scroll_lines {
+        assert_eq!(v.len(), 5, "{v:?} in {text}");
+        x += v[1];
+        y += v[2];
+        assert!(
+            (x - v[3]).abs() < 0.01 * scroll_lines.len() as f64 + 0.1,
+            "{v:?}"
+        );
+        assert!(
+            (y - v[4]).abs() < 0.01 * scroll_lines.len() as f64 + 0.1,
+            "{v:?}"
         );
     }
     let mut stderr = String::new();

@@ -74,10 +74,11 @@ fn camscroll_on_the_kernels_vivid_driver() {
     std::fs::write(
         &job,
         format!(
-            "B={}\nK={}\nV={}\n{}",
+            "B={}\nK={}\nV={}\nR={}\n{}",
             env!("CARGO_BIN_EXE_camscroll"),
             cache.join("kroot").display(),
             version,
+            root().display(),
             std::fs::read_to_string(root().join("tests/vm/vivid.sh")).unwrap()
         ),
     )
@@ -253,6 +254,47 @@ fn camscroll_on_the_kernels_vivid_driver() {
     let again: Vec<_> = of(&again, "motion").iter().map(key).collect();
     check(live.len() == 60, format!("{} frames recorded", live.len()));
     check(live == again, format!("live {live:?}\nreplayed {again:?}"));
+
+    // The virtual wheel. A user who cannot write /dev/uinput is told how to fix it.
+    let denied = read(&out, "uinput-denied.err");
+    check(
+        denied.contains("not writable")
+            && denied.contains("70-camscroll-uinput.rules")
+            && denied.contains("exit 1"),
+        format!("denied: {denied}"),
+    );
+    // What came out of /dev/input/eventN adds up to the scroll deltas the daemon emitted:
+    // 60 px a notch, so 2 high-resolution units a pixel, the fraction carried (under one unit
+    // left over per axis); the legacy notches are the whole multiples of 120; one axis per
+    // report; the kernel's signs (dy > 0, the page scrolling down, is a negative wheel).
+    let scrolls = lines(&out, "uinput-scroll.jsonl");
+    let (dx, dy, n) = of(&scrolls, "scroll")
+        .iter()
+        .fold((0.0, 0.0, 0), |(x, y, n), m| {
+            (x + f(m, "dx"), y + f(m, "dy"), n + 1)
+        });
+    let wheel: Value = serde_json::from_str(read(&out, "wheel.json").trim())
+        .unwrap_or_else(|e| panic!("wheel.json: {e}\n{}", logs(&out)));
+    let w = |k: &str| wheel[k].as_i64().unwrap();
+    let what = format!("{n} scrolls, sum ({dx:.2}, {dy:.2}) px; wheel {wheel}");
+    check(n > 50 && dx.abs() > 100.0 && dy.abs() > 100.0, what.clone());
+    check(
+        (w("wheel_hi_res") as f64 + 2.0 * dy).abs() < 1.0,
+        format!("vertical: {what}"),
+    );
+    check(
+        (w("hwheel_hi_res") as f64 - 2.0 * dx).abs() < 1.0,
+        format!("horizontal: {what}"),
+    );
+    check(
+        w("wheel") == w("wheel_hi_res") / 120 && w("hwheel") == w("hwheel_hi_res") / 120,
+        format!("notches: {what}"),
+    );
+    check(
+        w("mixed_reports") == 0 && w("empty_reports") == 0 && w("other_events") == 0,
+        format!("reports: {what}"),
+    );
+    check(w("reports") > 50, format!("reports: {what}"));
 }
 
 /// The shipped system units under real systemd, booted in the VM from the host root with a

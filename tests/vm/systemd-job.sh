@@ -13,7 +13,7 @@ systemctl show camscroll.service -p ActiveState > /mnt/sd-before.txt
 stat -c '%a %G %F' /run/camscroll.sock > /mnt/sd-socket.txt
 step activation
 # The first client starts the service (socket activation).
-timeout -s INT 8 camscroll watch --socket /run/camscroll.sock --streams scroll,status > /mnt/sd-watch.jsonl 2> /mnt/sd-watch.err &
+timeout -s INT 8 camscroll watch --json --socket /run/camscroll.sock --streams scroll,status > /mnt/sd-watch.jsonl 2> /mnt/sd-watch.err &
 watcher=$!
 sleep 5
 systemctl show camscroll.service -p ActiveState -p SubState -p StatusText -p NRestarts -p Type > /mnt/sd-show.txt

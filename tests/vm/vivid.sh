@@ -13,7 +13,7 @@ wait_socket() {
   echo "no socket $1"; return 1
 }
 watch_for() {  # watch_for SECONDS FILE: the scroll, motion and status streams for a while
-  timeout -s INT "$1" "$B" watch --socket /tmp/cs.sock --streams scroll,motion,status > "$2" 2>/dev/null
+  timeout -s INT "$1" "$B" watch --json --socket /tmp/cs.sock --streams scroll,motion,status > "$2" 2>/dev/null
 }
 
 step load vivid
@@ -56,7 +56,7 @@ ln -sf ../../video0 /dev/v4l/by-id/vivid-test-video-index0
   --set source.height=180 2> /mnt/daemon-hotplug.log &
 daemon=$!
 wait_socket /tmp/cs.sock || exit 1
-timeout -s INT 14 "$B" watch --socket /tmp/cs.sock --streams scroll,status > /mnt/hotplug.jsonl 2>/dev/null &
+timeout -s INT 14 "$B" watch --json --socket /tmp/cs.sock --streams scroll,status > /mnt/hotplug.jsonl 2>/dev/null &
 watcher=$!
 ctl -c horizontal_movement=1
 sleep 2
@@ -101,4 +101,42 @@ echo "exit $?" >> /mnt/record.err
 "$B" replay /tmp/rec.y4m > /mnt/replay.jsonl 2> /mnt/replay.err
 echo "exit $?" >> /mnt/replay.err
 pattern
+
+# The virtual scroll wheel: what the daemon emits comes out of /dev/input/eventN, added up.
+step uinput
+# evdev makes the /dev/input/event* nodes (a module in Debian's kernel).
+modprobe -d "$K" -S "$V" uinput || exit 1
+modprobe -d "$K" -S "$V" evdev || exit 1
+ls -l /dev/uinput
+# Not writable for this user: refused, naming the udev rule.
+setpriv --reuid=65534 --regid=65534 --clear-groups "$B" run --uinput --device /dev/video0 \
+  --socket /tmp/nobody.sock > /dev/null 2> /mnt/uinput-denied.err
+echo "exit $?" >> /mnt/uinput-denied.err
+pattern
+"$B" run --uinput --device /dev/video0 --socket /tmp/cs.sock --set source.width=320 \
+  --set source.height=180 --set scroll.start_paused=true 2> /mnt/daemon-uinput.log &
+daemon=$!
+wait_socket /tmp/cs.sock || exit 1
+node=""
+for ev in /sys/class/input/event*; do
+  [ "$(cat "$ev/device/name" 2>/dev/null)" = "camscroll wheel" ] && node=/dev/input/$(basename "$ev")
+done
+echo "node $node" > /mnt/uinput-node.txt
+[ -n "$node" ] || exit 1
+timeout 60 /usr/bin/python3 "$R/tests/vm/wheel_events.py" "$node" /tmp/reader-ready > /mnt/wheel.json 2> /mnt/wheel.err &
+reader=$!
+for _ in $(seq 100); do [ -e /tmp/reader-ready ] && break; sleep 0.1; done
+timeout -s INT 12 "$B" watch --json --socket /tmp/cs.sock --streams scroll,status > /mnt/uinput-scroll.jsonl 2>/dev/null &
+watcher=$!
+for _ in $(seq 100); do [ -s /mnt/uinput-scroll.jsonl ] && break; sleep 0.1; done
+"$B" ctl --socket /tmp/cs.sock resume > /dev/null
+ctl -c horizontal_movement=1 -c vertical_movement=3
+sleep 3
+ctl -c horizontal_movement=3 -c vertical_movement=1
+sleep 3
+"$B" ctl --socket /tmp/cs.sock pause > /dev/null
+pattern
+wait "$watcher"
+kill -TERM "$daemon"; wait "$daemon"; echo "daemon exit $?" >> /mnt/daemon-uinput.log
+wait "$reader"; echo "reader exit $?" >> /mnt/wheel.err
 step done

@@ -1,0 +1,129 @@
+//! The example clients (examples/): Python, socat and Rust, against a real daemon. Each one's
+//! running total ends at the exact sum of the scroll deltas the daemon emitted.
+
+use crate::common::*;
+use crate::service::{command, paused_settings, reference, subscribed};
+use crate::socket::start;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// An example beside this test binary (target/<profile>/examples): `cargo test` builds the
+/// examples, a test run alone (`--test it`) may not have, so it is built then.
+fn example_bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let profile_dir = exe.parent().unwrap().parent().unwrap();
+    let path = profile_dir.join("examples").join(name);
+    if !path.exists() {
+        let mut cargo = Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()));
+        cargo.current_dir(root()).args(["build", "--example", name]);
+        if profile_dir.ends_with("release") {
+            cargo.arg("--release");
+        }
+        let status = cargo.status().unwrap();
+        assert!(status.success(), "cargo build --example {name}");
+    }
+    path
+}
+
+fn spawn(cmd: &mut Command) -> Child {
+    cmd.stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{cmd:?}: {e}"))
+}
+
+/// The last "total X Y" a client printed.
+fn last_total(out: &str) -> (f64, f64) {
+    let line = out
+        .lines()
+        .rev()
+        .find(|l| l.contains(" total "))
+        .unwrap_or_else(|| panic!("no total in {out}"));
+    let v: Vec<f64> = line
+        .split(" total ")
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .map(|w| w.parse().unwrap())
+        .collect();
+    (v[0], v[1])
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_example_clients_add_up_to_what_the_daemon_sent() {
+    let clip = fixture("rectangle.y4m");
+    let clip: &'static Path = Box::leak(clip.into_boxed_path());
+    let (_, sx, sy, deltas) = reference(clip).await;
+    assert!(deltas > 20);
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let (shutdown, daemon) = start(paused_settings(&sock, clip, &[]));
+    let mut watcher = subscribed(&sock, r#"{"cmd":"subscribe","streams":["status"]}"#).await;
+    let s = sock.to_str().unwrap();
+    let clients = [
+        (
+            "python",
+            spawn(
+                Command::new("python3")
+                    .arg(root().join("examples/client.py"))
+                    .arg(s),
+            ),
+        ),
+        (
+            "socat",
+            spawn(
+                Command::new("sh")
+                    .arg(root().join("examples/socat.sh"))
+                    .arg(s),
+            ),
+        ),
+        ("rust", spawn(Command::new(example_bin("client")).arg(s))),
+    ];
+    // All three connected (and the status request itself): then play the file.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let st = command(&sock, r#"{"cmd":"status"}"#).await;
+        if st["clients"].as_u64().unwrap() >= 5 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "clients did not connect: {st}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    // Subscribed, too: a client's subscribe may land after resume otherwise.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    loop {
+        let m = watcher.next_of("status").await;
+        if m["state"] == "ended" {
+            break;
+        }
+    }
+    shutdown.cancel();
+    daemon.await.unwrap().unwrap();
+    for (name, child) in clients {
+        let out = tokio::task::spawn_blocking(move || child.wait_with_output())
+            .await
+            .unwrap()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{name}: {:?} {err}", out.status);
+        let (x, y) = if name == "socat" {
+            let msgs = parse_lines(&out.stdout);
+            assert_eq!(msgs[0]["type"], "hello", "{text}");
+            of_type(&msgs, "scroll")
+                .iter()
+                .fold((0.0, 0.0), |(x, y), m| (x + f(m, "dx"), y + f(m, "dy")))
+        } else {
+            assert!(text.contains("status ended"), "{name}: {text}");
+            last_total(&text)
+        };
+        // Two decimals printed by the Python and Rust clients; the JSON sum is exact.
+        let tol = if name == "socat" { 1e-9 } else { 0.006 };
+        assert!(
+            (x - sx).abs() < tol && (y - sy).abs() < tol,
+            "{name}: ({x}, {y}) against ({sx}, {sy})"
+        );
+    }
+}
