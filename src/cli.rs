@@ -40,6 +40,31 @@ pub enum Command {
     /// List the V4L2 capture devices with their formats, sizes and frame rates, and what
     /// camscroll would pick (with the given config).
     Devices(SettingsArgs),
+    /// Show a large text in the terminal and move over it with the daemon's scroll stream
+    /// (q quits, r recenters, arrows move by hand).
+    View(ViewArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// The text to show.
+    pub file: PathBuf,
+    /// Socket path (default as for `run`).
+    #[arg(long, value_name = "PATH")]
+    pub socket: Option<PathBuf>,
+    /// Page pixels per row of text.
+    #[arg(long, value_name = "PX", default_value_t = 16.0, value_parser = positive)]
+    pub row_px: f64,
+    /// Page pixels per column of text.
+    #[arg(long, value_name = "PX", default_value_t = 8.0, value_parser = positive)]
+    pub col_px: f64,
+}
+
+fn positive(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("'{s}' is not a positive number")),
+    }
 }
 
 /// Options shared by every command that loads settings.
@@ -196,12 +221,16 @@ pub enum CliError {
     Refused { code: String, message: String },
     #[error("cannot write the output: {0}")]
     Output(#[source] std::io::Error),
+    #[error(transparent)]
+    View(#[from] crate::view::ViewError),
 }
 
 impl CliError {
     pub fn exit_code(&self) -> u8 {
+        use crate::view::ViewError;
         match self {
             CliError::Daemon(e) => e.exit_code(),
+            CliError::View(ViewError::Read { .. } | ViewError::NotText { .. }) => 2,
             CliError::Config(_) | CliError::Usage(_) => 2,
             CliError::Refused { code, .. } if code == "invalid_setting" => 2,
             _ => 1,
@@ -307,6 +336,23 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
         }
         Command::Ctl(args) => ctl(args),
         Command::Record(args) => record(args),
+        Command::View(args) => {
+            let o = Overrides {
+                socket: args.socket.clone(),
+                ..Overrides::default()
+            };
+            let settings = config::from_str("", "defaults", &o)?;
+            let path = settings.socket_path()?.to_path_buf();
+            crate::view::view(
+                &args.file,
+                &path,
+                crate::view::CellSize {
+                    row_px: args.row_px,
+                    col_px: args.col_px,
+                },
+            )?;
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Devices(settings_args) => {
             // What `run` would ask for with this config (source.formats, size, rate).
             let o = Overrides {

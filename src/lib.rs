@@ -29,3 +29,4 @@ pub mod server;
 pub mod source;
 pub mod synth;
 pub mod tracker;
+pub mod view;

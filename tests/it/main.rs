@@ -16,3 +16,4 @@ mod replay;
 mod service;
 mod socket;
 mod systemd;
+mod view;

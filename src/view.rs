@@ -1,0 +1,351 @@
+//! `camscroll view FILE`: the paper's idea in a terminal. The terminal is a window over a
+//! large text, and the daemon's scroll stream moves the window (the only user of crossterm).
+//!
+//! A thread reads the socket and hands scroll deltas and states to the main loop, which draws
+//! and reads the keyboard: q, Esc or Ctrl-C quits; arrows, PageUp/PageDown and Home move by
+//! hand; r asks the daemon to recenter.
+
+use crate::protocol::{ServerMessage, State};
+use crossterm::event::{self, Event, KeyCode, KeyEvent, KeyModifiers};
+use crossterm::style::{Attribute, Print, SetAttribute};
+use crossterm::terminal::{self, ClearType};
+use crossterm::{cursor, execute, queue};
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::net::UnixStream;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::Duration;
+
+/// Why the viewer cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewError {
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path} is not a text file (it holds NUL bytes)")]
+    NotText { path: PathBuf },
+    #[error("cannot connect to the daemon at {path}: {source} (is camscroll run going?)")]
+    Connect {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("the terminal: {0}")]
+    Terminal(#[source] std::io::Error),
+}
+
+/// How many page pixels a row and a column of text are.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellSize {
+    pub row_px: f64,
+    pub col_px: f64,
+}
+
+/// The window over the text, in page pixels, kept inside the text (pure).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Viewport {
+    pub x: f64,
+    pub y: f64,
+    cell: CellSize,
+    /// Text size in rows and columns.
+    text: (usize, usize),
+    /// Window size in rows and columns.
+    window: (usize, usize),
+}
+
+impl Viewport {
+    pub fn new(cell: CellSize, text: (usize, usize), window: (usize, usize)) -> Viewport {
+        Viewport {
+            x: 0.0,
+            y: 0.0,
+            cell,
+            text,
+            window,
+        }
+    }
+
+    fn max(&self) -> (f64, f64) {
+        (
+            self.text.1.saturating_sub(self.window.1) as f64 * self.cell.col_px,
+            self.text.0.saturating_sub(self.window.0) as f64 * self.cell.row_px,
+        )
+    }
+
+    /// Moves the window by a scroll delta (page pixels); it stops at the text's edges.
+    pub fn scroll(&mut self, dx: f64, dy: f64) {
+        let (mx, my) = self.max();
+        self.x = (self.x + dx).clamp(0.0, mx);
+        self.y = (self.y + dy).clamp(0.0, my);
+    }
+
+    pub fn resize(&mut self, window: (usize, usize)) {
+        self.window = window;
+        self.scroll(0.0, 0.0);
+    }
+
+    /// The first row and column shown.
+    pub fn top_left(&self) -> (usize, usize) {
+        (
+            (self.y / self.cell.row_px).floor() as usize,
+            (self.x / self.cell.col_px).floor() as usize,
+        )
+    }
+}
+
+/// Loads a text: lines with tabs expanded (to 8), or an error naming the file.
+pub fn load_text(path: &Path) -> Result<Vec<String>, ViewError> {
+    let bytes = std::fs::read(path).map_err(|source| ViewError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    if bytes.contains(&0) {
+        return Err(ViewError::NotText {
+            path: path.to_path_buf(),
+        });
+    }
+    let text = String::from_utf8_lossy(&bytes);
+    Ok(text
+        .lines()
+        .map(|l| {
+            let mut out = String::with_capacity(l.len());
+            for c in l.chars() {
+                if c == '\t' {
+                    let pad = 8 - out.chars().count() % 8;
+                    out.extend(std::iter::repeat_n(' ', pad));
+                } else if !c.is_control() {
+                    out.push(c);
+                }
+            }
+            out
+        })
+        .collect())
+}
+
+enum FromDaemon {
+    Scroll(f64, f64),
+    State(State),
+    Gone(String),
+}
+
+/// Runs the viewer until the user quits.
+pub fn view(file: &Path, socket: &Path, cell: CellSize) -> Result<(), ViewError> {
+    let lines = load_text(file)?;
+    let stream = UnixStream::connect(socket).map_err(|source| ViewError::Connect {
+        path: socket.to_path_buf(),
+        source,
+    })?;
+    let connect_err = |source| ViewError::Connect {
+        path: socket.to_path_buf(),
+        source,
+    };
+    let mut writer = stream.try_clone().map_err(connect_err)?;
+    writer
+        .write_all(
+            b"{\"cmd\":\"subscribe\",\"streams\":[\"scroll\",\"status\"]}\n{\"cmd\":\"status\"}\n",
+        )
+        .map_err(connect_err)?;
+    let (tx, rx) = mpsc::channel();
+    let reader_stream = stream.try_clone().map_err(connect_err)?;
+    let reader = std::thread::Builder::new()
+        .name("camscroll-view".into())
+        .spawn(move || read_daemon(reader_stream, &tx))
+        .map_err(ViewError::Terminal)?;
+
+    let result = {
+        let _screen = Screen::enter().map_err(ViewError::Terminal)?;
+        ui(file, &lines, cell, &rx, &mut writer).map_err(ViewError::Terminal)
+    };
+    let _ = stream.shutdown(std::net::Shutdown::Both);
+    let _ = reader.join();
+    result
+}
+
+fn read_daemon(stream: UnixStream, tx: &mpsc::Sender<FromDaemon>) {
+    for line in BufReader::new(stream).lines() {
+        let Ok(line) = line else { break };
+        let msg = match serde_json::from_str::<ServerMessage>(&line) {
+            Ok(ServerMessage::Scroll(s)) => FromDaemon::Scroll(s.dx, s.dy),
+            Ok(ServerMessage::Status(s)) => FromDaemon::State(s.state),
+            Ok(ServerMessage::Error(e)) => FromDaemon::Gone(format!("{}: {}", e.code, e.message)),
+            _ => continue,
+        };
+        if tx.send(msg).is_err() {
+            return;
+        }
+    }
+    let _ = tx.send(FromDaemon::Gone("the daemon closed the connection".into()));
+}
+
+/// The alternate screen in raw mode, restored on drop (also when drawing fails).
+struct Screen;
+
+impl Screen {
+    fn enter() -> std::io::Result<Screen> {
+        terminal::enable_raw_mode()?;
+        let mut out = std::io::stdout();
+        if let Err(e) = execute!(out, terminal::EnterAlternateScreen, cursor::Hide) {
+            let _ = terminal::disable_raw_mode();
+            return Err(e);
+        }
+        Ok(Screen)
+    }
+}
+
+impl Drop for Screen {
+    fn drop(&mut self) {
+        let _ = execute!(
+            std::io::stdout(),
+            cursor::Show,
+            terminal::LeaveAlternateScreen
+        );
+        let _ = terminal::disable_raw_mode();
+    }
+}
+
+fn window_size() -> std::io::Result<(usize, usize)> {
+    let (cols, rows) = terminal::size()?;
+    // The last row is the status line.
+    Ok((usize::from(rows.max(2) - 1), usize::from(cols.max(1))))
+}
+
+fn ui(
+    file: &Path,
+    lines: &[String],
+    cell: CellSize,
+    rx: &mpsc::Receiver<FromDaemon>,
+    writer: &mut UnixStream,
+) -> std::io::Result<()> {
+    let width = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+    let mut vp = Viewport::new(cell, (lines.len(), width), window_size()?);
+    let mut state = String::from("connecting");
+    let name = file
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let mut dirty = true;
+    loop {
+        while let Ok(m) = rx.try_recv() {
+            match m {
+                FromDaemon::Scroll(dx, dy) => vp.scroll(dx, dy),
+                FromDaemon::State(s) => state = s.name().to_string(),
+                FromDaemon::Gone(why) => state = why,
+            }
+            dirty = true;
+        }
+        if dirty {
+            draw(&name, lines, &vp, &state)?;
+            dirty = false;
+        }
+        if !event::poll(Duration::from_millis(15))? {
+            continue;
+        }
+        let (page_y, page_x) = (
+            vp.window.0 as f64 * cell.row_px,
+            vp.window.1 as f64 * cell.col_px,
+        );
+        match event::read()? {
+            Event::Key(KeyEvent {
+                code, modifiers, ..
+            }) => match code {
+                KeyCode::Char('q') | KeyCode::Esc => return Ok(()),
+                KeyCode::Char('c') if modifiers.contains(KeyModifiers::CONTROL) => return Ok(()),
+                KeyCode::Char('r') => {
+                    let _ = writer.write_all(b"{\"cmd\":\"recenter\"}\n");
+                }
+                KeyCode::Down => vp.scroll(0.0, cell.row_px),
+                KeyCode::Up => vp.scroll(0.0, -cell.row_px),
+                KeyCode::Right => vp.scroll(cell.col_px, 0.0),
+                KeyCode::Left => vp.scroll(-cell.col_px, 0.0),
+                KeyCode::PageDown => vp.scroll(0.0, page_y),
+                KeyCode::PageUp => vp.scroll(0.0, -page_y),
+                KeyCode::Home => vp.scroll(-vp.x - page_x, -vp.y),
+                _ => {}
+            },
+            Event::Resize(..) => vp.resize(window_size()?),
+            _ => {}
+        }
+        dirty = true;
+    }
+}
+
+fn draw(name: &str, lines: &[String], vp: &Viewport, state: &str) -> std::io::Result<()> {
+    let mut out = std::io::stdout().lock();
+    let (rows, cols) = vp.window;
+    let (top, left) = vp.top_left();
+    for r in 0..rows {
+        let text: String = lines
+            .get(top + r)
+            .map(|l| l.chars().skip(left).take(cols).collect())
+            .unwrap_or_default();
+        queue!(
+            out,
+            cursor::MoveTo(0, r as u16),
+            Print(text),
+            terminal::Clear(ClearType::UntilNewLine)
+        )?;
+    }
+    let last = (top + rows).min(lines.len());
+    let status = format!(
+        " {name}  lines {}-{last} of {}  col {}  {state}  (q quits, r recenters)",
+        (top + 1).min(last.max(1)),
+        lines.len(),
+        left + 1
+    );
+    let status: String = status.chars().take(cols).collect();
+    queue!(
+        out,
+        cursor::MoveTo(0, rows as u16),
+        SetAttribute(Attribute::Reverse),
+        Print(format!("{status:<cols$}")),
+        SetAttribute(Attribute::Reset)
+    )?;
+    out.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CELL: CellSize = CellSize {
+        row_px: 16.0,
+        col_px: 8.0,
+    };
+
+    #[test]
+    fn the_window_follows_the_scroll_and_stops_at_the_edges() {
+        // 100 lines of 50 columns in a 20 x 30 window.
+        let mut vp = Viewport::new(CELL, (100, 50), (20, 30));
+        vp.scroll(20.0, 40.0);
+        assert_eq!(vp.top_left(), (2, 2));
+        vp.scroll(-100.0, -100.0);
+        assert_eq!((vp.x, vp.y), (0.0, 0.0));
+        // At most the last window: 80 rows and 20 columns down.
+        vp.scroll(1e6, 1e6);
+        assert_eq!(vp.top_left(), (80, 20));
+        // A larger window moves the limit back.
+        vp.resize((40, 40));
+        assert_eq!(vp.top_left(), (60, 10));
+        // A text smaller than the window does not move.
+        let mut small = Viewport::new(CELL, (5, 5), (20, 30));
+        small.scroll(100.0, 100.0);
+        assert_eq!(small.top_left(), (0, 0));
+    }
+
+    #[test]
+    fn texts_load_with_tabs_expanded_and_binaries_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.txt");
+        std::fs::write(&p, "a\tb\n\tc\r\n").unwrap();
+        assert_eq!(load_text(&p).unwrap(), ["a       b", "        c"]);
+        std::fs::write(&p, b"\x7fELF\x00\x01").unwrap();
+        let e = load_text(&p).unwrap_err().to_string();
+        assert!(e.contains("a.txt") && e.contains("not a text file"), "{e}");
+        let e = load_text(&dir.path().join("missing"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing"), "{e}");
+    }
+}

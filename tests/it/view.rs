@@ -1,0 +1,184 @@
+//! `camscroll view` in a real terminal (tmux), driven by a real daemon replaying a clip: what
+//! the pane shows is the text at the offset the scroll stream adds up to.
+
+use crate::common::*;
+use crate::service::{command, paused_settings, subscribed};
+use crate::socket::start;
+use camscroll::frame::PixelFormat;
+use camscroll::synth::{ClipSpec, GrayImage, path_with_legs, write_clip};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// A private tmux server for one test, killed on drop.
+struct Tmux(String);
+
+impl Tmux {
+    fn cmd(&self, args: &[&str]) -> std::process::Output {
+        Command::new("tmux")
+            .args(["-L", &self.0])
+            .args(args)
+            .output()
+            .expect("tmux (apt-get install tmux)")
+    }
+    fn pane(&self) -> String {
+        String::from_utf8(self.cmd(&["capture-pane", "-p", "-t", "view"]).stdout).unwrap()
+    }
+    fn wait_for(&self, what: &str) -> String {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            let pane = self.pane();
+            if pane.contains(what) {
+                return pane;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "no {what:?} in the pane:\n{pane}"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Tmux {
+    fn drop(&mut self) {
+        let _ = self.cmd(&["kill-server"]);
+    }
+}
+
+fn text_line(i: usize) -> String {
+    // "L0042:" then 400 columns whose digits say where they are (column 10 starts "0010").
+    let mut l = format!("L{i:04}:");
+    while l.len() < 400 {
+        l.push_str(&format!("{:04}_{i:04}|", l.len()));
+    }
+    l
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_viewer_shows_the_text_where_the_scroll_stream_moved_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = dir.path().join("big.txt");
+    let lines: Vec<String> = (0..3000).map(text_line).collect();
+    std::fs::write(&text, lines.join("\n") + "\n").unwrap();
+    // The camera moves right, then down: the window moves right and down over the text.
+    let clip = dir.path().join("pan.y4m");
+    let photo = GrayImage::load_pgm(&root().join("fixtures/photos/coffee.pgm")).unwrap();
+    let spec = ClipSpec {
+        width: 160,
+        height: 120,
+        zoom: 2.0,
+        path: path_with_legs((40.0, 30.0), 4.0, &[(25, 0), (0, 40)], 5),
+        blur_samples: 2,
+        exposure: 0.5,
+        noise_sigma: 2.0,
+        seed: 3,
+        fps: 30.0,
+    };
+    write_clip(&photo, &spec, PixelFormat::Gray, &clip).unwrap();
+    let sock = dir.path().join("cs.sock");
+    let (shutdown, daemon) = start(paused_settings(
+        &sock,
+        &clip,
+        &["scroll.scale_x=3", "scroll.scale_y=15"],
+    ));
+    let mut me = subscribed(
+        &sock,
+        r#"{"cmd":"subscribe","streams":["scroll","status"]}"#,
+    )
+    .await;
+
+    let tmux = Tmux(format!("camscroll-test-{}", std::process::id()));
+    let viewer = format!(
+        "{} view {} --socket {}",
+        env!("CARGO_BIN_EXE_camscroll"),
+        text.display(),
+        sock.display()
+    );
+    let out = tmux.cmd(&[
+        "new-session",
+        "-d",
+        "-s",
+        "view",
+        "-x",
+        "100",
+        "-y",
+        "30",
+        &viewer,
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let pane = tmux.wait_for("lines 1-29 of 3000");
+    assert!(pane.starts_with("L0000:"), "{pane}");
+    // The viewer and this test subscribed (and the status request itself): play the clip.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while command(&sock, r#"{"cmd":"status"}"#).await["clients"]
+        .as_u64()
+        .unwrap()
+        < 3
+    {
+        assert!(Instant::now() < deadline, "the viewer did not connect");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    // Where the window must be: each delta added, kept inside the text (3000 lines in 29
+    // rows of 16 px, 400 columns in 100 of 8 px).
+    let (max_x, max_y) = ((400.0 - 100.0) * 8.0, (3000.0 - 29.0) * 16.0);
+    let (mut x, mut y) = (0.0f64, 0.0f64);
+    loop {
+        let m = me.next().await.unwrap();
+        match m["type"].as_str() {
+            Some("scroll") => {
+                x = (x + f(&m, "dx")).clamp(0.0, max_x);
+                y = (y + f(&m, "dy")).clamp(0.0, max_y);
+            }
+            Some("status") if m["state"] == "ended" => break,
+            _ => {}
+        }
+    }
+    let (top, left) = ((y / 16.0).floor() as usize, (x / 8.0).floor() as usize);
+    assert!(
+        top > 50 && left > 10,
+        "the clip moves the window: ({x}, {y})"
+    );
+    let expect: String = lines[top].chars().skip(left).take(100).collect();
+    let status = format!("lines {}-{} of 3000  col {}", top + 1, top + 29, left + 1);
+    let pane = tmux.wait_for(&status);
+    let rows: Vec<&str> = pane.lines().collect();
+    assert_eq!(rows[0], expect, "pane:\n{pane}");
+    let next: String = lines[top + 28].chars().skip(left).take(100).collect();
+    assert_eq!(rows[28], next);
+    // q quits and gives the terminal back.
+    tmux.cmd(&["send-keys", "-t", "view", "q"]);
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while tmux.cmd(&["has-session", "-t", "view"]).status.success() {
+        assert!(Instant::now() < deadline, "the viewer did not quit on q");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    shutdown.cancel();
+    daemon.await.unwrap().unwrap();
+}
+
+#[test]
+fn the_viewer_names_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("none.sock");
+    let out = run_bin(&["view", "/no/such/text", "--socket", sock.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/no/such/text"));
+    let text = dir.path().join("t.txt");
+    std::fs::write(&text, "hello\n").unwrap();
+    let out = run_bin(&[
+        "view",
+        text.to_str().unwrap(),
+        "--socket",
+        sock.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("none.sock") && err.contains("camscroll run"),
+        "{err}"
+    );
+    let out = run_bin(&["view", text.to_str().unwrap(), "--row-px", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+}
