@@ -40,9 +40,38 @@ pub enum Command {
     /// List the V4L2 capture devices with their formats, sizes and frame rates, and what
     /// camscroll would pick (with the given config).
     Devices(SettingsArgs),
+    /// Measure the noise floor (camera held still) and one deliberate sweep; propose
+    /// scroll.threshold_* and scroll.scale_* (and write them to the config with --write).
+    Calibrate(CalibrateArgs),
     /// Show a large text in the terminal and move over it with the daemon's scroll stream
     /// (q quits, r recenters, arrows move by hand).
     View(ViewArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Camera device (default /dev/video0, or source.device from the config).
+    #[arg(long, value_name = "PATH", conflicts_with = "replay")]
+    pub device: Option<PathBuf>,
+    /// Calibrate on a recording instead (a still part, then a sweep).
+    #[arg(long, value_name = "FILE")]
+    pub replay: Option<PathBuf>,
+    /// Seconds to hold the camera still.
+    #[arg(long, value_name = "S", default_value_t = 3.0, value_parser = positive)]
+    pub still: f64,
+    /// Page pixels the sweep should scroll.
+    #[arg(long, value_name = "PX", default_value_t = 1000.0, value_parser = positive)]
+    pub distance: f64,
+    /// Seconds to wait for the sweep.
+    #[arg(long, value_name = "S", default_value_t = 20.0, value_parser = positive)]
+    pub timeout: f64,
+    /// Write the proposed values into the --config file (its comments are kept).
+    #[arg(long, requires = "config")]
+    pub write: bool,
+    #[command(flatten)]
+    pub settings: SettingsArgs,
+    #[command(flatten)]
+    pub file: FileArgs,
 }
 
 #[derive(Debug, Args)]
@@ -223,6 +252,14 @@ pub enum CliError {
     Output(#[source] std::io::Error),
     #[error(transparent)]
     View(#[from] crate::view::ViewError),
+    #[error(transparent)]
+    Calibrate(#[from] crate::calibrate::CalibrateError),
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 impl CliError {
@@ -230,6 +267,7 @@ impl CliError {
         use crate::view::ViewError;
         match self {
             CliError::Daemon(e) => e.exit_code(),
+            CliError::Calibrate(crate::calibrate::CalibrateError::Daemon(e)) => e.exit_code(),
             CliError::View(ViewError::Read { .. } | ViewError::NotText { .. }) => 2,
             CliError::Config(_) | CliError::Usage(_) => 2,
             CliError::Refused { code, .. } if code == "invalid_setting" => 2,
@@ -336,6 +374,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
         }
         Command::Ctl(args) => ctl(args),
         Command::Record(args) => record(args),
+        Command::Calibrate(args) => calibrate(args),
         Command::View(args) => {
             let o = Overrides {
                 socket: args.socket.clone(),
@@ -410,6 +449,95 @@ fn activation_fd() -> Result<Option<i32>, CliError> {
         );
     }
     Ok(fds.first().copied())
+}
+
+fn calibrate(args: CalibrateArgs) -> Result<ExitCode, CliError> {
+    use crate::calibrate::{self, Options};
+    let o = Overrides {
+        device: args.device.clone(),
+        replay: args.replay.clone(),
+        ..overrides(&args.settings, &args.file)
+    };
+    let config_path = args.settings.config.clone();
+    let settings = config::load(config_path.as_deref(), &o)?;
+    let opts = Options {
+        still: args.still,
+        distance: args.distance,
+        timeout: args.timeout,
+    };
+    let rt = runtime()?;
+    let cancel = CancellationToken::new();
+    let c = rt.block_on(async {
+        daemon::cancel_on_signals(cancel.clone()).map_err(CliError::Runtime)?;
+        tokio::task::spawn_blocking(move || {
+            calibrate::measure(&settings, &opts, cancel, &mut |s| {
+                eprintln!("calibrate: {s}")
+            })
+        })
+        .await
+        .map_err(|e| CliError::Runtime(std::io::Error::other(e)))?
+        .map_err(CliError::from)
+    })?;
+    let (nx, ny) = c.noise;
+    let axis = if c.sweep.vertical { "y" } else { "x" };
+    let mut out = std::io::stdout().lock();
+    let w = |e| CliError::Output(e);
+    writeln!(
+        out,
+        "# noise at rest over {} frames, px/frame: x mean {:.4} p99 {:.4} max {:.4}; y mean {:.4} p99 {:.4} max {:.4}",
+        c.still_frames, nx.mean, nx.p99, nx.max, ny.mean, ny.p99, ny.max
+    )
+    .map_err(w)?;
+    writeln!(
+        out,
+        "# sweep: {} frames ({:.2} s), camera moved ({:.1}, {:.1}) px, mostly along {axis}: {:.1} px at scale 1 -> scale {} for {} px",
+        c.sweep.frames,
+        c.sweep.seconds,
+        c.sweep.camera.x,
+        c.sweep.camera.y,
+        c.sweep.scrolled,
+        c.scale,
+        args.distance
+    )
+    .map_err(w)?;
+    writeln!(
+        out,
+        "[scroll]\nthreshold_x = {}\nthreshold_y = {}\nscale_x = {}\nscale_y = {}",
+        c.threshold.0, c.threshold.1, c.scale, c.scale
+    )
+    .map_err(w)?;
+    if args.write
+        && let Some(path) = config_path
+    {
+        let values = [
+            ("scroll.threshold_x", c.threshold.0),
+            ("scroll.threshold_y", c.threshold.1),
+            ("scroll.scale_x", c.scale),
+            ("scroll.scale_y", c.scale),
+        ];
+        let text = std::fs::read_to_string(&path).map_err(|source| CliError::Write {
+            path: path.clone(),
+            source,
+        })?;
+        let origin = format!("config file {}", path.display());
+        let new = config::edit_text(&text, &origin, &values)?;
+        // Written beside and renamed over, so that a failure leaves the old file whole.
+        let tmp = path.with_extension("toml.calibrate-tmp");
+        std::fs::write(&tmp, new)
+            .and_then(|()| std::fs::rename(&tmp, &path))
+            .map_err(|source| {
+                let _ = std::fs::remove_file(&tmp);
+                CliError::Write {
+                    path: path.clone(),
+                    source,
+                }
+            })?;
+        eprintln!(
+            "calibrate: wrote scroll.threshold_x, threshold_y, scale_x and scale_y to {} (a running daemon takes them on SIGHUP)",
+            path.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn record(args: RecordArgs) -> Result<ExitCode, CliError> {

@@ -13,6 +13,7 @@
 //! - [`daemon`]: `run` and `replay`; [`config`]: settings; [`cli`]: the command line.
 //! - [`synth`]: deterministic synthetic clips for fixtures, tests and benchmarks.
 
+pub mod calibrate;
 pub mod capture;
 pub mod cli;
 pub mod config;

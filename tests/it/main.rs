@@ -1,6 +1,7 @@
 //! Integration tests: one binary, shared helpers in `common`.
 
 mod accuracy;
+mod calibrate;
 mod camera;
 #[path = "../../bench/accuracy_cases.rs"]
 mod cases;
