@@ -212,11 +212,15 @@ pub struct Measured {
     pub scrolls: HashSet<usize>,
 }
 
-/// Replays `clip` through the production pipeline (camscroll::daemon::replay).
+/// Replays `clip` through the production pipeline (camscroll::daemon::replay), with the
+/// auto-pause off: the benchmark reports the estimator's own `lost` verdicts (with it on, a
+/// blank wall is `lost` for a second, then `auto_paused`).
 pub fn measure(clip: &Path, sets: &[String]) -> Measured {
+    let mut set = vec!["scroll.auto_pause.enabled=false".to_string()];
+    set.extend_from_slice(sets);
     let o = Overrides {
         replay: Some(clip.to_path_buf()),
-        set: sets.to_vec(),
+        set,
         ..Overrides::default()
     };
     let settings = config::from_str("", "benchmark", &o).unwrap();
