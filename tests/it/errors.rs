@@ -291,35 +291,23 @@ fn uinput_without_the_module_says_how_to_load_it() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("s.sock");
     let clip = fixture("rectangle.y4m");
-    let out = run_bin(&[
-        "run",
-        "--uinput",
-        "--replay",
-        clip.to_str().unwrap(),
-        "--socket",
-        sock.to_str().unwrap(),
-    ]);
+    let run = |extra: &[&str]| {
+        let mut args = vec!["run"];
+        args.extend_from_slice(extra);
+        args.extend([
+            "--replay",
+            clip.to_str().unwrap(),
+            "--socket",
+            sock.to_str().unwrap(),
+        ]);
+        run_bin(&args)
+    };
+    let out = run(&["--uinput"]);
     assert_fails(&out, 1, &["/dev/uinput does not exist", "modprobe uinput"]);
     assert!(!sock.exists(), "the socket file is removed");
     // The same from the config file's key, and a bad value there is a config error.
-    let out = run_bin(&[
-        "run",
-        "--set",
-        "output.uinput.enabled=true",
-        "--replay",
-        clip.to_str().unwrap(),
-        "--socket",
-        sock.to_str().unwrap(),
-    ]);
+    let out = run(&["--set", "output.uinput.enabled=true"]);
     assert_fails(&out, 1, &["/dev/uinput does not exist"]);
-    let out = run_bin(&[
-        "run",
-        "--set",
-        "output.uinput.pixels_per_notch=0",
-        "--replay",
-        clip.to_str().unwrap(),
-        "--socket",
-        sock.to_str().unwrap(),
-    ]);
+    let out = run(&["--set", "output.uinput.pixels_per_notch=0"]);
     assert_fails(&out, 2, &["output.uinput.pixels_per_notch"]);
 }

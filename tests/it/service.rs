@@ -322,6 +322,27 @@ async fn accumulate_mode_sums_until_poll() {
     daemon.await.unwrap().unwrap();
 }
 
+/// `n` scroll lines with their frame's motion line, from the frame after the next motion (the
+/// first frame certain to be tracked with settings just changed).
+async fn scrolls_after_change(c: &mut Client, n: usize) -> Vec<(Value, Value)> {
+    let after = c.next_of("motion").await["seq"].as_u64().unwrap();
+    let (mut motion, mut out) = (None, Vec::new());
+    while out.len() < n {
+        let m = c.next().await.unwrap();
+        match m["type"].as_str() {
+            Some("motion") => motion = Some(m),
+            Some("scroll") if m["seq"].as_u64().unwrap() <= after => {}
+            Some("scroll") => {
+                let v: Value = motion.take().expect("motion before its scroll");
+                assert_eq!(v["seq"], m["seq"]);
+                out.push((m, v));
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn pause_resume_recenter_and_live_settings() {
     let dir = tempfile::tempdir().unwrap();
@@ -387,24 +408,11 @@ async fn pause_resume_recenter_and_live_settings() {
         json!(["scroll.scale_x", "scroll.scale_y"])
     );
     // The frame being tracked while the change arrived still has the old scale.
-    let after = c.next_of("motion").await["seq"].as_u64().unwrap();
-    let (mut motion, mut checked) = (None, 0);
-    while checked < 5 {
-        let m = c.next().await.unwrap();
-        match m["type"].as_str() {
-            Some("motion") => motion = Some(m),
-            Some("scroll") if m["seq"].as_u64().unwrap() <= after => {}
-            Some("scroll") => {
-                let v = motion.take().expect("motion before its scroll");
-                assert_eq!(v["seq"], m["seq"]);
-                for (d, vv) in [("dx", "vx"), ("dy", "vy")] {
-                    if f(&m, d) != 0.0 {
-                        assert!((f(&m, d) - 3.0 * f(&v, vv)).abs() < 1e-9, "{m} {v}");
-                    }
-                }
-                checked += 1;
+    for (m, v) in scrolls_after_change(&mut c, 5).await {
+        for (d, vv) in [("dx", "vx"), ("dy", "vy")] {
+            if f(&m, d) != 0.0 {
+                assert!((f(&m, d) - 3.0 * f(&v, vv)).abs() < 1e-9, "{m} {v}");
             }
-            _ => {}
         }
     }
     // A stage of the gesture pipeline switched on live: smoothed, the scroll is no longer
@@ -416,25 +424,16 @@ async fn pause_resume_recenter_and_live_settings() {
         broadcast["settings"]["scroll"]["smoothing"]["enabled"],
         true
     );
-    let after = c.next_of("motion").await["seq"].as_u64().unwrap();
-    let (mut motion, mut checked, mut differ) = (None, 0, 0);
-    while checked < 10 {
-        let m = c.next().await.unwrap();
-        match m["type"].as_str() {
-            Some("motion") => motion = Some(m),
-            Some("scroll") if m["seq"].as_u64().unwrap() <= after => {}
-            Some("scroll") => {
-                let v = motion.take().expect("motion before its scroll");
-                // (An axis the axis lock zeroed says nothing about smoothing.)
-                differ +=
-                    usize::from([("dx", "vx"), ("dy", "vy")].iter().any(|(d, vv)| {
-                        f(&m, d) != 0.0 && (f(&m, d) - 3.0 * f(&v, vv)).abs() > 1e-6
-                    }));
-                checked += 1;
-            }
-            _ => {}
-        }
-    }
+    let differ = scrolls_after_change(&mut c, 10)
+        .await
+        .iter()
+        .filter(|(m, v)| {
+            // (An axis the axis lock zeroed says nothing about smoothing.)
+            [("dx", "vx"), ("dy", "vy")]
+                .iter()
+                .any(|(d, vv)| f(m, d) != 0.0 && (f(m, d) - 3.0 * f(v, vv)).abs() > 1e-6)
+        })
+        .count();
     assert!(differ >= 5, "{differ} of 10 scrolls smoothed");
     let got = command(&sock, r#"{"cmd":"get"}"#).await;
     assert_eq!(got["type"], "settings");
