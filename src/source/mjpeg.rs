@@ -124,7 +124,8 @@ impl MjpegDecoder {
             });
         }
         // A camera's corrupt frame must never end the daemon: should the decoder panic on one
-        // (zune-jpeg 0.4.21 has a debug assertion that fuzzed input reaches), it is refused.
+        // (fuzzed input reaches a debug assertion and a slice index in zune-jpeg 0.4.21:
+        // fuzz/regressions/mjpeg/), it is refused.
         let decoded =
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| decoder.decode_into(out)));
         match decoded {

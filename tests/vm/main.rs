@@ -417,4 +417,17 @@ fn the_shipped_units_under_real_systemd() {
         read(&out, "sd-after2.txt").trim() == "gone",
         read(&out, "sd-after2.txt"),
     );
+    // The hardened service with the uinput drop-in makes the virtual wheel.
+    check(
+        read(&out, "sd-uinput.txt").contains("ActiveState=active"),
+        read(&out, "sd-uinput.txt"),
+    );
+    check(
+        read(&out, "sd-uinput-devices.txt").contains("camscroll wheel"),
+        read(&out, "sd-uinput-devices.txt"),
+    );
+    check(
+        journal.contains("virtual scroll wheel created"),
+        journal.clone(),
+    );
 }

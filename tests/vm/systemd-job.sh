@@ -35,5 +35,16 @@ systemctl show camscroll.service -p ActiveState -p SubState > /mnt/sd-started.tx
 timeout 20 camscroll ctl --socket /run/camscroll.sock status > /mnt/sd-started-status.json 2>&1
 systemctl stop camscroll.service camscroll.socket
 if [ -e /run/camscroll.sock ]; then echo present; else echo gone; fi > /mnt/sd-after2.txt
+step uinput
+# The virtual wheel from the hardened service, with the shipped drop-in (installed by setup).
+modprobe uinput && modprobe evdev || exit 1
+# What the udev rule 70-camscroll-uinput.rules does (the VM has no udev).
+chgrp camscroll /dev/uinput && chmod 0660 /dev/uinput
+sed -i '/^\[output.uinput\]/,/^\[/ s/^enabled = false/enabled = true/' /etc/camscroll/camscroll.toml
+systemctl start camscroll.service
+sleep 3
+systemctl show camscroll.service -p ActiveState -p SubState > /mnt/sd-uinput.txt
+cat /sys/class/input/*/name > /mnt/sd-uinput-devices.txt 2>&1
+systemctl stop camscroll.service camscroll.socket
 journalctl -b -u camscroll.service -u camscroll.socket --no-pager > /mnt/sd-journal.txt 2>&1
 step done

@@ -7,6 +7,7 @@ install -m 0755 "$B" /usr/bin/camscroll
 install -D -m 0644 "$R/config/camscroll.toml" /etc/camscroll/camscroll.toml
 install -m 0644 "$R/systemd/camscroll.socket" "$R/systemd/camscroll.service" /etc/systemd/system/
 install -D -m 0644 "$R/systemd/camscroll.sysusers.conf" /etc/sysusers.d/camscroll.conf
+install -D -m 0644 "$R/systemd/camscroll-uinput.conf" /etc/systemd/system/camscroll.service.d/uinput.conf
 mkdir -p /lib/modules
 rm -rf "/lib/modules/$V"
 ln -s "$K/lib/modules/$V" "/lib/modules/$V"
