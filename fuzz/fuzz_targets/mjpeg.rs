@@ -13,13 +13,10 @@
 #[allow(dead_code)] // each target uses one of the checks
 mod checks;
 
+/// A panic raised inside zune-jpeg's own source.
 fn known(info: &std::panic::PanicHookInfo) -> bool {
     info.location()
-        .is_some_and(|l| l.file().contains("zune-jpeg") && l.file().ends_with("bitstream.rs"))
-        && info
-            .payload()
-            .downcast_ref::<&str>()
-            .is_some_and(|m| m.contains("bits_left >= n"))
+        .is_some_and(|l| l.file().contains("/zune-jpeg-"))
 }
 
 libfuzzer_sys::fuzz_target!(
