@@ -197,11 +197,13 @@ pub struct ScrollSection {
     pub hysteresis: f64,
     /// Start with scrolling paused (the clutch out) until a client sends `resume`.
     pub start_paused: bool,
-    pub smoothing: SmoothingSection,
-    pub acceleration: AccelerationSection,
-    pub axis_lock: AxisLockSection,
-    pub inertia: InertiaSection,
-    pub auto_pause: AutoPauseSection,
+    /// `[scroll.smoothing]`, `[scroll.acceleration]`, ...: each gesture stage's settings, as
+    /// `gesture.rs` defines and documents them.
+    pub smoothing: SmoothingParams,
+    pub acceleration: AccelerationParams,
+    pub axis_lock: AxisLockParams,
+    pub inertia: InertiaParams,
+    pub auto_pause: AutoPauseParams,
 }
 
 impl Default for ScrollSection {
@@ -216,117 +218,11 @@ impl Default for ScrollSection {
             invert_y: d.invert_y,
             hysteresis: d.hysteresis,
             start_paused: false,
-            smoothing: SmoothingSection::default(),
-            acceleration: AccelerationSection::default(),
-            axis_lock: AxisLockSection::default(),
-            inertia: InertiaSection::default(),
-            auto_pause: AutoPauseSection::default(),
-        }
-    }
-}
-
-/// `[scroll.smoothing]`: the 1-euro filter.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SmoothingSection {
-    pub enabled: bool,
-    pub min_cutoff: f64,
-    pub beta: f64,
-    pub d_cutoff: f64,
-}
-
-impl Default for SmoothingSection {
-    fn default() -> Self {
-        let d = ScrollParams::default().smoothing;
-        SmoothingSection {
-            enabled: d.enabled,
-            min_cutoff: d.min_cutoff,
-            beta: d.beta,
-            d_cutoff: d.d_cutoff,
-        }
-    }
-}
-
-/// `[scroll.acceleration]`: gain against speed.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AccelerationSection {
-    pub enabled: bool,
-    pub speed_low: f64,
-    pub speed_high: f64,
-    pub max_gain: f64,
-}
-
-impl Default for AccelerationSection {
-    fn default() -> Self {
-        let d = ScrollParams::default().acceleration;
-        AccelerationSection {
-            enabled: d.enabled,
-            speed_low: d.speed_low,
-            speed_high: d.speed_high,
-            max_gain: d.max_gain,
-        }
-    }
-}
-
-/// `[scroll.axis_lock]`.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AxisLockSection {
-    pub enabled: bool,
-    pub angle_deg: f64,
-}
-
-impl Default for AxisLockSection {
-    fn default() -> Self {
-        let d = ScrollParams::default().axis_lock;
-        AxisLockSection {
-            enabled: d.enabled,
-            angle_deg: d.angle_deg,
-        }
-    }
-}
-
-/// `[scroll.inertia]`: fling on release.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct InertiaSection {
-    pub enabled: bool,
-    pub friction: f64,
-    pub min_speed: f64,
-    pub stop_speed: f64,
-    pub window_s: f64,
-}
-
-impl Default for InertiaSection {
-    fn default() -> Self {
-        let d = ScrollParams::default().inertia;
-        InertiaSection {
-            enabled: d.enabled,
-            friction: d.friction,
-            min_speed: d.min_speed,
-            stop_speed: d.stop_speed,
-            window_s: d.window,
-        }
-    }
-}
-
-/// `[scroll.auto_pause]`: the lens-cover clutch.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AutoPauseSection {
-    pub enabled: bool,
-    pub after_s: f64,
-    pub resume_after_s: f64,
-}
-
-impl Default for AutoPauseSection {
-    fn default() -> Self {
-        let d = ScrollParams::default().auto_pause;
-        AutoPauseSection {
-            enabled: d.enabled,
-            after_s: d.after,
-            resume_after_s: d.resume_after,
+            smoothing: d.smoothing,
+            acceleration: d.acceleration,
+            axis_lock: d.axis_lock,
+            inertia: d.inertia,
+            auto_pause: d.auto_pause,
         }
     }
 }
@@ -859,12 +755,12 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
     range("scroll.inertia.friction", ie.friction, 0.01, 1000.0)?;
     range("scroll.inertia.min_speed", ie.min_speed, 0.0, 1e6)?;
     range("scroll.inertia.stop_speed", ie.stop_speed, 0.001, 1e6)?;
-    range("scroll.inertia.window_s", ie.window_s, 0.01, 2.0)?;
+    range("scroll.inertia.window_s", ie.window, 0.01, 2.0)?;
     let ap = &s.auto_pause;
-    range("scroll.auto_pause.after_s", ap.after_s, 0.05, 3600.0)?;
+    range("scroll.auto_pause.after_s", ap.after, 0.05, 3600.0)?;
     range(
         "scroll.auto_pause.resume_after_s",
-        ap.resume_after_s,
+        ap.resume_after,
         0.0,
         3600.0,
     )?;
@@ -876,34 +772,11 @@ fn validate(file: ConfigFile, origin: &str, o: &Overrides) -> Result<Settings, C
         invert_x: s.invert_x,
         invert_y: s.invert_y,
         hysteresis: s.hysteresis,
-        smoothing: SmoothingParams {
-            enabled: sm.enabled,
-            min_cutoff: sm.min_cutoff,
-            beta: sm.beta,
-            d_cutoff: sm.d_cutoff,
-        },
-        acceleration: AccelerationParams {
-            enabled: ac.enabled,
-            speed_low: ac.speed_low,
-            speed_high: ac.speed_high,
-            max_gain: ac.max_gain,
-        },
-        axis_lock: AxisLockParams {
-            enabled: s.axis_lock.enabled,
-            angle_deg: s.axis_lock.angle_deg,
-        },
-        inertia: InertiaParams {
-            enabled: ie.enabled,
-            friction: ie.friction,
-            min_speed: ie.min_speed,
-            stop_speed: ie.stop_speed,
-            window: ie.window_s,
-        },
-        auto_pause: AutoPauseParams {
-            enabled: ap.enabled,
-            after: ap.after_s,
-            resume_after: ap.resume_after_s,
-        },
+        smoothing: s.smoothing,
+        acceleration: s.acceleration,
+        axis_lock: s.axis_lock,
+        inertia: s.inertia,
+        auto_pause: s.auto_pause,
     };
 
     let src = &file.source;

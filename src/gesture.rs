@@ -19,6 +19,8 @@
 //! [`Clutch`], beside the pipeline, is the auto-pause: a long loss of tracking (lens covered)
 //! holds scrolling off until tracking has been stable again for a while.
 
+use serde::{Deserialize, Serialize};
+
 /// A 2-D value flowing through the pipeline: source pixels per frame at the start, scroll
 /// pixels per frame at the end.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -44,7 +46,8 @@ impl Vec2 {
 }
 
 /// 1-euro filter settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct SmoothingParams {
     pub enabled: bool,
     /// Cutoff frequency at rest, Hz: lower is steadier and lags more.
@@ -58,7 +61,8 @@ pub struct SmoothingParams {
 
 /// Acceleration curve: gain 1 up to `speed_low`, rising linearly to `max_gain` at
 /// `speed_high`, flat above. Speeds in source pixels per second.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct AccelerationParams {
     pub enabled: bool,
     pub speed_low: f64,
@@ -67,14 +71,16 @@ pub struct AccelerationParams {
 }
 
 /// Axis lock: a motion within `angle_deg` of the x or y axis keeps only that axis.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct AxisLockParams {
     pub enabled: bool,
     pub angle_deg: f64,
 }
 
 /// Fling on release. Speeds in scroll pixels per second.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct InertiaParams {
     pub enabled: bool,
     /// Exponential decay rate of the fling speed, 1/s (a fling travels `speed / friction`).
@@ -84,15 +90,19 @@ pub struct InertiaParams {
     /// The fling ends below this speed.
     pub stop_speed: f64,
     /// Seconds before the release over which its speed is averaged.
+    #[serde(rename = "window_s")]
     pub window: f64,
 }
 
 /// Auto-pause: after `after` seconds lost, scrolling stays off until tracking has been
 /// stable for `resume_after` seconds.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct AutoPauseParams {
     pub enabled: bool,
+    #[serde(rename = "after_s")]
     pub after: f64,
+    #[serde(rename = "resume_after_s")]
     pub resume_after: f64,
 }
 
@@ -157,6 +167,25 @@ impl Default for ScrollParams {
         }
     }
 }
+
+// Each stage's settings are also its `[scroll.*]` config section; their defaults are the
+// pipeline's.
+macro_rules! default_from_scroll {
+    ($($ty:ident => $field:ident),*) => {
+        $(impl Default for $ty {
+            fn default() -> Self {
+                ScrollParams::default().$field
+            }
+        })*
+    };
+}
+default_from_scroll!(
+    SmoothingParams => smoothing,
+    AccelerationParams => acceleration,
+    AxisLockParams => axis_lock,
+    InertiaParams => inertia,
+    AutoPauseParams => auto_pause
+);
 
 impl ScrollParams {
     /// The paper's mapping only: threshold and scale, nothing else.
