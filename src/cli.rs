@@ -288,6 +288,18 @@ fn overrides(settings: &SettingsArgs, file: &FileArgs) -> Overrides {
     }
 }
 
+/// The daemon's socket for a client command (`watch`, `ctl`, `view`): `--socket`, else the
+/// default `run` uses.
+fn client_socket(socket: Option<PathBuf>) -> Result<PathBuf, CliError> {
+    let o = Overrides {
+        socket,
+        ..Overrides::default()
+    };
+    Ok(config::from_str("", "defaults", &o)?
+        .socket_path()?
+        .to_path_buf())
+}
+
 fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
     tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -357,12 +369,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Watch(args) => {
-            let o = Overrides {
-                socket: args.socket.clone(),
-                ..Overrides::default()
-            };
-            let settings = config::from_str("", "defaults", &o)?;
-            let path = settings.socket_path()?.to_path_buf();
+            let path = client_socket(args.socket.clone())?;
             let rt = runtime()?;
             rt.block_on(async {
                 let cancel = CancellationToken::new();
@@ -376,12 +383,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Record(args) => record(args),
         Command::Calibrate(args) => calibrate(args),
         Command::View(args) => {
-            let o = Overrides {
-                socket: args.socket.clone(),
-                ..Overrides::default()
-            };
-            let settings = config::from_str("", "defaults", &o)?;
-            let path = settings.socket_path()?.to_path_buf();
+            let path = client_socket(args.socket.clone())?;
             crate::view::view(
                 &args.file,
                 &path,
@@ -606,13 +608,7 @@ fn ctl_value(raw: &str) -> serde_json::Value {
 
 fn ctl(args: CtlArgs) -> Result<ExitCode, CliError> {
     use crate::protocol::{ClientCommand, ServerMessage};
-    let o = Overrides {
-        socket: args.socket.clone(),
-        ..Overrides::default()
-    };
-    let path = config::from_str("", "defaults", &o)?
-        .socket_path()?
-        .to_path_buf();
+    let path = client_socket(args.socket.clone())?;
     let mut key = None;
     let command = match args.action {
         CtlAction::Pause => ClientCommand::Pause,
