@@ -133,15 +133,9 @@ pub fn find_sweep(after: &[Sample], threshold: (f64, f64)) -> Option<std::ops::R
     Some(start..last_moving + 1)
 }
 
-/// The whole analysis: thresholds from `still`, then the sweep in `after` run through the
-/// gesture pipeline of `params` at scale 1 with those thresholds, and the scale that makes it
-/// scroll `distance`.
-pub fn analyse(
-    still: &[Sample],
-    after: &[Sample],
-    params: &ScrollParams,
-    distance: f64,
-) -> Result<Calibration, CalibrateError> {
+/// The tracked motion of the still phase, or why it cannot give a noise floor (too few frames,
+/// too few of them tracked).
+fn still_motion(still: &[Sample]) -> Result<Vec<Vec2>, CalibrateError> {
     if still.len() < 10 {
         return Err(CalibrateError::StillTooShort {
             frames: still.len(),
@@ -154,6 +148,19 @@ pub fn analyse(
             frames: still.len(),
         });
     }
+    Ok(tracked)
+}
+
+/// The whole analysis: thresholds from `still`, then the sweep in `after` run through the
+/// gesture pipeline of `params` at scale 1 with those thresholds, and the scale that makes it
+/// scroll `distance`.
+pub fn analyse(
+    still: &[Sample],
+    after: &[Sample],
+    params: &ScrollParams,
+    distance: f64,
+) -> Result<Calibration, CalibrateError> {
+    let tracked = still_motion(still)?;
     let (noise, threshold) = propose_threshold(&tracked);
     let range = find_sweep(after, threshold).ok_or(CalibrateError::NoSweep { after: 0.0 })?;
     let sweep = &after[range.clone()];
@@ -221,7 +228,8 @@ pub fn measure(
     ));
     let (mut still, mut after) = (Vec::new(), Vec::new());
     let mut t0 = None;
-    let mut told = false;
+    // Set when the still phase ends: the thresholds the sweep is looked for with.
+    let mut threshold = None;
     let mut sweep_seen = false;
     let mut untracked = None;
     while let Some(msg) = rx.blocking_recv() {
@@ -234,37 +242,28 @@ pub fn measure(
             still.push(sample);
             continue;
         }
-        if !told {
-            // Not tracked while still: say so now rather than after the sweep's wait.
-            let tracked = still.iter().filter(|s| s.2).count();
-            if still.len() < 10 {
-                untracked = Some(CalibrateError::StillTooShort {
-                    frames: still.len(),
-                });
-                break;
-            }
-            if tracked < still.len() * 3 / 4 {
-                untracked = Some(CalibrateError::Untracked {
-                    tracked,
-                    frames: still.len(),
-                });
-                break;
-            }
-            say(&format!(
-                "Now move the camera in one steady sweep, as far as should scroll {} px, then hold it still.",
-                opts.distance
-            ));
-            told = true;
-        }
+        let sweep_threshold = match threshold {
+            Some(t) => t,
+            // The still phase is over. Not tracked while still: say so now rather than after
+            // the sweep's wait.
+            None => match still_motion(&still) {
+                Ok(tracked) => {
+                    let t = propose_threshold(&tracked).1;
+                    threshold = Some(t);
+                    say(&format!(
+                        "Now move the camera in one steady sweep, as far as should scroll {} px, then hold it still.",
+                        opts.distance
+                    ));
+                    t
+                }
+                Err(e) => {
+                    untracked = Some(e);
+                    break;
+                }
+            },
+        };
         after.push(sample);
-        let (_, threshold) = propose_threshold(
-            &still
-                .iter()
-                .filter(|s| s.2)
-                .map(|s| s.1)
-                .collect::<Vec<_>>(),
-        );
-        match find_sweep(&after, threshold) {
+        match find_sweep(&after, sweep_threshold) {
             Some(sweep) => {
                 sweep_seen = true;
                 let (first, last) = (after[sweep.start].0, after[sweep.end - 1].0);
@@ -287,7 +286,7 @@ pub fn measure(
         return Err(e);
     }
     let still_seconds = still.last().map_or(0.0, |s| s.0) - still.first().map_or(0.0, |s| s.0);
-    if !told {
+    if threshold.is_none() {
         return Err(CalibrateError::EndedStill {
             seconds: still_seconds,
             needed: opts.still,
