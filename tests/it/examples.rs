@@ -2,11 +2,10 @@
 //! running total ends at the exact sum of the scroll deltas the daemon emitted.
 
 use crate::common::*;
-use crate::service::{command, paused_settings, reference, subscribed};
+use crate::service::{paused_settings, reference, resume_once_connected, subscribed};
 use crate::socket::start;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
 
 /// An example beside this test binary (target/<profile>/examples): `cargo test` builds the
 /// examples, a test run alone (`--test it`) may not have, so it is built then.
@@ -80,19 +79,8 @@ async fn the_example_clients_add_up_to_what_the_daemon_sent() {
         ),
         ("rust", spawn(Command::new(example_bin("client")).arg(s))),
     ];
-    // All three connected (and the status request itself): then play the file.
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let st = command(&sock, r#"{"cmd":"status"}"#).await;
-        if st["clients"].as_u64().unwrap() >= 5 {
-            break;
-        }
-        assert!(Instant::now() < deadline, "clients did not connect: {st}");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-    // Subscribed, too: a client's subscribe may land after resume otherwise.
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    // All three and the watcher connected (and the status request itself): play the file.
+    resume_once_connected(&sock, 5).await;
     loop {
         let m = watcher.next_of("status").await;
         if m["state"] == "ended" {

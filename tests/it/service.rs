@@ -87,6 +87,23 @@ pub(crate) async fn subscribed(sock: &Path, request: &str) -> Client {
     c
 }
 
+/// Waits until `clients` connections are open (the status request counted), gives them time
+/// to subscribe, and resumes a daemon started paused.
+pub(crate) async fn resume_once_connected(sock: &Path, clients: u64) {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let st = command(sock, r#"{"cmd":"status"}"#).await;
+        if st["clients"].as_u64().unwrap() >= clients {
+            break;
+        }
+        assert!(Instant::now() < deadline, "clients did not connect: {st}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    // Subscribed, too: a client's subscribe may land after resume otherwise.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(command(sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+}
+
 pub(crate) async fn command(sock: &Path, request: &str) -> Value {
     let mut c = Client::connect(sock).await;
     c.next_of("hello").await;

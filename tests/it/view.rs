@@ -2,7 +2,7 @@
 //! the pane shows is the text at the offset the scroll stream adds up to.
 
 use crate::common::*;
-use crate::service::{command, paused_settings, subscribed};
+use crate::service::{paused_settings, resume_once_connected, subscribed};
 use crate::socket::start;
 use camscroll::frame::PixelFormat;
 use camscroll::synth::{ClipSpec, GrayImage, path_with_legs, write_clip};
@@ -109,17 +109,7 @@ async fn the_viewer_shows_the_text_where_the_scroll_stream_moved_it() {
     let pane = tmux.wait_for("lines 1-29 of 3000");
     assert!(pane.starts_with("L0000:"), "{pane}");
     // The viewer and this test subscribed (and the status request itself): play the clip.
-    let deadline = Instant::now() + Duration::from_secs(20);
-    while command(&sock, r#"{"cmd":"status"}"#).await["clients"]
-        .as_u64()
-        .unwrap()
-        < 3
-    {
-        assert!(Instant::now() < deadline, "the viewer did not connect");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    resume_once_connected(&sock, 3).await;
     // Where the window must be: each delta added, kept inside the text (3000 lines in 29
     // rows of 16 px, 400 columns in 100 of 8 px).
     let (max_x, max_y) = ((400.0 - 100.0) * 8.0, (3000.0 - 29.0) * 16.0);
