@@ -412,10 +412,6 @@ impl Inertia {
             fling: None,
         }
     }
-    /// True while a fling is going on.
-    pub fn flinging(&self) -> bool {
-        self.fling.is_some()
-    }
 }
 
 impl Stage for Inertia {

@@ -242,10 +242,7 @@ fn ui(
         if !event::poll(Duration::from_millis(15))? {
             continue;
         }
-        let (page_y, page_x) = (
-            vp.window.0 as f64 * cell.row_px,
-            vp.window.1 as f64 * cell.col_px,
-        );
+        let page_y = vp.window.0 as f64 * cell.row_px;
         match event::read()? {
             Event::Key(KeyEvent {
                 code, modifiers, ..
@@ -261,7 +258,7 @@ fn ui(
                 KeyCode::Left => vp.scroll(-cell.col_px, 0.0),
                 KeyCode::PageDown => vp.scroll(0.0, page_y),
                 KeyCode::PageUp => vp.scroll(0.0, -page_y),
-                KeyCode::Home => vp.scroll(-vp.x - page_x, -vp.y),
+                KeyCode::Home => vp.scroll(-vp.x, -vp.y),
                 _ => {}
             },
             Event::Resize(..) => vp.resize(window_size()?),
