@@ -4,7 +4,9 @@
 //! messages go (clients on the socket, or stdout). The flow worker owns the tracker (and so all
 //! OpenCV state) and the gesture pipeline; it emits plain protocol values.
 
-use crate::capture::{CaptureHandle, CaptureStats, Closed, FrameSlot, Next, SlotPolicy};
+use crate::capture::{
+    CaptureHandle, CaptureSource, CaptureStats, Closed, FrameSlot, Next, SlotPolicy, SourceGate,
+};
 use crate::config::Settings;
 use crate::gesture::{Clutch, ClutchState, GesturePipeline, ScrollParams, Vec2};
 use crate::protocol::{self, ServerMessage, State};
@@ -65,6 +67,8 @@ pub struct PipelineStats {
     /// Frames processed while `lost`.
     pub lost_frames: AtomicU64,
     pub capture: Arc<CaptureStats>,
+    /// Whether the source is wanted and open (on-demand camera).
+    pub gate: Arc<SourceGate>,
     slot: Arc<FrameSlot>,
     live: Mutex<Live>,
     /// When the worker took each of the last frames (seq, instant), for latency measurement.
@@ -177,6 +181,7 @@ impl Pipeline {
             scrolls: AtomicU64::new(0),
             lost_frames: AtomicU64::new(0),
             capture: Arc::new(CaptureStats::default()),
+            gate: Arc::new(SourceGate::new(true)),
             slot: slot.clone(),
             live: Mutex::new(Live {
                 state: State::Starting,
@@ -232,13 +237,18 @@ impl Pipeline {
                     source,
                 })?
         };
-        let reopen = source.is_live().then(|| settings.source.clone());
+        // A camera is reopened when it comes back or when the gate wants it again; so is a
+        // file replayed in real time. A fast replay is never closed.
+        let gated = source.is_live() || settings.replay.realtime;
         let capture = CaptureHandle::spawn(
-            source,
-            reopen,
+            CaptureSource {
+                source,
+                reopen: gated.then(|| settings.source.clone()),
+            },
             slot,
             settings.replay,
             stats.capture.clone(),
+            stats.gate.clone(),
             cancel.clone(),
         )
         .map_err(|source| {
