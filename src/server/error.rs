@@ -1,0 +1,55 @@
+//! The server's errors: binding and serving the socket, and the client side's (`watch`,
+//! `request`).
+
+use std::io;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Errors of the socket server.
+#[derive(Debug, thiserror::Error)]
+pub enum ServerError {
+    #[error(
+        "{path} is already served by a running camscroll (or another program); stop it or choose another --socket"
+    )]
+    InUse { path: PathBuf },
+    #[error("{path} exists and is not a socket; refusing to replace it")]
+    NotASocket { path: PathBuf },
+    #[error("cannot bind the socket {path}: {source}")]
+    Bind {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("server.socket_group: {reason}")]
+    Group { reason: String },
+    #[error("the socket passed by systemd (LISTEN_FDS) is unusable: {source}")]
+    Activation {
+        #[source]
+        source: io::Error,
+    },
+    #[error("cannot connect to {path}: {source}")]
+    Connect {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("socket {path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+    #[error("{path}: the daemon closed the connection before it answered")]
+    NoReply { path: PathBuf },
+    #[error(
+        "{path}: no answer within {after:?} (is the daemon starting, or stuck? a socket systemd holds answers only once the service runs)"
+    )]
+    Timeout { path: PathBuf, after: Duration },
+}
+
+impl ServerError {
+    /// Whether the user must fix the configuration (exit code 2).
+    pub fn is_usage(&self) -> bool {
+        matches!(self, ServerError::Group { .. })
+    }
+}

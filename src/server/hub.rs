@@ -1,0 +1,694 @@
+//! Routing: every client's bounded queue, and what happens when it is full.
+//!
+//! Each message from the pipeline is serialised once and routed into every subscribed client's
+//! own queue ([`Outbox`]). Routing never waits for a client: when a client's queue is full,
+//! its scroll deltas are merged into one exact sum (seq range kept), its motion lines are
+//! dropped and counted, and it gets a `lagged` notice before the merged `scroll`. Status lines
+//! have a reserve beyond the queue; when even that is full they are dropped and counted too.
+
+use crate::config::{Access, Limits};
+use crate::protocol::{self, ClientCommand, ScrollMode, ServerMessage, StreamKind};
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use tokio::sync::{Notify, mpsc, oneshot};
+use tokio_util::sync::CancellationToken;
+
+/// Status lines a lagging client may still queue beyond its queue (state changes are rare
+/// and worth more than motion).
+const STATUS_RESERVE: usize = 64;
+
+/// A request the daemon answers (everything but subscriptions and `poll`).
+pub struct ControlRequest {
+    pub command: ClientCommand,
+    pub reply: oneshot::Sender<ServerMessage>,
+}
+
+/// A running sum of scroll deltas.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ScrollSum {
+    first_seq: u64,
+    seq: u64,
+    t: f64,
+    dx: f64,
+    dy: f64,
+    count: u64,
+}
+
+impl ScrollSum {
+    fn add(sum: &mut Option<ScrollSum>, s: &protocol::Scroll) {
+        let n = s.merged.unwrap_or(1);
+        match sum {
+            Some(acc) => {
+                acc.seq = s.seq;
+                acc.t = s.t;
+                acc.dx += s.dx;
+                acc.dy += s.dy;
+                acc.count += n;
+            }
+            None => {
+                *sum = Some(ScrollSum {
+                    first_seq: s.first_seq.unwrap_or(s.seq),
+                    seq: s.seq,
+                    t: s.t,
+                    dx: s.dx,
+                    dy: s.dy,
+                    count: n,
+                })
+            }
+        }
+    }
+
+    fn message(&self) -> ServerMessage {
+        ServerMessage::Scroll(protocol::Scroll {
+            seq: self.seq,
+            t: self.t,
+            dx: self.dx,
+            dy: self.dy,
+            first_seq: Some(self.first_seq),
+            merged: Some(self.count),
+        })
+    }
+}
+
+/// A line waiting for a client's writer.
+pub(super) enum Item {
+    /// The same line for every client (serialised once).
+    Shared(Arc<str>),
+    /// A line for this client only (a reply, a `lagged` notice, a merged scroll).
+    Own(String),
+}
+
+impl Item {
+    pub(super) fn as_bytes(&self) -> &[u8] {
+        match self {
+            Item::Shared(l) => l.as_bytes(),
+            Item::Own(l) => l.as_bytes(),
+        }
+    }
+}
+
+/// What routing one line did for one client.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Routed {
+    /// Not for this client: not subscribed to the stream, or closing.
+    Skipped,
+    /// Accumulate mode: summed until the client polls.
+    Accumulated,
+    /// Queued.
+    Queued,
+    /// The queue was full: the scroll delta was added to the merged sum.
+    Merged,
+    /// The queue was full: the line was dropped (and counted for the `lagged` notice).
+    Dropped,
+}
+
+impl Routed {
+    /// Whether the client's writer has something new to look at.
+    fn wakes_writer(self) -> bool {
+        matches!(self, Routed::Queued | Routed::Merged)
+    }
+
+    /// Whether the line found the client's queue full.
+    fn overflowed(self) -> bool {
+        matches!(self, Routed::Merged | Routed::Dropped)
+    }
+}
+
+/// One client's subscription and pending output.
+#[derive(Default)]
+pub(super) struct Outbox {
+    streams: [bool; 3],
+    mode: ScrollMode,
+    pub(super) queue: VecDeque<Item>,
+    /// Deltas merged while the queue was full; delivered (after a `lagged`) when it drains.
+    merged: Option<ScrollSum>,
+    motion_dropped: u64,
+    status_dropped: u64,
+    /// Lines that found the queue full (merged or dropped), since the client connected.
+    overflows: u64,
+    /// Accumulate mode: deltas summed until `poll`.
+    accumulated: Option<ScrollSum>,
+    /// Write what is queued, then close.
+    pub(super) closing: bool,
+}
+
+fn stream_index(s: StreamKind) -> usize {
+    match s {
+        StreamKind::Scroll => 0,
+        StreamKind::Motion => 1,
+        StreamKind::Status => 2,
+    }
+}
+
+impl Outbox {
+    fn subscribed(&self, s: StreamKind) -> bool {
+        self.streams[stream_index(s)]
+    }
+
+    /// Sets the client's subscription. Leaving accumulate mode delivers what was summed, not
+    /// lost.
+    pub(super) fn subscribe(&mut self, streams: &[StreamKind], mode: ScrollMode) {
+        self.streams = [false; 3];
+        for s in streams {
+            self.streams[stream_index(*s)] = true;
+        }
+        if mode != ScrollMode::Accumulate
+            && let Some(acc) = self.accumulated.take()
+        {
+            self.queue.push_back(Item::Own(acc.message().to_line()));
+        }
+        self.mode = mode;
+    }
+
+    pub(super) fn unsubscribe(&mut self) {
+        self.streams = [false; 3];
+    }
+
+    /// The streams subscribed to, in the protocol's order.
+    pub(super) fn subscriptions(&self) -> Vec<StreamKind> {
+        StreamKind::ALL
+            .into_iter()
+            .filter(|s| self.subscribed(*s))
+            .collect()
+    }
+
+    /// Whether the client may `poll`: subscribed to scroll in accumulate mode.
+    pub(super) fn polling(&self) -> bool {
+        self.mode == ScrollMode::Accumulate && self.subscribed(StreamKind::Scroll)
+    }
+
+    /// Accumulate mode: the sum since the last `poll`, if any delta came.
+    pub(super) fn take_accumulated(&mut self) -> Option<ServerMessage> {
+        self.accumulated.take().map(|acc| acc.message())
+    }
+
+    /// What the writer is to write now, and whether it is to close after. The lag since the
+    /// queue filled is newer than everything queued: it goes last.
+    pub(super) fn take_batch(&mut self) -> (VecDeque<Item>, bool) {
+        self.flush_lag();
+        (std::mem::take(&mut self.queue), self.closing)
+    }
+
+    fn lagging(&self) -> bool {
+        self.merged.is_some() || self.motion_dropped > 0 || self.status_dropped > 0
+    }
+
+    /// The `lagged` notice and the merged scroll, if any, taking the counters.
+    fn take_lag(&mut self) -> Vec<Item> {
+        if !self.lagging() {
+            return Vec::new();
+        }
+        let merged = self.merged.take();
+        let notice = ServerMessage::Lagged(protocol::Lagged {
+            motion_dropped: std::mem::take(&mut self.motion_dropped),
+            status_dropped: std::mem::take(&mut self.status_dropped),
+            scroll_merged: merged.map_or(0, |m| m.count),
+        });
+        std::iter::once(notice)
+            .chain(merged.map(|m| m.message()))
+            .map(|m| Item::Own(m.to_line()))
+            .collect()
+    }
+
+    /// Queues the `lagged` notice and the merged scroll now.
+    fn flush_lag(&mut self) {
+        let items = self.take_lag();
+        self.queue.extend(items);
+    }
+
+    /// Routes `msg` (of `stream`) into this client's queue of `cap` lines; `line` is the
+    /// message serialised, made by the first client that queues it and shared by the others.
+    /// Never waits: a full queue merges scroll and drops the rest (status lines have a
+    /// reserve of their own first).
+    pub(super) fn route(
+        &mut self,
+        stream: StreamKind,
+        msg: &ServerMessage,
+        cap: usize,
+        line: &mut Option<Arc<str>>,
+    ) -> Routed {
+        if !self.subscribed(stream) || self.closing {
+            return Routed::Skipped;
+        }
+        let full = self.queue.len() >= cap;
+        let routed = match (stream, msg) {
+            (StreamKind::Scroll, ServerMessage::Scroll(s)) => self.route_scroll(s, full),
+            (StreamKind::Status, _) if self.queue.len() >= cap + STATUS_RESERVE => {
+                self.status_dropped += 1;
+                Routed::Dropped
+            }
+            (StreamKind::Status, _) => {
+                // Scroll merged so far happened before this status: it goes first, so that a
+                // client sees every scroll before, say, `ended`.
+                self.flush_lag();
+                Routed::Queued
+            }
+            _ if full => {
+                self.motion_dropped += 1;
+                Routed::Dropped
+            }
+            _ => Routed::Queued,
+        };
+        if routed == Routed::Queued {
+            let line = line.get_or_insert_with(|| msg.to_line().into()).clone();
+            self.queue.push_back(Item::Shared(line));
+        }
+        if routed.overflowed() {
+            self.overflows += 1;
+        }
+        routed
+    }
+
+    /// A scroll delta: summed in accumulate mode, merged while the queue is (or was) full,
+    /// else queued.
+    fn route_scroll(&mut self, s: &protocol::Scroll, full: bool) -> Routed {
+        if self.mode == ScrollMode::Accumulate {
+            ScrollSum::add(&mut self.accumulated, s);
+            Routed::Accumulated
+        } else if full || self.merged.is_some() {
+            ScrollSum::add(&mut self.merged, s);
+            Routed::Merged
+        } else {
+            Routed::Queued
+        }
+    }
+}
+
+/// One connected client as the hub sees it: its outbox and the writer's and reader's wake-ups.
+pub(super) struct ClientSlot {
+    out: Mutex<Outbox>,
+    /// Wakes the writer.
+    pub(super) ready: Notify,
+    /// Wakes the reader when the writer has taken the queue.
+    pub(super) space: Notify,
+}
+
+impl ClientSlot {
+    pub(super) fn lock(&self) -> MutexGuard<'_, Outbox> {
+        self.out.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    pub(super) fn push_own(&self, msg: &ServerMessage) {
+        self.lock().queue.push_back(Item::Own(msg.to_line()));
+        self.ready.notify_one();
+    }
+}
+
+/// Locks `m`, a poisoned lock included (every value under the hub's locks stays consistent).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// What client tasks share: the clients' queues, the hello line, limits and counters.
+pub struct Hub {
+    clients: Mutex<HashMap<u64, Arc<ClientSlot>>>,
+    next_id: AtomicU64,
+    connected: AtomicU64,
+    hello: String,
+    limits: Mutex<Limits>,
+    access: Mutex<Access>,
+    control: mpsc::Sender<ControlRequest>,
+    /// The last frame seen (seq, t), for an empty `poll`.
+    last_frame: Mutex<(u64, f64)>,
+    /// Connections refused (limit or access).
+    refused: AtomicU64,
+    /// Lines that found a client's queue full (merged or dropped), all clients since start.
+    overflows: AtomicU64,
+}
+
+impl Hub {
+    /// `control` receives the commands the daemon answers.
+    pub fn new(
+        hello: &ServerMessage,
+        limits: Limits,
+        access: Access,
+        control: mpsc::Sender<ControlRequest>,
+    ) -> Arc<Hub> {
+        Arc::new(Hub {
+            clients: Mutex::new(HashMap::new()),
+            next_id: AtomicU64::new(1),
+            connected: AtomicU64::new(0),
+            hello: hello.to_line(),
+            limits: Mutex::new(limits),
+            access: Mutex::new(access),
+            control,
+            last_frame: Mutex::new((0, 0.0)),
+            refused: AtomicU64::new(0),
+            overflows: AtomicU64::new(0),
+        })
+    }
+
+    pub(super) fn limits(&self) -> Limits {
+        *lock(&self.limits)
+    }
+
+    /// Applies new limits; connected clients get them from their next message on.
+    pub fn set_limits(&self, limits: Limits) {
+        *lock(&self.limits) = limits;
+    }
+
+    /// Applies a new allow-list; it is checked on each new connection.
+    pub fn set_access(&self, access: Access) {
+        *lock(&self.access) = access;
+    }
+
+    /// The allow-list now.
+    pub(super) fn access(&self) -> Access {
+        lock(&self.access).clone()
+    }
+
+    /// Where the commands the daemon answers go.
+    pub(super) fn control(&self) -> &mpsc::Sender<ControlRequest> {
+        &self.control
+    }
+
+    /// The last frame routed (seq, t); (0, 0.0) before the first.
+    pub(super) fn last_frame(&self) -> (u64, f64) {
+        *lock(&self.last_frame)
+    }
+
+    pub(super) fn count_refused(&self) {
+        self.refused.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Counts a new connection in (at once, so that `server.max_clients` sees it) and gives
+    /// it its id.
+    pub(super) fn connect(&self) -> u64 {
+        self.connected.fetch_add(1, Ordering::Relaxed);
+        self.next_id.fetch_add(1, Ordering::Relaxed)
+    }
+
+    /// The outbox of connection `id`, `hello` queued, now routed to. Closing already if
+    /// `stop` has fired (checked after it joins, so that `close_all` cannot miss it).
+    pub(super) fn attach(&self, id: u64, stop: &CancellationToken) -> Arc<ClientSlot> {
+        let slot = Arc::new(ClientSlot {
+            out: Mutex::new(Outbox::default()),
+            ready: Notify::new(),
+            space: Notify::new(),
+        });
+        slot.lock()
+            .queue
+            .push_back(Item::Shared(self.hello.as_str().into()));
+        lock(&self.clients).insert(id, slot.clone());
+        if stop.is_cancelled() {
+            slot.lock().closing = true;
+        }
+        slot
+    }
+
+    /// Connection `id` is gone.
+    pub(super) fn detach(&self, id: u64) {
+        lock(&self.clients).remove(&id);
+        self.connected.fetch_sub(1, Ordering::Relaxed);
+    }
+
+    fn slots(&self) -> Vec<Arc<ClientSlot>> {
+        lock(&self.clients).values().cloned().collect()
+    }
+
+    /// Routes a pipeline message to every subscribed client. Never waits for a client.
+    pub fn publish(&self, msg: &ServerMessage) {
+        let Some(stream) = msg.stream() else {
+            return;
+        };
+        self.publish_as(stream, msg);
+    }
+
+    /// Routes `msg` to the clients subscribed to `stream`, whatever its own kind.
+    pub fn publish_as(&self, stream: StreamKind, msg: &ServerMessage) {
+        match msg {
+            ServerMessage::Motion(m) => *lock(&self.last_frame) = (m.seq, m.t),
+            ServerMessage::Scroll(s) => *lock(&self.last_frame) = (s.seq, s.t),
+            _ => {}
+        }
+        let cap = self.limits().client_queue;
+        let mut line: Option<Arc<str>> = None;
+        for slot in self.slots() {
+            let routed = slot.lock().route(stream, msg, cap, &mut line);
+            if routed.overflowed() {
+                self.overflows.fetch_add(1, Ordering::Relaxed);
+            }
+            if routed.wakes_writer() {
+                slot.ready.notify_one();
+            }
+        }
+    }
+
+    /// Queues `msg` for every connected client, subscribed or not (the goodbye).
+    pub fn tell_everyone(&self, msg: &ServerMessage) {
+        for slot in self.slots() {
+            slot.push_own(msg);
+        }
+    }
+
+    /// Asks every client's writer to deliver what is queued and close.
+    pub fn close_all(&self) {
+        for slot in self.slots() {
+            slot.lock().closing = true;
+            slot.ready.notify_one();
+        }
+    }
+
+    /// Clients connected now.
+    pub fn clients(&self) -> u64 {
+        self.connected.load(Ordering::Relaxed)
+    }
+
+    /// Connections refused since start (too many clients, or not allowed).
+    pub fn refused(&self) -> u64 {
+        self.refused.load(Ordering::Relaxed)
+    }
+
+    /// Lines queued for all clients now (for memory accounting).
+    pub fn queued(&self) -> usize {
+        self.slots().iter().map(|s| s.lock().queue.len()).sum()
+    }
+
+    /// How many times routing a line found a client's queue full (the scroll delta merged,
+    /// or the motion or status line dropped), all clients since start, gone ones included.
+    pub fn overflows(&self) -> u64 {
+        self.overflows.load(Ordering::Relaxed)
+    }
+
+    /// The same count per connected client, by connection number (1 for the first client
+    /// accepted, counting refused connections out).
+    pub fn client_overflows(&self) -> BTreeMap<u64, u64> {
+        lock(&self.clients)
+            .iter()
+            .map(|(id, slot)| (*id, slot.lock().overflows))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scroll(seq: u64, dx: f64, dy: f64) -> ServerMessage {
+        ServerMessage::Scroll(protocol::Scroll {
+            seq,
+            t: seq as f64 / 30.0,
+            dx,
+            dy,
+            first_seq: None,
+            merged: None,
+        })
+    }
+
+    fn motion(seq: u64) -> ServerMessage {
+        ServerMessage::Motion(protocol::Motion {
+            seq,
+            t: seq as f64 / 30.0,
+            vx: 1.0,
+            vy: 0.0,
+            tracked: 40,
+            quality: 1.0,
+            spread: 0.0,
+            state: protocol::State::Tracking,
+        })
+    }
+
+    fn status(state: protocol::State) -> ServerMessage {
+        ServerMessage::Status(protocol::Status {
+            state,
+            seq: None,
+            t: None,
+            reason: None,
+            snapshot: None,
+        })
+    }
+
+    fn subscribed(streams: &[StreamKind]) -> Outbox {
+        let mut out = Outbox::default();
+        out.subscribe(streams, ScrollMode::Stream);
+        out
+    }
+
+    fn route(out: &mut Outbox, msg: &ServerMessage, cap: usize) -> Routed {
+        out.route(msg.stream().unwrap(), msg, cap, &mut None)
+    }
+
+    /// The queue as parsed messages.
+    fn lines(out: &Outbox) -> Vec<ServerMessage> {
+        out.queue
+            .iter()
+            .map(|i| serde_json::from_slice(i.as_bytes()).unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn a_full_queue_merges_scroll_into_its_exact_sum() {
+        let mut out = subscribed(&[StreamKind::Scroll]);
+        assert_eq!(route(&mut out, &scroll(1, 1.0, 2.0), 1), Routed::Queued);
+        assert_eq!(route(&mut out, &scroll(2, 0.25, -3.0), 1), Routed::Merged);
+        assert_eq!(route(&mut out, &scroll(3, 0.5, 1.5), 1), Routed::Merged);
+        assert_eq!(out.queue.len(), 1);
+        assert_eq!(out.overflows, 2);
+        out.flush_lag();
+        let got = lines(&out);
+        assert_eq!(got[0], scroll(1, 1.0, 2.0));
+        assert_eq!(
+            got[1],
+            ServerMessage::Lagged(protocol::Lagged {
+                motion_dropped: 0,
+                status_dropped: 0,
+                scroll_merged: 2,
+            })
+        );
+        let ServerMessage::Scroll(merged) = &got[2] else {
+            panic!("{:?}", got[2]);
+        };
+        assert_eq!((merged.dx, merged.dy), (0.25 + 0.5, -3.0 + 1.5));
+        assert_eq!(
+            (merged.first_seq, merged.seq, merged.merged),
+            (Some(2), 3, Some(2))
+        );
+        assert_eq!(got.len(), 3);
+    }
+
+    #[test]
+    fn a_merged_sum_keeps_merging_until_the_writer_takes_it() {
+        let mut out = subscribed(&[StreamKind::Scroll]);
+        route(&mut out, &scroll(1, 1.0, 0.0), 1);
+        route(&mut out, &scroll(2, 1.0, 0.0), 1);
+        // The queue has room again (the limit grew), but the sum is older than the new delta.
+        assert_eq!(route(&mut out, &scroll(3, 1.0, 0.0), 8), Routed::Merged);
+        assert_eq!(out.overflows, 2);
+        out.flush_lag();
+        assert_eq!(route(&mut out, &scroll(4, 1.0, 0.0), 8), Routed::Queued);
+    }
+
+    #[test]
+    fn a_full_queue_drops_motion_and_counts_it() {
+        let mut out = subscribed(&[StreamKind::Motion, StreamKind::Scroll]);
+        assert_eq!(route(&mut out, &motion(1), 2), Routed::Queued);
+        assert_eq!(route(&mut out, &motion(2), 2), Routed::Queued);
+        for seq in 3..8 {
+            assert_eq!(route(&mut out, &motion(seq), 2), Routed::Dropped);
+        }
+        assert_eq!(route(&mut out, &scroll(8, 4.0, 0.0), 2), Routed::Merged);
+        assert_eq!(out.overflows, 6);
+        out.flush_lag();
+        let got = lines(&out);
+        assert_eq!(got.len(), 4);
+        assert_eq!(
+            got[2],
+            ServerMessage::Lagged(protocol::Lagged {
+                motion_dropped: 5,
+                status_dropped: 0,
+                scroll_merged: 1,
+            })
+        );
+        // The counters start again after a notice.
+        out.flush_lag();
+        assert_eq!(out.queue.len(), 4);
+    }
+
+    #[test]
+    fn status_goes_after_the_merged_scroll_and_has_a_reserve() {
+        let mut out = subscribed(&[StreamKind::Scroll, StreamKind::Status]);
+        route(&mut out, &scroll(1, 1.0, 0.0), 1);
+        route(&mut out, &scroll(2, 2.0, 0.0), 1);
+        assert_eq!(
+            route(&mut out, &status(protocol::State::Ended), 1),
+            Routed::Queued
+        );
+        let got = lines(&out);
+        assert!(matches!(got[1], ServerMessage::Lagged(_)), "{got:?}");
+        assert!(matches!(got[2], ServerMessage::Scroll(_)), "{got:?}");
+        assert_eq!(got[3], status(protocol::State::Ended));
+        // The reserve fills, then status lines are dropped and counted too.
+        let cap = 1;
+        while out.queue.len() < cap + STATUS_RESERVE {
+            assert_eq!(
+                route(&mut out, &status(protocol::State::Lost), cap),
+                Routed::Queued
+            );
+        }
+        assert_eq!(
+            route(&mut out, &status(protocol::State::Tracking), cap),
+            Routed::Dropped
+        );
+        assert_eq!(out.overflows, 2);
+        assert_eq!(out.take_lag().len(), 1);
+    }
+
+    #[test]
+    fn accumulate_mode_sums_without_queueing() {
+        let mut out = subscribed(&[StreamKind::Scroll]);
+        out.mode = ScrollMode::Accumulate;
+        for seq in 1..=4 {
+            assert_eq!(
+                route(&mut out, &scroll(seq, 0.5, -1.0), 1),
+                Routed::Accumulated
+            );
+        }
+        assert!(out.queue.is_empty());
+        assert_eq!(out.overflows, 0);
+        let ServerMessage::Scroll(sum) = out.accumulated.unwrap().message() else {
+            unreachable!()
+        };
+        assert_eq!((sum.dx, sum.dy, sum.merged), (2.0, -4.0, Some(4)));
+    }
+
+    #[test]
+    fn unsubscribed_and_closing_clients_get_nothing() {
+        let mut out = subscribed(&[StreamKind::Status]);
+        assert_eq!(route(&mut out, &motion(1), 0), Routed::Skipped);
+        out.closing = true;
+        assert_eq!(
+            route(&mut out, &status(protocol::State::Lost), 0),
+            Routed::Skipped
+        );
+        assert!(out.queue.is_empty());
+    }
+
+    #[test]
+    fn the_hub_counts_overflows_per_client_and_in_total() {
+        let (tx, _rx) = mpsc::channel(1);
+        let limits = Limits {
+            max_line: 4096,
+            client_queue: 1,
+            max_clients: 8,
+            max_requests_per_second: 100,
+        };
+        let hub = Hub::new(&status(protocol::State::Starting), limits, Access::default(), tx);
+        let stop = CancellationToken::new();
+        let (a, b) = (hub.connect(), hub.connect());
+        let (sa, sb) = (hub.attach(a, &stop), hub.attach(b, &stop));
+        sa.lock().subscribe(&[StreamKind::Motion], ScrollMode::Stream);
+        sb.lock().subscribe(&[StreamKind::Scroll], ScrollMode::Stream);
+        // Each queue holds `hello` already: it is full.
+        for seq in 1..=3 {
+            hub.publish(&motion(seq));
+            hub.publish(&scroll(seq, 1.0, 1.0));
+        }
+        assert_eq!(hub.overflows(), 6);
+        assert_eq!(hub.client_overflows(), BTreeMap::from([(a, 3), (b, 3)]));
+        assert_eq!(hub.queued(), 2);
+        hub.detach(a);
+        assert_eq!(hub.client_overflows(), BTreeMap::from([(b, 3)]));
+        assert_eq!((hub.overflows(), hub.clients()), (6, 1));
+    }
+}

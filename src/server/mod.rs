@@ -1,0 +1,26 @@
+//! The Unix-socket server: one tokio task per client, JSON lines both ways.
+//!
+//! Each message from the pipeline is serialised once and routed into every subscribed client's
+//! own bounded queue; a writer per client drains it. Nothing here ever waits for a client:
+//! when a client falls behind, its scroll deltas are merged into one exact sum (seq range
+//! kept), its motion lines are dropped and counted, and it gets a `lagged` notice before the
+//! merged `scroll`. Commands that concern the daemon (status, pause, settings...) are passed to
+//! it over a channel; subscriptions and `poll` are answered here.
+//!
+//! - `listener`: binding the socket file (or taking systemd's listener), unlinking it.
+//! - `hub`: the clients' queues and routing into them ([`Hub`]).
+//! - `session`: accepting clients ([`serve`]) and each client's reader and writer.
+//! - `client`: the other end, for `camscroll watch` and `camscroll ctl` ([`watch`],
+//!   [`request`]).
+
+mod client;
+mod error;
+mod hub;
+mod listener;
+mod session;
+
+pub use client::{request, watch};
+pub use error::ServerError;
+pub use hub::{ControlRequest, Hub};
+pub use listener::BoundSocket;
+pub use session::{ClientTokens, serve};
