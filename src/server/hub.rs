@@ -673,12 +673,19 @@ mod tests {
             max_clients: 8,
             max_requests_per_second: 100,
         };
-        let hub = Hub::new(&status(protocol::State::Starting), limits, Access::default(), tx);
+        let hub = Hub::new(
+            &status(protocol::State::Starting),
+            limits,
+            Access::default(),
+            tx,
+        );
         let stop = CancellationToken::new();
         let (a, b) = (hub.connect(), hub.connect());
         let (sa, sb) = (hub.attach(a, &stop), hub.attach(b, &stop));
-        sa.lock().subscribe(&[StreamKind::Motion], ScrollMode::Stream);
-        sb.lock().subscribe(&[StreamKind::Scroll], ScrollMode::Stream);
+        sa.lock()
+            .subscribe(&[StreamKind::Motion], ScrollMode::Stream);
+        sb.lock()
+            .subscribe(&[StreamKind::Scroll], ScrollMode::Stream);
         // Each queue holds `hello` already: it is full.
         for seq in 1..=3 {
             hub.publish(&motion(seq));

@@ -1,0 +1,100 @@
+//! Wiring: the daemon ([`run`]) and file replay to a writer ([`replay`]), both over the same
+//! [`Pipeline`](crate::pipeline::Pipeline).
+//!
+//! Shutdown is ordered: the pipeline stops (capture, then the worker drains), clients are told
+//! and closed, tasks are joined, and the socket file is unlinked last.
+//!
+//! - `state`: what answers commands, applies settings, takes snapshots and publishes.
+//! - `service`: the machinery around it ([`Daemon`]): start, event loop, signals, sd_notify,
+//!   shutdown.
+//! - `replay`: the pipeline to a writer ([`replay`], [`record`]).
+
+mod replay;
+mod service;
+mod state;
+
+pub use replay::{RecordLimit, record, replay};
+pub use service::{Daemon, cancel_on_signals};
+
+use crate::config::{ConfigError, Settings};
+use crate::pipeline::{PipelineError, PipelineStats};
+use crate::protocol::{Hello, PROTOCOL_VERSION, ServerMessage};
+use crate::server::ServerError;
+use crate::source::SourceError;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+use tokio_util::sync::CancellationToken;
+
+/// Errors that end the daemon or a replay.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Source(#[from] SourceError),
+    #[error(transparent)]
+    Server(#[from] ServerError),
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    #[error("cannot write the output: {0}")]
+    Output(#[source] std::io::Error),
+    #[error("cannot listen for SIGHUP: {0}")]
+    Signal(#[source] std::io::Error),
+    #[error(transparent)]
+    Uinput(#[from] crate::output::uinput::OutputError),
+}
+
+impl DaemonError {
+    /// 2 for what the user must fix in the command line, config or input; 1 for runtime failures.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            DaemonError::Config(_) => 2,
+            DaemonError::Server(e) if e.is_usage() => 2,
+            DaemonError::Source(e) | DaemonError::Pipeline(PipelineError::Source(e))
+                if e.is_usage() =>
+            {
+                2
+            }
+            _ => 1,
+        }
+    }
+}
+
+/// What a daemon or replay run did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunSummary {
+    pub frames: u64,
+    pub scrolls: u64,
+    pub lost_frames: u64,
+    pub dropped: u64,
+    pub elapsed: Duration,
+}
+
+impl RunSummary {
+    fn from_stats(stats: &PipelineStats, started: Instant) -> RunSummary {
+        RunSummary {
+            frames: stats.frames.load(Ordering::Relaxed),
+            scrolls: stats.scrolls.load(Ordering::Relaxed),
+            lost_frames: stats.lost_frames.load(Ordering::Relaxed),
+            dropped: stats.dropped(),
+            elapsed: started.elapsed(),
+        }
+    }
+}
+
+fn hello(info: &crate::frame::SourceInfo) -> ServerMessage {
+    ServerMessage::Hello(Hello {
+        protocol: PROTOCOL_VERSION,
+        version: env!("CARGO_PKG_VERSION").into(),
+        source: info.clone(),
+    })
+}
+
+/// Runs the daemon until `shutdown` is cancelled (or the source fails): opens the source,
+/// serves the socket, streams the pipeline's messages to subscribed clients.
+pub async fn run(
+    settings: Settings,
+    shutdown: CancellationToken,
+) -> Result<RunSummary, DaemonError> {
+    Daemon::start(settings, shutdown).await?.serve().await
+}

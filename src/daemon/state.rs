@@ -1,0 +1,211 @@
+//! The daemon's state: the live settings, the pipeline, the clients' hub and the virtual
+//! wheel. It publishes the pipeline's messages, answers the commands clients pass on, applies
+//! new settings (`set`, SIGHUP) and takes status snapshots. It does no I/O of its own and
+//! waits for nothing.
+
+use crate::config::{self, Settings};
+use crate::frame::SourceInfo;
+use crate::output::uinput::Uinput;
+use crate::pipeline::{Control, Pipeline, PipelineStats, settings_view};
+use crate::protocol::{self, ClientCommand, ServerMessage, StreamKind};
+use crate::server::Hub;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+/// What answers commands and publishes messages while the daemon runs.
+pub(super) struct State {
+    pub(super) settings: Settings,
+    /// `None` once the pipeline has ended (and been joined).
+    pub(super) pipeline: Option<Pipeline>,
+    pub(super) hub: Arc<Hub>,
+    pub(super) stats: Arc<PipelineStats>,
+    pub(super) info: SourceInfo,
+    pub(super) started: Instant,
+    /// The virtual wheel (`--uinput`), fed every scroll delta the clients get.
+    pub(super) uinput: Option<Uinput>,
+}
+
+impl State {
+    /// Routes a pipeline message to the clients (and a scroll delta to the virtual wheel);
+    /// an error is logged and goes to status subscribers. Never waits.
+    pub(super) fn publish(&self, m: &ServerMessage) {
+        match m {
+            ServerMessage::Error(e) => {
+                tracing::error!(code = %e.code, "{}", e.message);
+                self.hub.publish_as(StreamKind::Status, m);
+            }
+            _ => {
+                if let (ServerMessage::Scroll(d), Some(u)) = (m, &self.uinput) {
+                    u.push(d.dx, d.dy);
+                }
+                self.hub.publish(m);
+            }
+        }
+    }
+
+    /// The reply to a command a client passed on.
+    pub(super) fn answer(&mut self, command: ClientCommand) -> ServerMessage {
+        match command {
+            ClientCommand::Status => self.snapshot(),
+            ClientCommand::Pause => self.control(Control::Pause, "pause"),
+            ClientCommand::Resume => self.control(Control::Resume, "resume"),
+            ClientCommand::Recenter => self.control(Control::Recenter, "recenter"),
+            ClientCommand::Get => settings_message(&self.settings, None, None),
+            ClientCommand::Set { settings: changes } => {
+                let changes: Vec<(String, serde_json::Value)> = changes.into_iter().collect();
+                self.set(&changes)
+            }
+            // Answered by the server itself.
+            ClientCommand::Subscribe { .. } | ClientCommand::Unsubscribe | ClientCommand::Poll => {
+                ServerMessage::error("internal", "the server answers this command itself")
+            }
+        }
+    }
+
+    /// Passes `c` to the worker, if the pipeline still runs.
+    fn control(&self, c: Control, cmd: &str) -> ServerMessage {
+        match &self.pipeline {
+            Some(p) => {
+                p.control(c);
+                protocol::Ack::of(cmd)
+            }
+            None => ServerMessage::error(
+                "invalid_request",
+                format!("'{cmd}': the source has ended; nothing to control"),
+            ),
+        }
+    }
+
+    /// `set`: the changes pass the file's validation, take effect, and status subscribers
+    /// hear of them.
+    fn set(&mut self, changes: &[(String, serde_json::Value)]) -> ServerMessage {
+        match config::with_changes(&self.settings, changes) {
+            Ok(new) => {
+                let changed = changed_keys(&self.settings, &new);
+                tracing::info!(keys = ?changed, "settings changed by a client");
+                self.apply(new);
+                let msg = settings_message(&self.settings, Some(changed), Some("set"));
+                self.hub.publish_as(StreamKind::Status, &msg);
+                msg
+            }
+            Err(e) => ServerMessage::error("invalid_setting", e.to_string()),
+        }
+    }
+
+    /// SIGHUP: reads the config file again. An invalid file is rejected (the reason logged
+    /// and sent to status subscribers) and the running settings stay.
+    pub(super) fn reload(&mut self) {
+        match config::reload(&self.settings) {
+            Ok(mut new) => {
+                // What only a restart can change keeps its running value.
+                let ignored = restart_only(changed_keys(&self.settings, &new));
+                if !ignored.is_empty() {
+                    tracing::warn!(keys = ?ignored, "SIGHUP: these settings take effect on restart only");
+                }
+                config::keep_restart_only(&mut new, &self.settings);
+                let changed = changed_keys(&self.settings, &new);
+                tracing::info!(keys = ?changed, "SIGHUP: configuration reloaded");
+                self.apply(new);
+                self.hub.publish_as(
+                    StreamKind::Status,
+                    &settings_message(&self.settings, Some(changed), Some("reload")),
+                );
+            }
+            Err(e) => {
+                tracing::error!("SIGHUP: configuration rejected, the running one stays: {e}");
+                self.hub.publish_as(
+                    StreamKind::Status,
+                    &ServerMessage::error(
+                        "config_error",
+                        format!("reload rejected, the running configuration stays: {e}"),
+                    ),
+                );
+            }
+        }
+    }
+
+    /// Puts `new` into effect: the worker's tracker and scroll settings, the server's limits.
+    fn apply(&mut self, new: Settings) {
+        if let Some(p) = &self.pipeline
+            && (new.tracker != self.settings.tracker || new.scroll != self.settings.scroll)
+        {
+            p.control(Control::Settings {
+                tracker: Box::new(new.tracker.clone()),
+                scroll: Box::new(new.scroll),
+            });
+        }
+        self.hub.set_limits(new.limits);
+        self.hub.set_access(new.access.clone());
+        self.settings = new;
+    }
+
+    /// The `status` reply: the live state and figures.
+    pub(super) fn snapshot(&self) -> ServerMessage {
+        let stats = &self.stats;
+        let (state, seq, t, fps) = stats.live();
+        ServerMessage::Status(protocol::Status {
+            state,
+            seq,
+            t,
+            reason: None,
+            snapshot: Some(protocol::Snapshot {
+                source: self.info.clone(),
+                fps,
+                frames: stats.frames.load(Ordering::Relaxed),
+                dropped: stats.dropped(),
+                driver_dropped: stats.driver_dropped(),
+                clients: self.hub.clients(),
+                lost_frames: stats.lost_frames.load(Ordering::Relaxed),
+                scrolls: stats.scrolls.load(Ordering::Relaxed),
+                uptime: self.started.elapsed().as_secs_f64(),
+                settings: settings_view(&self.settings),
+            }),
+        })
+    }
+}
+
+/// The keys among `keys` that only a restart can change.
+fn restart_only(keys: Vec<String>) -> Vec<String> {
+    keys.into_iter()
+        .filter(|k| {
+            config::RESTART_ONLY
+                .iter()
+                .any(|r| k == r || k.starts_with(&format!("{r}.")))
+        })
+        .collect()
+}
+
+fn settings_message(
+    settings: &Settings,
+    changed: Option<Vec<String>>,
+    reason: Option<&str>,
+) -> ServerMessage {
+    ServerMessage::Settings(protocol::SettingsMessage {
+        settings: serde_json::to_value(&settings.effective).expect("settings serialize"),
+        changed,
+        reason: reason.map(str::to_string),
+    })
+}
+
+/// The dotted keys whose values differ between two effective configurations.
+fn changed_keys(a: &Settings, b: &Settings) -> Vec<String> {
+    let (a, b) = (
+        serde_json::to_value(&a.effective).expect("settings serialize"),
+        serde_json::to_value(&b.effective).expect("settings serialize"),
+    );
+    let mut keys = Vec::new();
+    if let (Some(a), Some(b)) = (a.as_object(), b.as_object()) {
+        for (section, av) in a {
+            let bv = &b[section];
+            if let (Some(ao), Some(bo)) = (av.as_object(), bv.as_object()) {
+                for (k, v) in ao {
+                    if bo.get(k) != Some(v) {
+                        keys.push(format!("{section}.{k}"));
+                    }
+                }
+            }
+        }
+    }
+    keys
+}
