@@ -1,5 +1,6 @@
 //! The accuracy benchmark's cases and indexes, shared by `benches/accuracy.rs` (the full
-//! benchmark) and `tests/it/accuracy.rs` (a reduced run with asserted targets).
+//! benchmark) and `tests/it/accuracy.rs` (a reduced run with asserted targets); they include it
+//! next to tests/it/support (as `crate::support`), whose helpers it uses.
 //!
 //! - The rendered scene: bench/scene/room.pov rendered by bench/render.sh (POV-Ray), the camera
 //!   on a closed rectangle, pure translation. The expected image motion is the background
@@ -13,25 +14,19 @@
 
 #![allow(dead_code)]
 
-use camscroll::config::{self, Overrides};
+use crate::support::{TestSettings, angle_diff, replay_messages, root};
 use camscroll::frame::PixelFormat;
 use camscroll::source::y4m::Y4mWriter;
 use camscroll::synth::{self, ClipSpec, GrayImage, Rng};
-use serde_json::Value;
 use std::collections::HashSet;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use tokio_util::sync::CancellationToken;
 
 /// The scene's constants (bench/scene/room.pov).
 pub const SCENE_SPEED: f64 = 0.0433;
 pub const WALL_Z: f64 = 6.0;
 pub const HALF_FOV_TAN: f64 = 0.577_350_269_189_625_8; // tan(30 deg)
-
-pub fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 /// Camera position (world units) of frame `n` on the rectangle of `leg` frames per side.
 pub fn scene_position(n: usize, leg: usize) -> (f64, f64) {
@@ -216,19 +211,12 @@ pub struct Measured {
 /// auto-pause off: the benchmark reports the estimator's own `lost` verdicts (with it on, a
 /// blank wall is `lost` for a second, then `auto_paused`).
 pub fn measure(clip: &Path, sets: &[String]) -> Measured {
-    let mut set = vec!["scroll.auto_pause.enabled=false".to_string()];
-    set.extend_from_slice(sets);
-    let o = Overrides {
-        replay: Some(clip.to_path_buf()),
-        set,
-        ..Overrides::default()
-    };
-    let settings = config::from_str("", "benchmark", &o).unwrap();
-    let mut out = Vec::new();
-    camscroll::daemon::replay(&settings, &mut out, CancellationToken::new()).unwrap();
+    let settings = TestSettings::replay(clip)
+        .set(&["scroll.auto_pause.enabled=false"])
+        .set(sets)
+        .build();
     let mut m = Measured::default();
-    for line in std::str::from_utf8(&out).unwrap().lines() {
-        let v: Value = serde_json::from_str(line).unwrap();
+    for v in replay_messages(&settings) {
         let seq = v["seq"].as_u64().unwrap_or(0) as usize;
         match v["type"].as_str() {
             Some("motion") => {
@@ -272,11 +260,6 @@ pub struct Indexes {
     pub lost: usize,
     /// Mean absolute error |v - truth| over steady moving steps, pixels per frame.
     pub abs_error: f64,
-}
-
-fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(std::f64::consts::TAU);
-    d.min(std::f64::consts::TAU - d)
 }
 
 /// Frames (0.2 s at 30 fps) after a stop before a scroll counts as a scroll at rest.

@@ -7,12 +7,15 @@
 
 #[path = "../bench/accuracy_cases.rs"]
 mod cases;
+#[path = "../tests/it/support/mod.rs"]
+mod support;
 
 use cases::*;
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
 use serde_json::json;
 use std::path::{Path, PathBuf};
+use support::root;
 
 const RESOLUTIONS: [(f64, u32, u32); 5] = [
     (1.0, 320, 240),

@@ -2,14 +2,11 @@
 //!
 //! Prints per-frame compute time of the flow worker, end-to-end replay speed, a side-by-side
 //! run against a Python/OpenCV script doing the same job, daemon-added latency with 1, 10 and
-//! 100 clients, and CPU share and memory of the daemon replaying in real time. Inputs are
-//! generated deterministically and cached in target/bench-cache/.
+//! 100 clients, replay speed with and without a client that never reads, SIGTERM-to-exit time
+//! with such a client, and CPU share and memory of the daemon replaying in real time. Inputs
+//! are generated deterministically and cached in target/bench-cache/.
 
-use camscroll::config::{self, Overrides, Settings};
-use camscroll::daemon::Daemon;
 use camscroll::frame::{Frame, PixelFormat};
-use camscroll::source::y4m::Y4mSource;
-use camscroll::source::{FrameSource, Read};
 use camscroll::synth::{self, ClipSpec, GrayImage};
 use camscroll::tracker::Tracker;
 use serde_json::{Value, json};
@@ -18,14 +15,17 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 use std::time::Instant;
-use tokio::io::{AsyncBufReadExt, AsyncWriteExt};
-use tokio_util::sync::CancellationToken;
 
 const FRAMES: usize = 200;
 
 #[path = "../bench/accuracy_cases.rs"]
 mod cases;
-use cases::root;
+#[path = "../tests/it/support/mod.rs"]
+mod support;
+use support::{
+    BlockingClient, Client, Process, TestDaemon, TestSettings, long_clip, read_frames, resume,
+    root, subscribed, wait_for,
+};
 
 fn cache() -> PathBuf {
     let dir = root().join("target/bench-cache");
@@ -68,27 +68,6 @@ fn perf_clip(width: u32, height: u32) -> (PathBuf, Vec<(f64, f64)>) {
     (path, truth)
 }
 
-fn read_frames(path: &Path) -> Vec<Frame> {
-    let mut src = Y4mSource::open(path).unwrap();
-    let mut out = Vec::new();
-    loop {
-        let mut f = Frame::default();
-        match src.read_frame(&mut f).unwrap() {
-            Read::Frame => out.push(f),
-            _ => return out,
-        }
-    }
-}
-
-fn settings(file: &Path, sets: &[&str]) -> Settings {
-    let o = Overrides {
-        replay: Some(file.to_path_buf()),
-        set: sets.iter().map(|s| s.to_string()).collect(),
-        ..Overrides::default()
-    };
-    config::from_str("", "bench", &o).unwrap()
-}
-
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     let i = ((sorted.len() - 1) as f64 * p).round() as usize;
     sorted[i]
@@ -108,8 +87,7 @@ fn accuracy(motion: &[(f64, f64)], truth: &[(f64, f64)]) -> (f64, f64, f64) {
 /// Per-frame compute time of the tracker (ms): median and p99 over three passes, plus the
 /// motion of the first pass.
 fn tracker_times(frames: &[Frame], sets: &[String], file: &Path) -> (f64, f64, Vec<(f64, f64)>) {
-    let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
-    let params = settings(file, &sets).tracker;
+    let params = TestSettings::replay(file).set(sets).build().tracker;
     let mut times = Vec::new();
     let mut motion = Vec::new();
     for pass in 0..3 {
@@ -211,34 +189,21 @@ fn latency(clip: &Path, clients: usize, seconds: f64) -> (f64, f64, usize) {
         .unwrap();
     rt.block_on(async {
         let dir = tempfile::tempdir().unwrap();
-        let o = Overrides {
-            replay: Some(clip.to_path_buf()),
-            socket: Some(dir.path().join("bench.sock")),
-            realtime: true,
-            looped: true,
-            ..Overrides::default()
-        };
-        let settings = config::from_str("", "bench", &o).unwrap();
-        let shutdown = CancellationToken::new();
-        let daemon = Daemon::start(settings, shutdown.clone()).await.unwrap();
-        let stats = daemon.stats().clone();
-        let sock = daemon.socket_path().to_path_buf();
-        let serving = tokio::spawn(daemon.serve());
+        let settings = TestSettings::replay(clip)
+            .socket(&dir.path().join("bench.sock"))
+            .live()
+            .build();
+        let daemon = TestDaemon::start(settings).await;
         let mut readers = Vec::new();
         for _ in 0..clients {
-            let stream = tokio::net::UnixStream::connect(&sock).await.unwrap();
-            let (r, mut w) = stream.into_split();
-            w.write_all(b"{\"cmd\":\"subscribe\",\"streams\":[\"motion\"]}\n")
-                .await
-                .unwrap();
-            let stats = stats.clone();
+            let mut c = Client::connect(daemon.socket()).await;
+            c.request(r#"{"cmd":"subscribe","streams":["motion"]}"#)
+                .await;
+            let stats = daemon.stats().clone();
             readers.push(tokio::spawn(async move {
-                let _keep = w;
-                let mut lines = tokio::io::BufReader::new(r).lines();
                 let mut lat = Vec::new();
                 let end = tokio::time::Instant::now() + Duration::from_secs_f64(seconds);
-                while let Ok(Ok(Some(line))) = tokio::time::timeout_at(end, lines.next_line()).await
-                {
+                while let Ok(Some(line)) = tokio::time::timeout_at(end, c.line()).await {
                     let now = Instant::now();
                     // {"type":"motion","seq":N,... : read N without a full parse.
                     let seq = line
@@ -256,11 +221,88 @@ fn latency(clip: &Path, clients: usize, seconds: f64) -> (f64, f64, usize) {
         for r in readers {
             all.extend(r.await.unwrap());
         }
-        shutdown.cancel();
-        serving.await.unwrap().unwrap();
+        daemon.stop().await;
         all.sort_by(f64::total_cmp);
         (percentile(&all, 0.5), percentile(&all, 0.99), all.len())
     })
+}
+
+/// Frames per second of a full-speed replay of `clip` from resume to `ended`, as one reading
+/// client sees it, with a client that never reads beside it if `stuck`; and the most lines
+/// ever queued for the clients.
+async fn replay_speed(clip: &Path, stuck: bool) -> (f64, usize) {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let settings = TestSettings::replay(clip)
+        .socket(&sock)
+        .paused()
+        .set(&["server.client_queue=64"])
+        .build();
+    let daemon = TestDaemon::start(settings).await;
+    let slow = if stuck {
+        Some(subscribed(&sock, r#"{"cmd":"subscribe"}"#).await)
+    } else {
+        None
+    };
+    let reader = subscribed(
+        &sock,
+        r#"{"cmd":"subscribe","streams":["scroll","status"]}"#,
+    )
+    .await;
+    let reading = tokio::spawn(reader.read_until_ended());
+    let t0 = Instant::now();
+    resume(&sock).await;
+    let mut most = 0;
+    while !reading.is_finished() {
+        most = most.max(daemon.hub().queued());
+        tokio::time::sleep(Duration::from_millis(2)).await;
+    }
+    let took = t0.elapsed().as_secs_f64();
+    reading.await.unwrap();
+    drop(slow);
+    let frames = daemon.stop().await.frames;
+    (frames as f64 / took, most)
+}
+
+/// Best of `runs` replays each way (the machines are noisy): frames per second without and
+/// with a client that never reads, and the most lines queued with it.
+fn stuck_client_speed(runs: usize) -> (f64, f64, usize) {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let clip = long_clip();
+        let (mut without, mut with, mut most) = (0.0f64, 0.0f64, 0);
+        for _ in 0..runs {
+            without = without.max(replay_speed(clip, false).await.0);
+            let (fps, queued) = replay_speed(clip, true).await;
+            with = with.max(fps);
+            most = most.max(queued);
+        }
+        (without, with, most)
+    })
+}
+
+/// Milliseconds from SIGTERM to the exit of `camscroll run` replaying `clip` at full speed,
+/// with a client subscribed to everything that never reads (its queue overflowed).
+fn sigterm_to_exit_ms(clip: &Path) -> f64 {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("term.sock");
+    let mut daemon = Process::daemon(&["--replay", clip.to_str().unwrap(), "--loop"], &sock, &[]);
+    drop(daemon.child().stderr.take());
+    wait_for(&sock);
+    let mut stuck = BlockingClient::connect(&sock);
+    stuck.request(r#"{"cmd":"subscribe"}"#);
+    std::thread::sleep(Duration::from_millis(500));
+    let t0 = Instant::now();
+    daemon.signal(libc::SIGTERM);
+    let status = daemon.wait_exit(Duration::from_secs(10));
+    let ms = t0.elapsed().as_secs_f64() * 1e3;
+    assert!(status.success(), "{status:?}");
+    drop(stuck);
+    ms
 }
 
 fn proc_field(pid: u32, file: &str, key: &str) -> Option<u64> {
@@ -456,6 +498,29 @@ fn main() {
         println!("| {n} | {p50:.3} | {p99:.3} | {count} |");
         report["latency"][n.to_string()] = json!({"p50_ms": p50, "p99_ms": p99, "samples": count});
     }
+
+    println!(
+        "\n### A client that never reads (128x96 clip of 2633 frames at full speed, client queue 64)\n"
+    );
+    let (without, with, most) = stuck_client_speed(if quick { 1 } else { 3 });
+    println!("| frames/s without it | frames/s with it | ratio | most lines queued |");
+    println!("|---|---|---|---|");
+    println!(
+        "| {without:.0} | {with:.0} | {:.2} | {most} |",
+        with / without
+    );
+    report["stuck_client"] = json!({"fps_without": without, "fps_with": with, "ratio": with / without, "most_queued": most});
+    let rect = root().join("fixtures/rectangle.y4m");
+    let mut exits: Vec<f64> = (0..if quick { 1 } else { 5 })
+        .map(|_| sigterm_to_exit_ms(&rect))
+        .collect();
+    exits.sort_by(f64::total_cmp);
+    let exit_ms = percentile(&exits, 0.5);
+    println!(
+        "\nSIGTERM to exit with that client connected (`camscroll run`, full speed): {exit_ms:.0} ms (median of {})",
+        exits.len()
+    );
+    report["sigterm_to_exit_ms"] = json!(exit_ms);
 
     println!("\n### The daemon replaying 640x480 in real time at 30 fps ({cpu_secs:.0} s)\n");
     let (clip640, _) = perf_clip(640, 480);

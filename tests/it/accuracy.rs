@@ -3,6 +3,7 @@
 //! against the benchmark's targets and against the paper's mean on the same frames.
 
 use crate::cases::*;
+use crate::support::root;
 use std::path::PathBuf;
 
 fn cache() -> PathBuf {

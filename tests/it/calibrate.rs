@@ -1,7 +1,7 @@
 //! `camscroll calibrate` on recordings: a still part then a sweep. The proposal, replayed,
 //! keeps rest still and scrolls the sweep the asked distance.
 
-use crate::common::*;
+use crate::support::*;
 use camscroll::frame::PixelFormat;
 use camscroll::synth::{ClipSpec, GrayImage, path_with_legs, write_clip};
 use std::path::Path;
@@ -51,7 +51,7 @@ fn calibration_proposes_a_still_threshold_and_the_asked_scale() {
     let (tx, ty, scale) = proposal(&out.stdout);
 
     // The thresholds clear the rest motion measured here, and stay far below the sweep.
-    let msgs = replay_messages(&replay_settings(&clip, &[]));
+    let msgs = replay_messages(&TestSettings::replay(&clip).build());
     let motion = of_type(&msgs, "motion");
     let rest_max = |axis: &str| {
         motion
@@ -79,7 +79,7 @@ fn calibration_proposes_a_still_threshold_and_the_asked_scale() {
     .map(|(k, v)| format!("scroll.{k}={v}"))
     .collect();
     let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
-    let msgs = replay_messages(&replay_settings(&clip, &sets));
+    let msgs = replay_messages(&TestSettings::replay(&clip).set(&sets).build());
     let scrolls = of_type(&msgs, "scroll");
     assert!(scrolls.iter().all(|s| seq(s) >= 105), "scrolled at rest");
     let dy: f64 = scrolls.iter().map(|s| f(s, "dy")).sum();

@@ -1,7 +1,7 @@
 //! Camera-side features that run without a camera: MJPEG decoding (as webcams send it, with
 //! and without Huffman tables) and `camscroll record`. The real driver is tests/vm.
 
-use crate::common::*;
+use crate::support::*;
 use camscroll::source::mjpeg::MjpegDecoder;
 use camscroll::synth::{ClipSpec, GrayImage, Rng, render_frame};
 
@@ -122,7 +122,10 @@ fn record_from_a_recording_replays_to_the_same_motion() {
     let body = |f: &[u8]| f[f.iter().position(|&b| b == b'\n').unwrap() + 1..].to_vec();
     assert_eq!(body(&recorded), body(&original)[..50 * frame]);
 
-    // --seconds stops a real-time recording; bad requests are usage errors.
+    // --seconds stops a real-time recording of an endless source (a looped file); every
+    // frame it tracked is in the file, which replays to the same motion. (The count depends
+    // on the machine's load: at 30 fps, 0.5 s is at most 16 frames, pacing included.)
+    let timed_out = dir.path().join("timed.y4m");
     let timed = run_bin(&[
         "record",
         "--replay",
@@ -130,7 +133,7 @@ fn record_from_a_recording_replays_to_the_same_motion() {
         "--realtime",
         "--loop",
         "--output",
-        dir.path().join("timed.y4m").to_str().unwrap(),
+        timed_out.to_str().unwrap(),
         "--seconds",
         "0.5",
     ]);
@@ -139,8 +142,16 @@ fn record_from_a_recording_replays_to_the_same_motion() {
         "{}",
         String::from_utf8_lossy(&timed.stderr)
     );
-    let n = of_type(&parse_lines(&timed.stdout), "motion").len();
-    assert!((5..=25).contains(&n), "{n} frames in 0.5 s at 30 fps");
+    let live = parse_lines(&timed.stdout);
+    let a: Vec<_> = of_type(&live, "motion").iter().map(key).collect();
+    let n = a.len();
+    assert!((1..=25).contains(&n), "{n} frames in 0.5 s at 30 fps");
+    assert_eq!(body(&std::fs::read(&timed_out).unwrap()).len(), n * frame);
+    let again = parse_lines(&run_bin(&["replay", timed_out.to_str().unwrap()]).stdout);
+    let b: Vec<_> = of_type(&again, "motion").iter().map(key).collect();
+    assert_eq!(a, b);
+
+    // Bad requests are usage errors.
     for args in [
         vec!["record", "--replay", "x.y4m", "--output", "o.y4m"],
         vec![

@@ -1,6 +1,6 @@
 //! Bad input of every kind: a clear message naming the input, the right exit code, no panic.
 
-use crate::common::*;
+use crate::support::*;
 use std::path::Path;
 use std::process::Output;
 
@@ -244,16 +244,73 @@ fn a_missing_device_is_a_clear_error() {
 
 #[test]
 fn devices_without_cameras_says_so() {
-    if Path::new("/dev/video0").exists() {
-        return; // a machine with a camera: nothing to check here
-    }
-    assert_fails(&run_bin(&["devices"]), 1, &["no capture devices found"]);
     // The config is checked first: a bad key is the user's to fix, whatever the cameras.
     assert_fails(
         &run_bin(&["devices", "--set", "source.formats=[\"bayer\"]"]),
         2,
         &["source.formats"],
     );
+    // A camera node that cannot exist, whatever this machine has: named, exit 2.
+    let missing = "/dev/video4242";
+    assert!(!Path::new(missing).exists());
+    assert_fails(
+        &run_bin(&["calibrate", "--device", missing]),
+        2,
+        &[missing, "No such file"],
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rec.y4m");
+    assert_fails(
+        &run_bin(&[
+            "record",
+            "--device",
+            missing,
+            "--output",
+            out.to_str().unwrap(),
+            "--frames",
+            "1",
+        ]),
+        2,
+        &[missing, "No such file"],
+    );
+    assert!(!out.exists(), "nothing recorded");
+    let nodes: Vec<String> = std::fs::read_dir("/dev")
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| {
+            n.strip_prefix("video")
+                .is_some_and(|k| k.parse::<u32>().is_ok())
+        })
+        .collect();
+    let out = run_bin(&["devices"]);
+    if nodes.is_empty() {
+        assert_fails(&out, 1, &["no capture devices found"]);
+        return;
+    }
+    // A machine with video nodes: each device listed is one of them, and a node that cannot
+    // be opened is named on stderr (exit 1); none at all is said so.
+    let err = stderr(&out);
+    assert!(!err.contains("panicked"), "{err}");
+    let listed: Vec<&str> = std::str::from_utf8(&out.stdout)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with(' '))
+        .collect();
+    for l in &listed {
+        let node = l.split(':').next().unwrap();
+        assert!(
+            nodes.iter().any(|n| node == format!("/dev/{n}")),
+            "{l} in {nodes:?}"
+        );
+    }
+    match out.status.code() {
+        Some(0) => assert!(!listed.is_empty(), "exit 0 without a device"),
+        Some(1) => assert!(
+            err.contains("/dev/video") || err.contains("no capture devices found"),
+            "{err}"
+        ),
+        other => panic!("exit {other:?}: {err}"),
+    }
 }
 
 #[test]

@@ -1,10 +1,8 @@
 //! The example clients (examples/): Python, socat and Rust, against a real daemon. Each one's
 //! running total ends at the exact sum of the scroll deltas the daemon emitted.
 
-use crate::common::*;
-use crate::service::{paused_settings, reference, resume_once_connected, subscribed};
-use crate::socket::start;
-use std::path::{Path, PathBuf};
+use crate::support::*;
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 
 /// An example beside this test binary (target/<profile>/examples): `cargo test` builds the
@@ -52,14 +50,16 @@ fn last_total(out: &str) -> (f64, f64) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_example_clients_add_up_to_what_the_daemon_sent() {
     let clip = fixture("rectangle.y4m");
-    let clip: &'static Path = Box::leak(clip.into_boxed_path());
-    let (_, sx, sy, deltas) = reference(clip).await;
-    assert!(deltas > 20);
+    let reference = Reference::of(&clip).await;
+    assert!(reference.deltas > 20);
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let (shutdown, daemon) = start(paused_settings(&sock, clip, &[]));
+    let daemon =
+        TestDaemon::start(TestSettings::replay(&clip).socket(&sock).paused().build()).await;
     let mut watcher = subscribed(&sock, r#"{"cmd":"subscribe","streams":["status"]}"#).await;
-    let s = sock.to_str().unwrap();
+    // The clients connect through a relay that sees their subscriptions acknowledged.
+    let relay = Relay::start(&sock, &dir.path().join("relay.sock"));
+    let s = relay.path().to_str().unwrap();
     let clients = [
         (
             "python",
@@ -79,16 +79,11 @@ async fn the_example_clients_add_up_to_what_the_daemon_sent() {
         ),
         ("rust", spawn(Command::new(example_bin("client")).arg(s))),
     ];
-    // All three and the watcher connected (and the status request itself): play the file.
-    resume_once_connected(&sock, 5).await;
-    loop {
-        let m = watcher.next_of("status").await;
-        if m["state"] == "ended" {
-            break;
-        }
-    }
-    shutdown.cancel();
-    daemon.await.unwrap().unwrap();
+    // All three subscribed: play the file.
+    relay.wait_for_subscriptions(3).await;
+    resume(&sock).await;
+    watcher.next_state("ended").await;
+    daemon.stop().await;
     for (name, child) in clients {
         let out = tokio::task::spawn_blocking(move || child.wait_with_output())
             .await
@@ -110,8 +105,8 @@ async fn the_example_clients_add_up_to_what_the_daemon_sent() {
         // Two decimals printed by the Python and Rust clients; the JSON sum is exact.
         let tol = if name == "socat" { 1e-9 } else { 0.006 };
         assert!(
-            (x - sx).abs() < tol && (y - sy).abs() < tol,
-            "{name}: ({x}, {y}) against ({sx}, {sy})"
+            reference.same_sum(x, y, tol),
+            "{name}: ({x}, {y}) against {reference:?}"
         );
     }
 }

@@ -1,6 +1,6 @@
 //! The bundled fixtures are what the generator in the repository makes.
 
-use crate::common::*;
+use crate::support::*;
 
 #[test]
 fn fixtures_are_reproducible() {
@@ -81,12 +81,15 @@ fn the_example_config_shows_the_defaults() {
             }
             let shown = text.lines().any(|l| {
                 let l = l.trim_start_matches("# ").trim_start();
-                l.starts_with(&format!("{key} =")) || (key == "looped" && l.starts_with("loop ="))
+                l.starts_with(&format!("{key} ="))
             });
             assert!(shown, "{section}.{key} is not in config/camscroll.toml");
         }
     }
     let all = serde_json::to_value(&defaults.effective).unwrap();
+    // Keys as the config file spells them: `replay.loop` (the field `looped`, renamed).
+    assert_eq!(all["replay"]["loop"], false, "{}", all["replay"]);
+    assert!(all["replay"].get("looped").is_none(), "{}", all["replay"]);
     for (section, keys) in all.as_object().unwrap() {
         check(&text, section, keys);
     }

@@ -1,8 +1,8 @@
 //! Inputs the fuzz targets found (fuzz/regressions/TARGET/), replayed through the same checks
 //! (fuzz/checks.rs), plus the seeds: none may panic.
 
-use crate::common::root;
 use crate::fuzz_checks;
+use crate::support::root;
 
 fn inputs(target: &str) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();

@@ -1,7 +1,7 @@
 //! The gesture pipeline in the production path: auto-pause on a covered lens, and the default
 //! feel on a sweep.
 
-use crate::common::*;
+use crate::support::*;
 use camscroll::frame::PixelFormat;
 use camscroll::source::y4m::Y4mWriter;
 use camscroll::synth::{ClipSpec, GrayImage, Rng, path_with_legs, render_frame};
@@ -69,7 +69,7 @@ fn covering_the_lens_auto_pauses_until_tracking_is_stable() {
     let clip = dir.path().join("covered.y4m");
     // 1.5 s covered: more than scroll.auto_pause.after_s (1 s).
     let (from, to) = covered_clip(&clip, 45);
-    let msgs = replay_messages(&replay_settings(&clip, &[]));
+    let msgs = replay_messages(&TestSettings::replay(&clip).build());
     let st = statuses(&msgs);
     let find = |state: &str| st.iter().find(|s| s.1 == state).cloned();
     let lost = find("lost").expect("lost when covered");
@@ -106,14 +106,15 @@ fn covering_the_lens_auto_pauses_until_tracking_is_stable() {
     // A short cover (0.5 s) is only lost: no auto-pause.
     let short = dir.path().join("short.y4m");
     covered_clip(&short, 15);
-    let st = statuses(&replay_messages(&replay_settings(&short, &[])));
+    let st = statuses(&replay_messages(&TestSettings::replay(&short).build()));
     assert!(st.iter().any(|s| s.1 == "lost"), "{st:?}");
     assert!(!st.iter().any(|s| s.1 == "auto_paused"), "{st:?}");
     // Switched off: lost for as long as it lasts, never auto_paused.
-    let st = statuses(&replay_messages(&replay_settings(
-        &clip,
-        &["scroll.auto_pause.enabled=false"],
-    )));
+    let st = statuses(&replay_messages(
+        &TestSettings::replay(&clip)
+            .set(&["scroll.auto_pause.enabled=false"])
+            .build(),
+    ));
     assert!(!st.iter().any(|s| s.1 == "auto_paused"), "{st:?}");
 }
 
@@ -134,15 +135,16 @@ fn the_default_feel_keeps_the_distance_and_turns_in_a_few_frames() {
                 )
             })
     };
-    let ours = sum(&replay_messages(&replay_settings(&clip, &[])));
-    let paper = sum(&replay_messages(&replay_settings(
-        &clip,
-        &[
-            "scroll.smoothing.enabled=false",
-            "scroll.axis_lock.enabled=false",
-            "scroll.hysteresis=0",
-        ],
-    )));
+    let ours = sum(&replay_messages(&TestSettings::replay(&clip).build()));
+    let paper = sum(&replay_messages(
+        &TestSettings::replay(&clip)
+            .set(&[
+                "scroll.smoothing.enabled=false",
+                "scroll.axis_lock.enabled=false",
+                "scroll.hysteresis=0",
+            ])
+            .build(),
+    ));
     // Only the smoothed turns at the path's three corners go diagonally (3 frames each at
     // most). (The legs here are straight; the axis lock's work on a wobbly sweep is in
     // gesture.rs's unit tests.)

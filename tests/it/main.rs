@@ -1,11 +1,10 @@
-//! Integration tests: one binary, shared helpers in `common`.
+//! Integration tests: one binary, shared helpers in `support`.
 
 mod accuracy;
 mod calibrate;
 mod camera;
 #[path = "../../bench/accuracy_cases.rs"]
 mod cases;
-mod common;
 mod errors;
 mod examples;
 mod fixtures;
@@ -16,5 +15,6 @@ mod gesture;
 mod replay;
 mod service;
 mod socket;
+mod support;
 mod systemd;
 mod view;

@@ -1,17 +1,14 @@
 //! Replay of the bundled clips through the production pipeline: measured motion against the
 //! generator's known motion.
 
-use crate::common::*;
+use crate::support::*;
 use camscroll::frame::{Frame, PixelFormat};
 use camscroll::motion::Aggregate;
-use camscroll::source::y4m::{Y4mSource, Y4mWriter};
-use camscroll::source::{FrameSource, Read};
+use camscroll::source::y4m::Y4mWriter;
 use camscroll::tracker::{Tracker, TrackerParams};
 use serde_json::Value;
 use std::collections::HashSet;
-use std::f64::consts::PI;
 use std::io::Write;
-use std::path::Path;
 use std::time::Instant;
 
 /// Frames whose true motion equals the previous frame's: not straddling a start, stop or
@@ -20,11 +17,6 @@ fn steady_frames(truth: &[(f64, f64)]) -> Vec<usize> {
     (1..truth.len())
         .filter(|&k| truth[k] == truth[k - 1])
         .collect()
-}
-
-fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(2.0 * PI);
-    d.min(2.0 * PI - d)
 }
 
 fn motions(msgs: &[Value]) -> Vec<&Value> {
@@ -60,7 +52,7 @@ fn the_robust_estimator_beats_the_papers_mean() {
 #[test]
 fn rectangle_path_is_measured_in_direction_and_module() {
     let truth = truth("rectangle");
-    let msgs = replay_messages(&replay_settings(&fixture("rectangle.y4m"), &[]));
+    let msgs = replay_messages(&TestSettings::fixture("rectangle.y4m").build());
     let motion = motions(&msgs);
     assert_eq!(motion.len(), truth.len(), "one motion message per frame");
     let scroll_seqs: HashSet<u64> = of_type(&msgs, "scroll").iter().map(|m| seq(m)).collect();
@@ -141,7 +133,7 @@ fn rectangle_path_is_measured_in_direction_and_module() {
 
 #[test]
 fn camera_at_rest_gives_no_scroll() {
-    let msgs = replay_messages(&replay_settings(&fixture("rest.y4m"), &[]));
+    let msgs = replay_messages(&TestSettings::fixture("rest.y4m").build());
     assert!(of_type(&msgs, "scroll").is_empty(), "scrolled at rest");
     let motion = motions(&msgs);
     assert_eq!(motion.len(), 24);
@@ -155,7 +147,7 @@ fn camera_at_rest_gives_no_scroll() {
 
 #[test]
 fn blank_wall_is_lost_and_never_scrolls() {
-    let msgs = replay_messages(&replay_settings(&fixture("uniform.y4m"), &[]));
+    let msgs = replay_messages(&TestSettings::fixture("uniform.y4m").build());
     assert!(
         of_type(&msgs, "scroll").is_empty(),
         "phantom scrolling on a blank wall"
@@ -178,20 +170,6 @@ fn blank_wall_is_lost_and_never_scrolls() {
         lost["reason"].as_str().unwrap().contains("features"),
         "{lost}"
     );
-}
-
-/// Reads every luma frame of a y4m file.
-fn read_frames(path: &Path) -> Vec<Frame> {
-    let mut src = Y4mSource::open(path).unwrap();
-    let mut frames = Vec::new();
-    loop {
-        let mut f = Frame::default();
-        match src.read_frame(&mut f).unwrap() {
-            Read::Frame => frames.push(f),
-            Read::End => return frames,
-            Read::Idle => unreachable!(),
-        }
-    }
 }
 
 #[test]
@@ -222,10 +200,11 @@ fn the_papers_mean_is_exactly_the_mean() {
     }
     assert!(checked > 50);
     // The pipeline with aggregate = mean reports exactly these values.
-    let msgs = replay_messages(&replay_settings(
-        &fixture("rectangle.y4m"),
-        &["tracker.aggregate=mean"],
-    ));
+    let msgs = replay_messages(
+        &TestSettings::fixture("rectangle.y4m")
+            .set(&["tracker.aggregate=mean"])
+            .build(),
+    );
     let piped: Vec<(f64, f64)> = motions(&msgs)
         .iter()
         .map(|m| (f(m, "vx"), f(m, "vy")))
@@ -240,10 +219,9 @@ fn every_input_format_gives_the_same_motion() {
     let dir = tempfile::tempdir().unwrap();
     let frames = read_frames(&fixture("rectangle.y4m"));
     let (w, h) = (frames[0].width, frames[0].height);
-    let reference: Vec<Value> = motions(&replay_messages(&replay_settings(
-        &fixture("rectangle.y4m"),
-        &[],
-    )))
+    let reference: Vec<Value> = motions(&replay_messages(
+        &TestSettings::fixture("rectangle.y4m").build(),
+    ))
     .into_iter()
     .cloned()
     .collect();
@@ -260,7 +238,7 @@ fn every_input_format_gives_the_same_motion() {
             wtr.write_luma(&f.luma).unwrap();
         }
         wtr.finish().unwrap().flush().unwrap();
-        let got = replay_messages(&replay_settings(&path, &[]));
+        let got = replay_messages(&TestSettings::replay(&path).build());
         assert_eq!(
             motions(&got),
             reference.iter().collect::<Vec<_>>(),
@@ -287,15 +265,12 @@ fn every_input_format_gives_the_same_motion() {
             }
         }
         std::fs::write(&path, &bytes).unwrap();
-        let o = camscroll::config::Overrides {
-            replay: Some(path.clone()),
-            size: Some(format!("{w}x{h}")),
-            pixel_format: Some(pf.parse().unwrap()),
-            fps: Some(30.0),
-            ..Default::default()
-        };
-        let settings = camscroll::config::from_str("", "test", &o).unwrap();
-        let got = replay_messages(&settings);
+        let settings = TestSettings::replay(&path).with(|o| {
+            o.size = Some(format!("{w}x{h}"));
+            o.pixel_format = Some(pf.parse().unwrap());
+            o.fps = Some(30.0);
+        });
+        let got = replay_messages(&settings.build());
         let got_motion: Vec<&Value> = motions(&got);
         assert_eq!(got_motion.len(), reference.len(), "{pf}");
         for (a, b) in got_motion.iter().zip(&reference) {
@@ -313,12 +288,7 @@ fn every_input_format_gives_the_same_motion() {
 fn realtime_replay_is_paced_at_the_files_rate() {
     // 24 frames at 30 fps: at least 23 frame intervals must pass (a lower bound only).
     let start = Instant::now();
-    let o = camscroll::config::Overrides {
-        replay: Some(fixture("rest.y4m")),
-        realtime: true,
-        ..Default::default()
-    };
-    let msgs = replay_messages(&camscroll::config::from_str("", "test", &o).unwrap());
+    let msgs = replay_messages(&TestSettings::fixture("rest.y4m").realtime().build());
     assert!(
         start.elapsed().as_secs_f64() >= 23.0 / 30.0 - 0.01,
         "{:?}",
@@ -351,7 +321,7 @@ fn the_replay_command_prints_json_lines_and_a_summary() {
         "{stderr}"
     );
     // The same messages as the in-process pipeline, in the same order.
-    let in_process = replay_messages(&replay_settings(&fixture("rectangle.y4m"), &[]));
+    let in_process = replay_messages(&TestSettings::fixture("rectangle.y4m").build());
     assert_eq!(msgs.len(), in_process.len());
     assert_eq!(msgs[1..], in_process[1..]);
 }
@@ -378,7 +348,7 @@ fn fast_sudden_motion_is_followed() {
     };
     let clip = dir.path().join("fast.y4m");
     let truth = synth::write_clip(&photo, &spec, PixelFormat::Gray, &clip).unwrap();
-    let msgs = replay_messages(&replay_settings(&clip, &[]));
+    let msgs = replay_messages(&TestSettings::replay(&clip).build());
     let motion = motions(&msgs);
     let mut checked = 0;
     for k in steady_frames(&truth) {

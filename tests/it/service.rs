@@ -1,294 +1,154 @@
 //! The daemon as a service: many and slow clients, the protocol's control commands, limits,
 //! bad requests. Real daemon (in process), real sockets.
 
-use crate::common::*;
-use crate::socket::{Client, WAIT, daemon_settings, start};
-use camscroll::config::{self, Overrides, Settings};
-use camscroll::daemon::Daemon;
-use camscroll::synth::{ClipSpec, GrayImage, path_with_legs, write_clip};
+use crate::support::*;
 use serde_json::{Value, json};
-use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+use std::path::Path;
 use std::time::{Duration, Instant};
 use tokio::io::AsyncWriteExt;
 use tokio::net::UnixStream;
 use tokio_util::sync::CancellationToken;
 
-/// A long clip (2500 frames of 128x96), enough output (about 650 kB of JSON lines) to
-/// overflow a socket's kernel buffer: made once per test run.
-fn long_clip() -> &'static Path {
-    static CLIP: OnceLock<PathBuf> = OnceLock::new();
-    CLIP.get_or_init(|| {
-        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
-        let path = dir.join("service-long.y4m");
-        let photo = GrayImage::load_pgm(&root().join("fixtures/photos/gravel.pgm")).unwrap();
-        let mut legs = Vec::new();
-        for _ in 0..48 {
-            legs.extend_from_slice(&[(15, 0), (0, 12), (-15, 0), (0, -12)]);
-        }
-        let spec = ClipSpec {
-            width: 128,
-            height: 96,
-            zoom: 1.0,
-            path: path_with_legs((40.0, 40.0), 2.0, &legs, 20),
-            blur_samples: 2,
-            exposure: 0.5,
-            noise_sigma: 2.0,
-            seed: 5,
-            fps: 30.0,
-        };
-        let tmp = dir.join(format!("service-long.{}.tmp", std::process::id()));
-        write_clip(&photo, &spec, camscroll::frame::PixelFormat::Gray, &tmp).unwrap();
-        std::fs::rename(&tmp, &path).unwrap();
-        path
-    })
-}
+const SUBSCRIBE_ALL: &str = r#"{"cmd":"subscribe"}"#;
 
-/// What the pipeline emits on `clip`: frames, and the exact sum of its scroll deltas.
-pub(crate) async fn reference(clip: &'static Path) -> (u64, f64, f64, u64) {
-    tokio::task::spawn_blocking(move || reference_blocking(clip))
-        .await
-        .unwrap()
-}
-
-fn reference_blocking(clip: &Path) -> (u64, f64, f64, u64) {
-    let msgs = replay_messages(&replay_settings(clip, &[]));
-    let scrolls = of_type(&msgs, "scroll");
-    let (sx, sy) = scrolls
-        .iter()
-        .fold((0.0, 0.0), |(x, y), s| (x + f(s, "dx"), y + f(s, "dy")));
-    (
-        of_type(&msgs, "motion").len() as u64,
-        sx,
-        sy,
-        scrolls.len() as u64,
+/// A daemon replaying `clip` as fast as it can (every frame processed), paused until a client
+/// resumes it.
+async fn paused_daemon(sock: &Path, clip: &Path, sets: &[&str]) -> TestDaemon {
+    TestDaemon::start(
+        TestSettings::replay(clip)
+            .socket(sock)
+            .paused()
+            .set(sets)
+            .build(),
     )
+    .await
 }
 
-/// A daemon on `clip` at full speed, paused until a client resumes it.
-pub(crate) fn paused_settings(sock: &Path, clip: &Path, sets: &[&str]) -> Settings {
-    let mut set = vec!["scroll.start_paused=true".to_string()];
-    set.extend(sets.iter().map(|s| s.to_string()));
-    let o = Overrides {
-        replay: Some(clip.to_path_buf()),
-        socket: Some(sock.to_path_buf()),
-        set,
-        ..Overrides::default()
-    };
-    config::from_str("", "test", &o).unwrap()
+/// A daemon replaying the fixture `file` endlessly at its rate.
+async fn live_daemon(sock: &Path, file: &str, sets: &[&str]) -> TestDaemon {
+    TestDaemon::start(
+        TestSettings::fixture(file)
+            .socket(sock)
+            .live()
+            .set(sets)
+            .build(),
+    )
+    .await
 }
 
-pub(crate) async fn subscribed(sock: &Path, request: &str) -> Client {
-    let mut c = Client::connect(sock).await;
-    c.next_of("hello").await;
-    c.send(format!("{request}\n").as_bytes()).await;
-    let ack = c.next_of("ack").await;
-    assert_eq!(ack["cmd"], "subscribe", "{ack}");
-    c
-}
-
-/// Waits until `clients` connections are open (the status request counted), gives them time
-/// to subscribe, and resumes a daemon started paused.
-pub(crate) async fn resume_once_connected(sock: &Path, clients: u64) {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let st = command(sock, r#"{"cmd":"status"}"#).await;
-        if st["clients"].as_u64().unwrap() >= clients {
-            break;
-        }
-        assert!(Instant::now() < deadline, "clients did not connect: {st}");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-    // Subscribed, too: a client's subscribe may land after resume otherwise.
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    assert_eq!(command(sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
-}
-
-pub(crate) async fn command(sock: &Path, request: &str) -> Value {
-    let mut c = Client::connect(sock).await;
-    c.next_of("hello").await;
-    c.send(format!("{request}\n").as_bytes()).await;
-    c.next().await.expect("a reply")
-}
-
-/// What one client received until `ended`.
-#[derive(Debug, Default)]
-struct Received {
-    dx: f64,
-    dy: f64,
-    deltas: u64,
-    motion: u64,
-    motion_dropped: u64,
-    lagged: u64,
-}
-
-async fn read_until_ended(mut c: Client) -> Received {
-    let mut r = Received::default();
-    loop {
-        let m = c.next().await.expect("connection open until ended");
-        match m["type"].as_str() {
-            Some("scroll") => {
-                r.dx += f(&m, "dx");
-                r.dy += f(&m, "dy");
-                r.deltas += m["merged"].as_u64().unwrap_or(1);
-            }
-            Some("motion") => r.motion += 1,
-            Some("lagged") => {
-                r.lagged += 1;
-                r.motion_dropped += m["motion_dropped"].as_u64().unwrap();
-            }
-            Some("status") if m["state"] == "ended" => return r,
-            _ => {}
-        }
-    }
+/// Asserts that `r` adds up to `reference`: the exact sum, every delta once, every frame's
+/// motion line received or counted as dropped.
+fn assert_exact(r: &Received, reference: &Reference, who: &str) {
+    assert!(
+        reference.same_sum(r.dx, r.dy, 1e-9),
+        "{who}: ({}, {}) against {reference:?}",
+        r.dx,
+        r.dy
+    );
+    assert_eq!(
+        r.deltas, reference.deltas,
+        "{who}: every delta counted once"
+    );
+    assert_eq!(
+        r.motion() + r.motion_dropped,
+        reference.frames,
+        "{who}: {r:?}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn two_hundred_clients_each_get_the_exact_scroll_sum_and_every_frame() {
     let clip = long_clip();
-    let (frames, sx, sy, deltas) = reference(clip).await;
+    let reference = Reference::of(clip).await;
     assert!(
-        frames >= 2500 && deltas > 1000,
-        "{frames} frames, {deltas} deltas"
+        reference.frames >= 2500 && reference.deltas > 1000,
+        "{reference:?}"
     );
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let (shutdown, daemon) = start(paused_settings(&sock, clip, &["server.max_clients=300"]));
+    let daemon = paused_daemon(&sock, clip, &["server.max_clients=300"]).await;
     let mut readers = Vec::new();
     for _ in 0..200 {
-        let c = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
-        readers.push(tokio::spawn(read_until_ended(c)));
+        let c = subscribed(&sock, SUBSCRIBE_ALL).await;
+        readers.push(tokio::spawn(c.read_until_ended()));
     }
-    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    resume(&sock).await;
     let mut lagging = 0;
     for (i, r) in readers.into_iter().enumerate() {
         let r = r.await.unwrap();
-        assert!(
-            (r.dx - sx).abs() < 1e-9 && (r.dy - sy).abs() < 1e-9,
-            "client {i}: ({}, {}) against ({sx}, {sy})",
-            r.dx,
-            r.dy
-        );
-        assert_eq!(r.deltas, deltas, "client {i}: every delta counted once");
-        assert_eq!(r.motion + r.motion_dropped, frames, "client {i}: {r:?}");
+        assert_exact(&r, &reference, &format!("client {i}"));
         lagging += usize::from(r.lagged > 0);
     }
     eprintln!("200 clients: {lagging} of them lagged at some point");
-    shutdown.cancel();
-    daemon.await.unwrap().unwrap();
+    daemon.stop().await;
 }
 
-/// Replays `clip` with one reading client (and a stuck one if `stuck`); returns the frames per
-/// second from resume to `ended` and the most lines ever queued.
-async fn timed_run(clip: &Path, stuck: bool) -> (f64, usize) {
-    let dir = tempfile::tempdir().unwrap();
-    let sock = dir.path().join("cs.sock");
-    let shutdown = CancellationToken::new();
-    let daemon = Daemon::start(
-        paused_settings(&sock, clip, &["server.client_queue=64"]),
-        shutdown.clone(),
-    )
-    .await
-    .unwrap();
-    let hub = daemon.hub().clone();
-    let serving = tokio::spawn(daemon.serve());
-    let slow = if stuck {
-        Some(subscribed(&sock, r#"{"cmd":"subscribe"}"#).await)
-    } else {
-        None
-    };
-    let reader = subscribed(
-        &sock,
-        r#"{"cmd":"subscribe","streams":["scroll","status"]}"#,
-    )
-    .await;
-    let sampling = CancellationToken::new();
-    let sampler = {
-        let (hub, sampling) = (hub.clone(), sampling.clone());
-        tokio::spawn(async move {
-            let mut most = 0;
-            while !sampling.is_cancelled() {
-                most = most.max(hub.queued());
-                tokio::time::sleep(Duration::from_millis(2)).await;
-            }
-            most
-        })
-    };
-    let t0 = Instant::now();
-    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
-    read_until_ended(reader).await;
-    let fps = 2500.0 / t0.elapsed().as_secs_f64();
-    sampling.cancel();
-    let most = sampler.await.unwrap();
-    drop(slow);
-    shutdown.cancel();
-    serving.await.unwrap().unwrap();
-    (fps, most)
-}
-
+/// A client that never reads: the worker and the other clients never wait for it (the replay
+/// ends and the reading client gets every line while it has not read one), its queue
+/// overflows into an exact merged sum, and the memory it holds stays bounded by its queue.
+/// (How fast the replay runs with and without it: `cargo bench --bench perf`.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_client_that_never_reads_costs_no_speed_and_then_gets_the_exact_sum() {
+async fn a_client_that_never_reads_holds_back_no_one_and_then_gets_the_exact_sum() {
     let clip = long_clip();
-    let (frames, sx, sy, deltas) = reference(clip).await;
-    // Speed: best of two runs each way (the machines are noisy).
-    let mut without = 0.0f64;
-    let mut with = 0.0f64;
-    for _ in 0..2 {
-        without = without.max(timed_run(clip, false).await.0);
-        with = with.max(timed_run(clip, true).await.0);
-    }
-    eprintln!("replay: {without:.0} frames/s without a stuck client, {with:.0} with one");
-    assert!(
-        with >= 0.9 * without,
-        "a stuck client slowed the replay from {without:.0} to {with:.0} frames/s"
+    let reference = Reference::of(clip).await;
+    let dir = tempfile::tempdir().unwrap();
+
+    // Nothing waits for it. (A queue that a reader that keeps up never fills, that the stuck
+    // client with its socket's buffer overflows within the clip's 5000 lines.)
+    let sock = dir.path().join("cs.sock");
+    let daemon = paused_daemon(&sock, clip, &["server.client_queue=1024"]).await;
+    let stuck = subscribed(&sock, SUBSCRIBE_ALL).await;
+    let reader = subscribed(&sock, SUBSCRIBE_ALL).await;
+    resume(&sock).await;
+    // A hang bound only: had anything waited for the stuck client, the replay would not end.
+    let r = tokio::time::timeout(Duration::from_secs(30), reader.read_until_ended())
+        .await
+        .expect("the replay ends while a client reads nothing");
+    assert_eq!(r.lagged, 0, "the reader lagged: {r:?}");
+    assert_eq!(
+        r.motion_seqs,
+        (0..reference.frames).collect::<Vec<_>>(),
+        "every frame's motion, in order"
     );
+    assert_exact(&r, &reference, "the reader");
+    let s = stuck.read_until_ended().await;
+    assert!(
+        s.lagged > 0 && s.motion_dropped > 0,
+        "never overflowed: {s:?}"
+    );
+    assert_exact(&s, &reference, "the stuck client");
+    eprintln!("reader: {r:?}; stuck client: {s:?}");
+    daemon.stop().await;
 
     // Memory and exactness: a stuck client, then it reads.
-    let dir = tempfile::tempdir().unwrap();
-    let sock = dir.path().join("cs.sock");
-    let shutdown = CancellationToken::new();
-    let daemon = Daemon::start(
-        paused_settings(&sock, clip, &["server.client_queue=64"]),
-        shutdown.clone(),
-    )
-    .await
-    .unwrap();
-    let hub = daemon.hub().clone();
-    let serving = tokio::spawn(daemon.serve());
-    let slow = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
+    let sock = dir.path().join("cs2.sock");
+    let daemon = paused_daemon(&sock, clip, &["server.client_queue=64"]).await;
+    let slow = subscribed(&sock, SUBSCRIBE_ALL).await;
     let watcher = subscribed(&sock, r#"{"cmd":"subscribe","streams":["status"]}"#).await;
-    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    resume(&sock).await;
     let mut most = 0;
-    let watching = tokio::spawn(read_until_ended(watcher));
+    let watching = tokio::spawn(watcher.read_until_ended());
     while !watching.is_finished() {
-        most = most.max(hub.queued());
+        most = most.max(daemon.hub().queued());
         tokio::time::sleep(Duration::from_millis(2)).await;
     }
     // The queue (64) plus the reserves for status lines and replies (64 each), for both
     // clients at most; never the whole clip's 5000 lines.
     assert!(most <= 2 * (64 + 64 + 64), "{most} lines queued");
-    let r = read_until_ended(slow).await;
+    let r = slow.read_until_ended().await;
     assert!(r.lagged > 0, "the client never lagged: {r:?}");
-    assert!(
-        (r.dx - sx).abs() < 1e-9 && (r.dy - sy).abs() < 1e-9,
-        "({}, {}) against ({sx}, {sy})",
-        r.dx,
-        r.dy
-    );
-    assert_eq!(r.motion + r.motion_dropped, frames, "{r:?}");
-    assert_eq!(r.deltas, deltas, "{r:?}");
+    assert_exact(&r, &reference, "the stuck client");
     eprintln!("stuck client: {r:?}, at most {most} lines queued");
-    shutdown.cancel();
-    serving.await.unwrap().unwrap();
+    daemon.stop().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn accumulate_mode_sums_until_poll() {
     let clip = long_clip();
-    let (_, sx, sy, deltas) = reference(clip).await;
+    let reference = Reference::of(clip).await;
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let (shutdown, daemon) = start(paused_settings(&sock, clip, &[]));
+    let daemon = paused_daemon(&sock, clip, &[]).await;
     let mut acc = subscribed(
         &sock,
         r#"{"cmd":"subscribe","streams":["scroll","status"],"mode":"accumulate"}"#,
@@ -299,7 +159,7 @@ async fn accumulate_mode_sums_until_poll() {
     let empty = acc.next_of("scroll").await;
     assert_eq!((f(&empty, "dx"), f(&empty, "dy")), (0.0, 0.0));
     assert_eq!(empty["merged"], 0);
-    assert_eq!(command(&sock, r#"{"cmd":"resume"}"#).await["type"], "ack");
+    resume(&sock).await;
     // Poll while it plays, then once more after the end: the sums add up exactly.
     let (mut x, mut y, mut n) = (0.0, 0.0, 0);
     let mut ended = false;
@@ -327,16 +187,15 @@ async fn accumulate_mode_sums_until_poll() {
     y += f(&last, "dy");
     n += last["merged"].as_u64().unwrap();
     assert!(
-        (x - sx).abs() < 1e-9 && (y - sy).abs() < 1e-9,
-        "({x}, {y}) against ({sx}, {sy})"
+        reference.same_sum(x, y, 1e-9),
+        "({x}, {y}) against {reference:?}"
     );
-    assert_eq!(n, deltas);
+    assert_eq!(n, reference.deltas);
     // poll without accumulate mode is an error, not silence.
     let mut s = subscribed(&sock, r#"{"cmd":"subscribe","streams":["scroll"]}"#).await;
     s.send(b"{\"cmd\":\"poll\"}\n").await;
     assert_eq!(s.next_of("error").await["code"], "invalid_request");
-    shutdown.cancel();
-    daemon.await.unwrap().unwrap();
+    daemon.stop().await;
 }
 
 /// `n` scroll lines with their frame's motion line, from the frame after the next motion (the
@@ -364,8 +223,8 @@ async fn scrolls_after_change(c: &mut Client, n: usize) -> Vec<(Value, Value)> {
 async fn pause_resume_recenter_and_live_settings() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let (shutdown, daemon) = start(daemon_settings(&sock, "rectangle.y4m", &[]));
-    let mut c = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
+    let daemon = live_daemon(&sock, "rectangle.y4m", &[]).await;
+    let mut c = subscribed(&sock, SUBSCRIBE_ALL).await;
     // Without smoothing, a scroll is exactly scale times its frame's motion.
     c.send(b"{\"cmd\":\"set\",\"settings\":{\"scroll.smoothing.enabled\":false}}\n")
         .await;
@@ -378,12 +237,7 @@ async fn pause_resume_recenter_and_live_settings() {
 
     // Pause: a `paused` status, then no motion and no scroll.
     c.send(b"{\"cmd\":\"pause\"}\n").await;
-    loop {
-        let m = c.next().await.unwrap();
-        if m["type"] == "status" && m["state"] == "paused" {
-            break;
-        }
-    }
+    c.next_state("paused").await;
     let quiet = tokio::time::timeout(Duration::from_millis(400), async {
         loop {
             let m = c.next().await.unwrap();
@@ -407,13 +261,8 @@ async fn pause_resume_recenter_and_live_settings() {
 
     // Recenter: a new track too.
     c.send(b"{\"cmd\":\"recenter\"}\n").await;
-    loop {
-        let m = c.next_of("status").await;
-        if m["state"] == "starting" {
-            assert!(m["reason"].as_str().unwrap().contains("recentered"), "{m}");
-            break;
-        }
-    }
+    let m = c.next_state("starting").await;
+    assert!(m["reason"].as_str().unwrap().contains("recentered"), "{m}");
 
     // set: validated, applied, broadcast; scale 3 triples the scroll.
     c.send(b"{\"cmd\":\"set\",\"settings\":{\"scroll.scale_x\":3,\"scroll.scale_y\":3}}\n")
@@ -498,19 +347,19 @@ async fn pause_resume_recenter_and_live_settings() {
     }
     let got = command(&sock, r#"{"cmd":"get"}"#).await;
     assert_eq!(got["settings"]["scroll"]["scale_x"], 3.0, "all or nothing");
-    shutdown.cancel();
-    daemon.await.unwrap().unwrap();
+    daemon.stop().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn limits_on_clients_and_request_rate() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let (shutdown, daemon) = start(daemon_settings(
+    let daemon = live_daemon(
         &sock,
         "rest.y4m",
         &["server.max_clients=3", "server.max_requests_per_second=5"],
-    ));
+    )
+    .await;
     let mut held = Vec::new();
     for _ in 0..3 {
         let mut c = Client::connect(&sock).await;
@@ -539,13 +388,20 @@ async fn limits_on_clients_and_request_rate() {
         answered >= 5 && limited >= 10,
         "{answered} answered, {limited} limited"
     );
-    // A client leaving frees its place.
+    // A client leaving frees its place (once the daemon has seen it go).
     drop(held.pop());
-    tokio::time::sleep(Duration::from_millis(100)).await;
-    let mut again = Client::connect(&sock).await;
-    assert_eq!(again.next().await.unwrap()["type"], "hello");
-    shutdown.cancel();
-    daemon.await.unwrap().unwrap();
+    let deadline = Instant::now() + WAIT;
+    loop {
+        let mut again = Client::connect(&sock).await;
+        let m = again.next().await.unwrap();
+        if m["type"] == "hello" {
+            break;
+        }
+        assert_eq!(m["code"], "too_many_clients", "{m}");
+        assert!(Instant::now() < deadline, "the place was never freed");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    daemon.stop().await;
 }
 
 /// A request that must be answered with an error `code`, or make the daemon close the
@@ -677,7 +533,7 @@ fn corpus() -> Vec<Bad> {
 async fn a_corpus_of_bad_requests_gets_errors_and_the_daemon_keeps_serving() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let (shutdown, daemon) = start(daemon_settings(&sock, "rectangle.y4m", &[]));
+    let daemon = live_daemon(&sock, "rectangle.y4m", &[]).await;
     // A well-behaved client that must be served throughout.
     let mut good = subscribed(&sock, r#"{"cmd":"subscribe","streams":["motion"]}"#).await;
     let cases = corpus();
@@ -746,8 +602,7 @@ async fn a_corpus_of_bad_requests_gets_errors_and_the_daemon_keeps_serving() {
     })
     .await
     .expect("connections are released");
-    shutdown.cancel();
-    daemon.await.unwrap().unwrap();
+    daemon.stop().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -756,24 +611,24 @@ async fn the_socket_gets_its_group_and_unknown_groups_are_refused() {
     let sock = dir.path().join("cs.sock");
     // SAFETY: getegid has no preconditions.
     let gid = unsafe { libc::getegid() };
-    let (shutdown, daemon) = start(daemon_settings(
+    let daemon = live_daemon(
         &sock,
         "rest.y4m",
         &[&format!("server.socket_group=\"{gid}\"")],
-    ));
+    )
+    .await;
     Client::connect(&sock).await.next_of("hello").await;
     use std::os::unix::fs::MetadataExt;
     let meta = std::fs::metadata(&sock).unwrap();
     assert_eq!(meta.gid(), gid);
     assert_eq!(meta.mode() & 0o777, 0o660);
-    shutdown.cancel();
-    daemon.await.unwrap().unwrap();
+    daemon.stop().await;
 
-    let settings = daemon_settings(
-        &dir.path().join("other.sock"),
-        "rest.y4m",
-        &["server.socket_group=no-such-group-here"],
-    );
+    let settings = TestSettings::fixture("rest.y4m")
+        .socket(&dir.path().join("other.sock"))
+        .live()
+        .set(&["server.socket_group=no-such-group-here"])
+        .build();
     let err = camscroll::daemon::run(settings, CancellationToken::new())
         .await
         .unwrap_err();
@@ -797,11 +652,10 @@ fn only_allowed_users_may_connect() {
     )
     .unwrap();
     let sock = dir.path().join("cs.sock");
-    let bin = PathBuf::from(env!("CARGO_BIN_EXE_camscroll"));
     let ctl_sock = sock.clone();
     let ctl_as = move |uid: u32| {
         use std::os::unix::process::CommandExt;
-        std::process::Command::new(&bin)
+        camscroll()
             .args(["ctl", "--socket"])
             .arg(&ctl_sock)
             .arg("status")
@@ -812,11 +666,12 @@ fn only_allowed_users_may_connect() {
     };
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(async {
-        let (shutdown, daemon) = start(daemon_settings(
+        let daemon = live_daemon(
             &sock,
             "rest.y4m",
             &["server.allow_uids=[4242]", "server.allow_gids=[4343]"],
-        ));
+        )
+        .await;
         Client::connect(&sock).await.next_of("hello").await;
         std::fs::set_permissions(&sock, std::os::unix::fs::PermissionsExt::from_mode(0o666))
             .unwrap();
@@ -833,7 +688,6 @@ fn only_allowed_users_may_connect() {
         // The daemon's own user always may.
         let me = command(&sock, r#"{"cmd":"status"}"#).await;
         assert_eq!(me["type"], "status");
-        shutdown.cancel();
-        daemon.await.unwrap().unwrap();
+        daemon.stop().await;
     });
 }

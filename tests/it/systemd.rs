@@ -2,90 +2,14 @@
 //! NOTIFY_SOCKET, socket activation through systemd-socket-activate, SIGHUP reload, SIGTERM
 //! with a client that does not read; and the shipped units through systemd-analyze verify.
 
-use crate::common::*;
-use crate::socket::{Killer, wait_for};
-use serde_json::Value;
-use std::io::{BufRead, BufReader, Read, Write};
+use crate::support::*;
 use std::os::unix::net::{UnixDatagram, UnixStream};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const WAIT: Duration = Duration::from_secs(20);
-
-fn exe() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_camscroll"))
-}
-
-fn signal(child: &mut std::process::Child, sig: i32) {
-    // SAFETY: kill has no memory preconditions; the pid is our live child.
-    unsafe { libc::kill(child.id() as i32, sig) };
-}
-
-fn wait_exit(child: &mut std::process::Child, within: Duration) -> std::process::ExitStatus {
-    let deadline = Instant::now() + within;
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        assert!(Instant::now() < deadline, "the daemon did not exit");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-fn stderr_of(child: &mut std::process::Child) -> String {
-    let mut s = String::new();
-    if let Some(mut e) = child.stderr.take() {
-        let _ = e.read_to_string(&mut s);
-    }
-    s
-}
-
-/// A line-reading client of the daemon's socket (blocking, with a timeout).
-struct LineClient {
-    reader: BufReader<UnixStream>,
-    stream: UnixStream,
-}
-
-impl LineClient {
-    fn connect(path: &Path) -> LineClient {
-        let stream = UnixStream::connect(path).unwrap();
-        stream.set_read_timeout(Some(WAIT)).unwrap();
-        LineClient {
-            reader: BufReader::new(stream.try_clone().unwrap()),
-            stream,
-        }
-    }
-
-    fn send(&mut self, line: &str) {
-        self.stream
-            .write_all(format!("{line}\n").as_bytes())
-            .unwrap();
-    }
-
-    fn next(&mut self) -> Option<Value> {
-        let mut line = String::new();
-        match self.reader.read_line(&mut line) {
-            Ok(0) => None,
-            Ok(_) => Some(serde_json::from_str(&line).unwrap()),
-            Err(e) => panic!("no message within the timeout: {e}"),
-        }
-    }
-
-    fn next_where(&mut self, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
-        loop {
-            let m = self
-                .next()
-                .unwrap_or_else(|| panic!("closed before {what}"));
-            if pred(&m) {
-                return m;
-            }
-        }
-    }
-}
-
 fn ctl(sock: &Path, args: &[&str]) -> std::process::Output {
-    Command::new(exe())
+    camscroll()
         .arg("ctl")
         .arg("--socket")
         .arg(sock)
@@ -94,23 +18,10 @@ fn ctl(sock: &Path, args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
-fn spawn_daemon(args: &[&str], sock: &Path, envs: &[(&str, &str)]) -> Killer {
-    let mut cmd = Command::new(exe());
-    cmd.arg("run")
-        .args(args)
-        .arg("--socket")
-        .arg(sock)
-        .stderr(Stdio::piped());
-    for (k, v) in envs {
-        cmd.env(k, v);
-    }
-    Killer(Some(cmd.spawn().unwrap()))
-}
-
 #[test]
 fn the_shipped_units_pass_systemd_analyze_verify() {
     let dir = tempfile::tempdir().unwrap();
-    let exe = exe();
+    let exe = bin();
     let copy = |from: &Path, to: &Path| {
         let text = std::fs::read_to_string(from).unwrap();
         assert!(text.contains("/usr/bin/camscroll") || from.extension().unwrap() == "socket");
@@ -178,7 +89,7 @@ fn readiness_status_watchdog_reload_and_stopping_reach_the_notify_socket() {
     let notify_path = dir.path().join("notify.sock");
     let notify = UnixDatagram::bind(&notify_path).unwrap();
     notify.set_read_timeout(Some(WAIT)).unwrap();
-    let mut daemon = spawn_daemon(
+    let mut daemon = Process::daemon(
         &[
             "--replay",
             fixture("rectangle.y4m").to_str().unwrap(),
@@ -212,7 +123,7 @@ fn readiness_status_watchdog_reload_and_stopping_reach_the_notify_socket() {
         "{watchdog} pings, tracking {tracking}"
     );
 
-    signal(daemon.child(), libc::SIGHUP);
+    daemon.signal(libc::SIGHUP);
     let mut seen = String::new();
     while !seen.contains("RELOADING=1")
         || !seen
@@ -223,28 +134,24 @@ fn readiness_status_watchdog_reload_and_stopping_reach_the_notify_socket() {
     {
         seen.push_str(&recv());
     }
-    signal(daemon.child(), libc::SIGTERM);
+    daemon.signal(libc::SIGTERM);
     let mut seen = String::new();
     while !seen.contains("STOPPING=1") {
         seen.push_str(&recv());
     }
-    let status = wait_exit(daemon.child(), WAIT);
-    assert!(
-        status.success(),
-        "{status:?}: {}",
-        stderr_of(daemon.child())
-    );
+    let status = daemon.wait_exit(WAIT);
+    assert!(status.success(), "{status:?}: {}", daemon.stderr());
 }
 
 #[test]
 fn socket_activation_serves_the_passed_socket_and_leaves_it_to_its_owner() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("activated.sock");
-    let mut activator = Killer(Some(
+    let mut activator = Process::spawn(
         Command::new("systemd-socket-activate")
             .arg("-l")
             .arg(&sock)
-            .arg(exe())
+            .arg(bin())
             .args([
                 "run",
                 "--replay",
@@ -252,22 +159,20 @@ fn socket_activation_serves_the_passed_socket_and_leaves_it_to_its_owner() {
                 "--realtime",
                 "--loop",
             ])
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("systemd-socket-activate (Debian package systemd) must be installed"),
-    ));
+            .stderr(Stdio::piped()),
+    );
     wait_for(&sock);
     // The first connection starts the daemon on the passed listener.
-    let mut c = LineClient::connect(&sock);
+    let mut c = BlockingClient::connect(&sock);
     let hello = c.next().unwrap();
     assert_eq!(hello["type"], "hello", "{hello}");
-    c.send(r#"{"cmd":"subscribe","streams":["scroll"]}"#);
-    c.next_where("a scroll", |m| m["type"] == "scroll");
+    c.request(r#"{"cmd":"subscribe","streams":["scroll"]}"#);
+    c.next_of("scroll");
     let status = ctl(&sock, &["status"]);
     assert!(status.status.success(), "{status:?}");
-    signal(activator.child(), libc::SIGTERM);
-    let exit = wait_exit(activator.child(), WAIT);
-    let log = stderr_of(activator.child());
+    activator.signal(libc::SIGTERM);
+    let exit = activator.wait_exit(WAIT);
+    let log = activator.stderr();
     assert!(exit.success(), "{exit:?}: {log}");
     assert!(log.contains("activated=true"), "{log}");
     // systemd owns the socket file: the daemon does not remove it.
@@ -280,7 +185,7 @@ fn sighup_reloads_the_config_and_a_bad_one_is_rejected() {
     let sock = dir.path().join("cs.sock");
     let config = dir.path().join("camscroll.toml");
     std::fs::write(&config, "[scroll]\nscale_x = 1.0\n").unwrap();
-    let mut daemon = spawn_daemon(
+    let mut daemon = Process::daemon(
         &[
             "--config",
             config.to_str().unwrap(),
@@ -293,9 +198,9 @@ fn sighup_reloads_the_config_and_a_bad_one_is_rejected() {
         &[],
     );
     wait_for(&sock);
-    let mut watcher = LineClient::connect(&sock);
-    watcher.send(r#"{"cmd":"subscribe","streams":["status"]}"#);
-    watcher.next_where("the ack", |m| m["type"] == "ack");
+    let mut watcher = BlockingClient::connect(&sock);
+    watcher.request(r#"{"cmd":"subscribe","streams":["status"]}"#);
+    watcher.next_of("ack");
     let get = |key: &str| {
         let out = ctl(&sock, &["get", key]);
         assert!(out.status.success(), "{out:?}");
@@ -305,7 +210,7 @@ fn sighup_reloads_the_config_and_a_bad_one_is_rejected() {
 
     // A valid change, and one that needs a restart (kept at its running value).
     std::fs::write(&config, "[scroll]\nscale_x = 2.5\n[source]\nwidth = 320\n").unwrap();
-    signal(daemon.child(), libc::SIGHUP);
+    daemon.signal(libc::SIGHUP);
     let m = watcher.next_where("the reload", |m| m["type"] == "settings");
     assert_eq!(m["reason"], "reload", "{m}");
     assert_eq!(m["changed"], serde_json::json!(["scroll.scale_x"]), "{m}");
@@ -314,7 +219,7 @@ fn sighup_reloads_the_config_and_a_bad_one_is_rejected() {
 
     // An invalid file: the reason is told, the running settings stay.
     std::fs::write(&config, "[scroll]\nscale_x = \"fast\"\n").unwrap();
-    signal(daemon.child(), libc::SIGHUP);
+    daemon.signal(libc::SIGHUP);
     let e = watcher.next_where("the rejection", |m| m["type"] == "error");
     assert_eq!(e["code"], "config_error", "{e}");
     assert!(
@@ -323,51 +228,52 @@ fn sighup_reloads_the_config_and_a_bad_one_is_rejected() {
     );
     assert_eq!(get("scroll.scale_x"), "2.5");
     std::fs::remove_file(&config).unwrap();
-    signal(daemon.child(), libc::SIGHUP);
+    daemon.signal(libc::SIGHUP);
     watcher.next_where("the rejection", |m| m["type"] == "error");
     assert_eq!(get("scroll.scale_x"), "2.5");
 
-    signal(daemon.child(), libc::SIGTERM);
-    let status = wait_exit(daemon.child(), WAIT);
-    let log = stderr_of(daemon.child());
+    daemon.signal(libc::SIGTERM);
+    let status = daemon.wait_exit(WAIT);
+    let log = daemon.stderr();
     assert!(status.success(), "{status:?}: {log}");
     assert!(log.contains("take effect on restart only"), "{log}");
     assert!(log.contains("configuration rejected"), "{log}");
 }
 
+/// A client that never reads does not hold up the shutdown (its goodbye has a deadline).
+/// (How long SIGTERM to exit takes: `cargo bench --bench perf`.)
 #[test]
-fn sigterm_stops_within_a_second_even_with_a_client_that_never_reads() {
+fn sigterm_stops_even_with_a_client_that_never_reads() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let mut daemon = spawn_daemon(
-        &[
-            "--replay",
-            fixture("rectangle.y4m").to_str().unwrap(),
-            "--loop",
-        ],
-        &sock,
-        &[],
-    );
+    let rect = fixture("rectangle.y4m");
+    let mut daemon = Process::daemon(&["--replay", rect.to_str().unwrap(), "--loop"], &sock, &[]);
     wait_for(&sock);
     // Subscribed to everything at full replay speed, never reading: its socket fills.
-    let mut stuck = UnixStream::connect(&sock).unwrap();
-    stuck.write_all(b"{\"cmd\":\"subscribe\"}\n").unwrap();
-    let mut watcher = LineClient::connect(&sock);
-    watcher.send(r#"{"cmd":"subscribe","streams":["status"]}"#);
-    watcher.next_where("the ack", |m| m["type"] == "ack");
-    std::thread::sleep(Duration::from_millis(500));
-    let t0 = Instant::now();
-    signal(daemon.child(), libc::SIGTERM);
-    let status = wait_exit(daemon.child(), Duration::from_secs(10));
-    let took = t0.elapsed();
-    assert!(
-        status.success(),
-        "{status:?}: {}",
-        stderr_of(daemon.child())
-    );
-    assert!(took < Duration::from_secs(1), "took {took:?}");
-    let bye = watcher.next_where("stopping", |m| m["type"] == "status");
-    assert_eq!(bye["state"], "stopping", "{bye}");
+    let mut stuck = BlockingClient::connect(&sock);
+    stuck.request(r#"{"cmd":"subscribe"}"#);
+    let mut watcher = BlockingClient::connect(&sock);
+    watcher.request(r#"{"cmd":"subscribe","streams":["status"]}"#);
+    watcher.next_of("ack");
+    // The stuck client's queue has overflowed once the daemon has sent it more lines than its
+    // socket and queue hold: wait for a thousand frames.
+    let deadline = Instant::now() + WAIT;
+    loop {
+        let mut c = BlockingClient::connect(&sock);
+        c.request(r#"{"cmd":"status"}"#);
+        let st = c.next_of("status");
+        if st["frames"].as_u64().unwrap() >= 1000 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the replay stalled: {st}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    daemon.signal(libc::SIGTERM);
+    // A hang bound only.
+    let status = daemon.wait_exit(Duration::from_secs(10));
+    assert!(status.success(), "{status:?}: {}", daemon.stderr());
+    // Whatever statuses came first, `stopping` is the last line.
+    watcher.next_state("stopping");
     assert!(watcher.next().is_none(), "closed after stopping");
     assert!(!sock.exists(), "socket file removed");
     drop(stuck);

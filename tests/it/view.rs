@@ -1,9 +1,7 @@
 //! `camscroll view` in a real terminal (tmux), driven by a real daemon replaying a clip: what
 //! the pane shows is the text at the offset the scroll stream adds up to.
 
-use crate::common::*;
-use crate::service::{paused_settings, resume_once_connected, subscribed};
-use crate::socket::start;
+use crate::support::*;
 use camscroll::frame::PixelFormat;
 use camscroll::synth::{ClipSpec, GrayImage, path_with_legs, write_clip};
 use std::process::Command;
@@ -24,7 +22,7 @@ impl Tmux {
         String::from_utf8(self.cmd(&["capture-pane", "-p", "-t", "view"]).stdout).unwrap()
     }
     fn wait_for(&self, what: &str) -> String {
-        let deadline = Instant::now() + Duration::from_secs(20);
+        let deadline = Instant::now() + WAIT;
         loop {
             let pane = self.pane();
             if pane.contains(what) {
@@ -76,11 +74,14 @@ async fn the_viewer_shows_the_text_where_the_scroll_stream_moved_it() {
     };
     write_clip(&photo, &spec, PixelFormat::Gray, &clip).unwrap();
     let sock = dir.path().join("cs.sock");
-    let (shutdown, daemon) = start(paused_settings(
-        &sock,
-        &clip,
-        &["scroll.scale_x=3", "scroll.scale_y=15"],
-    ));
+    let daemon = TestDaemon::start(
+        TestSettings::replay(&clip)
+            .socket(&sock)
+            .paused()
+            .set(&["scroll.scale_x=3", "scroll.scale_y=15"])
+            .build(),
+    )
+    .await;
     let mut me = subscribed(
         &sock,
         r#"{"cmd":"subscribe","streams":["scroll","status"]}"#,
@@ -88,11 +89,13 @@ async fn the_viewer_shows_the_text_where_the_scroll_stream_moved_it() {
     .await;
 
     let tmux = Tmux(format!("camscroll-test-{}", std::process::id()));
+    // The viewer connects through a relay that sees its subscription acknowledged.
+    let relay = Relay::start(&sock, &dir.path().join("relay.sock"));
     let viewer = format!(
         "{} view {} --socket {}",
-        env!("CARGO_BIN_EXE_camscroll"),
+        bin().display(),
         text.display(),
-        sock.display()
+        relay.path().display()
     );
     let out = tmux.cmd(&[
         "new-session",
@@ -108,8 +111,9 @@ async fn the_viewer_shows_the_text_where_the_scroll_stream_moved_it() {
     assert!(out.status.success(), "{out:?}");
     let pane = tmux.wait_for("lines 1-29 of 3000");
     assert!(pane.starts_with("L0000:"), "{pane}");
-    // The viewer and this test subscribed (and the status request itself): play the clip.
-    resume_once_connected(&sock, 3).await;
+    // The viewer subscribed: play the clip.
+    relay.wait_for_subscriptions(1).await;
+    resume(&sock).await;
     // Where the window must be: each delta added, kept inside the text (3000 lines in 29
     // rows of 16 px, 400 columns in 100 of 8 px).
     let (max_x, max_y) = ((400.0 - 100.0) * 8.0, (3000.0 - 29.0) * 16.0);
@@ -139,13 +143,12 @@ async fn the_viewer_shows_the_text_where_the_scroll_stream_moved_it() {
     assert_eq!(rows[28], next);
     // q quits and gives the terminal back.
     tmux.cmd(&["send-keys", "-t", "view", "q"]);
-    let deadline = Instant::now() + Duration::from_secs(5);
+    let deadline = Instant::now() + WAIT;
     while tmux.cmd(&["has-session", "-t", "view"]).status.success() {
         assert!(Instant::now() < deadline, "the viewer did not quit on q");
         std::thread::sleep(Duration::from_millis(50));
     }
-    shutdown.cancel();
-    daemon.await.unwrap().unwrap();
+    daemon.stop().await;
 }
 
 #[test]

@@ -1,0 +1,187 @@
+//! Helpers shared by the integration tests (tests/it) and the benchmarks (benches/*.rs include
+//! this module by path): paths and the binary, one settings builder, an in-process daemon and
+//! the binary as a child process, JSON-lines clients (async and blocking), and the replays'
+//! messages.
+
+// Each includer (the tests, each benchmark) uses a part of it.
+#![allow(dead_code, unused_imports)]
+
+mod client;
+mod daemon;
+mod relay;
+mod settings;
+
+pub use client::{BlockingClient, Client, Received, command, resume, subscribed};
+pub use daemon::{Process, TestDaemon, wait_for};
+pub use relay::Relay;
+pub use settings::TestSettings;
+
+use camscroll::frame::Frame;
+use camscroll::source::y4m::Y4mSource;
+use camscroll::source::{FrameSource, Read};
+use camscroll::synth::{ClipSpec, GrayImage, path_with_legs, write_clip};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+use std::time::Duration;
+use tokio_util::sync::CancellationToken;
+
+/// How long a test waits for what must come (a message, a connection, an exit) before it
+/// calls it a hang. Only a hang bound: nothing is asserted about how fast things are.
+pub const WAIT: Duration = Duration::from_secs(20);
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn fixture(name: &str) -> PathBuf {
+    root().join("fixtures").join(name)
+}
+
+/// The path of the built camscroll binary.
+pub fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_camscroll"))
+}
+
+/// The binary as a command, without the caller's RUST_LOG.
+pub fn camscroll() -> Command {
+    let mut c = Command::new(bin());
+    c.env_remove("RUST_LOG");
+    c
+}
+
+pub fn run_bin(args: &[&str]) -> Output {
+    camscroll().args(args).output().expect("the binary runs")
+}
+
+/// True device motion per frame from a fixture's truth file.
+pub fn truth(name: &str) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(fixture(&format!("{name}.truth.json"))).unwrap();
+    let v: Value = serde_json::from_str(&text).unwrap();
+    v["motion"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
+        .collect()
+}
+
+/// Replays in process through the production pipeline; returns every message.
+pub fn replay_messages(settings: &camscroll::config::Settings) -> Vec<Value> {
+    let mut out = Vec::new();
+    camscroll::daemon::replay(settings, &mut out, CancellationToken::new()).unwrap();
+    parse_lines(&out)
+}
+
+pub fn parse_lines(bytes: &[u8]) -> Vec<Value> {
+    std::str::from_utf8(bytes)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("bad line {l:?}: {e}")))
+        .collect()
+}
+
+pub fn of_type<'a>(msgs: &'a [Value], t: &str) -> Vec<&'a Value> {
+    msgs.iter().filter(|m| m["type"] == t).collect()
+}
+
+pub fn f(v: &Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} missing in {v}"))
+}
+
+pub fn seq(v: &Value) -> u64 {
+    v["seq"].as_u64().unwrap()
+}
+
+/// Reads every luma frame of a y4m file.
+pub fn read_frames(path: &Path) -> Vec<Frame> {
+    let mut src = Y4mSource::open(path).unwrap();
+    let mut frames = Vec::new();
+    loop {
+        let mut f = Frame::default();
+        match src.read_frame(&mut f).unwrap() {
+            Read::Frame => frames.push(f),
+            Read::End => return frames,
+            Read::Idle => unreachable!("a file is never idle"),
+        }
+    }
+}
+
+/// The angle between two directions (radians, 0 to pi).
+pub fn angle_diff(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    d.min(std::f64::consts::TAU - d)
+}
+
+/// A long clip (2633 frames of 128x96), enough output (about 5000 lines, 650 kB) to overflow
+/// what a client that never reads can hold (its socket's kernel buffer and its queue): made
+/// once per run.
+pub fn long_clip() -> &'static Path {
+    static CLIP: OnceLock<PathBuf> = OnceLock::new();
+    CLIP.get_or_init(|| {
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+        let path = dir.join("service-long.y4m");
+        let photo = GrayImage::load_pgm(&fixture("photos/gravel.pgm")).unwrap();
+        let mut legs = Vec::new();
+        for _ in 0..48 {
+            legs.extend_from_slice(&[(15, 0), (0, 12), (-15, 0), (0, -12)]);
+        }
+        let spec = ClipSpec {
+            width: 128,
+            height: 96,
+            zoom: 1.0,
+            path: path_with_legs((40.0, 40.0), 2.0, &legs, 20),
+            blur_samples: 2,
+            exposure: 0.5,
+            noise_sigma: 2.0,
+            seed: 5,
+            fps: 30.0,
+        };
+        let tmp = dir.join(format!("service-long.{}.tmp", std::process::id()));
+        write_clip(&photo, &spec, camscroll::frame::PixelFormat::Gray, &tmp).unwrap();
+        std::fs::rename(&tmp, &path).unwrap();
+        path
+    })
+}
+
+/// What the pipeline emits on a clip: its frames, and the exact sum and count of its scroll
+/// deltas.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    pub frames: u64,
+    pub dx: f64,
+    pub dy: f64,
+    pub deltas: u64,
+}
+
+impl Reference {
+    /// Replays `clip` in process (on a blocking thread).
+    pub async fn of(clip: &Path) -> Reference {
+        let clip = clip.to_path_buf();
+        tokio::task::spawn_blocking(move || Reference::of_blocking(&clip))
+            .await
+            .unwrap()
+    }
+
+    pub fn of_blocking(clip: &Path) -> Reference {
+        let msgs = replay_messages(&TestSettings::replay(clip).build());
+        let scrolls = of_type(&msgs, "scroll");
+        let (dx, dy) = scrolls
+            .iter()
+            .fold((0.0, 0.0), |(x, y), s| (x + f(s, "dx"), y + f(s, "dy")));
+        Reference {
+            frames: of_type(&msgs, "motion").len() as u64,
+            dx,
+            dy,
+            deltas: scrolls.len() as u64,
+        }
+    }
+
+    /// True when (`x`, `y`) is this sum, to rounding.
+    pub fn same_sum(&self, x: f64, y: f64, tol: f64) -> bool {
+        (x - self.dx).abs() < tol && (y - self.dy).abs() < tol
+    }
+}
