@@ -12,6 +12,7 @@ mod support;
 
 use cases::*;
 use indicatif::{ProgressBar, ProgressStyle};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -215,6 +216,15 @@ fn find<'a>(rows: &'a [Row], case: &str, est: &str) -> &'a Indexes {
         .ix
 }
 
+/// One case's indexes for the three estimators: consensus, median, mean.
+fn by_estimator<'a>(rows: &'a [Row], case: &str) -> (&'a Indexes, &'a Indexes, &'a Indexes) {
+    (
+        find(rows, case, "consensus"),
+        find(rows, case, "median"),
+        find(rows, case, "mean"),
+    )
+}
+
 fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
     let mut md = String::new();
     let pct = |v: f64| format!("{:.2} %", v * 100.0);
@@ -222,11 +232,7 @@ fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
     md.push_str("| r | size | paper (mean): module | paper (mean): direction | consensus (default): module | direction | median: module | direction | mean here: module | direction | steps used / left out |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (r, w, h) in RESOLUTIONS {
         let case = format!("scene r={r}");
-        let (a, m, b) = (
-            find(rows, &case, "consensus"),
-            find(rows, &case, "median"),
-            find(rows, &case, "mean"),
-        );
+        let (a, m, b) = by_estimator(rows, &case);
         md.push_str(&format!(
             "| {r} | {w}x{h} | {PAPER_MODULE} | {PAPER_DIRECTION} | {} | {:.4} | {} | {:.4} | {} | {:.4} | {} / {} |\n",
             pct(a.module), a.direction, pct(m.module), m.direction, pct(b.module), b.direction, a.steps_used, a.steps_left_out
@@ -236,11 +242,7 @@ fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
     md.push_str("| s | frames | consensus (default): module | direction | abs error (px/frame) | median: module | direction | mean here: module | direction | steps used / left out |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for s in SPEEDS {
         let case = format!("scene s={s}");
-        let (a, m, b) = (
-            find(rows, &case, "consensus"),
-            find(rows, &case, "median"),
-            find(rows, &case, "mean"),
-        );
+        let (a, m, b) = by_estimator(rows, &case);
         md.push_str(&format!(
             "| {s} | {} | {} | {:.4} | {:.4} | {} | {:.4} | {} | {:.4} | {} / {} |\n",
             FRAMES.div_ceil(s),
@@ -262,11 +264,7 @@ fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
     md.push_str("| r | s | consensus (default): module | direction | median: module | direction | mean here: module | direction |\n|---|---|---|---|---|---|---|---|\n");
     for (r, s, _, _) in CHECK_CASES {
         let case = format!("check r={r} s={s}");
-        let (a, m, b) = (
-            find(rows, &case, "consensus"),
-            find(rows, &case, "median"),
-            find(rows, &case, "mean"),
-        );
+        let (a, m, b) = by_estimator(rows, &case);
         md.push_str(&format!(
             "| {r} | {s} | {} | {:.4} | {} | {:.4} | {} | {:.4} |\n",
             pct(a.module),
@@ -360,15 +358,26 @@ fn plot_trajectories(path: &Path, series: &[(&str, Vec<(f64, f64)>)]) {
         .y_desc("up (px)")
         .draw()
         .unwrap();
-    let colours = [BLACK, BLUE, GREEN, RED];
-    for ((name, s), colour) in series.iter().zip(colours) {
+    let lines = series
+        .iter()
+        .zip([BLACK, BLUE, GREEN, RED])
+        .map(|((name, s), colour)| (*name, s.iter().map(|p| (p.0, -p.1)).collect(), colour));
+    draw_lines(&mut chart, lines, 0);
+    root.present().unwrap();
+}
+
+/// Draws each (label, points, colour) as a line (with dots of `point_size`, 0 for none) and
+/// the legend.
+fn draw_lines<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    lines: impl Iterator<Item = (&'a str, Vec<(f64, f64)>, RGBColor)>,
+    point_size: u32,
+) {
+    for (label, points, colour) in lines {
         chart
-            .draw_series(LineSeries::new(
-                s.iter().map(|p| (p.0, -p.1)),
-                colour.stroke_width(2),
-            ))
+            .draw_series(LineSeries::new(points, colour.stroke_width(2)).point_size(point_size))
             .unwrap()
-            .label(*name)
+            .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
     }
     chart
@@ -377,7 +386,6 @@ fn plot_trajectories(path: &Path, series: &[(&str, Vec<(f64, f64)>)]) {
         .border_style(BLACK)
         .draw()
         .unwrap();
-    root.present().unwrap();
 }
 
 fn plot_sweep(path: &Path, rows: &[Row], prefix: &str, xlabel: &str, xs: &[f64]) {
@@ -412,21 +420,12 @@ fn plot_sweep(path: &Path, rows: &[Row], prefix: &str, xlabel: &str, xs: &[f64])
             .build_cartesian_2d(xs[0] - 0.2..xs[xs.len() - 1] + 0.2, 0.0..ymax)
             .unwrap();
         chart.configure_mesh().x_desc(xlabel).draw().unwrap();
-        for (((_, label), v), colour) in ESTIMATORS.iter().zip(&values).zip([BLUE, GREEN, RED]) {
-            chart
-                .draw_series(
-                    LineSeries::new(v.iter().copied(), colour.stroke_width(2)).point_size(4),
-                )
-                .unwrap()
-                .label(*label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .unwrap();
+        let lines = ESTIMATORS
+            .iter()
+            .zip(values)
+            .zip([BLUE, GREEN, RED])
+            .map(|(((_, label), v), colour)| (*label, v, colour));
+        draw_lines(&mut chart, lines, 4);
     }
     root.present().unwrap();
 }

@@ -179,15 +179,19 @@ fn python_run(python: &Path, clip: &Path, params: &str) -> Option<PythonRun> {
     })
 }
 
-/// Daemon-added latency (ms, p50 and p99): from the worker taking a frame to its `motion`
-/// line being read on each of `clients` subscribed sockets.
-fn latency(clip: &Path, clients: usize, seconds: f64) -> (f64, f64, usize) {
-    let rt = tokio::runtime::Builder::new_multi_thread()
+/// The runtime the daemon and its clients share in the benchmarks (as `camscroll run`'s).
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
-        .unwrap();
-    rt.block_on(async {
+        .unwrap()
+}
+
+/// Daemon-added latency (ms, p50 and p99): from the worker taking a frame to its `motion`
+/// line being read on each of `clients` subscribed sockets.
+fn latency(clip: &Path, clients: usize, seconds: f64) -> (f64, f64, usize) {
+    runtime().block_on(async {
         let dir = tempfile::tempdir().unwrap();
         let settings = TestSettings::replay(clip)
             .socket(&dir.path().join("bench.sock"))
@@ -267,12 +271,7 @@ async fn replay_speed(clip: &Path, stuck: bool) -> (f64, usize) {
 /// Best of `runs` replays each way (the machines are noisy): frames per second without and
 /// with a client that never reads, and the most lines queued with it.
 fn stuck_client_speed(runs: usize) -> (f64, f64, usize) {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
-    rt.block_on(async {
+    runtime().block_on(async {
         let clip = long_clip();
         let (mut without, mut with, mut most) = (0.0f64, 0.0f64, 0);
         for _ in 0..runs {
@@ -400,11 +399,15 @@ fn main() {
     for (w, h) in [(320, 240), (640, 480), (1280, 720)] {
         let (path, truth) = perf_clip(w, h);
         let frames = read_frames(&path);
-        for agg in ["consensus", "mean"] {
-            let mut sets = vec![format!("tracker.aggregate={agg}")];
+        let measure = |set: String| {
+            let mut sets = vec![set];
             sets.extend(extra.iter().cloned());
             let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
             let (m, d, e) = accuracy(&motion, &truth);
+            (p50, p99, m, d, e)
+        };
+        for agg in ["consensus", "mean"] {
+            let (p50, p99, m, d, e) = measure(format!("tracker.aggregate={agg}"));
             println!(
                 "| {w}x{h} | {agg} | {p50:.3} | {p99:.3} | {:.2} % | {d:.5} |",
                 m * 100.0
@@ -415,10 +418,7 @@ fn main() {
         }
         if w > 320 {
             // What reduced-resolution tracking costs in accuracy: the same clip at full size.
-            let mut sets = vec!["tracker.max_width=0".to_string()];
-            sets.extend(extra.iter().cloned());
-            let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
-            let (m, d, _) = accuracy(&motion, &truth);
+            let (p50, p99, m, d, _) = measure("tracker.max_width=0".to_string());
             println!(
                 "| {w}x{h} | consensus, full resolution | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
                 m * 100.0

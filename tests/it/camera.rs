@@ -4,6 +4,7 @@
 use crate::support::*;
 use camscroll::source::mjpeg::MjpegDecoder;
 use camscroll::synth::{ClipSpec, GrayImage, Rng, render_frame};
+use std::path::Path;
 
 /// A 320x240 frame of a photograph, as luma.
 fn frame() -> Vec<u8> {
@@ -89,84 +90,65 @@ fn mjpeg_frames_decode_to_their_luma_with_or_without_huffman_tables() {
     );
 }
 
-#[test]
-fn record_from_a_recording_replays_to_the_same_motion() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("rec.y4m");
-    let rec = run_bin(&[
-        "record",
-        "--replay",
-        fixture("rectangle.y4m").to_str().unwrap(),
-        "--output",
-        out.to_str().unwrap(),
-        "--frames",
-        "50",
-    ]);
+/// Motion as `record` and `replay` print it: (vx, vy, state) per frame.
+type Motion = Vec<(String, String, serde_json::Value)>;
+
+fn motion_of(stdout: &[u8]) -> Motion {
+    of_type(&parse_lines(stdout), "motion")
+        .iter()
+        .map(|m| (m["vx"].to_string(), m["vy"].to_string(), m["state"].clone()))
+        .collect()
+}
+
+/// `camscroll record` of rectangle.y4m into `out` with `args`: the motion it printed, and the
+/// motion a replay of `out` prints.
+fn record_then_replay(args: &[&str], out: &Path) -> (Motion, Motion) {
+    let clip = fixture("rectangle.y4m");
+    let mut all = vec!["record", "--replay", clip.to_str().unwrap()];
+    all.extend_from_slice(args);
+    all.extend(["--output", out.to_str().unwrap()]);
+    let rec = run_bin(&all);
     assert!(
         rec.status.success(),
         "{}",
         String::from_utf8_lossy(&rec.stderr)
     );
-    let live = parse_lines(&rec.stdout);
-    let again = parse_lines(&run_bin(&["replay", out.to_str().unwrap()]).stdout);
-    let key =
-        |m: &&serde_json::Value| (m["vx"].to_string(), m["vy"].to_string(), m["state"].clone());
-    let a: Vec<_> = of_type(&live, "motion").iter().map(key).collect();
-    let b: Vec<_> = of_type(&again, "motion").iter().map(key).collect();
+    let again = run_bin(&["replay", out.to_str().unwrap()]);
+    (motion_of(&rec.stdout), motion_of(&again.stdout))
+}
+
+/// A y4m file's frames (FRAME headers included), without the file header.
+fn body(f: &[u8]) -> &[u8] {
+    &f[f.iter().position(|&b| b == b'\n').unwrap() + 1..]
+}
+
+#[test]
+fn record_from_a_recording_replays_to_the_same_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rec.y4m");
+    let (a, b) = record_then_replay(&["--frames", "50"], &out);
     assert_eq!(a.len(), 50);
     assert_eq!(a, b);
     // The file holds the frames themselves: the first 50 of the fixture.
     let original = std::fs::read(fixture("rectangle.y4m")).unwrap();
     let recorded = std::fs::read(&out).unwrap();
     let frame = 160 * 120 + "FRAME\n".len();
-    let body = |f: &[u8]| f[f.iter().position(|&b| b == b'\n').unwrap() + 1..].to_vec();
-    assert_eq!(body(&recorded), body(&original)[..50 * frame]);
+    assert_eq!(body(&recorded), &body(&original)[..50 * frame]);
 
     // --seconds stops a real-time recording of an endless source (a looped file); every
-    // frame it tracked is in the file, which replays to the same motion. (The count depends
+    // frame it tracked is in the file, which replays to the same motion. (How many depends
     // on the machine's load: at 30 fps, 0.5 s is at most 16 frames, pacing included.)
-    let timed_out = dir.path().join("timed.y4m");
-    let timed = run_bin(&[
-        "record",
-        "--replay",
-        fixture("rectangle.y4m").to_str().unwrap(),
-        "--realtime",
-        "--loop",
-        "--output",
-        timed_out.to_str().unwrap(),
-        "--seconds",
-        "0.5",
-    ]);
-    assert!(
-        timed.status.success(),
-        "{}",
-        String::from_utf8_lossy(&timed.stderr)
-    );
-    let live = parse_lines(&timed.stdout);
-    let a: Vec<_> = of_type(&live, "motion").iter().map(key).collect();
+    let timed = dir.path().join("timed.y4m");
+    let (a, b) = record_then_replay(&["--realtime", "--loop", "--seconds", "0.5"], &timed);
     let n = a.len();
     assert!((1..=25).contains(&n), "{n} frames in 0.5 s at 30 fps");
-    assert_eq!(body(&std::fs::read(&timed_out).unwrap()).len(), n * frame);
-    let again = parse_lines(&run_bin(&["replay", timed_out.to_str().unwrap()]).stdout);
-    let b: Vec<_> = of_type(&again, "motion").iter().map(key).collect();
+    assert_eq!(body(&std::fs::read(&timed).unwrap()).len(), n * frame);
     assert_eq!(a, b);
 
     // Bad requests are usage errors.
-    for args in [
-        vec!["record", "--replay", "x.y4m", "--output", "o.y4m"],
-        vec![
-            "record", "--replay", "x.y4m", "--output", "o.y4m", "--frames", "0",
-        ],
-        vec![
-            "record",
-            "--replay",
-            "x.y4m",
-            "--output",
-            "o.y4m",
-            "--seconds",
-            "-1",
-        ],
-    ] {
+    for extra in [&[][..], &["--frames", "0"], &["--seconds", "-1"]] {
+        let mut args = vec!["record", "--replay", "x.y4m", "--output", "o.y4m"];
+        args.extend_from_slice(extra);
         let out = run_bin(&args);
         assert_eq!(out.status.code(), Some(2), "{args:?}");
     }

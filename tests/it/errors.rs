@@ -214,22 +214,19 @@ fn usage_errors_exit_2() {
 fn a_missing_device_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("s.sock");
-    let out = run_bin(&[
-        "run",
-        "--device",
-        "/dev/video-missing",
-        "--socket",
-        sock.to_str().unwrap(),
-    ]);
+    let run = |device: &str| {
+        run_bin(&[
+            "run",
+            "--device",
+            device,
+            "--socket",
+            sock.to_str().unwrap(),
+        ])
+    };
+    let out = run("/dev/video-missing");
     assert_fails(&out, 2, &["/dev/video-missing", "No such file"]);
     // A file that is not a V4L2 device.
-    let out = run_bin(&[
-        "run",
-        "--device",
-        "/dev/null",
-        "--socket",
-        sock.to_str().unwrap(),
-    ]);
+    let out = run("/dev/null");
     let err = stderr(&out);
     assert!(
         out.status.code() == Some(1) || out.status.code() == Some(2),

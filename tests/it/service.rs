@@ -24,18 +24,6 @@ async fn paused_daemon(sock: &Path, clip: &Path, sets: &[&str]) -> TestDaemon {
     .await
 }
 
-/// A daemon replaying the fixture `file` endlessly at its rate.
-async fn live_daemon(sock: &Path, file: &str, sets: &[&str]) -> TestDaemon {
-    TestDaemon::start(
-        TestSettings::fixture(file)
-            .socket(sock)
-            .live()
-            .set(sets)
-            .build(),
-    )
-    .await
-}
-
 /// Asserts that `r` adds up to `reference`: the exact sum, every delta once, every frame's
 /// motion line received or counted as dropped.
 fn assert_exact(r: &Received, reference: &Reference, who: &str) {
@@ -83,6 +71,17 @@ async fn two_hundred_clients_each_get_the_exact_scroll_sum_and_every_frame() {
     daemon.stop().await;
 }
 
+/// The long clip, paused, with `queue` lines per client: a client subscribed to everything
+/// (that the caller may never read), and one subscribed with `request`; then resumed.
+async fn stuck_beside(sock: &Path, queue: usize, request: &str) -> (TestDaemon, Client, Client) {
+    let queue = format!("server.client_queue={queue}");
+    let daemon = paused_daemon(sock, long_clip(), &[&queue]).await;
+    let stuck = subscribed(sock, SUBSCRIBE_ALL).await;
+    let other = subscribed(sock, request).await;
+    resume(sock).await;
+    (daemon, stuck, other)
+}
+
 /// A client that never reads: the worker and the other clients never wait for it (the replay
 /// ends and the reading client gets every line while it has not read one), its queue
 /// overflows into an exact merged sum, and the memory it holds stays bounded by its queue.
@@ -95,11 +94,8 @@ async fn a_client_that_never_reads_holds_back_no_one_and_then_gets_the_exact_sum
 
     // Nothing waits for it. (A queue that a reader that keeps up never fills, that the stuck
     // client with its socket's buffer overflows within the clip's 5000 lines.)
-    let sock = dir.path().join("cs.sock");
-    let daemon = paused_daemon(&sock, clip, &["server.client_queue=1024"]).await;
-    let stuck = subscribed(&sock, SUBSCRIBE_ALL).await;
-    let reader = subscribed(&sock, SUBSCRIBE_ALL).await;
-    resume(&sock).await;
+    let (daemon, stuck, reader) =
+        stuck_beside(&dir.path().join("cs.sock"), 1024, SUBSCRIBE_ALL).await;
     // A hang bound only: had anything waited for the stuck client, the replay would not end.
     let r = tokio::time::timeout(Duration::from_secs(30), reader.read_until_ended())
         .await
@@ -121,11 +117,8 @@ async fn a_client_that_never_reads_holds_back_no_one_and_then_gets_the_exact_sum
     daemon.stop().await;
 
     // Memory and exactness: a stuck client, then it reads.
-    let sock = dir.path().join("cs2.sock");
-    let daemon = paused_daemon(&sock, clip, &["server.client_queue=64"]).await;
-    let slow = subscribed(&sock, SUBSCRIBE_ALL).await;
-    let watcher = subscribed(&sock, r#"{"cmd":"subscribe","streams":["status"]}"#).await;
-    resume(&sock).await;
+    let status_only = r#"{"cmd":"subscribe","streams":["status"]}"#;
+    let (daemon, slow, watcher) = stuck_beside(&dir.path().join("cs2.sock"), 64, status_only).await;
     let mut most = 0;
     let watching = tokio::spawn(watcher.read_until_ended());
     while !watching.is_finished() {
@@ -219,16 +212,21 @@ async fn scrolls_after_change(c: &mut Client, n: usize) -> Vec<(Value, Value)> {
     out
 }
 
+/// Sends `set` with `settings` (a JSON object); the `settings` broadcast that follows.
+async fn set(c: &mut Client, settings: &str) -> Value {
+    c.request(&format!(r#"{{"cmd":"set","settings":{settings}}}"#))
+        .await;
+    c.next_of("settings").await
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn pause_resume_recenter_and_live_settings() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let daemon = live_daemon(&sock, "rectangle.y4m", &[]).await;
+    let daemon = TestDaemon::live(&sock, "rectangle.y4m", &[]).await;
     let mut c = subscribed(&sock, SUBSCRIBE_ALL).await;
     // Without smoothing, a scroll is exactly scale times its frame's motion.
-    c.send(b"{\"cmd\":\"set\",\"settings\":{\"scroll.smoothing.enabled\":false}}\n")
-        .await;
-    let broadcast = c.next_of("settings").await;
+    let broadcast = set(&mut c, r#"{"scroll.smoothing.enabled":false}"#).await;
     assert_eq!(
         broadcast["settings"]["scroll"]["smoothing"]["enabled"],
         false
@@ -265,9 +263,7 @@ async fn pause_resume_recenter_and_live_settings() {
     assert!(m["reason"].as_str().unwrap().contains("recentered"), "{m}");
 
     // set: validated, applied, broadcast; scale 3 triples the scroll.
-    c.send(b"{\"cmd\":\"set\",\"settings\":{\"scroll.scale_x\":3,\"scroll.scale_y\":3}}\n")
-        .await;
-    let broadcast = c.next_of("settings").await;
+    let broadcast = set(&mut c, r#"{"scroll.scale_x":3,"scroll.scale_y":3}"#).await;
     assert_eq!(broadcast["settings"]["scroll"]["scale_x"], 3.0);
     assert_eq!(
         broadcast["changed"],
@@ -283,9 +279,7 @@ async fn pause_resume_recenter_and_live_settings() {
     }
     // A stage of the gesture pipeline switched on live: smoothed, the scroll is no longer
     // exactly scale times the frame's motion.
-    c.send(b"{\"cmd\":\"set\",\"settings\":{\"scroll.smoothing.enabled\":true}}\n")
-        .await;
-    let broadcast = c.next_of("settings").await;
+    let broadcast = set(&mut c, r#"{"scroll.smoothing.enabled":true}"#).await;
     assert_eq!(
         broadcast["settings"]["scroll"]["smoothing"]["enabled"],
         true
@@ -354,7 +348,7 @@ async fn pause_resume_recenter_and_live_settings() {
 async fn limits_on_clients_and_request_rate() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let daemon = live_daemon(
+    let daemon = TestDaemon::live(
         &sock,
         "rest.y4m",
         &["server.max_clients=3", "server.max_requests_per_second=5"],
@@ -362,9 +356,7 @@ async fn limits_on_clients_and_request_rate() {
     .await;
     let mut held = Vec::new();
     for _ in 0..3 {
-        let mut c = Client::connect(&sock).await;
-        c.next_of("hello").await;
-        held.push(c);
+        held.push(Client::greeted(&sock).await);
     }
     let mut over = Client::connect(&sock).await;
     let refused = over.next().await.unwrap();
@@ -533,14 +525,13 @@ fn corpus() -> Vec<Bad> {
 async fn a_corpus_of_bad_requests_gets_errors_and_the_daemon_keeps_serving() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let daemon = live_daemon(&sock, "rectangle.y4m", &[]).await;
+    let daemon = TestDaemon::live(&sock, "rectangle.y4m", &[]).await;
     // A well-behaved client that must be served throughout.
     let mut good = subscribed(&sock, r#"{"cmd":"subscribe","streams":["motion"]}"#).await;
     let cases = corpus();
     assert!(cases.len() >= 20);
     for case in &cases {
-        let mut c = Client::connect(&sock).await;
-        c.next_of("hello").await;
+        let mut c = Client::greeted(&sock).await;
         c.send(&case.bytes).await;
         match case.code {
             Some(code) => {
@@ -580,8 +571,7 @@ async fn a_corpus_of_bad_requests_gets_errors_and_the_daemon_keeps_serving() {
     for _ in 0..200 {
         drop(UnixStream::connect(&sock).await.unwrap());
     }
-    let mut c = Client::connect(&sock).await;
-    c.next_of("hello").await;
+    let mut c = Client::greeted(&sock).await;
     c.send(b"\n\n   \n\r\n{\"cmd\":\"status\"}\r\n").await;
     let status = c.next().await.unwrap();
     assert_eq!(
@@ -611,24 +601,24 @@ async fn the_socket_gets_its_group_and_unknown_groups_are_refused() {
     let sock = dir.path().join("cs.sock");
     // SAFETY: getegid has no preconditions.
     let gid = unsafe { libc::getegid() };
-    let daemon = live_daemon(
+    let daemon = TestDaemon::live(
         &sock,
         "rest.y4m",
         &[&format!("server.socket_group=\"{gid}\"")],
     )
     .await;
-    Client::connect(&sock).await.next_of("hello").await;
+    Client::greeted(&sock).await;
     use std::os::unix::fs::MetadataExt;
     let meta = std::fs::metadata(&sock).unwrap();
     assert_eq!(meta.gid(), gid);
     assert_eq!(meta.mode() & 0o777, 0o660);
     daemon.stop().await;
 
-    let settings = TestSettings::fixture("rest.y4m")
-        .socket(&dir.path().join("other.sock"))
-        .live()
-        .set(&["server.socket_group=no-such-group-here"])
-        .build();
+    let settings = TestSettings::live_on(
+        &dir.path().join("other.sock"),
+        "rest.y4m",
+        &["server.socket_group=no-such-group-here"],
+    );
     let err = camscroll::daemon::run(settings, CancellationToken::new())
         .await
         .unwrap_err();
@@ -666,13 +656,13 @@ fn only_allowed_users_may_connect() {
     };
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(async {
-        let daemon = live_daemon(
+        let daemon = TestDaemon::live(
             &sock,
             "rest.y4m",
             &["server.allow_uids=[4242]", "server.allow_gids=[4343]"],
         )
         .await;
-        Client::connect(&sock).await.next_of("hello").await;
+        Client::greeted(&sock).await;
         std::fs::set_permissions(&sock, std::os::unix::fs::PermissionsExt::from_mode(0o666))
             .unwrap();
         let nobody = tokio::task::spawn_blocking(move || ctl_as(65534))

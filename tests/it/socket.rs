@@ -5,24 +5,16 @@ use camscroll::daemon::{self, DaemonError};
 use camscroll::server::ServerError;
 use std::io::{BufRead, BufReader};
 use std::os::unix::fs::PermissionsExt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 use tokio_util::sync::CancellationToken;
-
-fn live(sock: &Path, file: &str, sets: &[&str]) -> camscroll::config::Settings {
-    TestSettings::fixture(file)
-        .socket(sock)
-        .live()
-        .set(sets)
-        .build()
-}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn two_clients_receive_hello_and_the_same_scroll_events() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let daemon = TestDaemon::start(live(&sock, "rectangle.y4m", &[])).await;
+    let daemon = TestDaemon::live(&sock, "rectangle.y4m", &[]).await;
     let mut a = Client::connect(&sock).await;
     let mut b = Client::connect(&sock).await;
     for c in [&mut a, &mut b] {
@@ -64,14 +56,9 @@ async fn two_clients_receive_hello_and_the_same_scroll_events() {
 async fn malformed_lines_get_errors_and_the_connection_stays_open() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let daemon = TestDaemon::start(live(&sock, "rest.y4m", &["server.max_line=256"])).await;
-    let mut bad = Client::connect(&sock).await;
-    let mut good = Client::connect(&sock).await;
-    bad.next_of("hello").await;
-    good.next_of("hello").await;
-    good.send(b"{\"cmd\":\"subscribe\",\"streams\":[\"motion\"]}\n")
-        .await;
-    good.next_of("ack").await;
+    let daemon = TestDaemon::live(&sock, "rest.y4m", &["server.max_line=256"]).await;
+    let mut bad = Client::greeted(&sock).await;
+    let mut good = subscribed(&sock, r#"{"cmd":"subscribe","streams":["motion"]}"#).await;
     for (line, code) in [
         (&b"hello daemon\n"[..], "invalid_json"),
         (b"{\"cmd\":\"launch\"}\n", "unknown_command"),
@@ -129,9 +116,8 @@ async fn malformed_lines_get_errors_and_the_connection_stays_open() {
 async fn status_subscribers_are_told_when_the_daemon_stops() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let daemon = TestDaemon::start(live(&sock, "rest.y4m", &[])).await;
-    let mut c = Client::connect(&sock).await;
-    c.next_of("hello").await;
+    let daemon = TestDaemon::live(&sock, "rest.y4m", &[]).await;
+    let mut c = Client::greeted(&sock).await;
     c.send(b"{\"cmd\":\"subscribe\"}\n").await;
     let ack = c.next_of("ack").await;
     assert_eq!(
@@ -151,13 +137,16 @@ async fn status_subscribers_are_told_when_the_daemon_stops() {
 async fn a_live_socket_is_never_stolen_and_a_stale_one_is_replaced() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let daemon = TestDaemon::start(live(&sock, "rest.y4m", &[])).await;
-    let mut c = Client::connect(&sock).await;
-    c.next_of("hello").await;
+    let daemon = TestDaemon::live(&sock, "rest.y4m", &[]).await;
+    let mut c = Client::greeted(&sock).await;
     let mode = std::fs::metadata(&sock).unwrap().permissions().mode() & 0o777;
     assert_eq!(mode, 0o660);
     // A second daemon on the same path fails and leaves the first serving.
-    let second = daemon::run(live(&sock, "rest.y4m", &[]), CancellationToken::new()).await;
+    let second = daemon::run(
+        TestSettings::live_on(&sock, "rest.y4m", &[]),
+        CancellationToken::new(),
+    )
+    .await;
     match second {
         Err(e @ DaemonError::Server(ServerError::InUse { .. })) => {
             assert_eq!(e.exit_code(), 1);
@@ -173,16 +162,19 @@ async fn a_live_socket_is_never_stolen_and_a_stale_one_is_replaced() {
     let stale = std::os::unix::net::UnixListener::bind(&sock).unwrap();
     drop(stale);
     assert!(sock.exists());
-    let daemon = TestDaemon::start(live(&sock, "rest.y4m", &[])).await;
+    let daemon = TestDaemon::live(&sock, "rest.y4m", &[]).await;
     let mut c = Client::connect(&sock).await;
     assert_eq!(c.next().await.unwrap()["type"], "hello");
     daemon.stop().await;
 
     // Something that is not a socket is never removed.
     std::fs::write(&sock, b"precious").unwrap();
-    let err = daemon::run(live(&sock, "rest.y4m", &[]), CancellationToken::new())
-        .await
-        .unwrap_err();
+    let err = daemon::run(
+        TestSettings::live_on(&sock, "rest.y4m", &[]),
+        CancellationToken::new(),
+    )
+    .await
+    .unwrap_err();
     assert!(err.to_string().contains("not a socket"), "{err}");
     assert_eq!(std::fs::read(&sock).unwrap(), b"precious");
 }

@@ -36,6 +36,13 @@ impl Client {
         }
     }
 
+    /// Connected, with the hello read.
+    pub async fn greeted(path: &Path) -> Client {
+        let mut c = Client::connect(path).await;
+        c.next_of("hello").await;
+        c
+    }
+
     /// Sends `bytes` as they are.
     pub async fn send(&mut self, bytes: &[u8]) {
         self.write.write_all(bytes).await.unwrap();
@@ -155,8 +162,7 @@ impl std::fmt::Debug for Received {
 
 /// A client that has read its hello and had `request` (a subscribe) acknowledged.
 pub async fn subscribed(sock: &Path, request: &str) -> Client {
-    let mut c = Client::connect(sock).await;
-    c.next_of("hello").await;
+    let mut c = Client::greeted(sock).await;
     c.request(request).await;
     let ack = c.next_of("ack").await;
     assert_eq!(ack["cmd"], "subscribe", "{ack}");
@@ -165,8 +171,7 @@ pub async fn subscribed(sock: &Path, request: &str) -> Client {
 
 /// One request on a connection of its own; the reply.
 pub async fn command(sock: &Path, request: &str) -> Value {
-    let mut c = Client::connect(sock).await;
-    c.next_of("hello").await;
+    let mut c = Client::greeted(sock).await;
     c.request(request).await;
     c.next().await.expect("a reply")
 }

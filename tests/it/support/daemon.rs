@@ -39,6 +39,11 @@ impl TestDaemon {
         }
     }
 
+    /// The fixture `file` served on `socket`, endless at its rate, with `sets`.
+    pub async fn live(socket: &Path, file: &str, sets: &[&str]) -> TestDaemon {
+        TestDaemon::start(super::TestSettings::live_on(socket, file, sets)).await
+    }
+
     /// The socket it serves.
     pub fn socket(&self) -> &Path {
         &self.socket

@@ -21,6 +21,15 @@ impl TestSettings {
         TestSettings::replay(super::fixture(name))
     }
 
+    /// The fixture `file` served on `socket`, endless at its rate, with `sets`.
+    pub fn live_on(socket: &Path, file: &str, sets: &[&str]) -> Settings {
+        TestSettings::fixture(file)
+            .socket(socket)
+            .live()
+            .set(sets)
+            .build()
+    }
+
     /// Serving `socket`.
     pub fn socket(mut self, socket: &Path) -> TestSettings {
         self.0.socket = Some(socket.to_path_buf());
