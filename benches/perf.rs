@@ -380,6 +380,33 @@ fn rss_growth(clip: &Path) -> (u64, u64) {
     (at_1k, at_10k)
 }
 
+/// Prints (and adds to `report`) replay speed with and without a client that never reads,
+/// and SIGTERM-to-exit time with one.
+fn stuck_client_figures(quick: bool, report: &mut Value) {
+    println!(
+        "\n### A client that never reads (128x96 clip of 2633 frames at full speed, client queue 64)\n"
+    );
+    let (without, with, most) = stuck_client_speed(if quick { 1 } else { 3 });
+    println!("| frames/s without it | frames/s with it | ratio | most lines queued |");
+    println!("|---|---|---|---|");
+    println!(
+        "| {without:.0} | {with:.0} | {:.2} | {most} |",
+        with / without
+    );
+    report["stuck_client"] = json!({"fps_without": without, "fps_with": with, "ratio": with / without, "most_queued": most});
+    let rect = root().join("fixtures/rectangle.y4m");
+    let mut exits: Vec<f64> = (0..if quick { 1 } else { 5 })
+        .map(|_| sigterm_to_exit_ms(&rect))
+        .collect();
+    exits.sort_by(f64::total_cmp);
+    let exit_ms = percentile(&exits, 0.5);
+    println!(
+        "\nSIGTERM to exit with that client connected (`camscroll run`, full speed): {exit_ms:.0} ms (median of {})",
+        exits.len()
+    );
+    report["sigterm_to_exit_ms"] = json!(exit_ms);
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
@@ -499,28 +526,7 @@ fn main() {
         report["latency"][n.to_string()] = json!({"p50_ms": p50, "p99_ms": p99, "samples": count});
     }
 
-    println!(
-        "\n### A client that never reads (128x96 clip of 2633 frames at full speed, client queue 64)\n"
-    );
-    let (without, with, most) = stuck_client_speed(if quick { 1 } else { 3 });
-    println!("| frames/s without it | frames/s with it | ratio | most lines queued |");
-    println!("|---|---|---|---|");
-    println!(
-        "| {without:.0} | {with:.0} | {:.2} | {most} |",
-        with / without
-    );
-    report["stuck_client"] = json!({"fps_without": without, "fps_with": with, "ratio": with / without, "most_queued": most});
-    let rect = root().join("fixtures/rectangle.y4m");
-    let mut exits: Vec<f64> = (0..if quick { 1 } else { 5 })
-        .map(|_| sigterm_to_exit_ms(&rect))
-        .collect();
-    exits.sort_by(f64::total_cmp);
-    let exit_ms = percentile(&exits, 0.5);
-    println!(
-        "\nSIGTERM to exit with that client connected (`camscroll run`, full speed): {exit_ms:.0} ms (median of {})",
-        exits.len()
-    );
-    report["sigterm_to_exit_ms"] = json!(exit_ms);
+    stuck_client_figures(quick, &mut report);
 
     println!("\n### The daemon replaying 640x480 in real time at 30 fps ({cpu_secs:.0} s)\n");
     let (clip640, _) = perf_clip(640, 480);
