@@ -9,6 +9,7 @@
 //!   shutdown.
 //! - `replay`: the pipeline to a writer ([`replay`], [`record`]).
 
+mod demand;
 mod replay;
 mod service;
 mod state;

@@ -11,7 +11,7 @@ use crate::protocol::{self, ClientCommand, ScrollMode, ServerMessage, StreamKind
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use tokio::sync::{Notify, mpsc, oneshot};
+use tokio::sync::{Notify, mpsc, oneshot, watch};
 use tokio_util::sync::CancellationToken;
 
 /// Status lines a lagging client may still queue beyond its queue (state changes are rare
@@ -144,6 +144,13 @@ fn stream_index(s: StreamKind) -> usize {
 impl Outbox {
     fn subscribed(&self, s: StreamKind) -> bool {
         self.streams[stream_index(s)]
+    }
+
+    /// Whether this client consumes motion: subscribed to scroll or motion (in either mode).
+    /// Such a client keeps the camera open.
+    pub(super) fn consumes(&self) -> bool {
+        !self.closing
+            && (self.subscribed(StreamKind::Scroll) || self.subscribed(StreamKind::Motion))
     }
 
     /// Sets the client's subscription. Leaving accumulate mode delivers what was summed, not
@@ -315,6 +322,17 @@ pub struct Hub {
     refused: AtomicU64,
     /// Lines that found a client's queue full (merged or dropped), all clients since start.
     overflows: AtomicU64,
+    /// Who is there: the daemon opens and closes the camera, and exits when idle, by it.
+    presence: watch::Sender<Presence>,
+}
+
+/// Who is connected, and who consumes motion.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Presence {
+    /// Clients connected.
+    pub clients: u64,
+    /// Clients subscribed to scroll or motion (the camera's consumers among them).
+    pub consumers: u64,
 }
 
 impl Hub {
@@ -336,7 +354,24 @@ impl Hub {
             last_frame: Mutex::new((0, 0.0)),
             refused: AtomicU64::new(0),
             overflows: AtomicU64::new(0),
+            presence: watch::Sender::new(Presence::default()),
         })
+    }
+
+    /// Who is there now, and changes to it.
+    pub fn presence(&self) -> watch::Receiver<Presence> {
+        self.presence.subscribe()
+    }
+
+    /// Counts clients and consumers again after a connection, a subscription or a departure.
+    pub(super) fn refresh_presence(&self) {
+        let consumers = self.slots().iter().filter(|s| s.lock().consumes()).count() as u64;
+        let now = Presence {
+            clients: self.clients(),
+            consumers,
+        };
+        self.presence
+            .send_if_modified(|p| std::mem::replace(p, now) != now);
     }
 
     pub(super) fn limits(&self) -> Limits {
@@ -394,6 +429,7 @@ impl Hub {
         if stop.is_cancelled() {
             slot.lock().closing = true;
         }
+        self.refresh_presence();
         slot
     }
 
@@ -401,6 +437,7 @@ impl Hub {
     pub(super) fn detach(&self, id: u64) {
         lock(&self.clients).remove(&id);
         self.connected.fetch_sub(1, Ordering::Relaxed);
+        self.refresh_presence();
     }
 
     fn slots(&self) -> Vec<Arc<ClientSlot>> {

@@ -21,6 +21,6 @@ mod session;
 
 pub use client::{request, watch};
 pub use error::ServerError;
-pub use hub::{ControlRequest, Hub};
+pub use hub::{ControlRequest, Hub, Presence};
 pub use listener::BoundSocket;
 pub use session::{ClientTokens, serve};

@@ -377,6 +377,7 @@ impl Session<'_> {
             Ok(ClientCommand::Subscribe { streams, mode }) => self.subscribe(&streams, mode),
             Ok(ClientCommand::Unsubscribe) => {
                 self.slot.lock().unsubscribe();
+                self.hub.refresh_presence();
                 ServerMessage::Ack(protocol::Ack {
                     cmd: "unsubscribe".into(),
                     streams: Some(Vec::new()),
@@ -390,11 +391,15 @@ impl Session<'_> {
     }
 
     fn subscribe(&self, streams: &[StreamKind], mode: ScrollMode) -> ServerMessage {
-        let mut out = self.slot.lock();
-        out.subscribe(streams, mode);
+        let subscribed = {
+            let mut out = self.slot.lock();
+            out.subscribe(streams, mode);
+            out.subscriptions()
+        };
+        self.hub.refresh_presence();
         ServerMessage::Ack(protocol::Ack {
             cmd: "subscribe".into(),
-            streams: Some(out.subscriptions()),
+            streams: Some(subscribed),
             mode: Some(mode),
         })
     }
