@@ -207,7 +207,7 @@ fn the_papers_mean_is_exactly_the_mean() {
     for frame in &frames {
         let e = tracker.process(frame).unwrap();
         let good: Vec<_> = tracker.vectors().iter().filter(|v| v.good).collect();
-        if e.measured && e.reliable {
+        if e.measured() && e.reliable() {
             // The same sum in the same order, computed here independently.
             let n = good.len() as f64;
             let mx = good.iter().map(|v| f64::from(v.dx)).sum::<f64>() / n;

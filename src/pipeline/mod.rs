@@ -461,16 +461,16 @@ fn worker_loop(
         let (seq, t) = (frame.seq, frame.timestamp.as_secs_f64());
         slot.recycle(frame);
         let estimate = estimate?;
-        let measured_state = if !estimate.measured {
+        let measured_state = if !estimate.measured() {
             State::Starting
-        } else if estimate.reliable {
+        } else if estimate.reliable() {
             State::Tracking
         } else {
             State::Lost
         };
         // The auto-pause watches measured frames only; while it holds, nothing scrolls.
-        let clutch_change = if estimate.measured {
-            clutch.update(estimate.reliable, t)
+        let clutch_change = if estimate.measured() {
+            clutch.update(estimate.reliable(), t)
         } else {
             None
         };
@@ -489,7 +489,7 @@ fn worker_loop(
         if new_state != state || (new_state == State::Starting && reason_now.is_some()) {
             state = new_state;
             let ap = clutch.params();
-            let reason = match (clutch_change, estimate.lost_reason) {
+            let reason = match (clutch_change, estimate.lost_reason()) {
                 (Some(ClutchState::Held), _) => Some(format!(
                     "lost for {} s (lens covered, blank or dark): scrolling is held until tracking is stable for {} s",
                     ap.after, ap.resume_after
@@ -531,7 +531,7 @@ fn worker_loop(
         })) {
             return Ok(());
         }
-        if let Some(d) = gesture.step(Vec2::new(vx, vy), estimate.reliable && !held, t) {
+        if let Some(d) = gesture.step(Vec2::new(vx, vy), estimate.reliable() && !held, t) {
             stats.scrolls.fetch_add(1, Ordering::Relaxed);
             if !send(ServerMessage::Scroll(protocol::Scroll {
                 seq,

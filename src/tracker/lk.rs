@@ -1,0 +1,298 @@
+//! Pyramidal Lucas-Kanade: the pyramids, the forward pass from the previous frame, the
+//! backward pass of the forward-backward consistency check, and the per-feature vectors.
+
+use super::{TrackerError, TrackerParams, cv};
+use crate::motion::{Aggregate, FeatureVector};
+use opencv::core::{
+    Mat, Point2f, Size, TermCriteria, TermCriteria_COUNT, TermCriteria_EPS, ToInputArray, Vector,
+};
+use opencv::video;
+
+/// Pyramid levels of the backward (consistency) pass, which starts at the answer.
+const BACKWARD_LEVELS: u32 = 0;
+
+/// Builds the LK pyramid (images and derivatives per level) of `image` into `pyramid`;
+/// returns the number of levels built.
+pub(super) fn build_pyramid(
+    image: &impl ToInputArray,
+    pyramid: &mut Vector<Mat>,
+    win: Size,
+    levels: i32,
+) -> Result<i32, TrackerError> {
+    video::build_optical_flow_pyramid(
+        image,
+        pyramid,
+        win,
+        levels,
+        true,
+        opencv::core::BORDER_REFLECT_101,
+        opencv::core::BORDER_CONSTANT,
+        // Never alias the source: the frame buffer is recycled once process() returns.
+        false,
+    )
+    .map_err(cv("buildOpticalFlowPyramid"))
+}
+
+/// The LK window of `params`.
+pub(super) fn window(params: &TrackerParams) -> Size {
+    Size::new(params.window as i32, params.window as i32)
+}
+
+/// One pass's outputs: where the points went, whether each was found, its error (or minimum
+/// eigenvalue).
+struct Pass {
+    pts: Vector<Point2f>,
+    status: Vector<u8>,
+    err: Vector<f32>,
+}
+
+impl Pass {
+    fn with_capacity(n: usize) -> Pass {
+        Pass {
+            pts: Vector::with_capacity(n),
+            status: Vector::with_capacity(n),
+            err: Vector::with_capacity(n),
+        }
+    }
+}
+
+/// The LK passes' buffers, reused from frame to frame.
+pub(super) struct Lk {
+    criteria: TermCriteria,
+    forward: Pass,
+    backward: Pass,
+}
+
+impl Lk {
+    pub(super) fn new(params: &TrackerParams) -> Result<Lk, TrackerError> {
+        let criteria = TermCriteria::new(
+            TermCriteria_COUNT + TermCriteria_EPS,
+            params.max_iterations as i32,
+            params.epsilon,
+        )
+        .map_err(cv("TermCriteria"))?;
+        Ok(Lk {
+            criteria,
+            forward: Pass::with_capacity(params.features),
+            backward: Pass::with_capacity(params.features),
+        })
+    }
+
+    /// Tracks `pts` from pyramid `prev` into `cur`, each started where `prediction` (the
+    /// last image motion) would put it, checks each back (unless the aggregate is the plain
+    /// mean), and writes one vector per point into `vectors`.
+    pub(super) fn track(
+        &mut self,
+        (prev, cur): (&Vector<Mat>, &Vector<Mat>),
+        pts: &Vector<Point2f>,
+        prediction: (f32, f32),
+        params: &TrackerParams,
+        vectors: &mut Vec<FeatureVector>,
+    ) -> Result<(), TrackerError> {
+        // Constant-velocity prediction: start each feature where the last motion would put it.
+        // Fewer iterations, and motion faster than the pyramid alone could follow.
+        let (px, py) = prediction;
+        self.forward.pts.clear();
+        for p in pts.iter() {
+            self.forward.pts.push(Point2f::new(p.x + px, p.y + py));
+        }
+        // The consensus weighs features by their minimum eigenvalue, which LK reports instead
+        // of its patch error on request.
+        let weigh = params.aggregate == Aggregate::Consensus;
+        let eigen_flag = if weigh {
+            video::OPTFLOW_LK_GET_MIN_EIGENVALS
+        } else {
+            0
+        };
+        let flags = video::OPTFLOW_USE_INITIAL_FLOW | eigen_flag;
+        let criteria = self.criteria;
+        let levels = params.pyramid_levels;
+        lk(
+            (prev, cur),
+            pts,
+            &mut self.forward,
+            params,
+            criteria,
+            flags,
+            levels,
+        )?;
+        let check_fb = params.aggregate != Aggregate::Mean;
+        if check_fb {
+            // Start the backward pass where a consistent feature must end: its start point.
+            self.backward.pts.clear();
+            for p in pts.iter() {
+                self.backward.pts.push(p);
+            }
+            let flags = video::OPTFLOW_USE_INITIAL_FLOW;
+            // Seeded at the answer, a consistent feature needs no coarse levels; an
+            // inconsistent one fails to converge and is rejected, as it should be.
+            let (to, levels) = (&self.forward.pts, BACKWARD_LEVELS);
+            lk(
+                (cur, prev),
+                to,
+                &mut self.backward,
+                params,
+                criteria,
+                flags,
+                levels,
+            )?;
+        }
+        self.vectors(pts, check_fb, weigh, params.fb_threshold, vectors)
+    }
+
+    /// One vector per point of `pts` from the passes' outputs.
+    fn vectors(
+        &self,
+        pts: &Vector<Point2f>,
+        check_fb: bool,
+        weigh: bool,
+        fb_threshold: f32,
+        vectors: &mut Vec<FeatureVector>,
+    ) -> Result<(), TrackerError> {
+        let (fwd, back) = (&self.forward, &self.backward);
+        for i in 0..pts.len() {
+            let p = pts.get(i).map_err(cv("points"))?;
+            let q = fwd.pts.get(i).map_err(cv("points"))?;
+            let found = fwd.status.get(i).map_err(cv("status"))? == 1;
+            let (fb_error, good) = if check_fb {
+                let b = back.pts.get(i).map_err(cv("points"))?;
+                let back_ok = back.status.get(i).map_err(cv("status"))? == 1;
+                let e = (b.x - p.x).hypot(b.y - p.y);
+                (Some(e), found && back_ok && e <= fb_threshold)
+            } else {
+                (None, found)
+            };
+            vectors.push(FeatureVector {
+                x: p.x,
+                y: p.y,
+                dx: q.x - p.x,
+                dy: q.y - p.y,
+                fb_error,
+                good: good && q.x.is_finite() && q.y.is_finite(),
+                weight: if weigh {
+                    fwd.err.get(i).map_err(cv("min eigenvalues"))?
+                } else {
+                    1.0
+                },
+            });
+        }
+        Ok(())
+    }
+
+    /// The tracked positions of the good features (per `vectors`) that are inside a `w` x `h`
+    /// image, into `out`: the next frame's features.
+    pub(super) fn keep_good(
+        &self,
+        vectors: &[FeatureVector],
+        (w, h): (u32, u32),
+        out: &mut Vector<Point2f>,
+    ) {
+        out.clear();
+        let (w, h) = (w as f32, h as f32);
+        for (i, v) in vectors.iter().enumerate() {
+            if !v.good {
+                continue;
+            }
+            if let Ok(q) = self.forward.pts.get(i)
+                && q.x >= 0.0
+                && q.y >= 0.0
+                && q.x <= w - 1.0
+                && q.y <= h - 1.0
+            {
+                out.push(q);
+            }
+        }
+    }
+}
+
+/// One LK pass of `pts` from pyramid `from` into `to` on `levels` levels, starting at
+/// `out.pts`.
+fn lk(
+    (from, to): (&Vector<Mat>, &Vector<Mat>),
+    pts: &Vector<Point2f>,
+    out: &mut Pass,
+    params: &TrackerParams,
+    criteria: TermCriteria,
+    flags: i32,
+    levels: u32,
+) -> Result<(), TrackerError> {
+    video::calc_optical_flow_pyr_lk(
+        from,
+        to,
+        pts,
+        &mut out.pts,
+        &mut out.status,
+        &mut out.err,
+        window(params),
+        levels as i32,
+        criteria,
+        flags,
+        params.min_eigen,
+    )
+    .map_err(cv("calcOpticalFlowPyrLK"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::GrayImage;
+    use std::path::Path;
+
+    /// The pyramid of the 160 x 120 window of the gravel photo at (`x`, `y`).
+    fn pyramid(photo: &GrayImage, (x, y): (usize, usize)) -> Vector<Mat> {
+        let (w, h) = (160usize, 120usize);
+        let mut luma = Vec::with_capacity(w * h);
+        for row in y..y + h {
+            let start = row * photo.width as usize + x;
+            luma.extend_from_slice(&photo.data[start..start + w]);
+        }
+        let image = Mat::new_rows_cols_with_data::<u8>(h as i32, w as i32, &luma).unwrap();
+        let params = TrackerParams::default();
+        let mut pyr = Vector::new();
+        build_pyramid(
+            &image,
+            &mut pyr,
+            window(&params),
+            params.pyramid_levels as i32,
+        )
+        .unwrap();
+        pyr
+    }
+
+    #[test]
+    fn features_follow_a_shift_forward_and_back() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/photos/gravel.pgm");
+        let gravel = GrayImage::load_pgm(&path).unwrap();
+        // The image content moves 2 px left and 1 px down.
+        let (prev, cur) = (pyramid(&gravel, (50, 50)), pyramid(&gravel, (52, 49)));
+        let mut pts = Vector::new();
+        for (x, y) in [(40.0, 30.0), (80.0, 60.0), (120.0, 90.0), (60.0, 100.0)] {
+            pts.push(Point2f::new(x, y));
+        }
+        let params = TrackerParams::default();
+        let mut lk = Lk::new(&params).unwrap();
+        let mut vectors = Vec::new();
+        lk.track((&prev, &cur), &pts, (0.0, 0.0), &params, &mut vectors)
+            .unwrap();
+        assert_eq!(vectors.len(), pts.len());
+        for v in &vectors {
+            assert!(v.good, "{v:?}");
+            assert!(
+                (v.dx + 2.0).abs() < 0.05 && (v.dy - 1.0).abs() < 0.05,
+                "{v:?}"
+            );
+            assert!(v.fb_error.unwrap() < 0.05, "{v:?}");
+            assert!(
+                v.weight > 0.0,
+                "consensus weighs by the minimum eigenvalue: {v:?}"
+            );
+        }
+        let mut kept = Vector::new();
+        lk.keep_good(&vectors, (160, 120), &mut kept);
+        assert_eq!(kept.len(), pts.len());
+        // Points tracked out of a 100 x 80 image are not kept.
+        lk.keep_good(&vectors, (100, 80), &mut kept);
+        let kept: Vec<_> = kept.iter().map(|p| (p.x.round(), p.y.round())).collect();
+        assert_eq!(kept, [(38.0, 31.0), (78.0, 61.0)]);
+    }
+}

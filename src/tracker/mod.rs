@@ -1,0 +1,434 @@
+//! KLT motion estimation with OpenCV: the only module (with its submodules) that imports
+//! `opencv`.
+//!
+//! Per frame: the frame is halved while wider than `max_width` ([`downscale`]); one image
+//! pyramid (with derivatives) is built and serves the forward LK pass from the previous frame,
+//! the backward pass of the consistency check, and the next frame's forward pass ([`lk`]).
+//! Features come from `goodFeaturesToTrack` ([`features`]) and are tracked from frame to
+//! frame; they are re-selected when too few survive. Deciding what the vectors mean is
+//! [`crate::motion`]'s job. All OpenCV state stays on the thread that owns the tracker.
+
+mod downscale;
+mod features;
+mod lk;
+mod params;
+
+pub use params::TrackerParams;
+
+use crate::frame::Frame;
+use crate::motion::{self, FeatureVector, FrameMotion};
+use downscale::Downscale;
+use features::Features;
+use lk::Lk;
+use opencv::core::{Mat, Point2f, ToInputArray, Vector};
+
+/// Errors of the tracker: OpenCV refused an operation.
+#[derive(Debug, thiserror::Error)]
+pub enum TrackerError {
+    #[error("OpenCV {what} failed: {source}")]
+    OpenCv {
+        what: &'static str,
+        #[source]
+        source: opencv::Error,
+    },
+    #[error("frame size changed from {old_w}x{old_h} to {new_w}x{new_h}")]
+    SizeChanged {
+        old_w: u32,
+        old_h: u32,
+        new_w: u32,
+        new_h: u32,
+    },
+}
+
+fn cv(what: &'static str) -> impl FnOnce(opencv::Error) -> TrackerError {
+    move |source| TrackerError::OpenCv { what, source }
+}
+
+/// What the tracker measured on one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Device motion (the negated image motion), source pixels per frame. Zero unless the
+    /// verdict is [`Verdict::Tracking`].
+    pub vx: f64,
+    pub vy: f64,
+    /// Good features behind the estimate.
+    pub tracked: usize,
+    pub requested: usize,
+    /// Median distance of the features' vectors from the estimate, source pixels.
+    pub spread: f64,
+    /// What the frame's motion is worth.
+    pub verdict: Verdict,
+    /// Whether features were selected anew on this frame.
+    pub redetected: bool,
+}
+
+/// The tracker's verdict on one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// The first frame of a track: nothing to compare with yet, so no motion was measured;
+    /// neither `tracking` nor `lost`.
+    First,
+    /// The motion was measured and can be trusted (state `tracking`).
+    Tracking,
+    /// The motion was measured but cannot be trusted (state `lost`), for this reason.
+    Lost(LostReason),
+}
+
+impl Estimate {
+    /// `tracked / requested`, at most 1.
+    pub fn quality(&self) -> f64 {
+        if self.requested == 0 {
+            0.0
+        } else {
+            (self.tracked as f64 / self.requested as f64).min(1.0)
+        }
+    }
+
+    /// Whether motion was measured: false on the first frame of a track.
+    pub fn measured(&self) -> bool {
+        self.verdict != Verdict::First
+    }
+
+    /// Whether the estimate can be trusted (state `tracking`).
+    pub fn reliable(&self) -> bool {
+        self.verdict == Verdict::Tracking
+    }
+
+    /// Why the estimate is not reliable, if it was measured and is not.
+    pub fn lost_reason(&self) -> Option<LostReason> {
+        match self.verdict {
+            Verdict::Lost(r) => Some(r),
+            Verdict::First | Verdict::Tracking => None,
+        }
+    }
+}
+
+/// Why a frame is `lost`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LostReason {
+    /// Too few trackable features (blank wall, darkness, blur).
+    TooFewFeatures,
+    /// The features' vectors disagree (noise, independent motion everywhere).
+    Inconsistent,
+}
+
+impl LostReason {
+    pub fn describe(self) -> &'static str {
+        match self {
+            LostReason::TooFewFeatures => "too few trackable features",
+            LostReason::Inconsistent => "feature motions disagree",
+        }
+    }
+}
+
+/// KLT tracker state: pyramids, points and scratch buffers, all reused across frames.
+pub struct Tracker {
+    params: TrackerParams,
+    /// The previous frame's size; `None` before the first frame of a track.
+    size: Option<(u32, u32)>,
+    down: Downscale,
+    /// The last reliable image motion (tracking pixels), for the forward pass's prediction.
+    last_motion: Option<(f32, f32)>,
+    features: Features,
+    lk: Lk,
+    prev_pyr: Vector<Mat>,
+    cur_pyr: Vector<Mat>,
+    /// The features to track from the previous frame into the current one.
+    prev_pts: Vector<Point2f>,
+    vectors: Vec<FeatureVector>,
+    scratch: motion::Scratch,
+}
+
+impl Tracker {
+    pub fn new(params: TrackerParams) -> Result<Tracker, TrackerError> {
+        opencv::core::set_num_threads(params.threads as i32).map_err(cv("setNumThreads"))?;
+        Ok(Tracker {
+            lk: Lk::new(&params)?,
+            prev_pts: Vector::with_capacity(params.features),
+            vectors: Vec::with_capacity(params.features),
+            scratch: motion::Scratch::default(),
+            params,
+            size: None,
+            down: Downscale::new(),
+            last_motion: None,
+            features: Features::new(),
+            prev_pyr: Vector::new(),
+            cur_pyr: Vector::new(),
+        })
+    }
+
+    pub fn params(&self) -> &TrackerParams {
+        &self.params
+    }
+
+    /// The per-feature vectors of the last processed frame (empty after the first frame), in
+    /// tracking pixels: multiply by [`Tracker::scale`] for source pixels.
+    pub fn vectors(&self) -> &[FeatureVector] {
+        &self.vectors
+    }
+
+    /// Source pixels per tracking pixel: 1 unless frames are wider than `max_width`.
+    pub fn scale(&self) -> f64 {
+        self.down.scale()
+    }
+
+    /// Forgets the previous frame: the next frame starts a new track (after a gap or a rewind).
+    pub fn reset(&mut self) {
+        self.size = None;
+        self.last_motion = None;
+        self.prev_pts.clear();
+        self.vectors.clear();
+    }
+
+    /// Estimates the device motion between the previous frame and `frame`.
+    pub fn process(&mut self, frame: &Frame) -> Result<Estimate, TrackerError> {
+        let (w, h) = (frame.width, frame.height);
+        let image = Mat::new_rows_cols_with_data::<u8>(h as i32, w as i32, &frame.luma)
+            .map_err(cv("Mat from frame"))?;
+        let (size, detect_level) = self.build(&image, (w, h))?;
+        let first = self.starts_track(w, h)?;
+        self.vectors.clear();
+        let mut estimate = Estimate {
+            vx: 0.0,
+            vy: 0.0,
+            tracked: 0,
+            requested: self.params.features,
+            spread: 0.0,
+            verdict: if first {
+                Verdict::First
+            } else {
+                Verdict::Lost(LostReason::TooFewFeatures)
+            },
+            redetected: false,
+        };
+        if !first && !self.prev_pts.is_empty() {
+            self.measure(&mut estimate, size)?;
+        }
+        let survivors = self.prev_pts.len() as f64;
+        if estimate.verdict != Verdict::Tracking
+            || survivors < self.params.redetect_below * estimate.requested as f64
+        {
+            let image = self
+                .cur_pyr
+                .get(2 * detect_level)
+                .map_err(cv("pyramid level"))?;
+            self.features
+                .select(&image, detect_level, &self.params, &mut self.prev_pts)?;
+            estimate.redetected = true;
+        }
+        self.size = Some((w, h));
+        std::mem::swap(&mut self.prev_pyr, &mut self.cur_pyr);
+        Ok(estimate)
+    }
+
+    /// Builds the current pyramid of `image` (`width` x `height`), halved to `max_width`
+    /// first; returns the tracking size and the pyramid level on which to select features.
+    fn build(
+        &mut self,
+        image: &impl ToInputArray,
+        (width, height): (u32, u32),
+    ) -> Result<((u32, u32), usize), TrackerError> {
+        let win = lk::window(&self.params);
+        let levels = self.params.pyramid_levels as i32;
+        let (size, built) = match self.down.apply(image, width, self.params.max_width)? {
+            None => (
+                (width, height),
+                lk::build_pyramid(image, &mut self.cur_pyr, win, levels)?,
+            ),
+            Some(m) => {
+                let size = downscale::size_of(m);
+                (size, lk::build_pyramid(m, &mut self.cur_pyr, win, levels)?)
+            }
+        };
+        let detect_level = (self.params.detect_level as usize).min(built.max(0) as usize);
+        Ok((size, detect_level))
+    }
+
+    /// Whether a `w` x `h` frame starts a new track; an error if the track's frames were of
+    /// another size.
+    fn starts_track(&self, w: u32, h: u32) -> Result<bool, TrackerError> {
+        match self.size {
+            None => Ok(true),
+            Some((pw, ph)) if (pw, ph) != (w, h) => Err(TrackerError::SizeChanged {
+                old_w: pw,
+                old_h: ph,
+                new_w: w,
+                new_h: h,
+            }),
+            Some(_) => Ok(false),
+        }
+    }
+
+    /// Tracks the previous frame's features into the current pyramid (a `size` tracking
+    /// image) and fills in `estimate`; keeps the good features for the next frame.
+    fn measure(&mut self, estimate: &mut Estimate, size: (u32, u32)) -> Result<(), TrackerError> {
+        let motion = self.track()?;
+        let scale = self.down.scale();
+        self.last_motion = motion
+            .reliable
+            .then_some((motion.mx as f32, motion.my as f32));
+        estimate.tracked = motion.tracked;
+        estimate.spread = motion.spread * scale;
+        if motion.reliable {
+            estimate.vx = -motion.mx * scale;
+            estimate.vy = -motion.my * scale;
+            estimate.verdict = Verdict::Tracking;
+        } else if motion.tracked >= self.params.rules.min_tracked {
+            estimate.verdict = Verdict::Lost(LostReason::Inconsistent);
+        }
+        self.lk.keep_good(&self.vectors, size, &mut self.prev_pts);
+        Ok(())
+    }
+
+    /// Tracks `prev_pts` into the current pyramid and aggregates their vectors.
+    fn track(&mut self) -> Result<FrameMotion, TrackerError> {
+        let pyramids = (&self.prev_pyr, &self.cur_pyr);
+        let prediction = self.last_motion.unwrap_or((0.0, 0.0));
+        let (pts, params) = (&self.prev_pts, &self.params);
+        self.lk
+            .track(pyramids, pts, prediction, params, &mut self.vectors)?;
+        Ok(motion::aggregate(
+            &self.vectors,
+            self.params.aggregate,
+            &self.params.rules,
+            &mut self.scratch,
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::motion::Aggregate;
+    use crate::synth::GrayImage;
+    use std::path::Path;
+
+    fn photo(name: &str) -> GrayImage {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("fixtures/photos")
+            .join(name);
+        GrayImage::load_pgm(&path).unwrap()
+    }
+
+    /// The `w` x `h` window of `photo` whose top-left corner is at (`x`, `y`), as frame `seq`.
+    fn window(photo: &GrayImage, (x, y): (usize, usize), (w, h): (u32, u32), seq: u64) -> Frame {
+        let mut luma = Vec::with_capacity(w as usize * h as usize);
+        for row in y..y + h as usize {
+            let start = row * photo.width as usize + x;
+            luma.extend_from_slice(&photo.data[start..start + w as usize]);
+        }
+        Frame {
+            seq,
+            timestamp: Default::default(),
+            width: w,
+            height: h,
+            luma,
+        }
+    }
+
+    /// The tracker's estimate of a window moved by `shift` (whole pixels) over the photo.
+    fn shifted(
+        params: TrackerParams,
+        photo: &GrayImage,
+        size: (u32, u32),
+        shift: (i32, i32),
+    ) -> (Estimate, Tracker) {
+        let start = (100usize, 60usize);
+        let moved = (
+            start.0.checked_add_signed(shift.0 as isize).unwrap(),
+            start.1.checked_add_signed(shift.1 as isize).unwrap(),
+        );
+        let mut tracker = Tracker::new(params).unwrap();
+        let first = tracker.process(&window(photo, start, size, 0)).unwrap();
+        assert_eq!(first.verdict, Verdict::First);
+        assert_eq!((first.vx, first.vy, first.tracked), (0.0, 0.0, 0));
+        assert!(first.redetected);
+        let e = tracker.process(&window(photo, moved, size, 1)).unwrap();
+        (e, tracker)
+    }
+
+    #[test]
+    fn a_window_moved_by_whole_pixels_is_measured_exactly() {
+        let coffee = photo("coffee.pgm");
+        for aggregate in [Aggregate::Consensus, Aggregate::Median, Aggregate::Mean] {
+            let params = TrackerParams {
+                aggregate,
+                ..TrackerParams::default()
+            };
+            // The window moves right and up: so did the camera.
+            let (e, tracker) = shifted(params, &coffee, (160, 120), (3, -2));
+            assert_eq!(e.verdict, Verdict::Tracking, "{aggregate:?}: {e:?}");
+            assert!(e.measured() && e.reliable() && e.lost_reason().is_none());
+            assert!((e.vx - 3.0).abs() < 0.05, "{aggregate:?}: {e:?}");
+            assert!((e.vy + 2.0).abs() < 0.05, "{aggregate:?}: {e:?}");
+            assert!(
+                e.tracked >= 20 && e.quality() >= 0.5,
+                "{aggregate:?}: {e:?}"
+            );
+            assert_eq!(tracker.scale(), 1.0);
+            assert_eq!(tracker.vectors().len(), e.requested);
+        }
+    }
+
+    #[test]
+    fn a_wide_frame_is_tracked_halved_and_measured_in_source_pixels() {
+        let wide = photo("coffee.pgm").mirror_tiled(900, 640);
+        let (e, tracker) = shifted(TrackerParams::default(), &wide, (640, 480), (-6, 4));
+        assert_eq!(tracker.scale(), 2.0);
+        assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
+        assert!((e.vx + 6.0).abs() < 0.1, "{e:?}");
+        assert!((e.vy - 4.0).abs() < 0.1, "{e:?}");
+    }
+
+    #[test]
+    fn a_blank_frame_is_lost_with_zero_motion() {
+        let blank = Frame {
+            seq: 0,
+            timestamp: Default::default(),
+            width: 160,
+            height: 120,
+            luma: vec![128; 160 * 120],
+        };
+        let mut tracker = Tracker::new(TrackerParams::default()).unwrap();
+        assert_eq!(tracker.process(&blank).unwrap().verdict, Verdict::First);
+        for seq in 1..4 {
+            let e = tracker
+                .process(&Frame {
+                    seq,
+                    ..blank.clone()
+                })
+                .unwrap();
+            assert_eq!(e.verdict, Verdict::Lost(LostReason::TooFewFeatures));
+            assert_eq!(e.lost_reason(), Some(LostReason::TooFewFeatures));
+            assert!(e.measured() && !e.reliable());
+            assert_eq!((e.vx, e.vy, e.tracked), (0.0, 0.0, 0));
+            assert!(e.redetected);
+        }
+    }
+
+    #[test]
+    fn a_new_size_is_an_error_until_the_track_is_reset() {
+        let coffee = photo("coffee.pgm");
+        let mut tracker = Tracker::new(TrackerParams::default()).unwrap();
+        tracker
+            .process(&window(&coffee, (0, 0), (160, 120), 0))
+            .unwrap();
+        let other = window(&coffee, (0, 0), (120, 90), 1);
+        let err = tracker.process(&other).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                TrackerError::SizeChanged {
+                    old_w: 160,
+                    old_h: 120,
+                    new_w: 120,
+                    new_h: 90
+                }
+            ),
+            "{err}"
+        );
+        tracker.reset();
+        assert_eq!(tracker.process(&other).unwrap().verdict, Verdict::First);
+        assert!(tracker.vectors().is_empty());
+    }
+}
