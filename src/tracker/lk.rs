@@ -89,6 +89,27 @@ impl Lk {
         params: &TrackerParams,
         vectors: &mut Vec<FeatureVector>,
     ) -> Result<(), TrackerError> {
+        // The consensus weighs features by their minimum eigenvalue, which LK reports instead
+        // of its patch error on request.
+        let weigh = params.aggregate == Aggregate::Consensus;
+        self.forward_pass((prev, cur), pts, prediction, params, weigh)?;
+        let check_fb = params.aggregate != Aggregate::Mean;
+        if check_fb {
+            self.backward_pass((cur, prev), pts, params)?;
+        }
+        self.vectors(pts, check_fb, weigh, params.fb_threshold, vectors)
+    }
+
+    /// The forward pass of `pts` on all pyramid levels, reporting minimum eigenvalues if
+    /// `eigen`.
+    fn forward_pass(
+        &mut self,
+        pyramids: (&Vector<Mat>, &Vector<Mat>),
+        pts: &Vector<Point2f>,
+        prediction: (f32, f32),
+        params: &TrackerParams,
+        eigen: bool,
+    ) -> Result<(), TrackerError> {
         // Constant-velocity prediction: start each feature where the last motion would put it.
         // Fewer iterations, and motion faster than the pyramid alone could follow.
         let (px, py) = prediction;
@@ -96,48 +117,39 @@ impl Lk {
         for p in pts.iter() {
             self.forward.pts.push(Point2f::new(p.x + px, p.y + py));
         }
-        // The consensus weighs features by their minimum eigenvalue, which LK reports instead
-        // of its patch error on request.
-        let weigh = params.aggregate == Aggregate::Consensus;
-        let eigen_flag = if weigh {
+        let eigen_flag = if eigen {
             video::OPTFLOW_LK_GET_MIN_EIGENVALS
         } else {
             0
         };
-        let flags = video::OPTFLOW_USE_INITIAL_FLOW | eigen_flag;
-        let criteria = self.criteria;
-        let levels = params.pyramid_levels;
-        lk(
-            (prev, cur),
-            pts,
-            &mut self.forward,
-            params,
-            criteria,
-            flags,
-            levels,
-        )?;
-        let check_fb = params.aggregate != Aggregate::Mean;
-        if check_fb {
-            // Start the backward pass where a consistent feature must end: its start point.
-            self.backward.pts.clear();
-            for p in pts.iter() {
-                self.backward.pts.push(p);
-            }
-            let flags = video::OPTFLOW_USE_INITIAL_FLOW;
-            // Seeded at the answer, a consistent feature needs no coarse levels; an
-            // inconsistent one fails to converge and is rejected, as it should be.
-            let (to, levels) = (&self.forward.pts, BACKWARD_LEVELS);
-            lk(
-                (cur, prev),
-                to,
-                &mut self.backward,
-                params,
-                criteria,
-                flags,
-                levels,
-            )?;
+        let how = (
+            self.criteria,
+            video::OPTFLOW_USE_INITIAL_FLOW | eigen_flag,
+            params.pyramid_levels,
+        );
+        lk(pyramids, pts, &mut self.forward, params, how)
+    }
+
+    /// The backward pass of the forward pass's answers, to where they started (`pts`).
+    fn backward_pass(
+        &mut self,
+        pyramids: (&Vector<Mat>, &Vector<Mat>),
+        pts: &Vector<Point2f>,
+        params: &TrackerParams,
+    ) -> Result<(), TrackerError> {
+        // Start the backward pass where a consistent feature must end: its start point.
+        self.backward.pts.clear();
+        for p in pts.iter() {
+            self.backward.pts.push(p);
         }
-        self.vectors(pts, check_fb, weigh, params.fb_threshold, vectors)
+        // Seeded at the answer, a consistent feature needs no coarse levels; an inconsistent
+        // one fails to converge and is rejected, as it should be.
+        let how = (
+            self.criteria,
+            video::OPTFLOW_USE_INITIAL_FLOW,
+            BACKWARD_LEVELS,
+        );
+        lk(pyramids, &self.forward.pts, &mut self.backward, params, how)
     }
 
     /// One vector per point of `pts` from the passes' outputs.
@@ -205,16 +217,14 @@ impl Lk {
     }
 }
 
-/// One LK pass of `pts` from pyramid `from` into `to` on `levels` levels, starting at
-/// `out.pts`.
+/// One LK pass of `pts` from pyramid `from` into `to`, starting at `out.pts`, with `how`:
+/// termination criteria, flags, pyramid levels.
 fn lk(
     (from, to): (&Vector<Mat>, &Vector<Mat>),
     pts: &Vector<Point2f>,
     out: &mut Pass,
     params: &TrackerParams,
-    criteria: TermCriteria,
-    flags: i32,
-    levels: u32,
+    (criteria, flags, levels): (TermCriteria, i32, u32),
 ) -> Result<(), TrackerError> {
     video::calc_optical_flow_pyr_lk(
         from,
@@ -231,7 +241,6 @@ fn lk(
     )
     .map_err(cv("calcOpticalFlowPyrLK"))
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;

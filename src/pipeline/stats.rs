@@ -1,0 +1,113 @@
+//! The live figures of a running pipeline, shared between its flow worker (which writes them)
+//! and the daemon (which reads them for `status`).
+
+use crate::capture::{CaptureStats, FrameSlot};
+use crate::protocol::State;
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Frames whose hand-off instant is remembered.
+const HANDOFF_LOG: usize = 512;
+
+/// Live figures of a running pipeline, for `status`.
+pub struct PipelineStats {
+    /// Frames the worker processed.
+    pub frames: AtomicU64,
+    /// Scroll messages emitted.
+    pub scrolls: AtomicU64,
+    /// Frames processed while `lost`.
+    pub lost_frames: AtomicU64,
+    pub capture: Arc<CaptureStats>,
+    slot: Arc<FrameSlot>,
+    live: Mutex<Live>,
+    /// When the worker took each of the last frames (seq, instant), for latency measurement.
+    handoffs: Mutex<VecDeque<(u64, Instant)>>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Live {
+    state: State,
+    seq: Option<u64>,
+    t: Option<f64>,
+    fps: f64,
+    window_start: Option<Instant>,
+    window_frames: u64,
+}
+
+impl PipelineStats {
+    /// The figures of a pipeline whose frames pass through `slot`: nothing yet, `starting`.
+    pub(super) fn new(slot: Arc<FrameSlot>) -> PipelineStats {
+        PipelineStats {
+            frames: AtomicU64::new(0),
+            scrolls: AtomicU64::new(0),
+            lost_frames: AtomicU64::new(0),
+            capture: Arc::new(CaptureStats::default()),
+            slot,
+            live: Mutex::new(Live {
+                state: State::Starting,
+                seq: None,
+                t: None,
+                fps: 0.0,
+                window_start: None,
+                window_frames: 0,
+            }),
+            handoffs: Mutex::new(VecDeque::with_capacity(HANDOFF_LOG)),
+        }
+    }
+
+    /// Frames the capture thread replaced before the worker took them.
+    pub fn dropped(&self) -> u64 {
+        self.slot.dropped()
+    }
+
+    /// Frames the driver dropped before camscroll saw them (sequence gaps), so far.
+    pub fn driver_dropped(&self) -> u64 {
+        self.capture.sequence_gaps.load(Ordering::Relaxed)
+            + self.capture.current_gaps.load(Ordering::Relaxed)
+    }
+
+    /// Current state, last seq and t, and frames per second over the last second.
+    pub fn live(&self) -> (State, Option<u64>, Option<f64>, f64) {
+        let l = *self.live.lock().unwrap_or_else(|e| e.into_inner());
+        (l.state, l.seq, l.t, l.fps)
+    }
+
+    /// A processed frame: its state, seq and t.
+    pub(super) fn record(&self, state: State, seq: u64, t: f64) {
+        let mut l = self.live.lock().unwrap_or_else(|e| e.into_inner());
+        l.state = state;
+        l.seq = Some(seq);
+        l.t = Some(t);
+        let now = Instant::now();
+        let start = *l.window_start.get_or_insert(now);
+        l.window_frames += 1;
+        let elapsed = now.duration_since(start);
+        if elapsed >= Duration::from_secs(1) {
+            l.fps = l.window_frames as f64 / elapsed.as_secs_f64();
+            l.window_start = Some(now);
+            l.window_frames = 0;
+        }
+    }
+
+    /// When the worker took frame `seq` from the capture thread (the last 512 frames only).
+    pub fn handoff_time(&self, seq: u64) -> Option<Instant> {
+        let log = self.handoffs.lock().unwrap_or_else(|e| e.into_inner());
+        log.iter().rev().find(|(s, _)| *s == seq).map(|(_, t)| *t)
+    }
+
+    /// The worker took frame `seq` now.
+    pub(super) fn note_handoff(&self, seq: u64) {
+        let mut log = self.handoffs.lock().unwrap_or_else(|e| e.into_inner());
+        if log.len() == HANDOFF_LOG {
+            log.pop_front();
+        }
+        log.push_back((seq, Instant::now()));
+    }
+
+    /// A state change that is not a frame's (paused, source lost, ended).
+    pub(super) fn set_state(&self, state: State) {
+        self.live.lock().unwrap_or_else(|e| e.into_inner()).state = state;
+    }
+}
