@@ -3,6 +3,10 @@
 //! The daemon and `camscroll replay` both run exactly this; they differ only in where the
 //! messages go (clients on the socket, or stdout). The flow worker owns the tracker (and so all
 //! OpenCV state) and the gesture pipeline; it emits plain protocol values.
+//!
+//! The worker's state machine (`worker`) takes frames and controls and returns the messages
+//! they make; its thread (`run`) feeds it from the capture slot and passes them on; the live
+//! figures for `status` are [`PipelineStats`].
 
 mod run;
 mod stats;

@@ -1,10 +1,10 @@
 //! KLT motion estimation with OpenCV: the only module (with its submodules) that imports
 //! `opencv`.
 //!
-//! Per frame: the frame is halved while wider than `max_width` ([`downscale`]); one image
+//! Per frame: the frame is halved while wider than `max_width` (`downscale`); one image
 //! pyramid (with derivatives) is built and serves the forward LK pass from the previous frame,
-//! the backward pass of the consistency check, and the next frame's forward pass ([`lk`]).
-//! Features come from `goodFeaturesToTrack` ([`features`]) and are tracked from frame to
+//! the backward pass of the consistency check, and the next frame's forward pass (`lk`).
+//! Features come from `goodFeaturesToTrack` (`features`) and are tracked from frame to
 //! frame; they are re-selected when too few survive. Deciding what the vectors mean is
 //! [`crate::motion`]'s job. All OpenCV state stays on the thread that owns the tracker.
 
