@@ -7,7 +7,7 @@
 use crate::config::{self, ConfigError, Settings};
 use crate::frame::SourceInfo;
 use crate::output::uinput::Uinput;
-use crate::pipeline::{Control, Pipeline, PipelineError, PipelineStats, settings_view};
+use crate::pipeline::{Control, Pipeline, PipelineError, PipelineStats};
 use crate::protocol::{self, ClientCommand, Hello, PROTOCOL_VERSION, ServerMessage, StreamKind};
 use crate::server::{BoundSocket, ClientTokens, ControlRequest, Hub, ServerError};
 use crate::source::{self, SourceError};
@@ -414,43 +414,9 @@ fn snapshot(ctx: &Ctx) -> ServerMessage {
             lost_frames: ctx.stats.lost_frames.load(Ordering::Relaxed),
             scrolls: ctx.stats.scrolls.load(Ordering::Relaxed),
             uptime: ctx.started.elapsed().as_secs_f64(),
-            settings: settings_view(ctx.settings),
+            settings: ctx.settings.status_view(),
         }),
     })
-}
-
-fn settings_message(
-    settings: &Settings,
-    changed: Option<Vec<String>>,
-    reason: Option<&str>,
-) -> ServerMessage {
-    ServerMessage::Settings(protocol::SettingsMessage {
-        settings: serde_json::to_value(&settings.effective).expect("settings serialize"),
-        changed,
-        reason: reason.map(str::to_string),
-    })
-}
-
-/// The dotted keys whose values differ between two effective configurations.
-fn changed_keys(a: &Settings, b: &Settings) -> Vec<String> {
-    let (a, b) = (
-        serde_json::to_value(&a.effective).expect("settings serialize"),
-        serde_json::to_value(&b.effective).expect("settings serialize"),
-    );
-    let mut keys = Vec::new();
-    if let (Some(a), Some(b)) = (a.as_object(), b.as_object()) {
-        for (section, av) in a {
-            let bv = &b[section];
-            if let (Some(ao), Some(bo)) = (av.as_object(), bv.as_object()) {
-                for (k, v) in ao {
-                    if bo.get(k) != Some(v) {
-                        keys.push(format!("{section}.{k}"));
-                    }
-                }
-            }
-        }
-    }
-    keys
 }
 
 /// Puts `new` into effect: the worker's tracker and scroll settings, the server's limits.
@@ -484,15 +450,15 @@ fn answer(mut ctx: Ctx, command: ClientCommand) -> ServerMessage {
         ClientCommand::Pause => control(&ctx, Control::Pause, "pause"),
         ClientCommand::Resume => control(&ctx, Control::Resume, "resume"),
         ClientCommand::Recenter => control(&ctx, Control::Recenter, "recenter"),
-        ClientCommand::Get => settings_message(ctx.settings, None, None),
+        ClientCommand::Get => ctx.settings.message(None, None),
         ClientCommand::Set { settings: changes } => {
             let changes: Vec<(String, serde_json::Value)> = changes.into_iter().collect();
             match config::with_changes(ctx.settings, &changes) {
                 Ok(new) => {
-                    let changed = changed_keys(ctx.settings, &new);
+                    let changed = ctx.settings.changed_keys(&new);
                     tracing::info!(keys = ?changed, "settings changed by a client");
                     apply(&mut ctx, new);
-                    let msg = settings_message(ctx.settings, Some(changed), Some("set"));
+                    let msg = ctx.settings.message(Some(changed), Some("set"));
                     ctx.hub.publish_as(StreamKind::Status, &msg);
                     msg
                 }
@@ -511,26 +477,20 @@ fn answer(mut ctx: Ctx, command: ClientCommand) -> ServerMessage {
 fn reload(mut ctx: Ctx) {
     notify(&[sd_notify::NotifyState::Reloading]);
     match config::reload(ctx.settings) {
-        Ok(mut new) => {
+        Ok(config::Reloaded {
+            settings: new,
+            ignored,
+        }) => {
             // What only a restart can change keeps its running value.
-            let ignored: Vec<String> = changed_keys(ctx.settings, &new)
-                .into_iter()
-                .filter(|k| {
-                    config::RESTART_ONLY
-                        .iter()
-                        .any(|r| k == r || k.starts_with(&format!("{r}.")))
-                })
-                .collect();
             if !ignored.is_empty() {
                 tracing::warn!(keys = ?ignored, "SIGHUP: these settings take effect on restart only");
             }
-            config::keep_restart_only(&mut new, ctx.settings);
-            let changed = changed_keys(ctx.settings, &new);
+            let changed = ctx.settings.changed_keys(&new);
             tracing::info!(keys = ?changed, "SIGHUP: configuration reloaded");
             apply(&mut ctx, new);
             ctx.hub.publish_as(
                 StreamKind::Status,
-                &settings_message(ctx.settings, Some(changed), Some("reload")),
+                &ctx.settings.message(Some(changed), Some("reload")),
             );
         }
         Err(e) => {

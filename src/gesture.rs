@@ -19,6 +19,7 @@
 //! [`Clutch`], beside the pipeline, is the auto-pause: a long loss of tracking (lens covered)
 //! holds scrolling off until tracking has been stable again for a while.
 
+use crate::config::{KeyError, Section};
 use serde::{Deserialize, Serialize};
 
 /// A 2-D value flowing through the pipeline: source pixels per frame at the start, scroll
@@ -106,8 +107,10 @@ pub struct AutoPauseParams {
     pub resume_after: f64,
 }
 
-/// Scroll settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Scroll settings: also the `[scroll]` config section (config/camscroll.toml), whose
+/// sub-sections `[scroll.smoothing]`, `[scroll.acceleration]`, ... are each stage's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ScrollParams {
     /// lambda: scroll pixels per source pixel of device motion.
     pub scale_x: f64,
@@ -119,6 +122,9 @@ pub struct ScrollParams {
     pub invert_y: bool,
     /// An axis starts scrolling above `threshold * (1 + hysteresis)`.
     pub hysteresis: f64,
+    /// Start with scrolling paused (the clutch out) until a client sends `resume`; read once,
+    /// at start (the gesture pipeline ignores it).
+    pub start_paused: bool,
     pub smoothing: SmoothingParams,
     pub acceleration: AccelerationParams,
     pub axis_lock: AxisLockParams,
@@ -136,6 +142,7 @@ impl Default for ScrollParams {
             invert_x: false,
             invert_y: false,
             hysteresis: 0.5,
+            start_paused: false,
             smoothing: SmoothingParams {
                 enabled: true,
                 min_cutoff: 4.0,
@@ -186,6 +193,82 @@ default_from_scroll!(
     InertiaParams => inertia,
     AutoPauseParams => auto_pause
 );
+
+impl ScrollParams {
+    /// Checks every key of the `[scroll]` section and its sub-sections; an error names the key.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let s = Section("scroll");
+        s.range("scale_x", self.scale_x, -1e6, 1e6)?;
+        s.range("scale_y", self.scale_y, -1e6, 1e6)?;
+        s.range("threshold_x", self.threshold_x, 0.0, 1e6)?;
+        s.range("threshold_y", self.threshold_y, 0.0, 1e6)?;
+        s.range("hysteresis", self.hysteresis, 0.0, 10.0)?;
+        self.smoothing.validate()?;
+        self.acceleration.validate()?;
+        self.axis_lock.validate()?;
+        self.inertia.validate()?;
+        self.auto_pause.validate()
+    }
+}
+
+impl SmoothingParams {
+    /// Checks `[scroll.smoothing]`.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let s = Section("scroll.smoothing");
+        s.range("min_cutoff", self.min_cutoff, 0.01, 1000.0)?;
+        s.range("beta", self.beta, 0.0, 1000.0)?;
+        s.range("d_cutoff", self.d_cutoff, 0.01, 1000.0)
+    }
+}
+
+impl AccelerationParams {
+    /// Checks `[scroll.acceleration]`.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let s = Section("scroll.acceleration");
+        s.range("speed_low", self.speed_low, 0.0, 1e6)?;
+        s.range("speed_high", self.speed_high, 0.0, 1e6)?;
+        s.range("max_gain", self.max_gain, 0.01, 100.0)?;
+        if self.speed_high <= self.speed_low {
+            return Err(s.error(
+                "speed_high",
+                format!(
+                    "{} is not above {} ({})",
+                    self.speed_high,
+                    s.key("speed_low"),
+                    self.speed_low
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl AxisLockParams {
+    /// Checks `[scroll.axis_lock]`.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        Section("scroll.axis_lock").range("angle_deg", self.angle_deg, 0.0, 44.0)
+    }
+}
+
+impl InertiaParams {
+    /// Checks `[scroll.inertia]`.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let s = Section("scroll.inertia");
+        s.range("friction", self.friction, 0.01, 1000.0)?;
+        s.range("min_speed", self.min_speed, 0.0, 1e6)?;
+        s.range("stop_speed", self.stop_speed, 0.001, 1e6)?;
+        s.range("window_s", self.window, 0.01, 2.0)
+    }
+}
+
+impl AutoPauseParams {
+    /// Checks `[scroll.auto_pause]`.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let s = Section("scroll.auto_pause");
+        s.range("after_s", self.after, 0.05, 3600.0)?;
+        s.range("resume_after_s", self.resume_after, 0.0, 3600.0)
+    }
+}
 
 impl ScrollParams {
     /// The paper's mapping only: threshold and scale, nothing else.

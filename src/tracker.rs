@@ -6,6 +6,7 @@
 //! they are re-selected when too few survive. Deciding what the vectors mean is
 //! [`crate::motion`]'s job. All OpenCV state stays on the thread that owns the tracker.
 
+use crate::config::{KeyError, Section};
 use crate::frame::Frame;
 use crate::motion::{self, Aggregate, FeatureVector, FrameMotion, QualityRules};
 use opencv::core::{
@@ -13,14 +14,17 @@ use opencv::core::{
 };
 use opencv::prelude::MatTraitConst;
 use opencv::{imgproc, video};
+use serde::{Deserialize, Serialize};
 
 /// Pyramid levels of the backward (consistency) pass, which starts at the answer.
 const BACKWARD_LEVELS: u32 = 0;
 
-/// Tracker settings (validated by the config module).
-#[derive(Debug, Clone, PartialEq)]
+/// Tracker settings: also the `[tracker]` config section (config/camscroll.toml).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct TrackerParams {
     /// Features requested per frame (the paper: 40).
+    #[serde(with = "crate::config::usize_as_u32")]
     pub features: usize,
     /// LK window side, pixels.
     pub window: u32,
@@ -39,10 +43,23 @@ pub struct TrackerParams {
     /// How the per-frame vector is made.
     pub aggregate: Aggregate,
     /// Forward-backward error above which a feature is rejected (median aggregate), pixels.
+    #[serde(with = "crate::config::f32_as_f64")]
     pub fb_threshold: f32,
     /// Re-select features when fewer than this fraction of the requested ones survive.
     pub redetect_below: f64,
-    pub rules: QualityRules,
+    /// The quality rules ([`QualityRules`], see [`TrackerParams::rules`]): fewer good features
+    /// than this is `lost`.
+    #[serde(with = "crate::config::usize_as_u32")]
+    pub min_tracked: usize,
+    /// A feature within this distance (pixels) of the aggregate counts as an inlier...
+    #[serde(with = "crate::config::f32_as_f64")]
+    pub inlier_radius: f32,
+    /// ...or within this fraction of the aggregate's length, if that is larger.
+    #[serde(with = "crate::config::f32_as_f64")]
+    pub inlier_relative: f32,
+    /// Fewer inliers than this fraction of the good features is `lost`.
+    #[serde(with = "crate::config::f32_as_f64")]
+    pub min_inlier_ratio: f32,
     /// OpenCV worker threads (cv::setNumThreads); 1 keeps OpenCV on the tracker's thread.
     pub threads: u32,
     /// Frames wider than this are halved (pyrDown) until they fit, and tracked at that size;
@@ -70,17 +87,73 @@ impl Default for TrackerParams {
             aggregate: Aggregate::Consensus,
             fb_threshold: 0.1,
             redetect_below: 0.75,
-            rules: QualityRules {
-                min_tracked: 8,
-                inlier_radius: 0.1,
-                inlier_relative: 0.05,
-                min_inlier_ratio: 0.3,
-            },
+            min_tracked: 8,
+            inlier_radius: 0.1,
+            inlier_relative: 0.05,
+            min_inlier_ratio: 0.3,
             threads: 1,
             max_width: 320,
             detect_level: 1,
             spread_grid: 0,
         }
+    }
+}
+
+impl TrackerParams {
+    /// The thresholds that decide whether a frame's estimate is trustworthy.
+    pub fn rules(&self) -> QualityRules {
+        QualityRules {
+            min_tracked: self.min_tracked,
+            inlier_radius: self.inlier_radius,
+            inlier_relative: self.inlier_relative,
+            min_inlier_ratio: self.min_inlier_ratio,
+        }
+    }
+
+    /// Checks every key of the `[tracker]` section; an error names the key.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let s = Section("tracker");
+        s.range("features", self.features as f64, 4.0, 2000.0)?;
+        s.range("window", f64::from(self.window), 5.0, 101.0)?;
+        s.range("pyramid_levels", f64::from(self.pyramid_levels), 0.0, 8.0)?;
+        if !(self.quality > 0.0 && self.quality < 1.0) {
+            return Err(s.error(
+                "quality",
+                format!(
+                    "{} is out of range (expected more than 0 and less than 1)",
+                    self.quality
+                ),
+            ));
+        }
+        s.range("min_distance", self.min_distance, 0.0, 1000.0)?;
+        s.range(
+            "max_iterations",
+            f64::from(self.max_iterations),
+            1.0,
+            1000.0,
+        )?;
+        s.range("epsilon", self.epsilon, 1e-9, 10.0)?;
+        s.range("min_eigen", self.min_eigen, 0.0, 1.0)?;
+        s.range_f32("fb_threshold", self.fb_threshold, 1e-3, 100.0)?;
+        s.range("redetect_below", self.redetect_below, 0.0, 1.0)?;
+        let features = self.features as f64;
+        s.range("min_tracked", self.min_tracked as f64, 1.0, features)?;
+        s.range_f32("inlier_radius", self.inlier_radius, 1e-3, 100.0)?;
+        s.range_f32("inlier_relative", self.inlier_relative, 0.0, 1.0)?;
+        s.range_f32("min_inlier_ratio", self.min_inlier_ratio, 0.0, 1.0)?;
+        s.range("threads", f64::from(self.threads), 0.0, 64.0)?;
+        if self.max_width != 0 && self.max_width < 64 {
+            return Err(s.error(
+                "max_width",
+                format!(
+                    "{} is out of range (expected 0 for full resolution, or at least 64)",
+                    self.max_width
+                ),
+            ));
+        }
+        s.range("spread_grid", f64::from(self.spread_grid), 0.0, 16.0)?;
+        let levels = f64::from(self.pyramid_levels);
+        s.range("detect_level", f64::from(self.detect_level), 0.0, levels)
     }
 }
 
@@ -437,7 +510,7 @@ impl Tracker {
                 estimate.vx = -motion.mx * self.scale;
                 estimate.vy = -motion.my * self.scale;
                 estimate.lost_reason = None;
-            } else if motion.tracked >= self.params.rules.min_tracked {
+            } else if motion.tracked >= self.params.min_tracked {
                 estimate.lost_reason = Some(LostReason::Inconsistent);
             }
             self.keep_good_points(tw, th);
@@ -550,7 +623,7 @@ impl Tracker {
         Ok(motion::aggregate(
             &self.vectors,
             self.params.aggregate,
-            &self.params.rules,
+            &self.params.rules(),
             &mut self.scratch,
         ))
     }

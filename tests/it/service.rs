@@ -441,6 +441,8 @@ async fn pause_resume_recenter_and_live_settings() {
         broadcast["settings"]["scroll"]["smoothing"]["enabled"],
         true
     );
+    // `changed` names the full key, not its section.
+    assert_eq!(broadcast["changed"], json!(["scroll.smoothing.enabled"]));
     let differ = scrolls_after_change(&mut c, 10)
         .await
         .iter()

@@ -1,0 +1,242 @@
+//! The config file's layout: one serde type per section, each with the check of its keys.
+//! `[tracker]` is [`TrackerParams`] and `[scroll]` (with its sub-sections) is
+//! [`ScrollParams`]: the types the pipeline runs with, defaults in their `Default`.
+
+use super::validate::{KeyError, Section};
+use crate::frame::PixelFormat;
+use crate::gesture::ScrollParams;
+use crate::protocol::DEFAULT_MAX_LINE;
+use crate::tracker::TrackerParams;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// The file's layout. Every section and key is optional; defaults are built in.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ConfigFile {
+    pub source: SourceSection,
+    pub replay: ReplaySection,
+    pub tracker: TrackerParams,
+    pub scroll: ScrollParams,
+    pub server: ServerSection,
+    pub output: OutputSection,
+}
+
+/// `[output]`: outputs besides the socket.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSection {
+    pub uinput: UinputSection,
+}
+
+impl OutputSection {
+    /// Checks `[output.*]`.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        self.uinput.validate()
+    }
+}
+
+/// `[output.uinput]`: the virtual scroll wheel.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UinputSection {
+    pub enabled: bool,
+    /// Scroll pixels per wheel notch (120 high-resolution units).
+    pub pixels_per_notch: f64,
+    /// The virtual device's name.
+    pub name: String,
+}
+
+impl Default for UinputSection {
+    fn default() -> Self {
+        UinputSection {
+            enabled: false,
+            pixels_per_notch: 60.0,
+            name: "camscroll wheel".into(),
+        }
+    }
+}
+
+impl UinputSection {
+    /// Checks `[output.uinput]`.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let s = Section("output.uinput");
+        s.range("pixels_per_notch", self.pixels_per_notch, 0.1, 100_000.0)?;
+        if self.name.trim().is_empty() || self.name.len() > 79 {
+            return Err(s.error("name", "must be 1 to 79 bytes (the kernel's limit)"));
+        }
+        Ok(())
+    }
+}
+
+/// `[source]`: the camera.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SourceSection {
+    /// Camera device node or stable path (/dev/v4l/by-id/...).
+    pub device: Option<PathBuf>,
+    pub width: u32,
+    pub height: u32,
+    pub fps: u32,
+    /// Pixel formats in order of preference.
+    pub formats: Vec<PixelFormat>,
+    pub buffers: u32,
+    pub timeout_ms: u64,
+}
+
+impl Default for SourceSection {
+    fn default() -> Self {
+        SourceSection {
+            device: None,
+            width: 640,
+            height: 480,
+            fps: 30,
+            formats: vec![
+                PixelFormat::Gray,
+                PixelFormat::Nv12,
+                PixelFormat::Yuv420p,
+                PixelFormat::Yvu420p,
+                PixelFormat::Yuyv,
+                PixelFormat::Uyvy,
+                PixelFormat::Mjpeg,
+            ],
+            buffers: 4,
+            timeout_ms: 200,
+        }
+    }
+}
+
+impl SourceSection {
+    /// Checks `[source]`.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let s = Section("source");
+        s.range("width", f64::from(self.width), 16.0, 16384.0)?;
+        s.range("height", f64::from(self.height), 16.0, 16384.0)?;
+        s.range("fps", f64::from(self.fps), 1.0, 1000.0)?;
+        s.range("buffers", f64::from(self.buffers), 2.0, 32.0)?;
+        s.range("timeout_ms", self.timeout_ms as f64, 10.0, 60_000.0)?;
+        if self.formats.is_empty() {
+            return Err(s.error("formats", "the list is empty"));
+        }
+        if let Some(bad) = self
+            .formats
+            .iter()
+            .find(|f| crate::source::v4l2::fourcc_of(**f).is_none())
+        {
+            return Err(s.error(
+                "formats",
+                format!(
+                    "{bad} is not a camera format (expected gray, nv12, yuv420p, yvu420p, yuyv, uyvy, mjpeg)"
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// `[replay]`: a recording instead of the camera (checked with the command line's options,
+/// which win over it, when the source is chosen).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplaySection {
+    /// A recording to replay instead of a camera.
+    pub file: Option<PathBuf>,
+    /// Pace frames at the file's rate instead of as fast as possible.
+    pub realtime: bool,
+    /// Start over at the end of the file.
+    #[serde(rename = "loop")]
+    pub looped: bool,
+    /// Raw .yuv only: "WxH", pixel format and rate.
+    pub size: Option<String>,
+    pub pixel_format: Option<PixelFormat>,
+    pub fps: Option<f64>,
+}
+
+/// `[server]`: the socket and what each client may do.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServerSection {
+    /// Socket path; default `$XDG_RUNTIME_DIR/camscroll.sock`, or `/run/camscroll.sock` for root.
+    pub socket: Option<PathBuf>,
+    /// Longest request line, bytes.
+    pub max_line: usize,
+    /// Messages queued per client; beyond it, its scroll deltas are merged and its motion
+    /// lines dropped (and counted) until it catches up.
+    pub client_queue: usize,
+    /// Clients connected at once; one more gets an error line and is closed.
+    pub max_clients: usize,
+    /// Requests per second per client (a burst of as many is allowed); more get an error.
+    pub max_requests_per_second: u32,
+    /// Group of the socket file (a name or a number); default: the daemon's own group.
+    pub socket_group: Option<String>,
+    /// When either list is non-empty, only these users (uids) and groups (gids, primary or
+    /// supplementary) may connect; the daemon's own uid always may.
+    pub allow_uids: Vec<u32>,
+    pub allow_gids: Vec<u32>,
+}
+
+impl Default for ServerSection {
+    fn default() -> Self {
+        ServerSection {
+            socket: None,
+            max_line: DEFAULT_MAX_LINE,
+            client_queue: 256,
+            max_clients: 256,
+            max_requests_per_second: 100,
+            socket_group: None,
+            allow_uids: Vec::new(),
+            allow_gids: Vec::new(),
+        }
+    }
+}
+
+impl ServerSection {
+    /// Checks `[server]`.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let s = Section("server");
+        s.range("max_line", self.max_line as f64, 64.0, 1_048_576.0)?;
+        s.range("client_queue", self.client_queue as f64, 16.0, 1_048_576.0)?;
+        s.range("max_clients", self.max_clients as f64, 1.0, 65_536.0)?;
+        let rate = f64::from(self.max_requests_per_second);
+        s.range("max_requests_per_second", rate, 1.0, 1_000_000.0)?;
+        if let Some(g) = &self.socket_group
+            && g.trim().is_empty()
+        {
+            return Err(s.error("socket_group", "the name is empty"));
+        }
+        Ok(())
+    }
+}
+
+/// An f32 as the f64 with the same shortest decimal form (0.1f32 as 0.1, not 0.10000000149).
+pub(super) fn shortest_f64(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
+}
+
+/// Serde for an f32 setting written as an f64 in the file (`#[serde(with = ...)]`): read as an
+/// f64 (rounded to the nearest f32), reported in its shortest decimal form (0.1, not the
+/// 0.10000000149 of its widening).
+pub mod f32_as_f64 {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(x: &f32, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_f64(super::shortest_f64(*x))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+        Ok(f64::deserialize(d)? as f32)
+    }
+}
+
+/// Serde for a usize setting written as a u32 in the file (`#[serde(with = ...)]`).
+pub mod usize_as_u32 {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(x: &usize, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u64(*x as u64)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+        Ok(u32::deserialize(d)? as usize)
+    }
+}

@@ -1,0 +1,483 @@
+//! Settings: built-in defaults, a TOML file (config/camscroll.toml documents every key), and
+//! `--set key=value` overrides, validated into [`Settings`].
+//!
+//! Parsing works on a string apart from file reading; unknown keys are rejected with their
+//! full dotted name, and every invalid value names its key. Each section's type is in
+//! [`file`] (the tracker's and the scroll's are the runtime parameter types themselves,
+//! [`TrackerParams`] and [`ScrollParams`]) and checks its own keys with a [`Section`].
+
+mod edit;
+mod file;
+mod live;
+mod table;
+mod validate;
+
+pub use edit::edit_text;
+pub use file::{
+    ConfigFile, OutputSection, ReplaySection, ServerSection, SourceSection, UinputSection,
+    f32_as_f64, usize_as_u32,
+};
+pub use live::{RESTART_ONLY, Reloaded, reload, restart_only, with_changes};
+pub use validate::{KeyError, Section};
+
+use crate::frame::PixelFormat;
+use crate::gesture::ScrollParams;
+use crate::output::uinput::UinputParams;
+use crate::protocol::{self, ServerMessage};
+use crate::source::SourceSpec;
+use crate::tracker::TrackerParams;
+use std::path::{Path, PathBuf};
+
+/// Errors in configuration: always the user's to fix (exit code 2).
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config file {path}: {source}")]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{origin}: {message}")]
+    Syntax { origin: String, message: String },
+    #[error("{origin}: {key}: {message}")]
+    Key {
+        origin: String,
+        key: String,
+        message: String,
+    },
+    #[error("--set {arg}: expected key=value")]
+    SetSyntax { arg: String },
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// Limits the socket server applies to each client.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    pub max_line: usize,
+    pub client_queue: usize,
+    pub max_clients: usize,
+    pub max_requests_per_second: u32,
+}
+
+/// Who may connect, and the socket file's group.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Access {
+    pub socket_group: Option<String>,
+    pub allow_uids: Vec<u32>,
+    pub allow_gids: Vec<u32>,
+}
+
+/// Where settings came from, so that they can be changed live (`set`) or reloaded (SIGHUP)
+/// with exactly the validation of the start.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Origin {
+    /// The config file, if any.
+    pub file: Option<PathBuf>,
+    /// The command line's overrides.
+    pub overrides: Overrides,
+    /// The file's table with every live `set` applied (the overrides are applied on top).
+    pub table: toml::Table,
+}
+
+/// How frames are paced and repeated when replaying a file.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ReplayMode {
+    pub realtime: bool,
+    pub looped: bool,
+}
+
+/// Validated settings: what the daemon and replay run with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    pub source: SourceSpec,
+    pub replay: ReplayMode,
+    pub tracker: TrackerParams,
+    pub scroll: ScrollParams,
+    /// Socket path; `None` when no default exists (not root and no `XDG_RUNTIME_DIR`).
+    pub socket: Option<PathBuf>,
+    pub limits: Limits,
+    pub access: Access,
+    /// Start with scrolling paused: `scroll.start_paused`, unless the caller decides otherwise
+    /// (calibration never starts paused).
+    pub start_paused: bool,
+    /// The virtual scroll wheel, when on.
+    pub uinput: Option<UinputParams>,
+    /// Every key's effective value (defaults filled in), as `get` reports them.
+    pub effective: ConfigFile,
+    /// A listening socket passed by systemd (socket activation), set by the command line.
+    pub listen_fd: Option<i32>,
+    pub origin: Origin,
+}
+
+impl Settings {
+    /// The socket path, or a usage error saying how to choose one.
+    pub fn socket_path(&self) -> Result<&Path, ConfigError> {
+        self.socket.as_deref().ok_or_else(|| {
+            ConfigError::Usage(
+                "no socket path: XDG_RUNTIME_DIR is not set and camscroll is not root; pass --socket PATH or set server.socket".into(),
+            )
+        })
+    }
+
+    /// Every key's effective value, by section, as clients see them (`get`, `settings`).
+    pub fn view(&self) -> serde_json::Value {
+        serde_json::to_value(&self.effective).expect("settings serialize")
+    }
+
+    /// The `settings` message: the [`view`](Settings::view), and, after a change, the keys
+    /// that changed and why (`set`, `reload`).
+    pub fn message(&self, changed: Option<Vec<String>>, reason: Option<&str>) -> ServerMessage {
+        ServerMessage::Settings(protocol::SettingsMessage {
+            settings: self.view(),
+            changed,
+            reason: reason.map(str::to_string),
+        })
+    }
+
+    /// The full dotted keys (`scroll.smoothing.min_cutoff`) whose effective values differ
+    /// between `self` and `other`, in key order.
+    pub fn changed_keys(&self, other: &Settings) -> Vec<String> {
+        let mut keys = Vec::new();
+        diff_keys("", &self.view(), &other.view(), &mut keys);
+        keys
+    }
+
+    /// The summary of the live scroll and tracker settings that `status` reports.
+    pub fn status_view(&self) -> protocol::SettingsView {
+        protocol::SettingsView {
+            scale_x: self.scroll.scale_x,
+            scale_y: self.scroll.scale_y,
+            threshold_x: self.scroll.threshold_x,
+            threshold_y: self.scroll.threshold_y,
+            invert_x: self.scroll.invert_x,
+            invert_y: self.scroll.invert_y,
+            aggregate: self.tracker.aggregate.name().into(),
+            features: self.tracker.features as u32,
+        }
+    }
+}
+
+/// Pushes to `out` the dotted key (under `prefix`) of every leaf where `a` and `b` differ.
+fn diff_keys(prefix: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+    match (a.as_object(), b.as_object()) {
+        (Some(a), Some(b)) => {
+            for (k, av) in a {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                diff_keys(&key, av, b.get(k).unwrap_or(&serde_json::Value::Null), out);
+            }
+        }
+        _ if a != b => out.push(prefix.to_string()),
+        _ => {}
+    }
+}
+
+/// Overrides that the command line applies on top of the file.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// `key=value` pairs from `--set`, applied in order.
+    pub set: Vec<String>,
+    pub device: Option<PathBuf>,
+    pub replay: Option<PathBuf>,
+    pub socket: Option<PathBuf>,
+    pub realtime: bool,
+    pub looped: bool,
+    pub size: Option<String>,
+    pub pixel_format: Option<PixelFormat>,
+    pub fps: Option<f64>,
+    /// `--uinput`: the virtual scroll wheel on, whatever the file says.
+    pub uinput: bool,
+}
+
+/// Loads settings: the file (if any), then the overrides.
+pub fn load(path: Option<&Path>, overrides: &Overrides) -> Result<Settings, ConfigError> {
+    let text = match path {
+        Some(p) => std::fs::read_to_string(p).map_err(|source| ConfigError::Read {
+            path: p.to_path_buf(),
+            source,
+        })?,
+        None => String::new(),
+    };
+    let mut settings = from_str(&text, &origin_of(path), overrides)?;
+    settings.origin.file = path.map(Path::to_path_buf);
+    Ok(settings)
+}
+
+/// How errors name the settings [`load`] reads from `path`.
+fn origin_of(path: Option<&Path>) -> String {
+    match path {
+        Some(p) => format!("config file {}", p.display()),
+        None => "built-in defaults".to_string(),
+    }
+}
+
+/// Parses settings from TOML text. `origin` names the text in errors.
+pub fn from_str(text: &str, origin: &str, overrides: &Overrides) -> Result<Settings, ConfigError> {
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| ConfigError::Syntax {
+            origin: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+    from_table(table, origin, overrides)
+}
+
+/// Settings from a config table (`base`) with the `--set` overrides applied on top.
+fn from_table(
+    base: toml::Table,
+    origin: &str,
+    overrides: &Overrides,
+) -> Result<Settings, ConfigError> {
+    let mut table = base.clone();
+    for arg in &overrides.set {
+        table::apply_set(&mut table, arg)?;
+    }
+    let origin_with_sets = if overrides.set.is_empty() {
+        origin.to_string()
+    } else {
+        format!("{origin} with --set")
+    };
+    let file: ConfigFile =
+        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            let key = e.path().to_string();
+            let message = e.into_inner().to_string();
+            ConfigError::Key {
+                origin: origin_with_sets.clone(),
+                key: if key == "." {
+                    "(top level)".into()
+                } else {
+                    key
+                },
+                // The first line: toml adds "in `key`", which the key already says.
+                message: message.lines().next().unwrap_or("").trim_end().to_string(),
+            }
+        })?;
+    let mut settings = validate::validate(file, &origin_with_sets, overrides)?;
+    settings.origin = Origin {
+        file: None,
+        overrides: overrides.clone(),
+        table: base,
+    };
+    Ok(settings)
+}
+
+/// Parses "WxH".
+pub fn parse_size(s: &str) -> Option<(u32, u32)> {
+    let (w, h) = s.split_once(['x', 'X'])?;
+    Some((w.trim().parse().ok()?, h.trim().parse().ok()?))
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::motion::Aggregate;
+
+    pub(crate) fn parse(text: &str, sets: &[&str]) -> Result<Settings, ConfigError> {
+        let o = Overrides {
+            set: sets.iter().map(|s| s.to_string()).collect(),
+            ..Overrides::default()
+        };
+        from_str(text, "test.toml", &o)
+    }
+
+    #[test]
+    fn defaults_are_the_papers_and_ours() {
+        let s = parse("", &[]).unwrap();
+        assert_eq!(s.tracker.features, 40);
+        assert_eq!(s.tracker.aggregate, Aggregate::Consensus);
+        assert_eq!(s.scroll, ScrollParams::default());
+        match s.source {
+            SourceSpec::Device(d) => assert_eq!(d.path, PathBuf::from("/dev/video0")),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_shipped_example_is_valid_and_complete() {
+        let text = include_str!("../../config/camscroll.toml");
+        let s = parse(text, &[]).unwrap();
+        assert_eq!(s.tracker, TrackerParams::default());
+        // Every key is written out (commented or not) in the example.
+        for key in [
+            "device",
+            "width",
+            "height",
+            "fps",
+            "formats",
+            "buffers",
+            "timeout_ms",
+            "file",
+            "realtime",
+            "loop",
+            "size",
+            "pixel_format",
+            "features",
+            "window",
+            "pyramid_levels",
+            "quality",
+            "min_distance",
+            "max_iterations",
+            "epsilon",
+            "min_eigen",
+            "aggregate",
+            "fb_threshold",
+            "redetect_below",
+            "min_tracked",
+            "inlier_radius",
+            "inlier_relative",
+            "min_inlier_ratio",
+            "threads",
+            "max_width",
+            "detect_level",
+            "spread_grid",
+            "scale_x",
+            "scale_y",
+            "threshold_x",
+            "threshold_y",
+            "invert_x",
+            "invert_y",
+            "socket",
+            "max_line",
+            "client_queue",
+        ] {
+            assert!(
+                text.contains(&format!("{key} =")),
+                "config/camscroll.toml lacks {key}"
+            );
+        }
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let e = parse("[tracker]\nfeaturs = 3\n", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("tracker.featurs") && e.contains("unknown field"),
+            "{e}"
+        );
+        let e = parse("[trackr]\n", &[]).unwrap_err().to_string();
+        assert!(e.contains("trackr"), "{e}");
+        let e = parse("", &["scroll.speed=2"]).unwrap_err().to_string();
+        assert!(e.contains("scroll.speed") && e.contains("--set"), "{e}");
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        let e = parse("[tracker]\nfeatures = \"many\"\n", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("tracker.features"), "{e}");
+        let e = parse("", &["tracker.window=2"]).unwrap_err().to_string();
+        assert!(
+            e.contains("tracker.window") && e.contains("out of range"),
+            "{e}"
+        );
+        let e = parse("", &["tracker.aggregate=average"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("tracker.aggregate") && e.contains("average"),
+            "{e}"
+        );
+        let e = parse("[scroll\n", &[]).unwrap_err().to_string();
+        assert!(e.contains("test.toml"), "{e}");
+        let e = parse("", &["novalue"]).unwrap_err().to_string();
+        assert!(e.contains("novalue") && e.contains("key=value"), "{e}");
+        let e = parse("", &["source.formats=[\"yuv444p\"]"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("source.formats"), "{e}");
+    }
+
+    #[test]
+    fn set_overrides_the_file() {
+        let s = parse(
+            "[scroll]\nscale_x = 2.0\n",
+            &[
+                "scroll.scale_x=3.5",
+                "tracker.aggregate=mean",
+                "scroll.invert_y=true",
+            ],
+        )
+        .unwrap();
+        assert_eq!(s.scroll.scale_x, 3.5);
+        assert!(s.scroll.invert_y);
+        assert_eq!(s.tracker.aggregate, Aggregate::Mean);
+    }
+
+    #[test]
+    fn raw_files_need_a_size() {
+        let o = Overrides {
+            replay: Some("clip.yuv".into()),
+            ..Overrides::default()
+        };
+        let e = from_str("", "t", &o).unwrap_err().to_string();
+        assert!(e.contains("clip.yuv") && e.contains("--size"), "{e}");
+        let o = Overrides {
+            replay: Some("clip.yuv".into()),
+            size: Some("320x240".into()),
+            pixel_format: Some(PixelFormat::Nv12),
+            ..Overrides::default()
+        };
+        match from_str("", "t", &o).unwrap().source {
+            SourceSpec::File { raw: Some(r), .. } => {
+                assert_eq!(
+                    (r.width, r.height, r.pixel_format),
+                    (320, 240, PixelFormat::Nv12)
+                )
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_view_has_every_section_and_the_tracker_keys_flat() {
+        let s = parse("", &["tracker.inlier_radius=0.15"]).unwrap();
+        let view = s.view();
+        for section in ["source", "replay", "tracker", "scroll", "server", "output"] {
+            assert!(view[section].is_object(), "{section}: {view}");
+        }
+        // The f32 quality rules read as written, not as their f64 widening.
+        assert_eq!(view["tracker"]["inlier_radius"].to_string(), "0.15");
+        assert_eq!(view["tracker"]["fb_threshold"].to_string(), "0.1");
+        assert_eq!(view["scroll"]["inertia"]["window_s"], 0.1);
+        assert_eq!(s.status_view().features, 40);
+    }
+
+    #[test]
+    fn changed_keys_are_full_dotted_keys() {
+        let a = parse("", &[]).unwrap();
+        assert!(a.changed_keys(&a).is_empty());
+        let b = parse(
+            "",
+            &[
+                "scroll.smoothing.min_cutoff=2",
+                "scroll.scale_x=2",
+                "tracker.min_tracked=9",
+                "output.uinput.name=wheel",
+                "server.allow_uids=[1]",
+            ],
+        )
+        .unwrap();
+        assert_eq!(
+            a.changed_keys(&b),
+            [
+                "output.uinput.name",
+                "scroll.scale_x",
+                "scroll.smoothing.min_cutoff",
+                "server.allow_uids",
+                "tracker.min_tracked",
+            ]
+        );
+        let ServerMessage::Settings(m) = b.message(Some(a.changed_keys(&b)), Some("set")) else {
+            panic!("not a settings message");
+        };
+        assert_eq!(m.settings["scroll"]["scale_x"], 2.0);
+        assert_eq!(m.reason.as_deref(), Some("set"));
+    }
+}
