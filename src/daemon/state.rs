@@ -6,7 +6,7 @@
 use crate::config::{self, Settings};
 use crate::frame::SourceInfo;
 use crate::output::uinput::Uinput;
-use crate::pipeline::{Control, Pipeline, PipelineStats, settings_view};
+use crate::pipeline::{Control, Pipeline, PipelineStats};
 use crate::protocol::{self, ClientCommand, ServerMessage, StreamKind};
 use crate::server::Hub;
 use std::sync::Arc;
@@ -51,7 +51,7 @@ impl State {
             ClientCommand::Pause => self.control(Control::Pause, "pause"),
             ClientCommand::Resume => self.control(Control::Resume, "resume"),
             ClientCommand::Recenter => self.control(Control::Recenter, "recenter"),
-            ClientCommand::Get => settings_message(&self.settings, None, None),
+            ClientCommand::Get => self.settings.message(None, None),
             ClientCommand::Set { settings: changes } => {
                 let changes: Vec<(String, serde_json::Value)> = changes.into_iter().collect();
                 self.set(&changes)
@@ -82,10 +82,10 @@ impl State {
     fn set(&mut self, changes: &[(String, serde_json::Value)]) -> ServerMessage {
         match config::with_changes(&self.settings, changes) {
             Ok(new) => {
-                let changed = changed_keys(&self.settings, &new);
+                let changed = self.settings.changed_keys(&new);
                 tracing::info!(keys = ?changed, "settings changed by a client");
                 self.apply(new);
-                let msg = settings_message(&self.settings, Some(changed), Some("set"));
+                let msg = self.settings.message(Some(changed), Some("set"));
                 self.hub.publish_as(StreamKind::Status, &msg);
                 msg
             }
@@ -97,19 +97,20 @@ impl State {
     /// and sent to status subscribers) and the running settings stay.
     pub(super) fn reload(&mut self) {
         match config::reload(&self.settings) {
-            Ok(mut new) => {
+            Ok(config::Reloaded {
+                settings: new,
+                ignored,
+            }) => {
                 // What only a restart can change keeps its running value.
-                let ignored = restart_only(changed_keys(&self.settings, &new));
                 if !ignored.is_empty() {
                     tracing::warn!(keys = ?ignored, "SIGHUP: these settings take effect on restart only");
                 }
-                config::keep_restart_only(&mut new, &self.settings);
-                let changed = changed_keys(&self.settings, &new);
+                let changed = self.settings.changed_keys(&new);
                 tracing::info!(keys = ?changed, "SIGHUP: configuration reloaded");
                 self.apply(new);
                 self.hub.publish_as(
                     StreamKind::Status,
-                    &settings_message(&self.settings, Some(changed), Some("reload")),
+                    &self.settings.message(Some(changed), Some("reload")),
                 );
             }
             Err(e) => {
@@ -159,53 +160,8 @@ impl State {
                 lost_frames: stats.lost_frames.load(Ordering::Relaxed),
                 scrolls: stats.scrolls.load(Ordering::Relaxed),
                 uptime: self.started.elapsed().as_secs_f64(),
-                settings: settings_view(&self.settings),
+                settings: self.settings.status_view(),
             }),
         })
     }
-}
-
-/// The keys among `keys` that only a restart can change.
-fn restart_only(keys: Vec<String>) -> Vec<String> {
-    keys.into_iter()
-        .filter(|k| {
-            config::RESTART_ONLY
-                .iter()
-                .any(|r| k == r || k.starts_with(&format!("{r}.")))
-        })
-        .collect()
-}
-
-fn settings_message(
-    settings: &Settings,
-    changed: Option<Vec<String>>,
-    reason: Option<&str>,
-) -> ServerMessage {
-    ServerMessage::Settings(protocol::SettingsMessage {
-        settings: serde_json::to_value(&settings.effective).expect("settings serialize"),
-        changed,
-        reason: reason.map(str::to_string),
-    })
-}
-
-/// The dotted keys whose values differ between two effective configurations.
-fn changed_keys(a: &Settings, b: &Settings) -> Vec<String> {
-    let (a, b) = (
-        serde_json::to_value(&a.effective).expect("settings serialize"),
-        serde_json::to_value(&b.effective).expect("settings serialize"),
-    );
-    let mut keys = Vec::new();
-    if let (Some(a), Some(b)) = (a.as_object(), b.as_object()) {
-        for (section, av) in a {
-            let bv = &b[section];
-            if let (Some(ao), Some(bo)) = (av.as_object(), bv.as_object()) {
-                for (k, v) in ao {
-                    if bo.get(k) != Some(v) {
-                        keys.push(format!("{section}.{k}"));
-                    }
-                }
-            }
-        }
-    }
-    keys
 }

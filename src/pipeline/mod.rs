@@ -17,7 +17,7 @@ pub use stats::PipelineStats;
 use crate::capture::{CaptureHandle, CaptureSource, FrameSlot, SlotPolicy};
 use crate::config::Settings;
 use crate::gesture::ScrollParams;
-use crate::protocol::{self, ServerMessage};
+use crate::protocol::ServerMessage;
 use crate::record::Recorder;
 use crate::source::{FrameSource, SourceError};
 use crate::tracker::{TrackerError, TrackerParams};
@@ -166,20 +166,6 @@ impl Drop for Pipeline {
     fn drop(&mut self) {
         self.cancel.cancel();
         let _ = self.join_inner();
-    }
-}
-
-/// Copies the scroll settings into the protocol's view of them.
-pub fn settings_view(settings: &Settings) -> protocol::SettingsView {
-    protocol::SettingsView {
-        scale_x: settings.scroll.scale_x,
-        scale_y: settings.scroll.scale_y,
-        threshold_x: settings.scroll.threshold_x,
-        threshold_y: settings.scroll.threshold_y,
-        invert_x: settings.scroll.invert_x,
-        invert_y: settings.scroll.invert_y,
-        aggregate: settings.tracker.aggregate.name().into(),
-        features: settings.tracker.features as u32,
     }
 }
 

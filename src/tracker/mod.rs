@@ -273,7 +273,7 @@ impl Tracker {
             estimate.vx = -motion.mx * scale;
             estimate.vy = -motion.my * scale;
             estimate.verdict = Verdict::Tracking;
-        } else if motion.tracked >= self.params.rules.min_tracked {
+        } else if motion.tracked >= self.params.min_tracked {
             estimate.verdict = Verdict::Lost(LostReason::Inconsistent);
         }
         self.lk.keep_good(&self.vectors, size, &mut self.prev_pts);
@@ -290,7 +290,7 @@ impl Tracker {
         Ok(motion::aggregate(
             &self.vectors,
             self.params.aggregate,
-            &self.params.rules,
+            &self.params.rules(),
             &mut self.scratch,
         ))
     }
