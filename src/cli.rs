@@ -247,7 +247,10 @@ pub enum CliError {
     #[error("{0}")]
     Usage(String),
     #[error("the daemon refused: {code}: {message}")]
-    Refused { code: String, message: String },
+    Refused {
+        code: crate::protocol::ErrorCode,
+        message: String,
+    },
     #[error("cannot write the output: {0}")]
     Output(#[source] std::io::Error),
     #[error(transparent)]
@@ -270,7 +273,10 @@ impl CliError {
             CliError::Calibrate(crate::calibrate::CalibrateError::Daemon(e)) => e.exit_code(),
             CliError::View(ViewError::Read { .. } | ViewError::NotText { .. }) => 2,
             CliError::Config(_) | CliError::Usage(_) => 2,
-            CliError::Refused { code, .. } if code == "invalid_setting" => 2,
+            CliError::Refused {
+                code: crate::protocol::ErrorCode::InvalidSetting,
+                ..
+            } => 2,
             _ => 1,
         }
     }

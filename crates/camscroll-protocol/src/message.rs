@@ -1,0 +1,446 @@
+//! The messages the daemon sends: [`ServerMessage`], tagged by `"type"`.
+
+use crate::source::SourceInfo;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Tracking state of the daemon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum State {
+    /// No motion measured yet: before the first frame, and on the first frame of a track
+    /// (start, or a replayed file starting over).
+    Starting,
+    /// Motion is being measured.
+    Tracking,
+    /// Too few good features (blank wall, darkness, lens covered): motion is reported as zero.
+    Lost,
+    /// A replayed file ended (without `--loop`).
+    Ended,
+    /// Scrolling is paused (`pause`, or `scroll.start_paused`); frames are not tracked.
+    Paused,
+    /// Tracking was lost for `scroll.auto_pause.after_s` (lens covered, blank or dark):
+    /// scrolling is held off, and motion reported as zero, until tracking has been stable for
+    /// `scroll.auto_pause.resume_after_s`. Frames are still tracked.
+    AutoPaused,
+    /// The camera went away (unplugged, its driver unbound); the daemon waits for it to come
+    /// back, keeping its clients.
+    SourceLost,
+    /// The daemon is shutting down.
+    Stopping,
+}
+
+impl State {
+    /// The name on the wire (`"auto_paused"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            State::Starting => "starting",
+            State::Tracking => "tracking",
+            State::Lost => "lost",
+            State::Ended => "ended",
+            State::Paused => "paused",
+            State::AutoPaused => "auto_paused",
+            State::SourceLost => "source_lost",
+            State::Stopping => "stopping",
+        }
+    }
+}
+
+/// The streams a client can subscribe to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StreamKind {
+    Scroll,
+    Motion,
+    Status,
+}
+
+impl StreamKind {
+    pub const ALL: [StreamKind; 3] = [StreamKind::Scroll, StreamKind::Motion, StreamKind::Status];
+
+    /// The name on the wire and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            StreamKind::Scroll => "scroll",
+            StreamKind::Motion => "motion",
+            StreamKind::Status => "status",
+        }
+    }
+
+    /// Parses a stream name as given on the command line.
+    pub fn parse(name: &str) -> Option<StreamKind> {
+        StreamKind::ALL.into_iter().find(|s| s.name() == name)
+    }
+}
+
+/// How a client receives the scroll stream.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScrollMode {
+    /// Every delta as it comes (merged only while the client lags).
+    #[default]
+    Stream,
+    /// Deltas are summed until the client sends `{"cmd":"poll"}`; the reply is the sum.
+    Accumulate,
+}
+
+/// Sent once, first, on every connection.
+///
+/// `{"type":"hello","protocol":1,"version":"0.1.0","source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"}}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Hello {
+    pub protocol: u32,
+    /// camscroll's version.
+    pub version: String,
+    pub source: SourceInfo,
+}
+
+/// Device motion measured on one processed frame.
+///
+/// `{"type":"motion","seq":12,"t":0.4,"vx":2.5,"vy":0.0,"tracked":38,"quality":0.95,"spread":0.02,"state":"tracking"}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Motion {
+    /// Frame sequence number (continues counting across `--loop` restarts).
+    pub seq: u64,
+    /// Source timestamp, seconds.
+    pub t: f64,
+    /// Device motion, source pixels per frame: x right, y down (camera moved right: vx > 0).
+    pub vx: f64,
+    pub vy: f64,
+    /// Good features behind the estimate.
+    pub tracked: u32,
+    /// tracked / requested features, 0 to 1.
+    pub quality: f64,
+    /// Median distance of the features' vectors from the estimate, pixels.
+    pub spread: f64,
+    pub state: State,
+}
+
+/// A non-zero scroll delta, or the sum of several.
+///
+/// One frame's delta: `{"type":"scroll","seq":12,"t":0.4,"dx":2.5,"dy":0.0}`
+///
+/// A sum (a lagging client's merged deltas, or the reply to `poll`):
+/// `{"type":"scroll","seq":20,"t":0.667,"dx":21.5,"dy":-3.0,"first_seq":12,"merged":9}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scroll {
+    /// The (last) frame of the delta; for a `poll` with nothing to report, the last frame
+    /// processed (0 before the first).
+    pub seq: u64,
+    pub t: f64,
+    /// Scroll delta in page pixels; positive dy scrolls down, as a DOM WheelEvent's deltaY.
+    pub dx: f64,
+    pub dy: f64,
+    /// For a sum: the first frame in it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_seq: Option<u64>,
+    /// For a sum: how many deltas it adds up (0 for a `poll` with nothing to report).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub merged: Option<u64>,
+}
+
+/// What a lagging client missed since its last notice; sent before its merged scroll.
+///
+/// `{"type":"lagged","motion_dropped":120,"status_dropped":0,"scroll_merged":57}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Lagged {
+    /// `motion` lines dropped.
+    pub motion_dropped: u64,
+    /// `status` lines dropped (only when even the status reserve was full).
+    pub status_dropped: u64,
+    /// Scroll deltas delivered merged into one `scroll` (their sum is exact).
+    pub scroll_merged: u64,
+}
+
+/// The live settings: the reply to `get` and `set`, and broadcast to `status` subscribers
+/// when they change. `settings` has config/camscroll.toml's sections and keys, defaults
+/// filled in; `changed` lists the dotted keys that changed (absent in a `get` reply).
+///
+/// `{"type":"settings","settings":{"scroll":{"scale_x":2.0,"scale_y":1.0}},"changed":["scroll.scale_x"]}`
+/// (sections shortened here).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SettingsMessage {
+    pub settings: serde_json::Value,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub changed: Option<Vec<String>>,
+    /// Why they changed: `set`, `reload`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+/// A state change, or (with the snapshot fields) the reply to `{"cmd":"status"}`.
+///
+/// State change: `{"type":"status","state":"lost","seq":40,"t":1.333,"reason":"too few trackable features"}`
+///
+/// Paused by a client: `{"type":"status","state":"paused","seq":90,"t":3.0,"reason":"paused by a client"}`
+///
+/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"driver_dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Status {
+    pub state: State,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seq: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t: Option<f64>,
+    /// Why the state changed (for `lost` and `ended`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none", flatten)]
+    pub snapshot: Option<Snapshot>,
+}
+
+/// The fields a `status` reply adds to a state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    pub source: SourceInfo,
+    /// Frames processed per second over the last second.
+    pub fps: f64,
+    /// Frames processed since start.
+    pub frames: u64,
+    /// Frames the capture thread dropped because the worker was busy (newest frame wins).
+    pub dropped: u64,
+    /// Frames the camera's driver dropped before camscroll saw them (sequence gaps).
+    #[serde(default)]
+    pub driver_dropped: u64,
+    /// Connected clients.
+    pub clients: u64,
+    /// Frames processed while `lost`.
+    pub lost_frames: u64,
+    /// Scroll deltas emitted.
+    pub scrolls: u64,
+    /// Seconds since the daemon started.
+    pub uptime: f64,
+    pub settings: SettingsView,
+}
+
+/// The live settings as reported in `status`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SettingsView {
+    pub scale_x: f64,
+    pub scale_y: f64,
+    pub threshold_x: f64,
+    pub threshold_y: f64,
+    pub invert_x: bool,
+    pub invert_y: bool,
+    pub aggregate: String,
+    pub features: u32,
+}
+
+/// The reply to a successful command that has no other reply.
+///
+/// `{"type":"ack","cmd":"subscribe","streams":["scroll","status"],"mode":"stream"}`,
+/// `{"type":"ack","cmd":"pause"}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Ack {
+    pub cmd: String,
+    /// `subscribe`, `unsubscribe`: the streams the client now receives.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub streams: Option<Vec<StreamKind>>,
+    /// `subscribe`: the scroll delivery mode.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<ScrollMode>,
+}
+
+impl Ack {
+    pub fn of(cmd: &str) -> ServerMessage {
+        ServerMessage::Ack(Ack {
+            cmd: cmd.into(),
+            streams: None,
+            mode: None,
+        })
+    }
+}
+
+/// Something went wrong; the connection stays open unless stated otherwise.
+///
+/// `{"type":"error","code":"invalid_json","message":"line 1: expected value at line 1 column 1"}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ErrorMessage {
+    /// Stable, machine-readable.
+    pub code: ErrorCode,
+    /// For humans.
+    pub message: String,
+}
+
+/// The `code` of an `error`: stable, machine-readable. On the wire, the snake_case name
+/// (`"invalid_json"`); a code this version does not know (a newer daemon's) is kept as
+/// [`ErrorCode::Other`].
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorCode {
+    /// The line is not JSON (or not UTF-8, or nested too deep). The connection stays open.
+    InvalidJson,
+    /// Not an object, no `cmd`, a wrong field type, an unknown field, `poll` without
+    /// accumulate mode. The connection stays open.
+    InvalidRequest,
+    /// `cmd` names no command. The connection stays open.
+    UnknownCommand,
+    /// `set` named an unknown key, a bad value, or a key that needs a restart; the message
+    /// names the key and nothing was changed. The connection stays open.
+    InvalidSetting,
+    /// More than `server.max_requests_per_second` requests; the request was not executed.
+    RateLimited,
+    /// A request line over `server.max_line` bytes; the connection is closed after the error.
+    LineTooLong,
+    /// `server.max_clients` clients are connected; sent instead of `hello`, then closed.
+    TooManyClients,
+    /// The client's uid and groups are not in `server.allow_uids` / `server.allow_gids`; sent
+    /// instead of `hello`, then closed.
+    Forbidden,
+    /// The source failed (sent on the status stream).
+    SourceError,
+    /// A SIGHUP reload was rejected; the running settings stay (sent on the status stream).
+    ConfigError,
+    /// The daemon could not answer (it is shutting down, or a bug).
+    Internal,
+    /// A code this version does not know: a newer daemon's. Never sent by this version.
+    #[serde(untagged)]
+    Other(String),
+}
+
+impl ErrorCode {
+    /// Every code this version sends.
+    pub const KNOWN: [ErrorCode; 11] = [
+        ErrorCode::InvalidJson,
+        ErrorCode::InvalidRequest,
+        ErrorCode::UnknownCommand,
+        ErrorCode::InvalidSetting,
+        ErrorCode::RateLimited,
+        ErrorCode::LineTooLong,
+        ErrorCode::TooManyClients,
+        ErrorCode::Forbidden,
+        ErrorCode::SourceError,
+        ErrorCode::ConfigError,
+        ErrorCode::Internal,
+    ];
+
+    /// The name on the wire.
+    pub fn as_str(&self) -> &str {
+        match self {
+            ErrorCode::InvalidJson => "invalid_json",
+            ErrorCode::InvalidRequest => "invalid_request",
+            ErrorCode::UnknownCommand => "unknown_command",
+            ErrorCode::InvalidSetting => "invalid_setting",
+            ErrorCode::RateLimited => "rate_limited",
+            ErrorCode::LineTooLong => "line_too_long",
+            ErrorCode::TooManyClients => "too_many_clients",
+            ErrorCode::Forbidden => "forbidden",
+            ErrorCode::SourceError => "source_error",
+            ErrorCode::ConfigError => "config_error",
+            ErrorCode::Internal => "internal",
+            ErrorCode::Other(name) => name,
+        }
+    }
+}
+
+impl fmt::Display for ErrorCode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A code by its wire name (a name this version does not know is [`ErrorCode::Other`]).
+impl From<&str> for ErrorCode {
+    fn from(name: &str) -> ErrorCode {
+        ErrorCode::KNOWN
+            .into_iter()
+            .find(|c| c.as_str() == name)
+            .unwrap_or_else(|| ErrorCode::Other(name.to_string()))
+    }
+}
+
+/// Every message the server sends, tagged by its `"type"`: one JSON object per line.
+///
+/// `{"type":"ack","cmd":"pause"}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase")]
+pub enum ServerMessage {
+    Hello(Hello),
+    Motion(Motion),
+    Scroll(Scroll),
+    Status(Status),
+    Ack(Ack),
+    Settings(SettingsMessage),
+    Lagged(Lagged),
+    Error(ErrorMessage),
+}
+
+impl ServerMessage {
+    /// One line of JSON, with its newline.
+    pub fn to_line(&self) -> String {
+        let mut line = serde_json::to_string(self).expect("protocol types always serialize");
+        line.push('\n');
+        line
+    }
+
+    /// The stream a broadcast message belongs to (`None` for replies, always delivered).
+    pub fn stream(&self) -> Option<StreamKind> {
+        match self {
+            ServerMessage::Motion(_) => Some(StreamKind::Motion),
+            ServerMessage::Scroll(_) => Some(StreamKind::Scroll),
+            ServerMessage::Status(_) | ServerMessage::Settings(_) => Some(StreamKind::Status),
+            _ => None,
+        }
+    }
+
+    /// An `error` reply. `code` is an [`ErrorCode`], or its wire name (`"invalid_request"`).
+    pub fn error(code: impl Into<ErrorCode>, message: impl Into<String>) -> ServerMessage {
+        ServerMessage::Error(ErrorMessage {
+            code: code.into(),
+            message: message.into(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hello_carries_the_version_and_source() {
+        let hello = ServerMessage::Hello(Hello {
+            protocol: crate::PROTOCOL_VERSION,
+            version: "9.9.9".into(),
+            source: crate::source::SourceInfo {
+                kind: "y4m".into(),
+                path: "a.y4m".into(),
+                width: 320,
+                height: 240,
+                fps: 30.0,
+                pixel_format: crate::source::PixelFormat::Yuv420p,
+            },
+        });
+        let line = hello.to_line();
+        assert!(line.ends_with('\n') && !line[..line.len() - 1].contains('\n'));
+        assert!(
+            line.starts_with(r#"{"type":"hello","protocol":1,"version":"9.9.9""#),
+            "{line}"
+        );
+        assert!(line.contains(r#""pixel_format":"yuv420p""#));
+    }
+
+    #[test]
+    fn error_codes_keep_their_wire_names() {
+        for code in ErrorCode::KNOWN {
+            let json = serde_json::to_string(&code).unwrap();
+            assert_eq!(json, format!("\"{code}\""));
+            assert_eq!(serde_json::from_str::<ErrorCode>(&json).unwrap(), code);
+            assert_eq!(ErrorCode::from(code.as_str()), code);
+        }
+        assert_eq!(
+            serde_json::to_string(&ErrorCode::TooManyClients).unwrap(),
+            "\"too_many_clients\""
+        );
+        // A newer daemon's code is kept, and sent back as it came.
+        let line = r#"{"type":"error","code":"overheated","message":"let it cool"}"#;
+        let Ok(ServerMessage::Error(e)) = serde_json::from_str::<ServerMessage>(line) else {
+            panic!("an unknown code does not parse");
+        };
+        assert_eq!(e.code, ErrorCode::Other("overheated".into()));
+        assert_eq!(ServerMessage::Error(e).to_line().trim_end(), line);
+        assert_eq!(
+            ServerMessage::error("rate_limited", "x"),
+            ServerMessage::error(ErrorCode::RateLimited, "x")
+        );
+    }
+}
