@@ -1,12 +1,13 @@
-//! A camscroll client in Rust using the library's protocol types: subscribes to the scroll and
-//! status streams and prints each delta with the running total.
+//! A camscroll client in Rust using only the protocol crate (camscroll-protocol: its types and
+//! its Connection): subscribes to the scroll and status streams and prints each delta with the
+//! running total.
 //!
 //! `cargo run --example client -- [SOCKET]` (default `$XDG_RUNTIME_DIR/camscroll.sock`).
 
-use camscroll::protocol::{ClientCommand, ScrollMode, ServerMessage, StreamKind};
-use std::io::{BufRead, BufReader, Write};
-use std::os::unix::net::UnixStream;
-use std::path::PathBuf;
+use camscroll_protocol::{
+    ClientCommand, ClientError, Connection, ScrollMode, ServerMessage, StreamKind,
+};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -20,33 +21,32 @@ fn main() -> ExitCode {
     match run(&path) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("client: {}: {e}", path.display());
+            // The error names the socket.
+            eprintln!("client: {e}");
             ExitCode::FAILURE
         }
     }
 }
 
-fn run(path: &std::path::Path) -> std::io::Result<()> {
-    let mut stream = UnixStream::connect(path)?;
-    let subscribe = ClientCommand::Subscribe {
+fn run(path: &Path) -> Result<(), ClientError> {
+    let mut conn = Connection::connect(path)?;
+    conn.send(&ClientCommand::Subscribe {
         streams: vec![StreamKind::Scroll, StreamKind::Status],
         mode: ScrollMode::Stream,
-    };
-    writeln!(stream, "{}", serde_json::to_string(&subscribe)?)?;
+    })?;
     let (mut x, mut y) = (0.0, 0.0);
-    for line in BufReader::new(stream).lines() {
-        match serde_json::from_str::<ServerMessage>(&line?) {
-            Ok(ServerMessage::Scroll(s)) => {
+    // Message types newer than this client are skipped.
+    for msg in conn.messages() {
+        match msg? {
+            ServerMessage::Scroll(s) => {
                 x += s.dx;
                 y += s.dy;
                 println!("scroll {:+.2} {:+.2} total {x:+.2} {y:+.2}", s.dx, s.dy);
             }
-            Ok(ServerMessage::Status(s)) => {
+            ServerMessage::Status(s) => {
                 println!("status {} {}", s.state.name(), s.reason.unwrap_or_default());
             }
-            Ok(_) => {}
-            // A message type newer than this client: skip it.
-            Err(_) => {}
+            _ => {}
         }
     }
     Ok(())

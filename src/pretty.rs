@@ -1,7 +1,7 @@
 //! `camscroll watch` for people: one readable line per message (pure code). Scroll lines carry
 //! the running total, so that a sweep's distance can be read off.
 
-use crate::protocol::ServerMessage;
+use crate::protocol::{Ack, Hello, Motion, Scroll, ServerMessage, SettingsMessage, Status};
 
 /// The running state of a pretty-printed stream.
 #[derive(Debug, Clone, Default)]
@@ -23,94 +23,15 @@ impl Pretty {
         }
     }
 
+    /// One message in words.
     pub fn message(&mut self, m: &ServerMessage) -> String {
         match m {
-            ServerMessage::Hello(h) => format!(
-                "hello    camscroll {} (protocol {}): {} {} {}x{} {} at {} fps",
-                h.version,
-                h.protocol,
-                h.source.kind,
-                h.source.path,
-                h.source.width,
-                h.source.height,
-                h.source.pixel_format,
-                h.source.fps
-            ),
-            ServerMessage::Scroll(s) => {
-                self.total.0 += s.dx;
-                self.total.1 += s.dy;
-                let merged = match (s.merged, s.first_seq) {
-                    (Some(n), Some(first)) => format!("  ({n} deltas from frame {first})"),
-                    (Some(n), None) => format!("  ({n} deltas)"),
-                    _ => String::new(),
-                };
-                format!(
-                    "{:>7} {:>9.3}s scroll  dx {} dy {}   total {} {}{merged}",
-                    s.seq,
-                    s.t,
-                    signed(s.dx, 8, 2),
-                    signed(s.dy, 8, 2),
-                    signed(self.total.0, 9, 1),
-                    signed(self.total.1, 9, 1),
-                )
-            }
-            ServerMessage::Motion(m) => format!(
-                "{:>7} {:>9.3}s motion  vx {} vy {}   {:>3} features, quality {:.2}, spread {:.3}  {}",
-                m.seq,
-                m.t,
-                signed(m.vx, 8, 3),
-                signed(m.vy, 8, 3),
-                m.tracked,
-                m.quality,
-                m.spread,
-                m.state.name()
-            ),
-            ServerMessage::Status(s) => {
-                let at = match (s.seq, s.t) {
-                    (Some(seq), Some(t)) => format!("{seq:>7} {t:>9.3}s"),
-                    _ => format!("{:>7} {:>10}", "", ""),
-                };
-                let reason = s
-                    .reason
-                    .as_ref()
-                    .map(|r| format!(": {r}"))
-                    .unwrap_or_default();
-                let snap = s
-                    .snapshot
-                    .as_ref()
-                    .map(|n| {
-                        format!(
-                            " ({} frames at {:.1} fps, {} dropped, {} lost, {} scrolls, {} clients, up {:.0} s)",
-                            n.frames, n.fps, n.dropped, n.lost_frames, n.scrolls, n.clients, n.uptime
-                        )
-                    })
-                    .unwrap_or_default();
-                format!("{at} status  {}{reason}{snap}", s.state.name())
-            }
-            ServerMessage::Ack(a) => {
-                let streams = a
-                    .streams
-                    .as_ref()
-                    .map(|s| {
-                        format!(
-                            " {}",
-                            s.iter().map(|k| k.name()).collect::<Vec<_>>().join(",")
-                        )
-                    })
-                    .unwrap_or_default();
-                format!("ack      {}{streams}", a.cmd)
-            }
-            ServerMessage::Settings(s) => format!(
-                "settings {}{}",
-                s.changed
-                    .as_ref()
-                    .map(|c| format!("changed: {}", c.join(", ")))
-                    .unwrap_or_else(|| "(all)".into()),
-                s.reason
-                    .as_ref()
-                    .map(|r| format!(" by {r}"))
-                    .unwrap_or_default()
-            ),
+            ServerMessage::Hello(h) => hello(h),
+            ServerMessage::Scroll(s) => self.scroll(s),
+            ServerMessage::Motion(m) => motion(m),
+            ServerMessage::Status(s) => status(s),
+            ServerMessage::Ack(a) => ack(a),
+            ServerMessage::Settings(s) => settings(s),
             ServerMessage::Lagged(l) => format!(
                 "lagged   {} motion and {} status lines dropped, {} scroll deltas merged",
                 l.motion_dropped, l.status_dropped, l.scroll_merged
@@ -118,6 +39,105 @@ impl Pretty {
             ServerMessage::Error(e) => format!("error    {}: {}", e.code, e.message),
         }
     }
+
+    /// A scroll delta with the running total.
+    fn scroll(&mut self, s: &Scroll) -> String {
+        self.total.0 += s.dx;
+        self.total.1 += s.dy;
+        let merged = match (s.merged, s.first_seq) {
+            (Some(n), Some(first)) => format!("  ({n} deltas from frame {first})"),
+            (Some(n), None) => format!("  ({n} deltas)"),
+            _ => String::new(),
+        };
+        format!(
+            "{:>7} {:>9.3}s scroll  dx {} dy {}   total {} {}{merged}",
+            s.seq,
+            s.t,
+            signed(s.dx, 8, 2),
+            signed(s.dy, 8, 2),
+            signed(self.total.0, 9, 1),
+            signed(self.total.1, 9, 1),
+        )
+    }
+}
+
+fn hello(h: &Hello) -> String {
+    format!(
+        "hello    camscroll {} (protocol {}): {} {} {}x{} {} at {} fps",
+        h.version,
+        h.protocol,
+        h.source.kind,
+        h.source.path,
+        h.source.width,
+        h.source.height,
+        h.source.pixel_format,
+        h.source.fps
+    )
+}
+
+fn motion(m: &Motion) -> String {
+    format!(
+        "{:>7} {:>9.3}s motion  vx {} vy {}   {:>3} features, quality {:.2}, spread {:.3}  {}",
+        m.seq,
+        m.t,
+        signed(m.vx, 8, 3),
+        signed(m.vy, 8, 3),
+        m.tracked,
+        m.quality,
+        m.spread,
+        m.state.name()
+    )
+}
+
+fn status(s: &Status) -> String {
+    let at = match (s.seq, s.t) {
+        (Some(seq), Some(t)) => format!("{seq:>7} {t:>9.3}s"),
+        _ => format!("{:>7} {:>10}", "", ""),
+    };
+    let reason = s
+        .reason
+        .as_ref()
+        .map(|r| format!(": {r}"))
+        .unwrap_or_default();
+    let snap = s
+        .snapshot
+        .as_ref()
+        .map(|n| {
+            format!(
+                " ({} frames at {:.1} fps, {} dropped, {} lost, {} scrolls, {} clients, up {:.0} s)",
+                n.frames, n.fps, n.dropped, n.lost_frames, n.scrolls, n.clients, n.uptime
+            )
+        })
+        .unwrap_or_default();
+    format!("{at} status  {}{reason}{snap}", s.state.name())
+}
+
+fn ack(a: &Ack) -> String {
+    let streams = a
+        .streams
+        .as_ref()
+        .map(|s| {
+            format!(
+                " {}",
+                s.iter().map(|k| k.name()).collect::<Vec<_>>().join(",")
+            )
+        })
+        .unwrap_or_default();
+    format!("ack      {}{streams}", a.cmd)
+}
+
+fn settings(s: &SettingsMessage) -> String {
+    format!(
+        "settings {}{}",
+        s.changed
+            .as_ref()
+            .map(|c| format!("changed: {}", c.join(", ")))
+            .unwrap_or_else(|| "(all)".into()),
+        s.reason
+            .as_ref()
+            .map(|r| format!(" by {r}"))
+            .unwrap_or_default()
+    )
 }
 
 #[cfg(test)]

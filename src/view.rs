@@ -5,13 +5,14 @@
 //! and reads the keyboard: q, Esc or Ctrl-C quits; arrows, PageUp/PageDown and Home move by
 //! hand; r asks the daemon to recenter.
 
-use crate::protocol::{ServerMessage, State};
+use crate::protocol::{
+    ClientCommand, ClientError, Connection, ScrollMode, Sender, ServerMessage, State, StreamKind,
+};
 use crossterm::event::{self, Event, KeyCode, KeyEvent, KeyModifiers};
 use crossterm::style::{Attribute, Print, SetAttribute};
 use crossterm::terminal::{self, ClearType};
 use crossterm::{cursor, execute, queue};
-use std::io::{BufRead, BufReader, Write};
-use std::os::unix::net::UnixStream;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::Duration;
@@ -33,6 +34,8 @@ pub enum ViewError {
         #[source]
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Daemon(ClientError),
     #[error("the terminal: {0}")]
     Terminal(#[source] std::io::Error),
 }
@@ -130,46 +133,51 @@ enum FromDaemon {
     Gone(String),
 }
 
+/// A connection's failure as the viewer names it.
+fn daemon_error(e: ClientError) -> ViewError {
+    match e {
+        ClientError::Connect { path, source } | ClientError::Io { path, source } => {
+            ViewError::Connect { path, source }
+        }
+        other => ViewError::Daemon(other),
+    }
+}
+
 /// Runs the viewer until the user quits.
 pub fn view(file: &Path, socket: &Path, cell: CellSize) -> Result<(), ViewError> {
     let lines = load_text(file)?;
-    let stream = UnixStream::connect(socket).map_err(|source| ViewError::Connect {
-        path: socket.to_path_buf(),
-        source,
-    })?;
-    let connect_err = |source| ViewError::Connect {
-        path: socket.to_path_buf(),
-        source,
-    };
-    let mut writer = stream.try_clone().map_err(connect_err)?;
-    writer
-        .write_all(
-            b"{\"cmd\":\"subscribe\",\"streams\":[\"scroll\",\"status\"]}\n{\"cmd\":\"status\"}\n",
-        )
-        .map_err(connect_err)?;
+    let mut conn = Connection::connect(socket).map_err(daemon_error)?;
+    conn.send(&ClientCommand::Subscribe {
+        streams: vec![StreamKind::Scroll, StreamKind::Status],
+        mode: ScrollMode::Stream,
+    })
+    .and_then(|()| conn.send(&ClientCommand::Status))
+    .map_err(daemon_error)?;
+    let sender = conn.sender().map_err(daemon_error)?;
     let (tx, rx) = mpsc::channel();
-    let reader_stream = stream.try_clone().map_err(connect_err)?;
     let reader = std::thread::Builder::new()
         .name("camscroll-view".into())
-        .spawn(move || read_daemon(reader_stream, &tx))
+        .spawn(move || read_daemon(conn, &tx))
         .map_err(ViewError::Terminal)?;
 
     let result = {
         let _screen = Screen::enter().map_err(ViewError::Terminal)?;
-        ui(file, &lines, cell, &rx, &mut writer).map_err(ViewError::Terminal)
+        Ui::new(file, &lines, cell)
+            .and_then(|mut ui| ui.run(&rx, &sender))
+            .map_err(ViewError::Terminal)
     };
-    let _ = stream.shutdown(std::net::Shutdown::Both);
+    sender.close();
     let _ = reader.join();
     result
 }
 
-fn read_daemon(stream: UnixStream, tx: &mpsc::Sender<FromDaemon>) {
-    for line in BufReader::new(stream).lines() {
-        let Ok(line) = line else { break };
-        let msg = match serde_json::from_str::<ServerMessage>(&line) {
-            Ok(ServerMessage::Scroll(s)) => FromDaemon::Scroll(s.dx, s.dy),
-            Ok(ServerMessage::Status(s)) => FromDaemon::State(s.state),
-            Ok(ServerMessage::Error(e)) => FromDaemon::Gone(format!("{}: {}", e.code, e.message)),
+fn read_daemon(mut conn: Connection, tx: &mpsc::Sender<FromDaemon>) {
+    for msg in conn.messages() {
+        let Ok(msg) = msg else { break };
+        let msg = match msg {
+            ServerMessage::Scroll(s) => FromDaemon::Scroll(s.dx, s.dy),
+            ServerMessage::Status(s) => FromDaemon::State(s.state),
+            ServerMessage::Error(e) => FromDaemon::Gone(format!("{}: {}", e.code, e.message)),
             _ => continue,
         };
         if tx.send(msg).is_err() {
@@ -211,61 +219,95 @@ fn window_size() -> std::io::Result<(usize, usize)> {
     Ok((usize::from(rows.max(2) - 1), usize::from(cols.max(1))))
 }
 
-fn ui(
-    file: &Path,
-    lines: &[String],
+/// The viewer's screen: the window over the text, the daemon's state, whether to redraw.
+struct Ui<'a> {
+    name: String,
+    lines: &'a [String],
     cell: CellSize,
-    rx: &mpsc::Receiver<FromDaemon>,
-    writer: &mut UnixStream,
-) -> std::io::Result<()> {
-    let width = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0);
-    let mut vp = Viewport::new(cell, (lines.len(), width), window_size()?);
-    let mut state = String::from("connecting");
-    let name = file
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let mut dirty = true;
-    loop {
-        while let Ok(m) = rx.try_recv() {
-            match m {
-                FromDaemon::Scroll(dx, dy) => vp.scroll(dx, dy),
-                FromDaemon::State(s) => state = s.name().to_string(),
-                FromDaemon::Gone(why) => state = why,
+    vp: Viewport,
+    state: String,
+    dirty: bool,
+}
+
+impl<'a> Ui<'a> {
+    fn new(file: &Path, lines: &'a [String], cell: CellSize) -> std::io::Result<Ui<'a>> {
+        let width = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+        Ok(Ui {
+            name: file
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default(),
+            lines,
+            cell,
+            vp: Viewport::new(cell, (lines.len(), width), window_size()?),
+            state: String::from("connecting"),
+            dirty: true,
+        })
+    }
+
+    /// Draws, follows the daemon and the keyboard until the user quits.
+    fn run(&mut self, rx: &mpsc::Receiver<FromDaemon>, daemon: &Sender) -> std::io::Result<()> {
+        loop {
+            while let Ok(m) = rx.try_recv() {
+                self.from_daemon(m);
             }
-            dirty = true;
-        }
-        if dirty {
-            draw(&name, lines, &vp, &state)?;
-            dirty = false;
-        }
-        if !event::poll(Duration::from_millis(15))? {
-            continue;
-        }
-        let page_y = vp.window.0 as f64 * cell.row_px;
-        match event::read()? {
-            Event::Key(KeyEvent {
-                code, modifiers, ..
-            }) => match code {
-                KeyCode::Char('q') | KeyCode::Esc => return Ok(()),
-                KeyCode::Char('c') if modifiers.contains(KeyModifiers::CONTROL) => return Ok(()),
-                KeyCode::Char('r') => {
-                    let _ = writer.write_all(b"{\"cmd\":\"recenter\"}\n");
+            if self.dirty {
+                draw(&self.name, self.lines, &self.vp, &self.state)?;
+                self.dirty = false;
+            }
+            if !event::poll(Duration::from_millis(15))? {
+                continue;
+            }
+            match event::read()? {
+                Event::Key(key) => {
+                    if self.key(key, daemon) == Quit::Yes {
+                        return Ok(());
+                    }
                 }
-                KeyCode::Down => vp.scroll(0.0, cell.row_px),
-                KeyCode::Up => vp.scroll(0.0, -cell.row_px),
-                KeyCode::Right => vp.scroll(cell.col_px, 0.0),
-                KeyCode::Left => vp.scroll(-cell.col_px, 0.0),
-                KeyCode::PageDown => vp.scroll(0.0, page_y),
-                KeyCode::PageUp => vp.scroll(0.0, -page_y),
-                KeyCode::Home => vp.scroll(-vp.x, -vp.y),
+                Event::Resize(..) => self.vp.resize(window_size()?),
                 _ => {}
-            },
-            Event::Resize(..) => vp.resize(window_size()?),
+            }
+            self.dirty = true;
+        }
+    }
+
+    fn from_daemon(&mut self, m: FromDaemon) {
+        match m {
+            FromDaemon::Scroll(dx, dy) => self.vp.scroll(dx, dy),
+            FromDaemon::State(s) => self.state = s.name().to_string(),
+            FromDaemon::Gone(why) => self.state = why,
+        }
+        self.dirty = true;
+    }
+
+    fn key(&mut self, key: KeyEvent, daemon: &Sender) -> Quit {
+        let (cell, vp) = (self.cell, &mut self.vp);
+        let page_y = vp.window.0 as f64 * cell.row_px;
+        match key.code {
+            KeyCode::Char('q') | KeyCode::Esc => return Quit::Yes,
+            KeyCode::Char('c') if key.modifiers.contains(KeyModifiers::CONTROL) => {
+                return Quit::Yes;
+            }
+            KeyCode::Char('r') => {
+                let _ = daemon.send(&ClientCommand::Recenter);
+            }
+            KeyCode::Down => vp.scroll(0.0, cell.row_px),
+            KeyCode::Up => vp.scroll(0.0, -cell.row_px),
+            KeyCode::Right => vp.scroll(cell.col_px, 0.0),
+            KeyCode::Left => vp.scroll(-cell.col_px, 0.0),
+            KeyCode::PageDown => vp.scroll(0.0, page_y),
+            KeyCode::PageUp => vp.scroll(0.0, -page_y),
+            KeyCode::Home => vp.scroll(-vp.x, -vp.y),
             _ => {}
         }
-        dirty = true;
+        Quit::No
     }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Quit {
+    Yes,
+    No,
 }
 
 fn draw(name: &str, lines: &[String], vp: &Viewport, state: &str) -> std::io::Result<()> {

@@ -1,0 +1,135 @@
+//! The commands that run the pipeline on a source: `run` (the daemon), `replay` and `record`.
+
+use super::signals::{blocking_until_signal, until_signal};
+use super::{CliError, RecordArgs, ReplayArgs, RunArgs};
+use crate::config::{self, Overrides};
+use crate::daemon;
+use std::io::Write;
+use std::process::ExitCode;
+
+/// `camscroll run`: the daemon, until SIGINT or SIGTERM.
+pub fn run(args: RunArgs) -> Result<ExitCode, CliError> {
+    let o = Overrides {
+        socket: args.socket.clone(),
+        uinput: args.uinput,
+        ..args.settings.source_overrides(&args.source, &args.file)
+    };
+    let mut settings = config::load(args.settings.config.as_deref(), &o)?;
+    // Before the runtime starts its threads.
+    settings.listen_fd = activation_fd()?;
+    until_signal(|shutdown| async move {
+        daemon::run(settings, shutdown).await?;
+        Ok(ExitCode::SUCCESS)
+    })
+}
+
+/// The listening socket systemd passed (socket activation), if any. Reads and clears
+/// LISTEN_PID/LISTEN_FDS, so it must run before any thread starts.
+fn activation_fd() -> Result<Option<i32>, CliError> {
+    // SAFETY: called from `run` on the main thread before the runtime (or any other thread)
+    // starts, as listen_fds_and_unset_env requires.
+    let fds = unsafe { sd_notify::listen_fds_and_unset_env() }.map_err(|e| {
+        CliError::Usage(format!(
+            "LISTEN_FDS/LISTEN_PID from the service manager are invalid: {e}"
+        ))
+    })?;
+    let fds: Vec<i32> = fds.collect();
+    if fds.len() > 1 {
+        tracing::warn!(
+            count = fds.len(),
+            "systemd passed several sockets; serving the first only"
+        );
+    }
+    Ok(fds.first().copied())
+}
+
+/// Messages on stdout, buffered (one line per frame or more).
+fn buffered_stdout() -> std::io::BufWriter<std::io::StdoutLock<'static>> {
+    std::io::BufWriter::with_capacity(1 << 16, std::io::stdout().lock())
+}
+
+/// `camscroll replay FILE`: every message on stdout, a summary on stderr.
+pub fn replay(args: ReplayArgs) -> Result<ExitCode, CliError> {
+    let o = Overrides {
+        replay: Some(args.file.clone()),
+        ..args.settings.overrides(&args.file_args)
+    };
+    let settings = config::load(args.settings.config.as_deref(), &o)?;
+    let s = blocking_until_signal(move |cancel| {
+        Ok(daemon::replay(&settings, &mut buffered_stdout(), cancel)?)
+    })?;
+    let secs = s.elapsed.as_secs_f64();
+    let _ = writeln!(
+        std::io::stderr(),
+        "camscroll replay: {} frames of {} in {:.3} s ({:.0} frames/s): {} scroll events, {} frames lost, {} dropped",
+        s.frames,
+        args.file.display(),
+        secs,
+        if secs > 0.0 {
+            s.frames as f64 / secs
+        } else {
+            0.0
+        },
+        s.scrolls,
+        s.lost_frames,
+        s.dropped
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// How much `record` records, or why the flags say nothing sensible.
+fn record_limit(args: &RecordArgs) -> Result<daemon::RecordLimit, CliError> {
+    if args.frames.is_none() && args.seconds.is_none() {
+        return Err(CliError::Usage(
+            "record: say how much, with --frames N or --seconds S".into(),
+        ));
+    }
+    if let Some(s) = args.seconds
+        && !(s.is_finite() && s > 0.0)
+    {
+        return Err(CliError::Usage(format!(
+            "record: --seconds {s}: expected a positive number"
+        )));
+    }
+    if args.frames == Some(0) {
+        return Err(CliError::Usage("record: --frames 0 records nothing".into()));
+    }
+    Ok(match args.frames {
+        Some(n) => daemon::RecordLimit::Frames(n),
+        // --seconds: the work is cancelled when they have passed.
+        None => daemon::RecordLimit::Unlimited,
+    })
+}
+
+/// `camscroll record -o FILE.y4m`: the frames to a file, the messages on stdout.
+pub fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
+    let limit = record_limit(&args)?;
+    let o = args.settings.source_overrides(&args.source, &args.file);
+    let settings = config::load(args.settings.config.as_deref(), &o)?;
+    let (output, seconds) = (args.output.clone(), args.seconds);
+    let (summary, frames) = blocking_until_signal(move |cancel| {
+        if let Some(s) = seconds {
+            let c = cancel.clone();
+            tokio::spawn(async move {
+                tokio::time::sleep(std::time::Duration::from_secs_f64(s)).await;
+                c.cancel();
+            });
+        }
+        Ok(daemon::record(
+            &settings,
+            &output,
+            limit,
+            &mut buffered_stdout(),
+            cancel,
+        )?)
+    })?;
+    let _ = writeln!(
+        std::io::stderr(),
+        "camscroll record: {frames} frames to {} in {:.1} s ({} dropped by camscroll, {} lost)",
+        args.output.display(),
+        summary.elapsed.as_secs_f64(),
+        summary.dropped,
+        summary.lost_frames
+    );
+    Ok(ExitCode::SUCCESS)
+}
