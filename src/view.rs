@@ -249,7 +249,7 @@ impl<'a> Ui<'a> {
     fn run(&mut self, rx: &mpsc::Receiver<FromDaemon>, daemon: &Sender) -> std::io::Result<()> {
         loop {
             while let Ok(m) = rx.try_recv() {
-                self.from_daemon(m);
+                self.heard(m);
             }
             if self.dirty {
                 draw(&self.name, self.lines, &self.vp, &self.state)?;
@@ -258,20 +258,22 @@ impl<'a> Ui<'a> {
             if !event::poll(Duration::from_millis(15))? {
                 continue;
             }
-            match event::read()? {
-                Event::Key(key) => {
-                    if self.key(key, daemon) == Quit::Yes {
-                        return Ok(());
-                    }
+            let quit = match event::read()? {
+                Event::Key(key) => self.key(key, daemon),
+                Event::Resize(..) => {
+                    self.vp.resize(window_size()?);
+                    Quit::No
                 }
-                Event::Resize(..) => self.vp.resize(window_size()?),
-                _ => {}
+                _ => Quit::No,
+            };
+            if quit == Quit::Yes {
+                return Ok(());
             }
             self.dirty = true;
         }
     }
 
-    fn from_daemon(&mut self, m: FromDaemon) {
+    fn heard(&mut self, m: FromDaemon) {
         match m {
             FromDaemon::Scroll(dx, dy) => self.vp.scroll(dx, dy),
             FromDaemon::State(s) => self.state = s.name().to_string(),

@@ -2,7 +2,7 @@
 //! same calls as the blocking [`Connection`](crate::Connection).
 
 use crate::command::ClientCommand;
-use crate::connection::{ClientError, Wait, command_line, reply_of};
+use crate::connection::{ClientError, command_line, reply_of};
 use crate::message::ServerMessage;
 use std::path::{Path, PathBuf};
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader, Lines};
@@ -93,7 +93,7 @@ impl AsyncConnection {
     pub async fn request(&mut self, command: &ClientCommand) -> Result<ServerMessage, ClientError> {
         let sent = self.send(command).await;
         while let Some(line) = self.read_line().await? {
-            if let Wait::Reply(msg) = reply_of(&self.path, &line, sent.is_ok())? {
+            if let Some(msg) = reply_of(&self.path, &line, sent.is_ok())? {
                 return Ok(msg);
             }
         }

@@ -89,21 +89,19 @@ pub(crate) fn trim_newline(line: &mut String) {
     }
 }
 
-/// What [`Connection::request`] makes of each line while it waits for the reply.
-pub(crate) enum Wait {
-    Skip,
-    Reply(ServerMessage),
-}
-
-/// The reply to a request is the first message after `hello`. When the request could not be
-/// written (`sent` false: a daemon that refuses a connection writes why and closes), only an
-/// `error` is the reply.
-pub(crate) fn reply_of(path: &Path, line: &str, sent: bool) -> Result<Wait, ClientError> {
+/// What a line is while a request waits for its reply: the reply, or `None` to read on. The
+/// reply is the first message after `hello`; when the request could not be written (`sent`
+/// false: a daemon that refuses a connection writes why and closes), only an `error` is.
+pub(crate) fn reply_of(
+    path: &Path,
+    line: &str,
+    sent: bool,
+) -> Result<Option<ServerMessage>, ClientError> {
     match serde_json::from_str::<ServerMessage>(line) {
-        Ok(ServerMessage::Hello(_)) => Ok(Wait::Skip),
-        Ok(ServerMessage::Error(e)) => Ok(Wait::Reply(ServerMessage::Error(e))),
-        Ok(_) if !sent => Ok(Wait::Skip),
-        Ok(msg) => Ok(Wait::Reply(msg)),
+        Ok(ServerMessage::Hello(_)) => Ok(None),
+        Ok(msg @ ServerMessage::Error(_)) => Ok(Some(msg)),
+        Ok(_) if !sent => Ok(None),
+        Ok(msg) => Ok(Some(msg)),
         Err(source) => Err(ClientError::NotProtocol {
             path: path.to_path_buf(),
             source,
@@ -268,7 +266,7 @@ impl Connection {
             return Err(e);
         }
         while let Some(line) = self.read_line()? {
-            if let Wait::Reply(msg) = reply_of(&self.path, &line, sent.is_ok())? {
+            if let Some(msg) = reply_of(&self.path, &line, sent.is_ok())? {
                 return Ok(msg);
             }
         }
