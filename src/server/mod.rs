@@ -10,16 +10,14 @@
 //! - `listener`: binding the socket file (or taking systemd's listener), unlinking it.
 //! - `hub`: the clients' queues and routing into them ([`Hub`]).
 //! - `session`: accepting clients ([`serve`]) and each client's reader and writer.
-//! - `client`: the other end, for `camscroll watch` and `camscroll ctl` ([`watch`],
-//!   [`request`]).
+//!
+//! The other end (`watch`, `ctl`, `view`, client apps) is the protocol crate's `Connection`.
 
-mod client;
 mod error;
 mod hub;
 mod listener;
 mod session;
 
-pub use client::{request, watch};
 pub use error::ServerError;
 pub use hub::{ControlRequest, Hub, Presence};
 pub use listener::BoundSocket;
