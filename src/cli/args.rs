@@ -171,6 +171,8 @@ pub enum CtlAction {
     Pause,
     /// Scroll again, from a new reference: motion while paused never scrolls.
     Resume,
+    /// Pause if running, resume if paused: bind it to one desktop shortcut as the clutch.
+    Toggle,
     /// Start a new track now (new features, new reference).
     Recenter,
     /// Print a status snapshot (JSON).

@@ -76,6 +76,7 @@ fn ctl_command(action: CtlAction) -> Result<(ClientCommand, Option<String>), Cli
     Ok(match action {
         CtlAction::Pause => (ClientCommand::Pause, None),
         CtlAction::Resume => (ClientCommand::Resume, None),
+        CtlAction::Toggle => (ClientCommand::Toggle, None),
         CtlAction::Recenter => (ClientCommand::Recenter, None),
         CtlAction::Status => (ClientCommand::Status, None),
         CtlAction::Get { key } => (ClientCommand::Get, key),

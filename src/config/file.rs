@@ -82,6 +82,10 @@ pub struct SourceSection {
     pub formats: Vec<PixelFormat>,
     pub buffers: u32,
     pub timeout_ms: u64,
+    /// Seconds the source stays open after its last consumer left (a subscriber to scroll or
+    /// motion, or the virtual wheel); then it is closed (a camera's LED goes off) until the
+    /// next one comes. 0 keeps it open.
+    pub idle_close_s: f64,
 }
 
 impl Default for SourceSection {
@@ -102,6 +106,7 @@ impl Default for SourceSection {
             ],
             buffers: 4,
             timeout_ms: 200,
+            idle_close_s: 3.0,
         }
     }
 }
@@ -115,6 +120,7 @@ impl SourceSection {
         s.range("fps", f64::from(self.fps), 1.0, 1000.0)?;
         s.range("buffers", f64::from(self.buffers), 2.0, 32.0)?;
         s.range("timeout_ms", self.timeout_ms as f64, 10.0, 60_000.0)?;
+        s.range("idle_close_s", self.idle_close_s, 0.0, 86_400.0)?;
         if self.formats.is_empty() {
             return Err(s.error("formats", "the list is empty"));
         }
@@ -173,6 +179,10 @@ pub struct ServerSection {
     /// supplementary) may connect; the daemon's own uid always may.
     pub allow_uids: Vec<u32>,
     pub allow_gids: Vec<u32>,
+    /// Seconds with no client connected after which the daemon exits cleanly (status 0), for
+    /// socket activation: systemd starts it again on the next connection. 0: never. The
+    /// virtual wheel keeps the daemon running.
+    pub idle_exit_s: f64,
 }
 
 impl Default for ServerSection {
@@ -186,6 +196,7 @@ impl Default for ServerSection {
             socket_group: None,
             allow_uids: Vec::new(),
             allow_gids: Vec::new(),
+            idle_exit_s: 0.0,
         }
     }
 }
@@ -199,6 +210,7 @@ impl ServerSection {
         s.range("max_clients", self.max_clients as f64, 1.0, 65_536.0)?;
         let rate = f64::from(self.max_requests_per_second);
         s.range("max_requests_per_second", rate, 1.0, 1_000_000.0)?;
+        s.range("idle_exit_s", self.idle_exit_s, 0.0, 31_536_000.0)?;
         if let Some(g) = &self.socket_group
             && g.trim().is_empty()
         {

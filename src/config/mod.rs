@@ -60,6 +60,15 @@ pub struct Limits {
     pub max_requests_per_second: u32,
 }
 
+/// The on-demand timers (zero turns one off).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Idle {
+    /// `source.idle_close_s`: the source stays open this long after its last consumer.
+    pub close: std::time::Duration,
+    /// `server.idle_exit_s`: the daemon exits after this long with no client.
+    pub exit: std::time::Duration,
+}
+
 /// Who may connect, and the socket file's group.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Access {
@@ -98,6 +107,7 @@ pub struct Settings {
     pub socket: Option<PathBuf>,
     pub limits: Limits,
     pub access: Access,
+    pub idle: Idle,
     /// Start with scrolling paused: `scroll.start_paused`, unless the caller decides otherwise
     /// (calibration never starts paused).
     pub start_paused: bool,

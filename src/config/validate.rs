@@ -2,7 +2,9 @@
 //! section checks its own keys (with a [`Section`]), then the source is chosen and the
 //! settings are assembled.
 
-use super::{Access, ConfigError, ConfigFile, Limits, Origin, Overrides, ReplayMode, Settings};
+use super::{
+    Access, ConfigError, ConfigFile, Idle, Limits, Origin, Overrides, ReplayMode, Settings,
+};
 use crate::frame::PixelFormat;
 use crate::output::uinput::UinputParams;
 use crate::source::{DeviceSpec, RawParams, SourceSpec};
@@ -201,6 +203,10 @@ fn assemble(file: ConfigFile, source: SourceSpec, o: &Overrides) -> Settings {
             client_queue: sv.client_queue,
             max_clients: sv.max_clients,
             max_requests_per_second: sv.max_requests_per_second,
+        },
+        idle: Idle {
+            close: Duration::from_secs_f64(file.source.idle_close_s),
+            exit: Duration::from_secs_f64(sv.idle_exit_s),
         },
         access: Access {
             socket_group: sv.socket_group.clone(),

@@ -2,20 +2,21 @@
 //! pipeline, accept task), the event loop (pipeline messages, client commands, SIGHUP,
 //! the watchdog), sd_notify, and the ordered shutdown.
 
-use super::state::State;
+use super::demand::Demand;
+use super::state::{State, timers};
 use super::{DaemonError, RunSummary, hello};
 use crate::config::Settings;
 use crate::frame::SourceInfo;
 use crate::output::uinput::Uinput;
 use crate::pipeline::{Pipeline, PipelineError, PipelineStats};
 use crate::protocol::{self, ServerMessage};
-use crate::server::{BoundSocket, ClientTokens, ControlRequest, Hub};
+use crate::server::{BoundSocket, ClientTokens, ControlRequest, Hub, Presence};
 use crate::source::{self, FrameSource};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::net::UnixListener;
 use tokio::signal::unix::{Signal, SignalKind, signal};
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
@@ -52,6 +53,8 @@ pub struct Daemon {
     bound: BoundSocket,
     rx: mpsc::Receiver<ServerMessage>,
     control_rx: mpsc::Receiver<ControlRequest>,
+    /// Who is connected and who consumes motion, from the hub.
+    presence: watch::Receiver<Presence>,
     server: Server,
 }
 
@@ -68,6 +71,8 @@ impl Daemon {
         let uinput = open_uinput(&settings).await?;
         let source = open_source(&settings).await?;
         let info = source.info().clone();
+        // The camera is closed and opened by demand; a file replayed as fast as possible is not.
+        let gated = source.is_live() || settings.replay.realtime;
         let started = Instant::now();
         let (pipeline, rx) = Pipeline::start(source, &settings, shutdown.clone())?;
         let stats = pipeline.stats().clone();
@@ -78,8 +83,16 @@ impl Daemon {
             settings.access.clone(),
             control_tx,
         );
+        let presence = hub.presence();
         let server = Server::spawn(listener, hub.clone());
         announce(&bound, &info);
+        let demand = Demand::new(
+            timers(&settings),
+            gated,
+            uinput.is_some(),
+            settings.start_paused,
+            started,
+        );
         let state = State {
             settings,
             pipeline: Some(pipeline),
@@ -88,6 +101,7 @@ impl Daemon {
             info,
             started,
             uinput,
+            demand,
         };
         Ok(Daemon {
             shutdown,
@@ -95,6 +109,7 @@ impl Daemon {
             bound,
             rx,
             control_rx,
+            presence,
             server,
         })
     }
@@ -132,8 +147,24 @@ impl Daemon {
                 (d / 2).max(Duration::from_millis(10))
             }));
         loop {
+            let now = Instant::now();
+            let deadline = self.state.demand.next_deadline(now);
+            let timer = tokio::time::sleep_until(deadline.unwrap_or(now).into());
             tokio::select! {
                 _ = self.shutdown.cancelled() => return None,
+                Ok(()) = self.presence.changed() => {
+                    let p = *self.presence.borrow_and_update();
+                    self.state.demand.set_presence(p, Instant::now());
+                    self.state.follow_demand(Instant::now());
+                }
+                _ = timer, if deadline.is_some() => {
+                    let now = Instant::now();
+                    if self.state.demand.exit_due(now) {
+                        tracing::info!("no client for server.idle_exit_s: exiting");
+                        return None;
+                    }
+                    self.state.follow_demand(now);
+                }
                 _ = watchdog_tick.tick(), if watchdog.is_some() => {
                     notify(&[sd_notify::NotifyState::Watchdog]);
                 }

@@ -3,6 +3,7 @@
 //! new settings (`set`, SIGHUP) and takes status snapshots. It does no I/O of its own and
 //! waits for nothing.
 
+use super::demand::{Demand, Timers};
 use crate::config::{self, Settings};
 use crate::frame::SourceInfo;
 use crate::output::uinput::Uinput;
@@ -24,6 +25,8 @@ pub(super) struct State {
     pub(super) started: Instant,
     /// The virtual wheel (`--uinput`), fed every scroll delta the clients get.
     pub(super) uinput: Option<Uinput>,
+    /// When the source is wanted (the on-demand camera) and when the daemon may exit.
+    pub(super) demand: Demand,
 }
 
 impl State {
@@ -48,8 +51,9 @@ impl State {
     pub(super) fn answer(&mut self, command: ClientCommand) -> ServerMessage {
         match command {
             ClientCommand::Status => self.snapshot(),
-            ClientCommand::Pause => self.control(Control::Pause, "pause"),
-            ClientCommand::Resume => self.control(Control::Resume, "resume"),
+            ClientCommand::Pause => self.pause(true),
+            ClientCommand::Resume => self.pause(false),
+            ClientCommand::Toggle => self.pause(!self.demand.paused()),
             ClientCommand::Recenter => self.control(Control::Recenter, "recenter"),
             ClientCommand::Get => self.settings.message(None, None),
             ClientCommand::Set { settings: changes } => {
@@ -60,6 +64,43 @@ impl State {
             ClientCommand::Subscribe { .. } | ClientCommand::Unsubscribe | ClientCommand::Poll => {
                 ServerMessage::error("internal", "the server answers this command itself")
             }
+        }
+    }
+
+    /// `pause` (true) or `resume`: the worker stops or starts tracking, and the source closes
+    /// or opens as the on-demand rule says.
+    fn pause(&mut self, paused: bool) -> ServerMessage {
+        let (control, cmd) = if paused {
+            (Control::Pause, "pause")
+        } else {
+            (Control::Resume, "resume")
+        };
+        let reply = self.control(control, cmd);
+        if self.pipeline.is_some() {
+            self.demand.set_paused(paused, Instant::now());
+            self.follow_demand(Instant::now());
+        }
+        reply
+    }
+
+    /// Opens or closes the source as the on-demand rule wants it at `now`, telling the worker
+    /// (which announces `idle`, or starts a new track).
+    pub(super) fn follow_demand(&mut self, now: Instant) {
+        let want = self.demand.wants_source(now);
+        let gate = &self.stats.gate;
+        if want == gate.wanted() {
+            return;
+        }
+        if let Some(p) = &self.pipeline {
+            tracing::info!(
+                consumers = self.demand.consumers(),
+                paused = self.demand.paused(),
+                "{} the source",
+                if want { "opening" } else { "closing" }
+            );
+            // The worker first, so that it discards what is still in flight.
+            p.control(if want { Control::Wake } else { Control::Idle });
+            gate.set_wanted(want);
         }
     }
 
@@ -138,13 +179,16 @@ impl State {
         }
         self.hub.set_limits(new.limits);
         self.hub.set_access(new.access.clone());
+        self.demand.set_timers(timers(&new));
         self.settings = new;
+        self.follow_demand(Instant::now());
     }
 
     /// The `status` reply: the live state and figures.
     pub(super) fn snapshot(&self) -> ServerMessage {
         let stats = &self.stats;
         let (state, seq, t, fps) = stats.live();
+        let gate = stats.gate.state();
         ServerMessage::Status(protocol::Status {
             state,
             seq,
@@ -160,8 +204,19 @@ impl State {
                 lost_frames: stats.lost_frames.load(Ordering::Relaxed),
                 scrolls: stats.scrolls.load(Ordering::Relaxed),
                 uptime: self.started.elapsed().as_secs_f64(),
+                source_open: gate.open,
+                source_since: gate.since.elapsed().as_secs_f64(),
+                consumers: self.demand.consumers(),
                 settings: self.settings.status_view(),
             }),
         })
+    }
+}
+
+/// The on-demand timers of `settings`.
+pub(super) fn timers(settings: &Settings) -> Timers {
+    Timers {
+        idle_close: settings.idle.close,
+        idle_exit: settings.idle.exit,
     }
 }

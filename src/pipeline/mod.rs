@@ -58,6 +58,11 @@ pub enum Control {
     Resume,
     /// Start a new track now: new features, new reference, gesture state forgotten.
     Recenter,
+    /// The daemon closes the source: nothing consumes motion (state `idle`; frames that
+    /// still arrive are discarded).
+    Idle,
+    /// The daemon opens the source again for a consumer: a new track starts.
+    Wake,
     /// New live settings; a changed tracker is rebuilt (a new track starts).
     Settings {
         tracker: Box<TrackerParams>,

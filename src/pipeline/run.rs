@@ -92,7 +92,7 @@ impl Runner {
                     return Ok(());
                 }
             }
-            let step = if worker.paused() {
+            let step = if worker.holding() {
                 self.idle()?
             } else {
                 self.step(worker)?
@@ -103,7 +103,7 @@ impl Runner {
         }
     }
 
-    /// Paused: a file waits where it is (its capture thread blocks on the full slot); a
+    /// Paused (or closed for want of a consumer): a file waits where it is (its capture thread blocks on the full slot); a
     /// camera keeps streaming and its frames are taken and discarded, not counted as dropped.
     fn idle(&self) -> Result<Step, PipelineError> {
         if self.slot.policy() == SlotPolicy::Lossless {

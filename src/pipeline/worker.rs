@@ -9,6 +9,9 @@ use crate::gesture::{Clutch, ClutchState, GesturePipeline, ScrollParams, Vec2};
 use crate::protocol::{Motion, Scroll, State, Status};
 use crate::tracker::{Estimate, LostReason, Tracker, TrackerError, TrackerParams, Verdict};
 
+/// Why the state is `idle`.
+const IDLE_REASON: &str = "no client consumes motion: the source is closed";
+
 /// What one processed frame makes, in the order it is sent.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameOutput {
@@ -30,6 +33,8 @@ pub struct FlowWorker {
     /// The state last announced.
     state: State,
     paused: bool,
+    /// The source is closed for want of a consumer (state `idle`).
+    closed: bool,
     /// Why the next track starts, for its `starting` status.
     restart_reason: Option<&'static str>,
     /// The last frame's seq and t.
@@ -44,6 +49,7 @@ impl FlowWorker {
             clutch: Clutch::new(scroll.auto_pause),
             state: State::Starting,
             paused: false,
+            closed: false,
             restart_reason: None,
             last: None,
         })
@@ -54,9 +60,9 @@ impl FlowWorker {
         self.state
     }
 
-    /// Paused by a client: frames are not tracked.
-    pub fn paused(&self) -> bool {
-        self.paused
+    /// Paused, or the source closed for want of a consumer: frames are not tracked.
+    pub fn holding(&self) -> bool {
+        self.paused || self.closed
     }
 
     /// Applies `c`; returns the status to announce, if it makes one. Fails only when new
@@ -71,9 +77,24 @@ impl FlowWorker {
             Control::Resume if self.paused => {
                 self.paused = false;
                 self.new_track(Some("resumed: motion is measured from here"));
+                if self.closed {
+                    return Ok(Some(self.announce(State::Idle, IDLE_REASON)));
+                }
             }
             Control::Pause | Control::Resume => {}
             Control::Recenter => self.new_track(Some("recentered: a new reference")),
+            Control::Idle if !self.closed => {
+                self.closed = true;
+                self.new_track(None);
+                if !self.paused {
+                    return Ok(Some(self.announce(State::Idle, IDLE_REASON)));
+                }
+            }
+            Control::Wake if self.closed => {
+                self.closed = false;
+                self.new_track(Some("a consumer came: the source is open again"));
+            }
+            Control::Idle | Control::Wake => {}
             Control::Settings { tracker, scroll } => self.configure(*tracker, *scroll)?,
         }
         Ok(None)
@@ -127,9 +148,10 @@ impl FlowWorker {
         }
     }
 
-    /// Tracks `frame`; returns what it makes (nothing while paused: the frame is discarded).
+    /// Tracks `frame`; returns what it makes (nothing while paused or closed: the frame is
+    /// discarded).
     pub fn on_frame(&mut self, frame: &Frame) -> Result<Option<FrameOutput>, TrackerError> {
-        if self.paused {
+        if self.holding() {
             return Ok(None);
         }
         // A sequence that goes backwards (a file started over, a camera back) starts a new
@@ -331,7 +353,7 @@ mod tests {
             paused,
             status(State::Paused, 7, t7, Some("paused by a client"))
         );
-        assert!(w.paused());
+        assert!(w.holding());
         assert_eq!(w.state(), State::Paused);
         assert_eq!(w.apply(Control::Pause).unwrap(), None, "already paused");
         // The camera moves while paused: nothing is tracked, nothing scrolls.
@@ -340,13 +362,41 @@ mod tests {
         }
         assert_eq!(w.state(), State::Paused);
         assert_eq!(w.apply(Control::Resume).unwrap(), None);
-        assert!(!w.paused());
+        assert!(!w.holding());
         assert_eq!(w.apply(Control::Resume).unwrap(), None, "already running");
         let out = feed(&mut w, &frames[20..23]);
         assert_starts(&out[0], "resumed: motion is measured from here");
         let t21 = frames[21].timestamp.as_secs_f64();
         assert_eq!(out[1].status, status(State::Tracking, 21, t21, None));
         assert_eq!(out[2].motion.state, State::Tracking);
+    }
+
+    #[test]
+    fn idle_discards_frames_and_wake_starts_a_new_track() {
+        let frames = clip("rectangle.y4m");
+        let mut w = worker();
+        feed(&mut w, &frames[..8]);
+        let t7 = frames[7].timestamp.as_secs_f64();
+        let idle = w.apply(Control::Idle).unwrap();
+        assert_eq!(idle, status(State::Idle, 7, t7, Some(IDLE_REASON)));
+        assert_eq!(w.apply(Control::Idle).unwrap(), None, "already idle");
+        assert!(w.holding());
+        // A frame still in flight is discarded.
+        assert_eq!(w.on_frame(&frames[8]).unwrap(), None);
+        // Paused and resumed while closed: still idle.
+        assert_eq!(
+            w.apply(Control::Pause).unwrap().unwrap().state,
+            State::Paused
+        );
+        assert_eq!(
+            w.apply(Control::Resume).unwrap().unwrap().state,
+            State::Idle
+        );
+        assert_eq!(w.apply(Control::Wake).unwrap(), None);
+        assert!(!w.holding());
+        let out = feed(&mut w, &frames[20..22]);
+        assert_starts(&out[0], "a consumer came: the source is open again");
+        assert_eq!(out[1].motion.state, State::Tracking);
     }
 
     #[test]

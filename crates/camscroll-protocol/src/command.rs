@@ -29,6 +29,9 @@ pub enum ClientCommand {
     /// `{"cmd":"resume"}`: scroll again, from a fresh reference (the clutch: motion while paused
     /// never scrolls).
     Resume,
+    /// `{"cmd":"toggle"}`: `pause` if running, `resume` if paused (one desktop shortcut as
+    /// the clutch); the reply is the ack of the command it became.
+    Toggle,
     /// `{"cmd":"recenter"}`: drop the current reference and features and start a new track.
     Recenter,
     /// `{"cmd":"get"}`: the live settings.
@@ -57,13 +60,14 @@ impl RequestError {
     }
 }
 
-const COMMANDS: [&str; 9] = [
+const COMMANDS: [&str; 10] = [
     "subscribe",
     "unsubscribe",
     "poll",
     "status",
     "pause",
     "resume",
+    "toggle",
     "recenter",
     "get",
     "set",
@@ -163,6 +167,7 @@ mod tests {
             (&br#"{"cmd":"poll"}"#[..], ClientCommand::Poll),
             (br#"{"cmd":"pause"}"#, ClientCommand::Pause),
             (br#"{"cmd":"resume"}"#, ClientCommand::Resume),
+            (br#"{"cmd":"toggle"}"#, ClientCommand::Toggle),
             (br#"{"cmd":"recenter"}"#, ClientCommand::Recenter),
             (br#"{"cmd":"get"}"#, ClientCommand::Get),
         ] {

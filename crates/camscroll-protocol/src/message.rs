@@ -28,6 +28,14 @@ pub enum State {
     SourceLost,
     /// The daemon is shutting down.
     Stopping,
+    /// The source is closed (a camera's LED off) because nothing consumes motion: no client
+    /// is subscribed to `scroll` or `motion` and the virtual wheel is off. A subscription
+    /// opens it again (`starting`, then `tracking`).
+    Idle,
+    /// A state this version of the protocol types does not know (a newer daemon's): treat it
+    /// as not tracking. Never sent by the daemon.
+    #[serde(other)]
+    Unknown,
 }
 
 impl State {
@@ -42,6 +50,8 @@ impl State {
             State::AutoPaused => "auto_paused",
             State::SourceLost => "source_lost",
             State::Stopping => "stopping",
+            State::Idle => "idle",
+            State::Unknown => "unknown",
         }
     }
 }
@@ -174,6 +184,8 @@ pub struct SettingsMessage {
 ///
 /// Paused by a client: `{"type":"status","state":"paused","seq":90,"t":3.0,"reason":"paused by a client"}`
 ///
+/// No consumer left: `{"type":"status","state":"idle","seq":140,"t":4.6,"reason":"no client consumes motion: the source is closed"}`
+///
 /// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"driver_dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Status {
@@ -210,6 +222,18 @@ pub struct Snapshot {
     pub scrolls: u64,
     /// Seconds since the daemon started.
     pub uptime: f64,
+    /// The source is open: for a camera, streaming with its LED on. It is open while
+    /// something consumes motion and the daemon is not paused (docs/protocol.md, "The camera
+    /// on demand").
+    #[serde(default)]
+    pub source_open: bool,
+    /// Seconds since the source was last opened or closed.
+    #[serde(default)]
+    pub source_since: f64,
+    /// What holds the source open: clients subscribed to `scroll` or `motion`, plus the
+    /// virtual wheel unless paused.
+    #[serde(default)]
+    pub consumers: u64,
     pub settings: SettingsView,
 }
 
@@ -442,5 +466,24 @@ mod tests {
             ServerMessage::error("rate_limited", "x"),
             ServerMessage::error(ErrorCode::RateLimited, "x")
         );
+    }
+
+    #[test]
+    fn a_state_this_version_does_not_know_parses_as_unknown() {
+        let m: ServerMessage =
+            serde_json::from_str(r#"{"type":"status","state":"warming_up","seq":3}"#).unwrap();
+        let ServerMessage::Status(s) = m else {
+            panic!("{m:?}");
+        };
+        assert_eq!(s.state, State::Unknown);
+        let idle: ServerMessage =
+            serde_json::from_str(r#"{"type":"status","state":"idle"}"#).unwrap();
+        assert!(matches!(
+            idle,
+            ServerMessage::Status(Status {
+                state: State::Idle,
+                ..
+            })
+        ));
     }
 }

@@ -59,6 +59,20 @@ impl TestDaemon {
         &self.stats
     }
 
+    /// Whether it has ended by itself.
+    pub fn finished(&self) -> bool {
+        self.serving.is_finished()
+    }
+
+    /// Waits for it to end by itself (at most `limit`, a hang bound); its clean end.
+    pub async fn wait(self, limit: Duration) -> RunSummary {
+        tokio::time::timeout(limit, self.serving)
+            .await
+            .expect("the daemon ends by itself")
+            .expect("the daemon did not panic")
+            .expect("the daemon ends cleanly")
+    }
+
     /// Shuts it down (as SIGTERM would) and waits for a clean end.
     pub async fn stop(self) -> RunSummary {
         self.shutdown.cancel();
