@@ -75,12 +75,21 @@ impl State {
         } else {
             (Control::Resume, "resume")
         };
-        let reply = self.control(control, cmd);
-        if self.pipeline.is_some() {
-            self.demand.set_paused(paused, Instant::now());
-            self.follow_demand(Instant::now());
+        if self.pipeline.is_none() {
+            return self.control(control, cmd);
         }
-        reply
+        // The worker hears of the source (Wake, Idle) while it is paused, so that a resume
+        // starts its track at once and a pause announces `paused`, not `idle`.
+        if paused {
+            let reply = self.control(control, cmd);
+            self.demand.set_paused(true, Instant::now());
+            self.follow_demand(Instant::now());
+            reply
+        } else {
+            self.demand.set_paused(false, Instant::now());
+            self.follow_demand(Instant::now());
+            self.control(control, cmd)
+        }
     }
 
     /// Opens or closes the source as the on-demand rule wants it at `now`, telling the worker
