@@ -13,7 +13,7 @@ use std::process::ExitCode;
 pub fn calibrate(args: CalibrateArgs) -> Result<ExitCode, CliError> {
     let o = args.settings.source_overrides(&args.source, &args.file);
     let config_path = args.settings.config.clone();
-    let settings = config::load(config_path.as_deref(), &o)?;
+    let settings = config::load_found(config_path.as_deref(), &o)?;
     let opts = Options {
         still: args.still,
         distance: args.distance,

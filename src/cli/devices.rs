@@ -14,7 +14,7 @@ pub fn devices(args: SettingsArgs) -> Result<ExitCode, CliError> {
         set: args.set.clone(),
         ..Overrides::default()
     };
-    let settings = config::load(args.config.as_deref(), &o)?;
+    let settings = config::load_found(args.config.as_deref(), &o)?;
     let want = match settings.source {
         SourceSpec::Device(d) => d,
         SourceSpec::File { .. } => {

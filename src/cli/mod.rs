@@ -51,6 +51,12 @@ pub enum Command {
     /// Show a large text in the terminal and move over it with the daemon's scroll stream
     /// (q quits, r recenters, arrows move by hand).
     View(ViewArgs),
+    /// Print the shell completion script for SHELL (bash, zsh, fish, elvish, powershell), e.g.
+    /// `camscroll completions bash > ~/.local/share/bash-completion/completions/camscroll`.
+    Completions {
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
 }
 
 /// Errors of the command line layer.
@@ -112,5 +118,19 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Devices(args) => devices::devices(args),
         Command::Calibrate(args) => calibrate::calibrate(args),
         Command::View(args) => client::view(args),
+        Command::Completions { shell } => completions(shell),
     }
+}
+
+/// `camscroll completions SHELL`: the completion script on stdout.
+fn completions(shell: clap_complete::Shell) -> Result<ExitCode, CliError> {
+    let mut out = Vec::new();
+    clap_complete::generate(
+        shell,
+        &mut <Cli as clap::CommandFactory>::command(),
+        "camscroll",
+        &mut out,
+    );
+    std::io::Write::write_all(&mut std::io::stdout().lock(), &out).map_err(CliError::Output)?;
+    Ok(ExitCode::SUCCESS)
 }

@@ -14,7 +14,7 @@ pub fn run(args: RunArgs) -> Result<ExitCode, CliError> {
         uinput: args.uinput,
         ..args.settings.source_overrides(&args.source, &args.file)
     };
-    let mut settings = config::load(args.settings.config.as_deref(), &o)?;
+    let mut settings = config::load_found(args.settings.config.as_deref(), &o)?;
     // Before the runtime starts its threads.
     settings.listen_fd = activation_fd()?;
     until_signal(|shutdown| async move {
@@ -54,7 +54,7 @@ pub fn replay(args: ReplayArgs) -> Result<ExitCode, CliError> {
         replay: Some(args.file.clone()),
         ..args.settings.overrides(&args.file_args)
     };
-    let settings = config::load(args.settings.config.as_deref(), &o)?;
+    let settings = config::load_found(args.settings.config.as_deref(), &o)?;
     let s = blocking_until_signal(move |cancel| {
         Ok(daemon::replay(&settings, &mut buffered_stdout(), cancel)?)
     })?;
@@ -105,7 +105,7 @@ fn record_limit(args: &RecordArgs) -> Result<daemon::RecordLimit, CliError> {
 pub fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
     let limit = record_limit(&args)?;
     let o = args.settings.source_overrides(&args.source, &args.file);
-    let settings = config::load(args.settings.config.as_deref(), &o)?;
+    let settings = config::load_found(args.settings.config.as_deref(), &o)?;
     let (output, seconds) = (args.output.clone(), args.seconds);
     let (summary, frames) = blocking_until_signal(move |cancel| {
         if let Some(s) = seconds {

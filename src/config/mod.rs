@@ -204,6 +204,47 @@ pub struct Overrides {
 }
 
 /// Loads settings: the file (if any), then the overrides.
+/// The system-wide config file (the package's conffile).
+pub const SYSTEM_CONFIG: &str = "/etc/camscroll/camscroll.toml";
+
+/// Which config file to read: `explicit` (`--config`) if given; else, for a user (not root),
+/// `$XDG_CONFIG_HOME/camscroll/camscroll.toml` (`~/.config/...`) if it exists; else
+/// [`SYSTEM_CONFIG`] if it exists; else none (the built-in defaults).
+pub fn find(explicit: Option<&Path>) -> Option<PathBuf> {
+    if let Some(p) = explicit {
+        return Some(p.to_path_buf());
+    }
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    let root = unsafe { libc::geteuid() } == 0;
+    let env = |k| std::env::var_os(k);
+    candidates(root, env("XDG_CONFIG_HOME"), env("HOME"))
+        .into_iter()
+        .find(|p| p.is_file())
+}
+
+/// Where to look for a config file, in order: the user's (not for root), then the system's.
+/// Relative `XDG_CONFIG_HOME` or `HOME` values are ignored, as the XDG spec says.
+fn candidates(
+    root: bool,
+    xdg_config_home: Option<std::ffi::OsString>,
+    home: Option<std::ffi::OsString>,
+) -> Vec<PathBuf> {
+    let absolute = |v: std::ffi::OsString| Some(PathBuf::from(v)).filter(|p| p.is_absolute());
+    let user = xdg_config_home
+        .and_then(absolute)
+        .or_else(|| home.and_then(absolute).map(|h| h.join(".config")))
+        .filter(|_| !root)
+        .map(|base| base.join("camscroll").join("camscroll.toml"));
+    user.into_iter()
+        .chain([PathBuf::from(SYSTEM_CONFIG)])
+        .collect()
+}
+
+/// Loads the config [`find`] picks for `explicit`, with `overrides`.
+pub fn load_found(explicit: Option<&Path>, overrides: &Overrides) -> Result<Settings, ConfigError> {
+    load(find(explicit).as_deref(), overrides)
+}
+
 pub fn load(path: Option<&Path>, overrides: &Overrides) -> Result<Settings, ConfigError> {
     let text = match path {
         Some(p) => std::fs::read_to_string(p).map_err(|source| ConfigError::Read {
@@ -292,6 +333,37 @@ pub(crate) mod tests {
             ..Overrides::default()
         };
         from_str(text, "test.toml", &o)
+    }
+
+    #[test]
+    fn the_config_is_looked_for_in_the_users_then_the_systems_place() {
+        let os = |s: &str| Some(std::ffi::OsString::from(s));
+        let system = PathBuf::from(SYSTEM_CONFIG);
+        assert_eq!(
+            candidates(false, os("/x/cfg"), os("/home/u")),
+            [
+                PathBuf::from("/x/cfg/camscroll/camscroll.toml"),
+                system.clone()
+            ]
+        );
+        assert_eq!(
+            candidates(false, None, os("/home/u")),
+            [
+                PathBuf::from("/home/u/.config/camscroll/camscroll.toml"),
+                system.clone()
+            ]
+        );
+        // A relative XDG_CONFIG_HOME is ignored (the XDG spec), HOME is used instead.
+        assert_eq!(
+            candidates(false, os("rel"), os("/home/u"))[0],
+            PathBuf::from("/home/u/.config/camscroll/camscroll.toml")
+        );
+        // Root (the system service) reads the system's file only.
+        assert_eq!(candidates(true, os("/x"), os("/root")), [system.clone()]);
+        assert_eq!(candidates(false, None, None), [system]);
+        // --config wins, whether or not the file exists (a missing one is an error later).
+        let explicit = Path::new("/no/such.toml");
+        assert_eq!(find(Some(explicit)), Some(explicit.to_path_buf()));
     }
 
     #[test]

@@ -85,7 +85,7 @@ impl Daemon {
         );
         let presence = hub.presence();
         let server = Server::spawn(listener, hub.clone());
-        announce(&bound, &info);
+        announce(&bound, &info, &settings);
         let demand = Demand::new(
             timers(&settings),
             gated,
@@ -203,7 +203,11 @@ impl Daemon {
 
     /// SIGHUP, told to systemd as a reload.
     fn reload(&mut self) {
-        notify(&[sd_notify::NotifyState::Reloading]);
+        // systemd 253 and later refuse RELOADING=1 without the time it started.
+        match sd_notify::NotifyState::monotonic_usec_now() {
+            Ok(now) => notify(&[sd_notify::NotifyState::Reloading, now]),
+            Err(_) => notify(&[sd_notify::NotifyState::Reloading]),
+        }
         self.state.reload();
         notify(&[sd_notify::NotifyState::Ready]);
     }
@@ -303,11 +307,16 @@ async fn open_source(settings: &Settings) -> Result<Box<dyn FrameSource>, Daemon
 }
 
 /// Logs that the daemon listens and tells systemd it is ready.
-fn announce(bound: &BoundSocket, info: &SourceInfo) {
+fn announce(bound: &BoundSocket, info: &SourceInfo, settings: &Settings) {
+    let config = match &settings.origin.file {
+        Some(p) => p.display().to_string(),
+        None => "none (built-in defaults)".into(),
+    };
     tracing::info!(
         socket = %bound.path().display(),
         activated = bound.is_activated(),
         source = %info.path,
+        config = %config,
         "camscroll {} listening ({}x{} {} at {} fps)",
         env!("CARGO_PKG_VERSION"), info.width, info.height, info.pixel_format, info.fps
     );

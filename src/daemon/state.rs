@@ -216,6 +216,7 @@ impl State {
                 source_open: gate.open,
                 source_since: gate.since.elapsed().as_secs_f64(),
                 consumers: self.demand.consumers(),
+                config: (self.settings.origin.file.as_ref()).map(|p| p.display().to_string()),
                 settings: self.settings.status_view(),
             }),
         })

@@ -385,7 +385,12 @@ fn the_shipped_units_under_real_systemd() {
     let status: Value = serde_json::from_str(&read(&out, "sd-ctl-status.json")).unwrap();
     check(status["state"] == "tracking", format!("{status}"));
     let journal = read(&out, "sd-journal.txt");
-    check(journal.contains("activated=true"), journal.clone());
+    // Logged to the journal with fields (tracing-journald, prefix F_), not as text.
+    check(journal.contains("F_ACTIVATED=true"), journal.clone());
+    check(
+        journal.contains("SYSLOG_IDENTIFIER=camscroll"),
+        journal.clone(),
+    );
     check(
         read(&out, "sd-reload.txt").contains("ActiveState=active"),
         read(&out, "sd-reload.txt"),

@@ -46,5 +46,6 @@ sleep 3
 systemctl show camscroll.service -p ActiveState -p SubState > /mnt/sd-uinput.txt
 cat /sys/class/input/*/name > /mnt/sd-uinput-devices.txt 2>&1
 systemctl stop camscroll.service camscroll.socket
-journalctl -b -u camscroll.service -u camscroll.socket --no-pager > /mnt/sd-journal.txt 2>&1
+# verbose: the fields camscroll logs to the journal (tracing-journald) are shown too
+journalctl -b -u camscroll.service -u camscroll.socket --no-pager -o verbose > /mnt/sd-journal.txt 2>&1
 step done

@@ -234,6 +234,9 @@ pub struct Snapshot {
     /// virtual wheel unless paused.
     #[serde(default)]
     pub consumers: u64,
+    /// The config file in use (absent: the built-in defaults and command-line options only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<String>,
     pub settings: SettingsView,
 }
 
