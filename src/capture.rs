@@ -384,7 +384,9 @@ impl Drop for CaptureHandle {
 impl Capture {
     fn run(mut self) {
         let why = self.stream();
-        self.close_source();
+        // The stream's end closes the source quietly; only the gate's closing is news.
+        self.source = None;
+        self.gate.set_open(false);
         self.slot.close(why);
     }
 

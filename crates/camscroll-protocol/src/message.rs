@@ -186,7 +186,7 @@ pub struct SettingsMessage {
 ///
 /// No consumer left: `{"type":"status","state":"idle","seq":140,"t":4.6,"reason":"no client consumes motion: the source is closed"}`
 ///
-/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"driver_dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}`
+/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"driver_dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"source_open":true,"source_since":3.1,"consumers":1,"config":"/etc/camscroll/camscroll.toml","settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Status {
     pub state: State,
