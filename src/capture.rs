@@ -171,16 +171,10 @@ impl FrameSlot {
 /// Counters the capture thread keeps.
 #[derive(Debug, Default)]
 pub struct CaptureStats {
-    /// Frames read from the source.
-    pub captured: AtomicU64,
-    /// Times a file was started over (`--loop`).
-    pub loops: AtomicU64,
     /// Frames the driver dropped (gaps in its sequence numbers) before the last reconnection.
     pub sequence_gaps: AtomicU64,
     /// ... and since it.
     pub current_gaps: AtomicU64,
-    /// Times the camera came back after it went away.
-    pub reconnects: AtomicU64,
     /// Why the camera is gone, while it is (`None` while it streams).
     lost: Mutex<Option<String>>,
 }
@@ -473,7 +467,6 @@ impl Capture {
         self.close_source();
         self.open_again(REOPEN_FIRST)?;
         tracing::info!("the camera is back");
-        self.stats.reconnects.fetch_add(1, Ordering::Relaxed);
         Ok(())
     }
 }
@@ -593,7 +586,6 @@ fn capture_loop(
                 } else {
                     clock.stamp(&mut frame);
                 }
-                stats.captured.fetch_add(1, Ordering::Relaxed);
                 if pace {
                     let first = *t0.get_or_insert(frame.timestamp);
                     let due = started + frame.timestamp.saturating_sub(first);
@@ -615,7 +607,6 @@ fn capture_loop(
                     return Some(Closed::Failed(e));
                 }
                 read_in_run = 0;
-                stats.loops.fetch_add(1, Ordering::Relaxed);
                 clock.restart(period);
             }
             Err(e) => {

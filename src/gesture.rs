@@ -270,21 +270,6 @@ impl AutoPauseParams {
     }
 }
 
-impl ScrollParams {
-    /// The paper's mapping only: threshold and scale, nothing else.
-    pub fn papers() -> ScrollParams {
-        let mut p = ScrollParams {
-            hysteresis: 0.0,
-            ..ScrollParams::default()
-        };
-        p.smoothing.enabled = false;
-        p.acceleration.enabled = false;
-        p.axis_lock.enabled = false;
-        p.inertia.enabled = false;
-        p
-    }
-}
-
 /// One step of the gesture pipeline.
 pub trait Stage: Send {
     /// Transforms one frame's value; `dt` is the time since the previous frame, seconds (> 0).
@@ -691,8 +676,21 @@ mod tests {
 
     const DT: f64 = 1.0 / 30.0;
 
+    /// The paper's mapping only: threshold and scale, nothing else.
+    fn papers() -> ScrollParams {
+        let mut p = ScrollParams {
+            hysteresis: 0.0,
+            ..ScrollParams::default()
+        };
+        p.smoothing.enabled = false;
+        p.acceleration.enabled = false;
+        p.axis_lock.enabled = false;
+        p.inertia.enabled = false;
+        p
+    }
+
     fn pipeline(f: impl FnOnce(&mut ScrollParams)) -> GesturePipeline {
-        let mut p = ScrollParams::papers();
+        let mut p = papers();
         f(&mut p);
         GesturePipeline::new(&p)
     }

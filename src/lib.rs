@@ -13,21 +13,21 @@
 //! - [`daemon`]: `run` and `replay`; [`config`]: settings; [`cli`]: the command line.
 //! - [`synth`]: deterministic synthetic clips for fixtures, tests and benchmarks.
 
-pub mod calibrate;
-pub mod capture;
+pub(crate) mod calibrate;
+pub(crate) mod capture;
 pub mod cli;
 pub mod config;
 pub mod daemon;
 pub mod frame;
-pub mod gesture;
+pub(crate) mod gesture;
 pub mod motion;
-pub mod output;
+pub(crate) mod output;
 pub mod pipeline;
-pub mod pretty;
+pub(crate) mod pretty;
 pub mod protocol;
-pub mod record;
+pub(crate) mod record;
 pub mod server;
 pub mod source;
 pub mod synth;
 pub mod tracker;
-pub mod view;
+pub(crate) mod view;

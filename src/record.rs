@@ -50,7 +50,6 @@ pub struct Recorder {
     height: u32,
     /// Frames still to record (`None`: no limit).
     left: Option<u64>,
-    recorded: u64,
     thread: Option<JoinHandle<Result<u64, RecordError>>>,
     path: PathBuf,
 }
@@ -110,7 +109,6 @@ impl Recorder {
             width,
             height,
             left: limit,
-            recorded: 0,
             thread: Some(thread),
             path: path.to_path_buf(),
         })
@@ -136,7 +134,6 @@ impl Recorder {
             // The writer stopped on an error: finish() returns it.
             return self.finish_inner().map(|_| ());
         }
-        self.recorded += 1;
         if let Some(left) = &mut self.left {
             *left = left.saturating_sub(1);
         }
@@ -146,11 +143,6 @@ impl Recorder {
     /// Whether the limit is reached.
     pub fn is_full(&self) -> bool {
         self.left == Some(0)
-    }
-
-    /// Frames recorded so far.
-    pub fn recorded(&self) -> u64 {
-        self.recorded
     }
 
     /// Closes the file; returns the frames written.

@@ -17,7 +17,7 @@ pub use file::{
     ConfigFile, OutputSection, ReplaySection, ServerSection, SourceSection, UinputSection,
     f32_as_f64, usize_as_u32,
 };
-pub use live::{RESTART_ONLY, Reloaded, reload, restart_only, with_changes};
+pub use live::{Reloaded, reload, with_changes};
 pub use validate::{KeyError, Section};
 
 use crate::frame::PixelFormat;

@@ -1,9 +1,8 @@
-//! The server's errors: binding and serving the socket, and the client side's (`watch`,
-//! `request`).
+//! The server's errors: binding the socket (the client side's are the protocol crate's
+//! `ClientError`).
 
 use std::io;
 use std::path::PathBuf;
-use std::time::Duration;
 
 /// Errors of the socket server.
 #[derive(Debug, thiserror::Error)]
@@ -27,24 +26,6 @@ pub enum ServerError {
         #[source]
         source: io::Error,
     },
-    #[error("cannot connect to {path}: {source}")]
-    Connect {
-        path: PathBuf,
-        #[source]
-        source: io::Error,
-    },
-    #[error("socket {path}: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: io::Error,
-    },
-    #[error("{path}: the daemon closed the connection before it answered")]
-    NoReply { path: PathBuf },
-    #[error(
-        "{path}: no answer within {after:?} (is the daemon starting, or stuck? a socket systemd holds answers only once the service runs)"
-    )]
-    Timeout { path: PathBuf, after: Duration },
 }
 
 impl ServerError {

@@ -318,8 +318,6 @@ pub struct Hub {
     control: mpsc::Sender<ControlRequest>,
     /// The last frame seen (seq, t), for an empty `poll`.
     last_frame: Mutex<(u64, f64)>,
-    /// Connections refused (limit or access).
-    refused: AtomicU64,
     /// Lines that found a client's queue full (merged or dropped), all clients since start.
     overflows: AtomicU64,
     /// Who is there: the daemon opens and closes the camera, and exits when idle, by it.
@@ -352,7 +350,6 @@ impl Hub {
             access: Mutex::new(access),
             control,
             last_frame: Mutex::new((0, 0.0)),
-            refused: AtomicU64::new(0),
             overflows: AtomicU64::new(0),
             presence: watch::Sender::new(Presence::default()),
         })
@@ -401,10 +398,6 @@ impl Hub {
     /// The last frame routed (seq, t); (0, 0.0) before the first.
     pub(super) fn last_frame(&self) -> (u64, f64) {
         *lock(&self.last_frame)
-    }
-
-    pub(super) fn count_refused(&self) {
-        self.refused.fetch_add(1, Ordering::Relaxed);
     }
 
     /// Counts a new connection in (at once, so that `server.max_clients` sees it) and gives
@@ -490,11 +483,6 @@ impl Hub {
     /// Clients connected now.
     pub fn clients(&self) -> u64 {
         self.connected.load(Ordering::Relaxed)
-    }
-
-    /// Connections refused since start (too many clients, or not allowed).
-    pub fn refused(&self) -> u64 {
-        self.refused.load(Ordering::Relaxed)
     }
 
     /// Lines queued for all clients now (for memory accounting).

@@ -68,7 +68,6 @@ pub async fn serve(
 fn admit(stream: UnixStream, hub: &Arc<Hub>, tokens: &ClientTokens, tasks: &TaskTracker) {
     let cred = stream.peer_cred().ok();
     if let Some((code, message)) = refusal(hub, cred.as_ref()) {
-        hub.count_refused();
         tracing::warn!(
             uid = cred.as_ref().map(|c| c.uid()),
             pid = cred.as_ref().and_then(|c| c.pid()),

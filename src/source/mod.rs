@@ -4,8 +4,8 @@
 //! buffers are reused. Only [`v4l2`] touches the `v4l` crate; the file readers are plain Rust.
 
 pub mod mjpeg;
-pub mod raw;
-pub mod v4l2;
+pub(crate) mod raw;
+pub(crate) mod v4l2;
 pub mod y4m;
 
 use crate::frame::{Frame, PixelFormat, SourceInfo};

@@ -83,8 +83,6 @@ pub struct V4l2Source {
     info: SourceInfo,
     stride: usize,
     frame_bytes: usize,
-    /// Frames the driver flagged as corrupt and camscroll skipped.
-    pub corrupt_frames: u64,
     /// The driver's last sequence number, and the frames missing between the ones seen.
     last_sequence: Option<u32>,
     gaps: u64,
@@ -185,7 +183,6 @@ impl V4l2Source {
             info,
             stride,
             frame_bytes,
-            corrupt_frames: 0,
             last_sequence: None,
             gaps: 0,
             mjpeg: Default::default(),
@@ -263,7 +260,6 @@ impl FrameSource for V4l2Source {
             Ok((len, used, flags, sequence, ts, ptr)) => {
                 self.started = true;
                 if flags.contains(BufFlags::ERROR) || used.min(len) < self.frame_bytes {
-                    self.corrupt_frames += 1;
                     tracing::debug!(device = %self.path.display(), sequence, used, "skipping a corrupt or short buffer");
                     return Ok(Read::Idle);
                 }
@@ -275,7 +271,6 @@ impl FrameSource for V4l2Source {
                 let data = &data[..used.min(len)];
                 if self.info.pixel_format == PixelFormat::Mjpeg {
                     if let Err(e) = self.mjpeg.decode_luma(data, w, h, &mut frame.luma) {
-                        self.corrupt_frames += 1;
                         tracing::debug!(device = %self.path.display(), sequence, error = %e, "skipping an MJPEG frame that does not decode");
                         return Ok(Read::Idle);
                     }

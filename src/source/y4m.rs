@@ -274,10 +274,6 @@ impl Y4mSource {
         Ok(source)
     }
 
-    pub fn header(&self) -> &Y4mHeader {
-        &self.header
-    }
-
     fn read_error(&self, source: io::Error) -> SourceError {
         SourceError::Read {
             path: self.path.clone(),

@@ -162,14 +162,9 @@ impl Tracker {
     }
 
     /// The per-feature vectors of the last processed frame (empty after the first frame), in
-    /// tracking pixels: multiply by [`Tracker::scale`] for source pixels.
+    /// tracking pixels (frames wider than `max_width` are halved first; see `downscale`).
     pub fn vectors(&self) -> &[FeatureVector] {
         &self.vectors
-    }
-
-    /// Source pixels per tracking pixel: 1 unless frames are wider than `max_width`.
-    pub fn scale(&self) -> f64 {
-        self.down.scale()
     }
 
     /// Forgets the previous frame: the next frame starts a new track (after a gap or a rewind).
@@ -365,7 +360,7 @@ mod tests {
                 e.tracked >= 20 && e.quality() >= 0.5,
                 "{aggregate:?}: {e:?}"
             );
-            assert_eq!(tracker.scale(), 1.0);
+            assert_eq!(tracker.down.scale(), 1.0);
             assert_eq!(tracker.vectors().len(), e.requested);
         }
     }
@@ -374,7 +369,7 @@ mod tests {
     fn a_wide_frame_is_tracked_halved_and_measured_in_source_pixels() {
         let wide = photo("coffee.pgm").mirror_tiled(900, 640);
         let (e, tracker) = shifted(TrackerParams::default(), &wide, (640, 480), (-6, 4));
-        assert_eq!(tracker.scale(), 2.0);
+        assert_eq!(tracker.down.scale(), 2.0);
         assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
         assert!((e.vx + 6.0).abs() < 0.1, "{e:?}");
         assert!((e.vy - 4.0).abs() < 0.1, "{e:?}");
