@@ -69,7 +69,7 @@ fn print_format(out: &mut impl Write, f: &v4l2::FormatReport) -> std::io::Result
     let tag = if f.usable {
         ""
     } else {
-        " (not usable without decoding)"
+        " (not usable: camscroll cannot read it)"
     };
     writeln!(out, "  {} {}{}", f.fourcc, f.description, tag)?;
     for s in &f.sizes {

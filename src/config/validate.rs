@@ -220,6 +220,7 @@ fn assemble(file: ConfigFile, source: SourceSpec, o: &Overrides) -> Settings {
 fn default_socket() -> Option<PathBuf> {
     match std::env::var_os("XDG_RUNTIME_DIR") {
         Some(dir) if !dir.is_empty() => Some(PathBuf::from(dir).join("camscroll.sock")),
+        // SAFETY: geteuid has no preconditions and cannot fail.
         _ if unsafe { libc::geteuid() } == 0 => Some(PathBuf::from("/run/camscroll.sock")),
         _ => None,
     }

@@ -58,7 +58,10 @@ impl State {
             }
             // Answered by the server itself.
             ClientCommand::Subscribe { .. } | ClientCommand::Unsubscribe | ClientCommand::Poll => {
-                ServerMessage::error("internal", "the server answers this command itself")
+                ServerMessage::error(
+                    protocol::ErrorCode::Internal,
+                    "the server answers this command itself",
+                )
             }
         }
     }
@@ -71,7 +74,7 @@ impl State {
                 protocol::Ack::of(cmd)
             }
             None => ServerMessage::error(
-                "invalid_request",
+                protocol::ErrorCode::InvalidRequest,
                 format!("'{cmd}': the source has ended; nothing to control"),
             ),
         }
@@ -89,7 +92,7 @@ impl State {
                 self.hub.publish_as(StreamKind::Status, &msg);
                 msg
             }
-            Err(e) => ServerMessage::error("invalid_setting", e.to_string()),
+            Err(e) => ServerMessage::error(protocol::ErrorCode::InvalidSetting, e.to_string()),
         }
     }
 
@@ -118,7 +121,7 @@ impl State {
                 self.hub.publish_as(
                     StreamKind::Status,
                     &ServerMessage::error(
-                        "config_error",
+                        protocol::ErrorCode::ConfigError,
                         format!("reload rejected, the running configuration stays: {e}"),
                     ),
                 );

@@ -6,7 +6,7 @@ use super::worker::{FlowWorker, FrameOutput};
 use super::{Control, PipelineError, PipelineStats};
 use crate::capture::{Closed, FrameSlot, Next, SlotPolicy};
 use crate::gesture::ScrollParams;
-use crate::protocol::{ServerMessage, State, Status};
+use crate::protocol::{ErrorCode, ServerMessage, State, Status};
 use crate::record::Recorder;
 use crate::tracker::TrackerParams;
 use std::sync::Arc;
@@ -71,8 +71,8 @@ impl Runner {
         }
         if let Err(e) = &result {
             let code = match e {
-                PipelineError::Source(_) => "source_error",
-                _ => "internal",
+                PipelineError::Source(_) => ErrorCode::SourceError,
+                _ => ErrorCode::Internal,
             };
             let _ = self
                 .tx

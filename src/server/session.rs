@@ -5,7 +5,9 @@
 
 use super::hub::{ClientSlot, ControlRequest, Hub, Item};
 use crate::config::Access;
-use crate::protocol::{self, ClientCommand, RequestError, ScrollMode, ServerMessage, StreamKind};
+use crate::protocol::{
+    self, ClientCommand, ErrorCode, RequestError, ScrollMode, ServerMessage, StreamKind,
+};
 use std::collections::VecDeque;
 use std::io;
 use std::sync::Arc;
@@ -91,23 +93,23 @@ fn admit(stream: UnixStream, hub: &Arc<Hub>, tokens: &ClientTokens, tasks: &Task
 }
 
 /// Why a peer may not connect (error code, message), if it may not.
-fn refusal(hub: &Hub, cred: Option<&UCred>) -> Option<(&'static str, String)> {
+fn refusal(hub: &Hub, cred: Option<&UCred>) -> Option<(ErrorCode, String)> {
     let access = hub.access();
     let max_clients = hub.limits().max_clients;
     match cred {
         Some(c) if !allowed(&access, c) => Some((
-            "forbidden",
+            ErrorCode::Forbidden,
             format!(
                 "uid {} is not allowed to use this socket (server.allow_uids, server.allow_gids)",
                 c.uid()
             ),
         )),
         None if restricted(&access) => Some((
-            "forbidden",
+            ErrorCode::Forbidden,
             "the peer's credentials are unknown".to_string(),
         )),
         _ if hub.clients() >= max_clients as u64 => Some((
-            "too_many_clients",
+            ErrorCode::TooManyClients,
             format!("the daemon serves at most {max_clients} clients (server.max_clients)"),
         )),
         _ => None,
@@ -409,7 +411,7 @@ impl Session<'_> {
         let mut out = self.slot.lock();
         if !out.polling() {
             return ServerMessage::error(
-                "invalid_request",
+                ErrorCode::InvalidRequest,
                 "'poll' needs a subscription to scroll with \"mode\":\"accumulate\"",
             );
         }
@@ -439,17 +441,19 @@ impl Session<'_> {
             Ok(()) => tokio::select! {
                 _ = self.tokens.stop.cancelled() => return None,
                 r = rx => r.unwrap_or_else(|_| {
-                    ServerMessage::error("internal", "the daemon did not answer")
+                    ServerMessage::error(ErrorCode::Internal, "the daemon did not answer")
                 }),
             },
-            Err(_) => ServerMessage::error("internal", "the daemon is not taking commands"),
+            Err(_) => {
+                ServerMessage::error(ErrorCode::Internal, "the daemon is not taking commands")
+            }
         })
     }
 }
 
 fn line_too_long(max_line: usize) -> ServerMessage {
     ServerMessage::error(
-        "line_too_long",
+        ErrorCode::LineTooLong,
         format!(
             "request lines are limited to {max_line} bytes (server.max_line); closing the connection"
         ),
@@ -458,7 +462,7 @@ fn line_too_long(max_line: usize) -> ServerMessage {
 
 fn rate_limited(max_requests_per_second: u32) -> ServerMessage {
     ServerMessage::error(
-        "rate_limited",
+        ErrorCode::RateLimited,
         format!(
             "more than {max_requests_per_second} requests per second (server.max_requests_per_second); request ignored"
         ),

@@ -137,7 +137,7 @@ pub enum SourceError {
     #[error("{path} is busy: {holders}")]
     Busy { path: PathBuf, holders: String },
     #[error(
-        "{path}: none of the pixel formats camscroll can use without decoding is offered (device offers: {offered}; camscroll takes: {wanted})"
+        "{path}: none of the pixel formats camscroll can read is offered (device offers: {offered}; camscroll takes: {wanted})"
     )]
     NoUsableFormat {
         path: PathBuf,

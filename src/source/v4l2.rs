@@ -1,8 +1,8 @@
 //! V4L2 capture through the `v4l` crate: the only module that imports `v4l`.
 //!
 //! Format negotiation takes the first format of the configured preference list that the device
-//! offers (formats whose luma plane can be read without decoding), asks for the configured size
-//! and rate, and then uses whatever the driver granted. Streaming is mmap with a poll timeout so
+//! offers (formats whose luma plane is read as it is, and MJPEG, decoded to luma only by
+//! [`super::mjpeg`]), asks for the configured size and rate, and then uses whatever the driver granted. Streaming is mmap with a poll timeout so
 //! that the capture thread notices shutdown; the v4l crate's panicking `Drop` is guarded.
 
 use super::{DeviceSpec, FrameSource, Read, SourceError};
@@ -206,14 +206,19 @@ impl V4l2Source {
     /// anything but ENODEV; in that case the stream is leaked rather than dropped.
     fn drop_stream(&mut self) {
         if let Some(mut stream) = self.stream.take() {
-            match stream.stop() {
-                Ok(()) => unsafe { ManuallyDrop::drop(&mut stream) },
-                Err(e) if e.raw_os_error() == Some(libc::ENODEV) => unsafe {
-                    ManuallyDrop::drop(&mut stream)
-                },
+            let stopped = match stream.stop() {
+                Ok(()) => true,
+                Err(e) if e.raw_os_error() == Some(libc::ENODEV) => true,
                 Err(e) => {
                     tracing::warn!(device = %self.path.display(), error = %e, "stopping the stream failed; leaking its buffers");
+                    false
                 }
+            };
+            if stopped {
+                // SAFETY: `stream` was taken out of `self.stream`, so this is its only drop and
+                // nothing uses it afterwards; it is stopped (or its device gone), so its `Drop`
+                // does not panic.
+                unsafe { ManuallyDrop::drop(&mut stream) }
             }
         }
     }
@@ -390,7 +395,7 @@ pub struct SizeReport {
 pub struct FormatReport {
     pub fourcc: String,
     pub description: String,
-    /// Whether camscroll can read it without decoding.
+    /// Whether camscroll can read it (its luma plane directly, or MJPEG decoded to luma).
     pub usable: bool,
     pub sizes: Vec<SizeReport>,
 }

@@ -27,7 +27,8 @@ pub struct TrackerParams {
     pub min_eigen: f64,
     /// How the per-frame vector is made.
     pub aggregate: Aggregate,
-    /// Forward-backward error above which a feature is rejected (median aggregate), pixels.
+    /// Forward-backward error above which a feature is rejected (median and consensus
+    /// aggregates; the mean checks none), pixels.
     #[serde(with = "crate::config::f32_as_f64")]
     pub fb_threshold: f32,
     /// Re-select features when fewer than this fraction of the requested ones survive.

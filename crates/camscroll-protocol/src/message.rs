@@ -182,7 +182,9 @@ pub struct Status {
     pub seq: Option<u64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t: Option<f64>,
-    /// Why the state changed (for `lost` and `ended`).
+    /// Why the state changed, for humans: set for `lost`, `auto_paused`, `paused`,
+    /// `source_lost`, `ended`, `stopping`, a `starting` (a new track) and the `tracking` that
+    /// ends an auto-pause; absent when tracking resumes on its own and in a `status` reply.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none", flatten)]
@@ -339,16 +341,6 @@ impl fmt::Display for ErrorCode {
     }
 }
 
-/// A code by its wire name (a name this version does not know is [`ErrorCode::Other`]).
-impl From<&str> for ErrorCode {
-    fn from(name: &str) -> ErrorCode {
-        ErrorCode::KNOWN
-            .into_iter()
-            .find(|c| c.as_str() == name)
-            .unwrap_or_else(|| ErrorCode::Other(name.to_string()))
-    }
-}
-
 /// Every message the server sends, tagged by its `"type"`: one JSON object per line.
 ///
 /// `{"type":"ack","cmd":"pause"}`
@@ -383,10 +375,10 @@ impl ServerMessage {
         }
     }
 
-    /// An `error` reply. `code` is an [`ErrorCode`], or its wire name (`"invalid_request"`).
-    pub fn error(code: impl Into<ErrorCode>, message: impl Into<String>) -> ServerMessage {
+    /// An `error` reply.
+    pub fn error(code: ErrorCode, message: impl Into<String>) -> ServerMessage {
         ServerMessage::Error(ErrorMessage {
-            code: code.into(),
+            code,
             message: message.into(),
         })
     }
@@ -425,7 +417,6 @@ mod tests {
             let json = serde_json::to_string(&code).unwrap();
             assert_eq!(json, format!("\"{code}\""));
             assert_eq!(serde_json::from_str::<ErrorCode>(&json).unwrap(), code);
-            assert_eq!(ErrorCode::from(code.as_str()), code);
         }
         assert_eq!(
             serde_json::to_string(&ErrorCode::TooManyClients).unwrap(),
@@ -438,9 +429,5 @@ mod tests {
         };
         assert_eq!(e.code, ErrorCode::Other("overheated".into()));
         assert_eq!(ServerMessage::Error(e).to_line().trim_end(), line);
-        assert_eq!(
-            ServerMessage::error("rate_limited", "x"),
-            ServerMessage::error(ErrorCode::RateLimited, "x")
-        );
     }
 }

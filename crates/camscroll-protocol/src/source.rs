@@ -148,7 +148,7 @@ impl std::str::FromStr for PixelFormat {
             "mjpeg" | "mjpg" => PixelFormat::Mjpeg,
             other => {
                 return Err(format!(
-                    "unknown pixel format '{other}' (expected one of gray, yuyv, uyvy, nv12, yuv420p, yvu420p, yuv422p, yuv444p)"
+                    "unknown pixel format '{other}' (expected one of gray, yuyv, uyvy, nv12, yuv420p, yvu420p, yuv422p, yuv444p, mjpeg)"
                 ));
             }
         })
