@@ -72,6 +72,52 @@ fn open_capture(
         .then_some((device, caps)))
 }
 
+/// The first of `wanted` that the device offers.
+fn choose_format(
+    device: &Device,
+    path: &Path,
+    wanted: &[PixelFormat],
+) -> Result<PixelFormat, SourceError> {
+    let offered: Vec<FourCC> = device
+        .enum_formats()
+        .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
+        .into_iter()
+        .map(|d| d.fourcc)
+        .collect();
+    wanted
+        .iter()
+        .copied()
+        .find(|f| fourcc_of(*f).is_some_and(|c| offered.contains(&FourCC::new(&c))))
+        .ok_or_else(|| SourceError::NoUsableFormat {
+            path: path.to_path_buf(),
+            offered: offered
+                .iter()
+                .map(|f| f.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            wanted: wanted
+                .iter()
+                .filter_map(|f| fourcc_of(*f))
+                .map(|c| String::from_utf8_lossy(&c).into_owned())
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
+}
+
+/// Asks for `fps`; returns the rate the driver granted (`fps` if it reports none).
+fn negotiate_fps(device: &Device, path: &Path, fps: u32) -> f64 {
+    match device.set_params(&Parameters::with_fps(fps.max(1))) {
+        Ok(p) if p.interval.numerator > 0 && p.interval.denominator > 0 => {
+            p.interval.denominator as f64 / p.interval.numerator as f64
+        }
+        Ok(_) => fps as f64,
+        Err(e) => {
+            tracing::warn!(device = %path.display(), error = %e, "the driver refused the frame rate; using its own");
+            fps as f64
+        }
+    }
+}
+
 /// A camera, negotiated and streaming.
 pub struct V4l2Source {
     path: PathBuf,
@@ -96,32 +142,7 @@ impl V4l2Source {
         let (device, _) = open_capture(path)?.ok_or_else(|| SourceError::NotCapture {
             path: path.to_path_buf(),
         })?;
-        let offered: Vec<FourCC> = device
-            .enum_formats()
-            .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
-            .into_iter()
-            .map(|d| d.fourcc)
-            .collect();
-        let chosen = spec
-            .formats
-            .iter()
-            .copied()
-            .find(|f| fourcc_of(*f).is_some_and(|c| offered.contains(&FourCC::new(&c))))
-            .ok_or_else(|| SourceError::NoUsableFormat {
-                path: path.to_path_buf(),
-                offered: offered
-                    .iter()
-                    .map(|f| f.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                wanted: spec
-                    .formats
-                    .iter()
-                    .filter_map(|f| fourcc_of(*f))
-                    .map(|c| String::from_utf8_lossy(&c).into_owned())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })?;
+        let chosen = choose_format(&device, path, &spec.formats)?;
         let mut format = device
             .format()
             .map_err(device_error(path, "VIDIOC_G_FMT"))?;
@@ -143,16 +164,7 @@ impl V4l2Source {
         super::check_size(path, granted.width, granted.height)?;
         let min_stride = pixel_format.packed_stride(granted.width);
         let stride = (granted.stride as usize).max(min_stride);
-        let fps = match device.set_params(&Parameters::with_fps(spec.fps.max(1))) {
-            Ok(p) if p.interval.numerator > 0 && p.interval.denominator > 0 => {
-                p.interval.denominator as f64 / p.interval.numerator as f64
-            }
-            Ok(_) => spec.fps as f64,
-            Err(e) => {
-                tracing::warn!(device = %path.display(), error = %e, "the driver refused the frame rate; using its own");
-                spec.fps as f64
-            }
-        };
+        let fps = negotiate_fps(&device, path, spec.fps);
         if (granted.width, granted.height) != (spec.width, spec.height) {
             tracing::info!(
                 device = %path.display(),
