@@ -185,15 +185,7 @@ fn weighted_median_2d<'a>(
     features: impl Iterator<Item = &'a FeatureVector> + Clone,
     v: &mut Vec<(f64, f64)>,
 ) -> (f64, f64) {
-    let mut axis = |pick: fn(&FeatureVector) -> f32| {
-        v.clear();
-        v.extend(
-            features
-                .clone()
-                .map(|f| (f64::from(pick(f)), f64::from(f.weight).max(1e-12))),
-        );
-        v.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let total: f64 = v.iter().map(|p| p.1).sum();
+    per_axis(features, v, |v, total| {
         let mut acc = 0.0;
         for (i, (x, w)) in v.iter().enumerate() {
             acc += w;
@@ -206,9 +198,7 @@ fn weighted_median_2d<'a>(
             }
         }
         v.last().map_or(0.0, |p| p.0)
-    };
-    let x = axis(|f| f.dx);
-    (x, axis(|f| f.dy))
+    })
 }
 
 /// Per-axis interquartile mean: the weighted mean of the middle half (by weight) of the
@@ -217,15 +207,7 @@ fn weighted_trimmed_mean_2d<'a>(
     features: impl Iterator<Item = &'a FeatureVector> + Clone,
     v: &mut Vec<(f64, f64)>,
 ) -> (f64, f64) {
-    let mut axis = |pick: fn(&FeatureVector) -> f32| {
-        v.clear();
-        v.extend(
-            features
-                .clone()
-                .map(|f| (f64::from(pick(f)), f64::from(f.weight).max(1e-12))),
-        );
-        v.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let total: f64 = v.iter().map(|p| p.1).sum();
+    per_axis(features, v, |v, total| {
         let (lo, hi) = (total * TRIM, total * (1.0 - TRIM));
         let (mut acc, mut sum, mut wsum) = (0.0, 0.0, 0.0);
         for (x, w) in v.iter() {
@@ -242,6 +224,26 @@ fn weighted_trimmed_mean_2d<'a>(
         } else {
             v.first().map_or(0.0, |p| p.0)
         }
+    })
+}
+
+/// `statistic` of the features' x and of their y components: it gets the (value, weight)
+/// pairs of one axis sorted by value (in `v`, reused), and their total weight.
+fn per_axis<'a>(
+    features: impl Iterator<Item = &'a FeatureVector> + Clone,
+    v: &mut Vec<(f64, f64)>,
+    statistic: impl Fn(&[(f64, f64)], f64) -> f64,
+) -> (f64, f64) {
+    let mut axis = |pick: fn(&FeatureVector) -> f32| {
+        v.clear();
+        v.extend(
+            features
+                .clone()
+                .map(|f| (f64::from(pick(f)), f64::from(f.weight).max(1e-12))),
+        );
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let total: f64 = v.iter().map(|p| p.1).sum();
+        statistic(v, total)
     };
     let x = axis(|f| f.dx);
     (x, axis(|f| f.dy))

@@ -2,7 +2,7 @@
 //! same calls as the blocking [`Connection`](crate::Connection).
 
 use crate::command::ClientCommand;
-use crate::connection::{ClientError, command_line, reply_of};
+use crate::connection::{ClientError, command_line, message_of, reply_of};
 use crate::message::ServerMessage;
 use std::path::{Path, PathBuf};
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader, Lines};
@@ -77,15 +77,10 @@ impl AsyncConnection {
     /// a message this version knows is [`ClientError::NotProtocol`] (the connection stays
     /// usable).
     pub async fn read_message(&mut self) -> Result<Option<ServerMessage>, ClientError> {
-        let Some(line) = self.read_line().await? else {
-            return Ok(None);
-        };
-        serde_json::from_str(&line)
-            .map(Some)
-            .map_err(|source| ClientError::NotProtocol {
-                path: self.path.clone(),
-                source,
-            })
+        match self.read_line().await? {
+            Some(line) => message_of(&self.path, &line).map(Some),
+            None => Ok(None),
+        }
     }
 
     /// Sends one command and returns the daemon's reply, as

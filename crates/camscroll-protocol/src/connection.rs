@@ -97,16 +97,20 @@ pub(crate) fn reply_of(
     line: &str,
     sent: bool,
 ) -> Result<Option<ServerMessage>, ClientError> {
-    match serde_json::from_str::<ServerMessage>(line) {
-        Ok(ServerMessage::Hello(_)) => Ok(None),
-        Ok(msg @ ServerMessage::Error(_)) => Ok(Some(msg)),
-        Ok(_) if !sent => Ok(None),
-        Ok(msg) => Ok(Some(msg)),
-        Err(source) => Err(ClientError::NotProtocol {
-            path: path.to_path_buf(),
-            source,
-        }),
+    match message_of(path, line)? {
+        ServerMessage::Hello(_) => Ok(None),
+        msg @ ServerMessage::Error(_) => Ok(Some(msg)),
+        _ if !sent => Ok(None),
+        msg => Ok(Some(msg)),
     }
+}
+
+/// The message on `line` (from `path`), or [`ClientError::NotProtocol`].
+pub(crate) fn message_of(path: &Path, line: &str) -> Result<ServerMessage, ClientError> {
+    serde_json::from_str(line).map_err(|source| ClientError::NotProtocol {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// A connection to a daemon, blocking: send commands, read its lines.
@@ -228,15 +232,10 @@ impl Connection {
     /// a message this version knows is [`ClientError::NotProtocol`] (the connection stays
     /// usable).
     pub fn read_message(&mut self) -> Result<Option<ServerMessage>, ClientError> {
-        let Some(line) = self.read_line()? else {
-            return Ok(None);
-        };
-        serde_json::from_str(&line)
-            .map(Some)
-            .map_err(|source| ClientError::NotProtocol {
-                path: self.path.clone(),
-                source,
-            })
+        match self.read_line()? {
+            Some(line) => message_of(&self.path, &line).map(Some),
+            None => Ok(None),
+        }
     }
 
     /// The lines as received (without their newlines), until the daemon closes the
