@@ -17,4 +17,5 @@ mod service;
 mod socket;
 mod support;
 mod systemd;
+mod tidy;
 mod view;
