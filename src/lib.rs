@@ -4,14 +4,26 @@
 //! with OpenCV's pyramidal Lucas-Kanade tracker, maps it to scroll deltas and streams them as
 //! JSON lines to clients on a Unix socket. ARCHITECTURE.md gives the map; in short:
 //!
-//! - [`source`]: frame sources (V4L2, `.y4m`, raw `.yuv`); [`frame`]: the frame type.
-//! - [`capture`]: the capture thread and the newest-frame-wins slot.
-//! - [`tracker`]: KLT with OpenCV (the only OpenCV user); [`motion`]: vectors to one motion.
-//! - [`gesture`]: motion to scroll (pure).
-//! - [`pipeline`]: source to messages, shared by the daemon and replay.
-//! - [`protocol`]: the JSON messages; [`server`]: the socket.
-//! - [`daemon`]: `run` and `replay`; [`config`]: settings; [`cli`]: the command line.
+//! - [`source`]: frame sources (V4L2, MJPEG decoding, `.y4m`, raw `.yuv`); [`frame`]: the
+//!   frame type.
+//! - `capture`: the capture thread, the newest-frame-wins slot and the source's on/off gate.
+//! - [`tracker`]: KLT with OpenCV (the only OpenCV user: downscaling, feature selection, LK);
+//!   [`motion`]: the features' vectors to one motion.
+//! - `gesture`: motion to scroll, and the auto-pause (pure).
+//! - [`pipeline`]: source to messages, shared by the daemon and replay: the flow worker's
+//!   state machine, its thread, the live figures.
+//! - [`protocol`]: the JSON messages, re-exported from the `camscroll-protocol` crate
+//!   (crates/camscroll-protocol: serde only, with the client `Connection`); [`server`]: the
+//!   socket (listener, the clients' hub, sessions).
+//! - [`daemon`]: `run` (its state apart from its machinery), `replay` and `record`;
+//!   [`config`]: settings, one type per section, live changes; [`cli`]: the command line, one
+//!   function per subcommand.
+//! - `output`: the virtual scroll wheel; `record`: recordings; `calibrate`, `view`, `pretty`:
+//!   the commands of those names.
 //! - [`synth`]: deterministic synthetic clips for fixtures, tests and benchmarks.
+//!
+//! The modules without a link are the crate's own; the others are public for the binary, the
+//! tests, the benchmarks and the fuzz targets.
 
 pub(crate) mod calibrate;
 pub(crate) mod capture;

@@ -2,8 +2,9 @@
 //!
 //! Format negotiation takes the first format of the configured preference list that the device
 //! offers (formats whose luma plane is read as it is, and MJPEG, decoded to luma only by
-//! [`super::mjpeg`]), asks for the configured size and rate, and then uses whatever the driver granted. Streaming is mmap with a poll timeout so
-//! that the capture thread notices shutdown; the v4l crate's panicking `Drop` is guarded.
+//! [`super::mjpeg`]), asks for the configured size and rate, and then uses whatever the driver
+//! granted. Streaming is mmap with a poll timeout so that the capture thread notices shutdown;
+//! the v4l crate's panicking `Drop` is guarded.
 
 use super::{DeviceSpec, FrameSource, Read, SourceError};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
