@@ -56,7 +56,7 @@ pub fn with_changes(
 /// The settings a reload (SIGHUP) puts into effect.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reloaded {
-    /// The file's settings, with the running values of the [`restart_only`] keys.
+    /// The file's settings, with the running values of the `restart_only` keys.
     pub settings: Settings,
     /// The restart-only keys whose values in the file differ from the running ones (they
     /// take effect on the next start).

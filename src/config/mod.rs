@@ -4,7 +4,7 @@
 //! Parsing works on a string apart from file reading; unknown keys are rejected with their
 //! full dotted name, and every invalid value names its key. Each section's type is in
 //! [`file`] (the tracker's and the scroll's are the runtime parameter types themselves,
-//! [`TrackerParams`] and [`ScrollParams`]) and checks its own keys with a [`Section`].
+//! [`TrackerParams`] and `ScrollParams`) and checks its own keys with a [`Section`].
 
 mod edit;
 mod file;

@@ -1,7 +1,7 @@
 //! Frame sources: a V4L2 camera, a YUV4MPEG2 recording or a raw `.yuv` file.
 //!
 //! Every source delivers the luma plane of each frame into a caller-owned [`Frame`] so that
-//! buffers are reused. Only [`v4l2`] touches the `v4l` crate; the file readers are plain Rust.
+//! buffers are reused. Only `v4l2` touches the `v4l` crate; the file readers are plain Rust.
 
 pub mod mjpeg;
 pub(crate) mod raw;
