@@ -62,7 +62,10 @@ impl State {
             }
             // Answered by the server itself.
             ClientCommand::Subscribe { .. } | ClientCommand::Unsubscribe | ClientCommand::Poll => {
-                ServerMessage::error("internal", "the server answers this command itself")
+                ServerMessage::error(
+                    protocol::ErrorCode::Internal,
+                    "the server answers this command itself",
+                )
             }
         }
     }
@@ -121,7 +124,7 @@ impl State {
                 protocol::Ack::of(cmd)
             }
             None => ServerMessage::error(
-                "invalid_request",
+                protocol::ErrorCode::InvalidRequest,
                 format!("'{cmd}': the source has ended; nothing to control"),
             ),
         }
@@ -139,7 +142,7 @@ impl State {
                 self.hub.publish_as(StreamKind::Status, &msg);
                 msg
             }
-            Err(e) => ServerMessage::error("invalid_setting", e.to_string()),
+            Err(e) => ServerMessage::error(protocol::ErrorCode::InvalidSetting, e.to_string()),
         }
     }
 
@@ -168,7 +171,7 @@ impl State {
                 self.hub.publish_as(
                     StreamKind::Status,
                     &ServerMessage::error(
-                        "config_error",
+                        protocol::ErrorCode::ConfigError,
                         format!("reload rejected, the running configuration stays: {e}"),
                     ),
                 );

@@ -1,11 +1,11 @@
 //! Frame sources: a V4L2 camera, a YUV4MPEG2 recording or a raw `.yuv` file.
 //!
 //! Every source delivers the luma plane of each frame into a caller-owned [`Frame`] so that
-//! buffers are reused. Only [`v4l2`] touches the `v4l` crate; the file readers are plain Rust.
+//! buffers are reused. Only `v4l2` touches the `v4l` crate; the file readers are plain Rust.
 
 pub mod mjpeg;
-pub mod raw;
-pub mod v4l2;
+pub(crate) mod raw;
+pub(crate) mod v4l2;
 pub mod y4m;
 
 use crate::frame::{Frame, PixelFormat, SourceInfo};
@@ -137,7 +137,7 @@ pub enum SourceError {
     #[error("{path} is busy: {holders}")]
     Busy { path: PathBuf, holders: String },
     #[error(
-        "{path}: none of the pixel formats camscroll can use without decoding is offered (device offers: {offered}; camscroll takes: {wanted})"
+        "{path}: none of the pixel formats camscroll can read is offered (device offers: {offered}; camscroll takes: {wanted})"
     )]
     NoUsableFormat {
         path: PathBuf,

@@ -1,9 +1,10 @@
 //! V4L2 capture through the `v4l` crate: the only module that imports `v4l`.
 //!
 //! Format negotiation takes the first format of the configured preference list that the device
-//! offers (formats whose luma plane can be read without decoding), asks for the configured size
-//! and rate, and then uses whatever the driver granted. Streaming is mmap with a poll timeout so
-//! that the capture thread notices shutdown; the v4l crate's panicking `Drop` is guarded.
+//! offers (formats whose luma plane is read as it is, and MJPEG, decoded to luma only by
+//! [`super::mjpeg`]), asks for the configured size and rate, and then uses whatever the driver
+//! granted. Streaming is mmap with a poll timeout so that the capture thread notices shutdown;
+//! the v4l crate's panicking `Drop` is guarded.
 
 use super::{DeviceSpec, FrameSource, Read, SourceError};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
@@ -72,6 +73,52 @@ fn open_capture(
         .then_some((device, caps)))
 }
 
+/// The first of `wanted` that the device offers.
+fn choose_format(
+    device: &Device,
+    path: &Path,
+    wanted: &[PixelFormat],
+) -> Result<PixelFormat, SourceError> {
+    let offered: Vec<FourCC> = device
+        .enum_formats()
+        .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
+        .into_iter()
+        .map(|d| d.fourcc)
+        .collect();
+    wanted
+        .iter()
+        .copied()
+        .find(|f| fourcc_of(*f).is_some_and(|c| offered.contains(&FourCC::new(&c))))
+        .ok_or_else(|| SourceError::NoUsableFormat {
+            path: path.to_path_buf(),
+            offered: offered
+                .iter()
+                .map(|f| f.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            wanted: wanted
+                .iter()
+                .filter_map(|f| fourcc_of(*f))
+                .map(|c| String::from_utf8_lossy(&c).into_owned())
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
+}
+
+/// Asks for `fps`; returns the rate the driver granted (`fps` if it reports none).
+fn negotiate_fps(device: &Device, path: &Path, fps: u32) -> f64 {
+    match device.set_params(&Parameters::with_fps(fps.max(1))) {
+        Ok(p) if p.interval.numerator > 0 && p.interval.denominator > 0 => {
+            p.interval.denominator as f64 / p.interval.numerator as f64
+        }
+        Ok(_) => fps as f64,
+        Err(e) => {
+            tracing::warn!(device = %path.display(), error = %e, "the driver refused the frame rate; using its own");
+            fps as f64
+        }
+    }
+}
+
 /// A camera, negotiated and streaming.
 pub struct V4l2Source {
     path: PathBuf,
@@ -83,8 +130,6 @@ pub struct V4l2Source {
     info: SourceInfo,
     stride: usize,
     frame_bytes: usize,
-    /// Frames the driver flagged as corrupt and camscroll skipped.
-    pub corrupt_frames: u64,
     /// The driver's last sequence number, and the frames missing between the ones seen.
     last_sequence: Option<u32>,
     gaps: u64,
@@ -98,32 +143,7 @@ impl V4l2Source {
         let (device, _) = open_capture(path)?.ok_or_else(|| SourceError::NotCapture {
             path: path.to_path_buf(),
         })?;
-        let offered: Vec<FourCC> = device
-            .enum_formats()
-            .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
-            .into_iter()
-            .map(|d| d.fourcc)
-            .collect();
-        let chosen = spec
-            .formats
-            .iter()
-            .copied()
-            .find(|f| fourcc_of(*f).is_some_and(|c| offered.contains(&FourCC::new(&c))))
-            .ok_or_else(|| SourceError::NoUsableFormat {
-                path: path.to_path_buf(),
-                offered: offered
-                    .iter()
-                    .map(|f| f.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                wanted: spec
-                    .formats
-                    .iter()
-                    .filter_map(|f| fourcc_of(*f))
-                    .map(|c| String::from_utf8_lossy(&c).into_owned())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })?;
+        let chosen = choose_format(&device, path, &spec.formats)?;
         let mut format = device
             .format()
             .map_err(device_error(path, "VIDIOC_G_FMT"))?;
@@ -145,16 +165,7 @@ impl V4l2Source {
         super::check_size(path, granted.width, granted.height)?;
         let min_stride = pixel_format.packed_stride(granted.width);
         let stride = (granted.stride as usize).max(min_stride);
-        let fps = match device.set_params(&Parameters::with_fps(spec.fps.max(1))) {
-            Ok(p) if p.interval.numerator > 0 && p.interval.denominator > 0 => {
-                p.interval.denominator as f64 / p.interval.numerator as f64
-            }
-            Ok(_) => spec.fps as f64,
-            Err(e) => {
-                tracing::warn!(device = %path.display(), error = %e, "the driver refused the frame rate; using its own");
-                spec.fps as f64
-            }
-        };
+        let fps = negotiate_fps(&device, path, spec.fps);
         if (granted.width, granted.height) != (spec.width, spec.height) {
             tracing::info!(
                 device = %path.display(),
@@ -185,7 +196,6 @@ impl V4l2Source {
             info,
             stride,
             frame_bytes,
-            corrupt_frames: 0,
             last_sequence: None,
             gaps: 0,
             mjpeg: Default::default(),
@@ -209,14 +219,19 @@ impl V4l2Source {
     /// anything but ENODEV; in that case the stream is leaked rather than dropped.
     fn drop_stream(&mut self) {
         if let Some(mut stream) = self.stream.take() {
-            match stream.stop() {
-                Ok(()) => unsafe { ManuallyDrop::drop(&mut stream) },
-                Err(e) if e.raw_os_error() == Some(libc::ENODEV) => unsafe {
-                    ManuallyDrop::drop(&mut stream)
-                },
+            let stopped = match stream.stop() {
+                Ok(()) => true,
+                Err(e) if e.raw_os_error() == Some(libc::ENODEV) => true,
                 Err(e) => {
                     tracing::warn!(device = %self.path.display(), error = %e, "stopping the stream failed; leaking its buffers");
+                    false
                 }
+            };
+            if stopped {
+                // SAFETY: `stream` was taken out of `self.stream`, so this is its only drop and
+                // nothing uses it afterwards; it is stopped (or its device gone), so its `Drop`
+                // does not panic.
+                unsafe { ManuallyDrop::drop(&mut stream) }
             }
         }
     }
@@ -263,7 +278,6 @@ impl FrameSource for V4l2Source {
             Ok((len, used, flags, sequence, ts, ptr)) => {
                 self.started = true;
                 if flags.contains(BufFlags::ERROR) || used.min(len) < self.frame_bytes {
-                    self.corrupt_frames += 1;
                     tracing::debug!(device = %self.path.display(), sequence, used, "skipping a corrupt or short buffer");
                     return Ok(Read::Idle);
                 }
@@ -275,7 +289,6 @@ impl FrameSource for V4l2Source {
                 let data = &data[..used.min(len)];
                 if self.info.pixel_format == PixelFormat::Mjpeg {
                     if let Err(e) = self.mjpeg.decode_luma(data, w, h, &mut frame.luma) {
-                        self.corrupt_frames += 1;
                         tracing::debug!(device = %self.path.display(), sequence, error = %e, "skipping an MJPEG frame that does not decode");
                         return Ok(Read::Idle);
                     }
@@ -395,7 +408,7 @@ pub struct SizeReport {
 pub struct FormatReport {
     pub fourcc: String,
     pub description: String,
-    /// Whether camscroll can read it without decoding.
+    /// Whether camscroll can read it (its luma plane directly, or MJPEG decoded to luma).
     pub usable: bool,
     pub sizes: Vec<SizeReport>,
 }
