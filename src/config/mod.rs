@@ -359,7 +359,10 @@ pub(crate) mod tests {
             PathBuf::from("/home/u/.config/camscroll/camscroll.toml")
         );
         // Root (the system service) reads the system's file only.
-        assert_eq!(candidates(true, os("/x"), os("/root")), [system.clone()]);
+        assert_eq!(
+            candidates(true, os("/x"), os("/root")),
+            std::slice::from_ref(&system)
+        );
         assert_eq!(candidates(false, None, None), [system]);
         // --config wins, whether or not the file exists (a missing one is an error later).
         let explicit = Path::new("/no/such.toml");

@@ -206,7 +206,7 @@ impl State {
             seq,
             t,
             reason: None,
-            snapshot: Some(protocol::Snapshot {
+            snapshot: Some(Box::new(protocol::Snapshot {
                 source: self.info.clone(),
                 fps,
                 frames: stats.frames.load(Ordering::Relaxed),
@@ -221,7 +221,7 @@ impl State {
                 consumers: self.demand.consumers(),
                 config: (self.settings.origin.file.as_ref()).map(|p| p.display().to_string()),
                 settings: self.settings.status_view(),
-            }),
+            })),
         })
     }
 }
