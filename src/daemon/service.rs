@@ -148,6 +148,7 @@ impl Daemon {
             }));
         loop {
             let now = Instant::now();
+            self.state.follow_demand(now); // a deadline passed while another branch ran
             let deadline = self.state.demand.next_deadline(now);
             let timer = tokio::time::sleep_until(deadline.unwrap_or(now).into());
             tokio::select! {
