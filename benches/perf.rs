@@ -3,7 +3,8 @@
 //! Prints per-frame compute time of the flow worker, end-to-end replay speed, a side-by-side
 //! run against a Python/OpenCV script doing the same job, daemon-added latency with 1, 10 and
 //! 100 clients, replay speed with and without a client that never reads, SIGTERM-to-exit time
-//! with such a client, and CPU share and memory of the daemon replaying in real time. Inputs
+//! with such a client, CPU share and memory of the daemon replaying in real time, and the
+//! camera on demand (CPU of the idle daemon, subscription to first motion). Inputs
 //! are generated deterministically and cached in target/bench-cache/.
 
 use camscroll::frame::{Frame, PixelFormat};
@@ -314,6 +315,15 @@ fn proc_field(pid: u32, file: &str, key: &str) -> Option<u64> {
         .ok()
 }
 
+/// Times its threads were switched in (wakeups, near enough), from each thread's schedstat.
+fn switches(pid: u32) -> u64 {
+    std::fs::read_dir(format!("/proc/{pid}/task"))
+        .unwrap()
+        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("schedstat")).ok())
+        .filter_map(|s| s.split_whitespace().nth(2)?.parse::<u64>().ok())
+        .sum()
+}
+
 /// utime + stime of a process, seconds.
 fn cpu_seconds(pid: u32) -> f64 {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
@@ -332,6 +342,8 @@ fn cpu_and_rss(clip: &Path, seconds: f64) -> (f64, u64, u64) {
         .arg(clip)
         .arg("--socket")
         .arg(&sock)
+        // No client consumes: kept open, as before the camera on demand (see on_demand).
+        .args(["--set", "source.idle_close_s=0"])
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
@@ -349,6 +361,135 @@ fn cpu_and_rss(clip: &Path, seconds: f64) -> (f64, u64, u64) {
         rss,
         hwm,
     )
+}
+
+/// Whether a file descriptor of process `pid` points at `path`.
+fn holds(pid: u32, path: &Path) -> bool {
+    std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .unwrap()
+        .filter_map(|e| std::fs::read_link(e.ok()?.path()).ok())
+        .any(|target| target == path)
+}
+
+/// Polls `cond` every 5 ms for at most 10 s (a hang bound); how long it took.
+fn time_until(mut cond: impl FnMut() -> bool) -> Duration {
+    let t0 = Instant::now();
+    while !cond() {
+        assert!(t0.elapsed() < Duration::from_secs(10), "never happened");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    t0.elapsed()
+}
+
+/// The camera on demand, with a real-time replay standing in for the camera.
+struct OnDemand {
+    /// CPU of the idle daemon (no consumer, the source closed), % of one core.
+    idle_cpu: f64,
+    /// Its threads' wakeups per second meanwhile.
+    idle_wakeups: f64,
+    /// Subscription to the first `motion` line, and to the first `tracking` one, ms.
+    first_motion_ms: Vec<f64>,
+    first_tracking_ms: Vec<f64>,
+    /// The subscriber gone to the source closed, ms.
+    closed_ms: Vec<f64>,
+}
+
+/// `camscroll run --realtime --loop --replay CLIP` with source.idle_close_s at 1 s: its CPU
+/// (/proc/PID/stat utime + stime) over `seconds` with nobody subscribed and the clip closed,
+/// then `subs` subscriptions, one at a time, each timed to its first motion, and its end to
+/// the clip closed again.
+fn on_demand(clip: &Path, seconds: f64, subs: usize) -> OnDemand {
+    let dir = tempfile::tempdir().unwrap();
+    // A private copy: the descriptor checked is this daemon's only.
+    let file = dir.path().join("clip.y4m");
+    std::fs::copy(clip, &file).unwrap();
+    let sock = dir.path().join("demand.sock");
+    let mut daemon = Process::spawn(
+        Command::new(env!("CARGO_BIN_EXE_camscroll"))
+            .args(["run", "--realtime", "--loop", "--replay"])
+            .arg(&file)
+            .arg("--socket")
+            .arg(&sock)
+            .args(["--set", "source.idle_close_s=1"])
+            .stderr(Stdio::null()),
+    );
+    let pid = daemon.child().id();
+    wait_for(&sock);
+    time_until(|| !holds(pid, &file));
+    std::thread::sleep(Duration::from_secs(1));
+    let (c0, w0, t0) = (cpu_seconds(pid), switches(pid), Instant::now());
+    std::thread::sleep(Duration::from_secs_f64(seconds));
+    let (c1, w1, t1) = (cpu_seconds(pid), switches(pid), Instant::now());
+    assert!(!holds(pid, &file), "the source was opened with no consumer");
+    let span = t1.duration_since(t0).as_secs_f64();
+    let mut d = OnDemand {
+        idle_cpu: (c1 - c0) / span * 100.0,
+        idle_wakeups: w1.saturating_sub(w0) as f64 / span,
+        first_motion_ms: Vec::new(),
+        first_tracking_ms: Vec::new(),
+        closed_ms: Vec::new(),
+    };
+    for _ in 0..subs {
+        let mut c = BlockingClient::connect(&sock);
+        c.next_of("hello");
+        let t0 = Instant::now();
+        c.request(r#"{"cmd":"subscribe","streams":["motion"]}"#);
+        c.next_of("motion");
+        d.first_motion_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        c.next_where("tracking", |m| {
+            m["type"] == "motion" && m["state"] == "tracking"
+        });
+        d.first_tracking_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        drop(c);
+        d.closed_ms
+            .push(time_until(|| !holds(pid, &file)).as_secs_f64() * 1e3);
+    }
+    daemon.signal(libc::SIGTERM);
+    assert!(daemon.wait_exit(Duration::from_secs(10)).success());
+    d
+}
+
+/// Prints (and adds to `report`) the figures of [`on_demand`].
+fn on_demand_figures(seconds: f64, report: &mut Value) {
+    println!(
+        "\n### The camera on demand (640x480 replayed in real time at 30 fps standing in for the camera, source.idle_close_s 1)\n"
+    );
+    let (clip640, _) = perf_clip(640, 480);
+    let subs = 10;
+    let mut d = on_demand(&clip640, seconds, subs);
+    println!(
+        "Idle daemon (no consumer, the source closed), over {seconds:.0} s: {:.3} % of one core (target < 0.1 %), {:.1} thread wakeups/s\n",
+        d.idle_cpu, d.idle_wakeups
+    );
+    println!("| {subs} subscriptions, one at a time | median ms | max ms |");
+    println!("|---|---|---|");
+    let mut rows = json!({});
+    for (what, key, xs) in [
+        (
+            "subscribe -> first `motion` line",
+            "first_motion_ms",
+            &mut d.first_motion_ms,
+        ),
+        (
+            "subscribe -> first `tracking` motion",
+            "first_tracking_ms",
+            &mut d.first_tracking_ms,
+        ),
+        (
+            "last subscriber gone -> source closed",
+            "closed_ms",
+            &mut d.closed_ms,
+        ),
+    ] {
+        xs.sort_by(f64::total_cmp);
+        let (p50, max) = (percentile(xs, 0.5), xs[xs.len() - 1]);
+        println!("| {what} | {p50:.0} | {max:.0} |");
+        rows[key] = json!({"p50": p50, "max": max});
+    }
+    rows["idle_cpu_percent"] = json!(d.idle_cpu);
+    rows["idle_wakeups_per_s"] = json!(d.idle_wakeups);
+    rows["idle_seconds"] = json!(seconds);
+    report["on_demand"] = rows;
 }
 
 /// RSS (kB) of `camscroll replay --loop` after 1 000 and after 10 000 frames.
@@ -418,6 +559,11 @@ fn main() {
         .collect();
     let cpu_secs = if quick { 10.0 } else { 60.0 };
     let mut report = json!({});
+    if args.iter().any(|a| a == "--on-demand-only") {
+        // cargo bench --bench perf -- --on-demand-only [--quick]: that section alone.
+        on_demand_figures(cpu_secs, &mut report);
+        return;
+    }
 
     println!("### Flow worker compute per frame (tracker.process, 3 passes over 200 frames)\n");
     println!("| clip | estimator | median ms | p99 ms | module error | direction error (rad) |");
@@ -540,6 +686,8 @@ fn main() {
     );
     report["realtime_640x480"] =
         json!({"cpu_percent": cpu, "rss_kb": rss, "peak_rss_kb": hwm, "seconds": cpu_secs});
+
+    on_demand_figures(cpu_secs, &mut report);
 
     let (r1k, r10k) = rss_growth(&clip320);
     println!("\n### Memory over time (`camscroll replay --loop`, 320x240)\n");

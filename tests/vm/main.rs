@@ -431,3 +431,402 @@ fn the_shipped_units_under_real_systemd() {
         journal.clone(),
     );
 }
+
+/// Boots the VM on `script` (a job under tests/vm/, with B, K, V and R prepended) and returns
+/// its output directory, `target/tmp/NAME`. With `systemd`, `script` is the job run under
+/// real systemd after tests/vm/systemd-setup.sh installed the shipped units.
+fn run_in_vm(name: &str, script: &str, systemd: bool) -> PathBuf {
+    let (cache, version) = prepare();
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let header = format!(
+        "B={}\nK={}\nV={}\nR={}\n",
+        env!("CARGO_BIN_EXE_camscroll"),
+        cache.join("kroot").display(),
+        version,
+        root().display(),
+    );
+    let (first, mode) = if systemd {
+        std::fs::copy(root().join(script), out.join("systemd-job.sh")).unwrap();
+        ("tests/vm/systemd-setup.sh", "systemd")
+    } else {
+        (script, "job")
+    };
+    let job = out.with_extension("job.sh");
+    let body = std::fs::read_to_string(root().join(first)).unwrap();
+    std::fs::write(&job, format!("{header}{body}")).unwrap();
+    let run = Command::new("bash")
+        .arg(root().join("scripts/vm/run.sh"))
+        .arg(&cache)
+        .arg(&job)
+        .arg(&out)
+        .arg("900")
+        .env("VM_MODE", mode)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "the VM did not finish its job: {}\n{}",
+        String::from_utf8_lossy(&run.stderr),
+        all_logs(&out)
+    );
+    out
+}
+
+/// [`logs`], and those of a systemd run.
+fn all_logs(out: &Path) -> String {
+    let mut s = logs(out);
+    for name in ["setup.log", "sd-steps", "sd-journal.txt"] {
+        if let Ok(t) = std::fs::read_to_string(out.join(name)) {
+            s.push_str(&format!("--- {name}\n{t}\n"));
+        }
+    }
+    s
+}
+
+fn json(out: &Path, name: &str) -> Value {
+    serde_json::from_str(read(out, name).trim())
+        .unwrap_or_else(|e| panic!("{name}: {e}\n{}", all_logs(out)))
+}
+
+/// Seconds a measurement took (`null`: what it waited for never came).
+fn secs(v: &Value, k: &str) -> Option<f64> {
+    v[k].as_f64()
+}
+
+/// The median and the largest of some seconds.
+fn spread(mut xs: Vec<f64>) -> (f64, f64) {
+    xs.sort_by(f64::total_cmp);
+    (xs[xs.len() / 2], xs[xs.len() - 1])
+}
+
+/// Whether the descriptors ondemand.py found are some, all of /dev/video0.
+fn on_video0(fds: &Value) -> bool {
+    fds.as_array()
+        .is_some_and(|a| !a.is_empty() && a.iter().all(|f| f == "/dev/video0"))
+}
+
+/// The idle close the on-demand job sets (tests/vm/ondemand.sh, CLOSE).
+const IDLE_CLOSE_S: f64 = 1.0;
+
+/// The camera on demand on vivid: the daemon holds no descriptor of /dev/video0 while nobody
+/// consumes motion, a subscriber opens it (first `tracking` motion within 2 s), it closes
+/// again within idle_close_s + 1 s after the last one leaves, and while paused; the virtual
+/// wheel is a consumer unless paused. tests/vm/ondemand.py measured it from /proc/PID/fd and
+/// from its clients; the figures are printed (`-- --nocapture`).
+#[test]
+fn on_demand_camera_on_vivid() {
+    let _one = VM.lock().unwrap_or_else(|e| e.into_inner());
+    let out = run_in_vm("vm-ondemand-out", "tests/vm/ondemand.sh", false);
+    let check = |ok: bool, what: String| assert!(ok, "{what}\n{}", all_logs(&out));
+    check(
+        read(&out, "steps").contains("done"),
+        "the job stopped early".into(),
+    );
+    for name in ["subscriber", "wheel", "wheel-paused"] {
+        let err = read(&out, &format!("ondemand-{name}.err"));
+        check(err.contains("ondemand.py exit 0"), format!("{name}: {err}"));
+        let log = read(&out, &format!("daemon-{name}.log"));
+        check(
+            log.contains("daemon exit 0"),
+            format!("daemon-{name}.log: {log}"),
+        );
+    }
+    let opened = |v: &Value, what: &str| {
+        check(
+            v["source_open"] == true && v["consumers"] == 1,
+            format!("{what}: {v}"),
+        )
+    };
+    let closed = |v: &Value, state: &str, consumers: u64, what: &str| {
+        check(
+            v["source_open"] == false && v["state"] == state && v["consumers"] == consumers,
+            format!("{what}: {v}"),
+        )
+    };
+    let ok = |v: &Value, what: &str| check(v["rc"] == 0, format!("{what}: {v}"));
+
+    // Nobody consumes: no descriptor of /dev/video0, `idle`; a status-only client opens nothing.
+    let sub = json(&out, "ondemand-subscriber.json");
+    let all = format!("subscriber: {sub:#}");
+    check(secs(&sub, "closed_after_start_s").is_some(), all.clone());
+    check(sub["fds_idle"] == serde_json::json!([]), all.clone());
+    closed(&sub["status_idle"], "idle", 0, "idle");
+    check(sub["closed_with_status_client"] == true, all.clone());
+    // Each subscriber opens it and gets `starting` (the reason), then tracking within 2 s;
+    // after it leaves, closed within idle_close_s + 1 s.
+    let cycles = sub["cycles"].as_array().unwrap();
+    let mut first_motion = Vec::new();
+    let mut first_tracking = Vec::new();
+    let mut leave = Vec::new();
+    for c in cycles {
+        let tracking = secs(c, "first_tracking_s");
+        let closed_after = secs(c, "closed_after_leave_s");
+        check(
+            secs(c, "opened_after_s").is_some()
+                && tracking.is_some_and(|t| t < 2.0)
+                && closed_after.is_some_and(|t| t < IDLE_CLOSE_S + 1.0),
+            format!("cycle: {c}"),
+        );
+        check(
+            c["starting_reason"]
+                .as_str()
+                .is_some_and(|r| r.contains("source is open")),
+            format!("cycle: {c}"),
+        );
+        check(
+            c["states"][0] == "starting" && c["states"][1] == "tracking",
+            format!("cycle: {c}"),
+        );
+        first_motion.push(secs(c, "first_motion_s").unwrap());
+        first_tracking.push(tracking.unwrap());
+        leave.push(closed_after.unwrap());
+    }
+    check(cycles.len() == 5, all.clone());
+    opened(&cycles[0]["status_subscribed"], "subscribed");
+    check(on_video0(&cycles[0]["fds_subscribed"]), all.clone());
+    // Paused with a subscriber: closed, and it stays closed; resumed: open, tracking again.
+    ok(&sub["pause"], "pause");
+    check(secs(&sub, "closed_after_pause_s").is_some(), all.clone());
+    check(sub["closed_while_paused"] == true, all.clone());
+    closed(&sub["status_paused"], "paused", 1, "paused");
+    ok(&sub["resume"], "resume");
+    check(
+        secs(&sub, "opened_after_resume_s").is_some()
+            && secs(&sub, "tracking_after_resume_s").is_some(),
+        all.clone(),
+    );
+    let states: Vec<&str> = sub["subscriber_states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap())
+        .collect();
+    let after = |from: Option<usize>, state: &str| {
+        from.and_then(|p| states[p..].iter().position(|s| *s == state).map(|q| p + q))
+    };
+    let paused = states.iter().position(|s| *s == "paused");
+    check(
+        after(after(paused, "starting"), "tracking").is_some(),
+        format!("subscriber states: {states:?}"),
+    );
+    check(
+        secs(&sub, "closed_after_last_leave_s").is_some_and(|t| t < IDLE_CLOSE_S + 1.0),
+        all.clone(),
+    );
+    let watcher = sub["watcher_states"].to_string();
+    check(
+        watcher.contains("\"idle\"") && watcher.contains("\"starting\""),
+        format!("the status-only client heard: {watcher}"),
+    );
+
+    // The virtual wheel consumes: open with no client, and it scrolls; `ctl pause` closes it,
+    // `ctl resume` opens it, `ctl toggle` does one then the other.
+    let wheel = json(&out, "ondemand-wheel.json");
+    let all = format!("wheel: {wheel:#}");
+    check(on_video0(&wheel["fds_no_client"]), all.clone());
+    opened(&wheel["status_no_client"], "wheel, no client");
+    check(
+        wheel["status_no_client"]["state"] == "tracking"
+            && wheel["status_no_client_later"]["scrolls"].as_u64()
+                > wheel["status_no_client"]["scrolls"].as_u64(),
+        all.clone(),
+    );
+    ok(&wheel["pause"], "wheel pause");
+    check(
+        secs(&wheel, "closed_after_pause_s").is_some() && wheel["closed_while_paused"] == true,
+        all.clone(),
+    );
+    closed(&wheel["status_paused"], "paused", 0, "wheel paused");
+    ok(&wheel["resume"], "wheel resume");
+    check(
+        secs(&wheel, "opened_after_resume_s").is_some()
+            && secs(&wheel, "tracking_after_resume_s").is_some()
+            && wheel["open_after_resume"] == true,
+        all.clone(),
+    );
+    opened(&wheel["status_resumed"], "wheel resumed");
+    check(
+        wheel["toggle"][0]["out"] == "ok: pause"
+            && secs(&wheel, "closed_after_toggle_s").is_some()
+            && wheel["toggle"][1]["out"] == "ok: resume"
+            && secs(&wheel, "opened_after_toggle_s").is_some(),
+        all.clone(),
+    );
+    // The wheel with scroll.start_paused: closed from the start until resumed.
+    let held = json(&out, "ondemand-wheel-paused.json");
+    let all = format!("wheel, start paused: {held:#}");
+    check(
+        secs(&held, "closed_after_start_s").is_some() && held["closed_while_paused"] == true,
+        all.clone(),
+    );
+    closed(&held["status_paused"], "paused", 0, "start paused");
+    check(
+        held["toggle"][0]["out"] == "ok: resume"
+            && secs(&held, "opened_after_toggle_s").is_some()
+            && held["open_after_toggle"] == true,
+        all.clone(),
+    );
+    opened(&held["status_resumed"], "start paused, toggled");
+    check(
+        held["toggle"][1]["out"] == "ok: pause" && secs(&held, "closed_after_toggle_s").is_some(),
+        all.clone(),
+    );
+
+    // The figures (qemu without KVM: a real machine is faster).
+    let (m50, mmax) = spread(first_motion);
+    let (t50, tmax) = spread(first_tracking);
+    let (l50, lmax) = spread(leave);
+    println!(
+        "vivid on demand, {} subscriptions (qemu TCG):",
+        cycles.len()
+    );
+    println!("  subscription to the first motion line: median {m50:.3} s, max {mmax:.3} s");
+    println!("  subscription to the first tracking motion: median {t50:.3} s, max {tmax:.3} s");
+    println!(
+        "  last subscriber gone to /dev/video0 closed: median {l50:.3} s, max {lmax:.3} s (idle_close_s {IDLE_CLOSE_S})"
+    );
+    for (what, v, k) in [
+        ("ctl pause to closed", &sub, "closed_after_pause_s"),
+        ("ctl resume to open", &sub, "opened_after_resume_s"),
+        (
+            "ctl resume to tracking motion",
+            &sub,
+            "tracking_after_resume_s",
+        ),
+        ("wheel: ctl pause to closed", &wheel, "closed_after_pause_s"),
+        ("wheel: ctl resume to open", &wheel, "opened_after_resume_s"),
+    ] {
+        println!("  {what}: {:.3} s", secs(v, k).unwrap());
+    }
+}
+
+/// One round of the systemd job: the samples after the client left, as (seconds, ActiveState,
+/// descriptors of /dev/video*).
+fn samples(out: &Path, round: u32) -> Vec<(f64, String, String)> {
+    read(out, &format!("sd-idle-after{round}.txt"))
+        .lines()
+        .map(|l| {
+            let w: Vec<&str> = l.split_whitespace().collect();
+            (w[0].parse().unwrap(), w[1].to_string(), w[2].to_string())
+        })
+        .collect()
+}
+
+/// The shipped socket-activated units under real systemd, with server.idle_exit_s at 3 s (a
+/// drop-in over the shipped ExecStart=): each connection starts the daemon, its client gets
+/// events from vivid, the daemon closes the camera after idle_close_s and exits 0 after
+/// idle_exit_s without a client, the socket still listening; the next connection starts it
+/// again.
+#[test]
+fn on_demand_under_real_systemd() {
+    let _one = VM.lock().unwrap_or_else(|e| e.into_inner());
+    let out = run_in_vm(
+        "vm-ondemand-systemd-out",
+        "tests/vm/systemd-idle-job.sh",
+        true,
+    );
+    let check = |ok: bool, what: String| assert!(ok, "{what}\n{}", all_logs(&out));
+    check(
+        read(&out, "sd-steps").contains("done"),
+        "the job stopped early".into(),
+    );
+    let shipped = read(&out, "sd-idle-shipped.txt");
+    check(shipped.contains("--set server.idle_exit_s=60"), shipped);
+    let exec = read(&out, "sd-idle-execstart.txt");
+    check(
+        exec.contains("server.idle_exit_s=3") && !exec.contains("idle_exit_s=60"),
+        exec,
+    );
+    check(
+        read(&out, "sd-idle-before.txt").contains("ActiveState=inactive"),
+        read(&out, "sd-idle-before.txt"),
+    );
+    let mut pids = Vec::new();
+    let mut figures = Vec::new();
+    for round in 1..=3u32 {
+        let during = read(&out, &format!("sd-idle-during{round}.txt"));
+        check(during.contains("ActiveState=active"), during.clone());
+        let pid = during
+            .split_whitespace()
+            .find_map(|w| w.strip_prefix("MainPID="))
+            .unwrap()
+            .to_string();
+        check(pid != "0", during.clone());
+        pids.push(pid);
+        if round < 3 {
+            // A client each time, receiving events from vivid; the camera open for it.
+            let fds = during
+                .split_whitespace()
+                .find_map(|w| w.strip_prefix("video_fds="))
+                .and_then(|n| n.parse::<u32>().ok());
+            check(fds.is_some_and(|n| n >= 1), during.clone());
+            let watch = lines(&out, &format!("sd-idle-watch{round}.jsonl"));
+            let motion = of(&watch, "motion");
+            let tracking = motion.iter().filter(|m| m["state"] == "tracking").count();
+            check(
+                of(&watch, "hello").len() == 1
+                    && tracking >= 10
+                    && of(&watch, "scroll").len() >= 10,
+                format!(
+                    "round {round}: {tracking} tracking motion lines, {} scrolls",
+                    of(&watch, "scroll").len()
+                ),
+            );
+        } else {
+            let st = read(&out, "sd-idle-status3.json");
+            check(st.contains("\"type\":\"status\""), st);
+        }
+        // After the client left: the camera closed while the unit still ran, then the unit
+        // inactive, not before idle_exit_s (3 s); exit status 0; the socket listening on.
+        let s = samples(&out, round);
+        let all = format!("round {round}: {s:?}");
+        let inactive = s.iter().find(|x| x.1 == "inactive").map(|x| x.0);
+        check(inactive.is_some_and(|t| t >= 2.0), all.clone());
+        let closed = s
+            .iter()
+            .find(|x| x.1 == "active" && x.2 == "0")
+            .map(|x| x.0);
+        if round < 3 {
+            check(closed.is_some(), all.clone());
+        }
+        figures.push((round, closed, inactive.unwrap()));
+        let exited = read(&out, &format!("sd-idle-exited{round}.txt"));
+        check(
+            exited.contains("ActiveState=inactive")
+                && exited.contains("Result=success")
+                && exited.contains("ExecMainStatus=0")
+                && exited.contains("NRestarts=0"),
+            exited,
+        );
+        let socket = read(&out, &format!("sd-idle-socket{round}.txt"));
+        check(
+            socket.contains("ActiveState=active")
+                && socket.contains("SubState=listening")
+                && socket.contains("present"),
+            socket,
+        );
+    }
+    // A new process each time, and none in between.
+    check(
+        pids[0] != pids[1] && pids[1] != pids[2] && pids[0] != pids[2],
+        format!("{pids:?}"),
+    );
+    let later = read(&out, "sd-idle-later1.txt");
+    check(later.contains("ActiveState=inactive"), later);
+    let journal = read(&out, "sd-journal.txt");
+    check(
+        journal
+            .matches("no client for server.idle_exit_s: exiting")
+            .count()
+            == 3
+            && journal.matches("activated=true").count() == 3,
+        journal.clone(),
+    );
+    println!("systemd, idle_close_s 1, idle_exit_s 3 (qemu TCG), seconds after the client left:");
+    for (round, closed, inactive) in figures {
+        let closed = closed.map_or("-".to_string(), |c| format!("{c:.2}"));
+        println!("  round {round}: camera closed by {closed} s, unit inactive by {inactive:.2} s");
+    }
+}
