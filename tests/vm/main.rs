@@ -611,6 +611,13 @@ fn on_demand_camera_on_vivid() {
         after(after(paused, "starting"), "tracking").is_some(),
         format!("subscriber states: {states:?}"),
     );
+    for k in [
+        "socket_pause_closed_s",
+        "socket_resume_open_s",
+        "socket_resume_tracking_s",
+    ] {
+        check(secs(&sub, k).is_some(), format!("{k}: {all}"));
+    }
     check(
         secs(&sub, "closed_after_last_leave_s").is_some_and(|t| t < IDLE_CLOSE_S + 1.0),
         all.clone(),
@@ -654,6 +661,9 @@ fn on_demand_camera_on_vivid() {
             && secs(&wheel, "opened_after_toggle_s").is_some(),
         all.clone(),
     );
+    for k in ["socket_pause_closed_s", "socket_resume_open_s"] {
+        check(secs(&wheel, k).is_some(), format!("{k}: {all}"));
+    }
     // The wheel with scroll.start_paused: closed from the start until resumed.
     let held = json(&out, "ondemand-wheel-paused.json");
     let all = format!("wheel, start paused: {held:#}");
@@ -688,30 +698,65 @@ fn on_demand_camera_on_vivid() {
         "  last subscriber gone to /dev/video0 closed: median {l50:.3} s, max {lmax:.3} s (idle_close_s {IDLE_CLOSE_S})"
     );
     for (what, v, k) in [
-        ("ctl pause to closed", &sub, "closed_after_pause_s"),
-        ("ctl resume to open", &sub, "opened_after_resume_s"),
         (
-            "ctl resume to tracking motion",
+            "`ctl pause` (its start included) to closed",
+            &sub,
+            "closed_after_pause_s",
+        ),
+        ("`ctl resume` to open", &sub, "opened_after_resume_s"),
+        (
+            "`ctl resume` to tracking motion",
             &sub,
             "tracking_after_resume_s",
         ),
-        ("wheel: ctl pause to closed", &wheel, "closed_after_pause_s"),
-        ("wheel: ctl resume to open", &wheel, "opened_after_resume_s"),
+        (
+            "pause sent on the socket to closed",
+            &sub,
+            "socket_pause_closed_s",
+        ),
+        (
+            "resume sent on the socket to open",
+            &sub,
+            "socket_resume_open_s",
+        ),
+        (
+            "resume sent on the socket to tracking motion",
+            &sub,
+            "socket_resume_tracking_s",
+        ),
+        (
+            "wheel: `ctl pause` to closed",
+            &wheel,
+            "closed_after_pause_s",
+        ),
+        (
+            "wheel: `ctl resume` to open",
+            &wheel,
+            "opened_after_resume_s",
+        ),
+        (
+            "wheel: pause on the socket to closed",
+            &wheel,
+            "socket_pause_closed_s",
+        ),
+        (
+            "wheel: resume on the socket to open",
+            &wheel,
+            "socket_resume_open_s",
+        ),
     ] {
         println!("  {what}: {:.3} s", secs(v, k).unwrap());
     }
 }
 
-/// One round of the systemd job: the samples after the client left, as (seconds, ActiveState,
-/// descriptors of /dev/video*).
-fn samples(out: &Path, round: u32) -> Vec<(f64, String, String)> {
-    read(out, &format!("sd-idle-after{round}.txt"))
-        .lines()
-        .map(|l| {
-            let w: Vec<&str> = l.split_whitespace().collect();
-            (w[0].parse().unwrap(), w[1].to_string(), w[2].to_string())
-        })
-        .collect()
+/// One round of the systemd job, in seconds after its client left: when the daemon's
+/// descriptors of /dev/video* went while it ran, when it exited, when the unit was inactive.
+fn after_client(out: &Path, round: u32) -> [Option<f64>; 3] {
+    let text = read(out, &format!("sd-idle-after{round}.txt"));
+    ["closed", "exited", "inactive"].map(|key| {
+        text.lines()
+            .find_map(|l| l.strip_prefix(key)?.trim().parse().ok())
+    })
 }
 
 /// The shipped socket-activated units under real systemd, with server.idle_exit_s at 3 s (a
@@ -780,18 +825,19 @@ fn on_demand_under_real_systemd() {
         }
         // After the client left: the camera closed while the unit still ran, then the unit
         // inactive, not before idle_exit_s (3 s); exit status 0; the socket listening on.
-        let s = samples(&out, round);
-        let all = format!("round {round}: {s:?}");
-        let inactive = s.iter().find(|x| x.1 == "inactive").map(|x| x.0);
-        check(inactive.is_some_and(|t| t >= 2.0), all.clone());
-        let closed = s
-            .iter()
-            .find(|x| x.1 == "active" && x.2 == "0")
-            .map(|x| x.0);
+        let [closed, exited, inactive] = after_client(&out, round);
+        let all = format!(
+            "round {round}: {}",
+            read(&out, &format!("sd-idle-after{round}.txt"))
+        );
+        check(
+            exited.is_some_and(|t| t >= 2.0) && inactive.is_some(),
+            all.clone(),
+        );
         if round < 3 {
-            check(closed.is_some(), all.clone());
+            check(closed.is_some_and(|c| c < exited.unwrap()), all.clone());
         }
-        figures.push((round, closed, inactive.unwrap()));
+        figures.push((round, closed, exited.unwrap(), inactive.unwrap()));
         let exited = read(&out, &format!("sd-idle-exited{round}.txt"));
         check(
             exited.contains("ActiveState=inactive")
@@ -825,8 +871,10 @@ fn on_demand_under_real_systemd() {
         journal.clone(),
     );
     println!("systemd, idle_close_s 1, idle_exit_s 3 (qemu TCG), seconds after the client left:");
-    for (round, closed, inactive) in figures {
+    for (round, closed, exited, inactive) in figures {
         let closed = closed.map_or("-".to_string(), |c| format!("{c:.2}"));
-        println!("  round {round}: camera closed by {closed} s, unit inactive by {inactive:.2} s");
+        println!(
+            "  round {round}: camera closed {closed} s, daemon exited {exited:.2} s, unit inactive {inactive:.2} s"
+        );
     }
 }

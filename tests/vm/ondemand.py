@@ -161,6 +161,21 @@ def cycle(n):
     return r
 
 
+def socket_pause_resume(r, subscriber=None):
+    """Pause and resume sent over the socket (`ctl` spends most of its time starting): from
+    the command to the device closed, to it open, and to the subscriber's tracking motion."""
+    ctrl = Client()
+    t0 = ctrl.send({"cmd": "pause"})
+    r["socket_pause_closed_s"] = until(is_closed, t0)
+    time.sleep(0.5)
+    t0 = ctrl.send({"cmd": "resume"})
+    r["socket_resume_open_s"] = until(is_open, t0)
+    if subscriber:
+        t1, _ = subscriber.wait(tracking, t0)
+        r["socket_resume_tracking_s"] = t1 and round(t1 - t0, 3)
+    ctrl.close()
+
+
 def subscriber():
     r = {"closed_after_start_s": until(is_closed)}
     r["fds_idle"] = fds()
@@ -182,6 +197,7 @@ def subscriber():
     ctl_until(r, "resume", is_open, "opened_after_resume_s")
     t1, _ = c.wait(tracking, t0)
     r["tracking_after_resume_s"] = t1 and round(t1 - t0, 3)
+    socket_pause_resume(r, c)
     r["subscriber_states"] = c.states()
     c.close()
     r["closed_after_last_leave_s"] = until(is_closed)
@@ -210,6 +226,7 @@ def wheel():
     r["closed_after_toggle_s"] = until(is_closed)
     r["toggle"].append(ctl("toggle"))
     r["opened_after_toggle_s"] = until(is_open)
+    socket_pause_resume(r)
     return r
 
 

@@ -36,32 +36,52 @@ systemctl show camscroll.service -p ExecStart > /mnt/sd-idle-execstart.txt
 systemctl start camscroll.socket
 show camscroll.service -p ActiveState > /mnt/sd-idle-before.txt
 
-# Round 1 and 2: a client subscribed to scroll, motion and status; round 3: `ctl status` only.
+# The binary and its libraries read once, so that the first client does not spend its time
+# loading them over 9p.
+camscroll --version > /dev/null
+
+# Rounds 1 and 2: a client subscribed to scroll, motion and status, until it got 20 scrolls;
+# round 3: `ctl status` only. After each, until the unit is inactive: when the daemon's
+# descriptors of /dev/video* went (while it ran), when it exited, when the unit was inactive,
+# in seconds after the client left.
 for round in 1 2 3; do
   step "round $round"
+  out=/mnt/sd-idle-watch$round.jsonl
   if [ "$round" -lt 3 ]; then
-    timeout -s INT 8 camscroll watch --json --socket /run/camscroll.sock --streams scroll,motion,status \
-      > "/mnt/sd-idle-watch$round.jsonl" 2> "/mnt/sd-idle-watch$round.err" &
+    timeout -s INT 60 camscroll watch --json --socket /run/camscroll.sock --streams scroll,motion,status \
+      > "$out" 2> "/mnt/sd-idle-watch$round.err" &
     client=$!
-    sleep 5
+    for _ in $(seq 600); do
+      [ "$(grep -c '"type":"scroll"' "$out")" -ge 20 ] && break
+      sleep 0.1
+    done
+    pid=$(systemctl show camscroll.service -p MainPID --value)
+    { show camscroll.service -p ActiveState -p SubState -p MainPID; echo "video_fds=$(video_fds "$pid")"; } \
+      > "/mnt/sd-idle-during$round.txt"
+    kill -INT "$client"; wait "$client"
+    t0=$(now)
   else
     # A client that only asks: systemd starts the daemon for it too.
-    timeout 30 camscroll ctl --socket /run/camscroll.sock status > "/mnt/sd-idle-status$round.json" 2>&1
-    client=""
+    timeout 60 camscroll ctl --socket /run/camscroll.sock status > "/mnt/sd-idle-status$round.json" 2>&1
     t0=$(now)
+    pid=$(systemctl show camscroll.service -p MainPID --value)
+    { show camscroll.service -p ActiveState -p SubState -p MainPID; echo "video_fds=$(video_fds "$pid")"; } \
+      > "/mnt/sd-idle-during$round.txt"
   fi
-  pid=$(systemctl show camscroll.service -p MainPID --value)
-  { show camscroll.service -p ActiveState -p SubState -p MainPID; echo "video_fds=$(video_fds "$pid")"; } \
-    > "/mnt/sd-idle-during$round.txt"
-  [ -z "$client" ] || { wait "$client"; t0=$(now); }
-  # The client is gone (at t0): samples of "seconds-since ActiveState video-fds" until the
-  # unit is inactive (or a hang bound).
-  : > "/mnt/sd-idle-after$round.txt"
-  for _ in $(seq 200); do
-    state=$(systemctl show camscroll.service -p ActiveState --value)
-    echo "$(since "$t0") $state $(video_fds "$pid")" >> "/mnt/sd-idle-after$round.txt"
-    case "$state" in inactive|failed) break ;; esac
-    sleep 0.2
+  after=/mnt/sd-idle-after$round.txt
+  : > "$after"
+  closed=no
+  for _ in $(seq 600); do
+    n=$(video_fds "$pid")
+    if [ "$n" = 0 ] && [ $closed = no ]; then echo "closed $(since "$t0")" >> "$after"; closed=yes; fi
+    [ "$n" = gone ] && { echo "exited $(since "$t0")" >> "$after"; break; }
+    sleep 0.05
+  done
+  for _ in $(seq 300); do
+    case "$(systemctl show camscroll.service -p ActiveState --value)" in
+      inactive|failed) echo "inactive $(since "$t0")" >> "$after"; break ;;
+    esac
+    sleep 0.1
   done
   show camscroll.service -p ActiveState -p SubState -p Result -p ExecMainStatus -p ExecMainCode -p NRestarts \
     > "/mnt/sd-idle-exited$round.txt"
