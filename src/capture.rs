@@ -260,7 +260,15 @@ impl SourceGate {
         self.changed.notify_all();
     }
 
-    /// Waits until the source is wanted (true) or `cancel` fires (false).
+    /// Wakes the capture thread's wait, to look at cancellation at once (the pipeline's stop).
+    pub fn wake(&self) {
+        let _guard = self.lock();
+        self.changed.notify_all();
+    }
+
+    /// Waits until the source is wanted (true) or `cancel` fires (false). The pipeline's stop
+    /// wakes it ([`SourceGate::wake`]); the timeout is for a cancellation that does not (a
+    /// failed worker), and keeps an idle daemon to one wake-up a second.
     fn wait_wanted(&self, cancel: &CancellationToken) -> bool {
         let mut s = self.lock();
         while !self.wanted() {
@@ -269,7 +277,7 @@ impl SourceGate {
             }
             s = self
                 .changed
-                .wait_timeout(s, Duration::from_millis(50))
+                .wait_timeout(s, Duration::from_secs(1))
                 .unwrap_or_else(|e| e.into_inner())
                 .0;
         }

@@ -148,7 +148,12 @@ impl Daemon {
             }));
         loop {
             let now = Instant::now();
-            self.state.follow_demand(now); // a deadline passed while another branch ran
+            // A deadline may have passed while another branch ran: act on it now.
+            if self.state.demand.exit_due(now) {
+                tracing::info!("no client for server.idle_exit_s: exiting");
+                return None;
+            }
+            self.state.follow_demand(now);
             let deadline = self.state.demand.next_deadline(now);
             let timer = tokio::time::sleep_until(deadline.unwrap_or(now).into());
             tokio::select! {
@@ -158,14 +163,8 @@ impl Daemon {
                     self.state.demand.set_presence(p, Instant::now());
                     self.state.follow_demand(Instant::now());
                 }
-                _ = timer, if deadline.is_some() => {
-                    let now = Instant::now();
-                    if self.state.demand.exit_due(now) {
-                        tracing::info!("no client for server.idle_exit_s: exiting");
-                        return None;
-                    }
-                    self.state.follow_demand(now);
-                }
+                // The top of the loop acts on the deadline.
+                _ = timer, if deadline.is_some() => {}
                 _ = watchdog_tick.tick(), if watchdog.is_some() => {
                     notify(&[sd_notify::NotifyState::Watchdog]);
                 }

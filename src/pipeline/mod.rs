@@ -143,9 +143,11 @@ impl Pipeline {
         &self.stats
     }
 
-    /// Asks both threads to stop.
+    /// Asks both threads to stop (waking a capture thread that waits for the source to be
+    /// wanted).
     pub fn stop(&self) {
         self.cancel.cancel();
+        self.stats.gate.wake();
     }
 
     /// Waits for both threads (blocking) and returns how the worker ended. Call after the
@@ -159,7 +161,7 @@ impl Pipeline {
             Some(w) => w.join().unwrap_or(Err(PipelineError::Panicked("flow"))),
             None => Ok(()),
         };
-        self.cancel.cancel();
+        self.stop();
         if let Some(c) = self.capture.take() {
             c.join();
         }
@@ -169,7 +171,7 @@ impl Pipeline {
 
 impl Drop for Pipeline {
     fn drop(&mut self) {
-        self.cancel.cancel();
+        self.stop();
         let _ = self.join_inner();
     }
 }
