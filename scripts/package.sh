@@ -1,0 +1,77 @@
+#!/usr/bin/env bash
+# Builds the Debian package target/debian/camscroll_<version>-1_<arch>.deb, and its debug
+# symbols as target/debian/camscroll-dbgsym_<version>-1_<arch>.ddeb, with cargo-deb
+# ([package.metadata.deb] in Cargo.toml). First generates under target/assets/ what the
+# package ships besides the repository's files: the man pages and the bash, zsh and fish
+# completions (the xtask crate, from the clap definitions, config/camscroll.toml and
+# docs/protocol.md), the sysusers.d file under its installed name, and the changelog.
+# Usage: scripts/package.sh [--check]
+#   --check  then runs lintian on both packages and fails on any error (warnings are printed).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+check=no
+case "${1:-}" in
+  --check) check=yes ;;
+  "") ;;
+  *) echo "usage: scripts/package.sh [--check]" >&2; exit 2 ;;
+esac
+[ -x "$HOME/.cargo/bin/cargo" ] && export PATH="$HOME/.cargo/bin:$PATH"
+
+# cargo-deb, pinned (3.8.0 builds with Rust 1.85 or newer).
+cargo_deb_version=3.8.0
+if ! cargo deb --version 2>/dev/null | grep -qw "$cargo_deb_version"; then
+  echo "package: installing cargo-deb $cargo_deb_version" >&2
+  cargo install cargo-deb --version "$cargo_deb_version" --locked
+fi
+
+# Reproducible dates (the man pages', the changelog's): the last commit's.
+SOURCE_DATE_EPOCH=${SOURCE_DATE_EPOCH:-$(git log -1 --format=%ct 2>/dev/null || date +%s)}
+export SOURCE_DATE_EPOCH
+version=$(awk -F'"' '/^\[package\]/ {p = 1; next} /^\[/ {p = 0} p && /^version *=/ {print $2; exit}' Cargo.toml)
+[ -n "$version" ] || { echo "package: no version in Cargo.toml" >&2; exit 1; }
+
+assets=target/assets
+rm -rf "$assets"
+mkdir -p "$assets/sysusers.d"
+# Until xtask is a member of the root workspace, it is built on its own, in the same target
+# directory (so that it reuses camscroll's compiled dependencies).
+xtask=(cargo run --release --locked --quiet --manifest-path xtask/Cargo.toml --target-dir target --)
+"${xtask[@]}" man "$assets/man" >/dev/null
+"${xtask[@]}" completions "$assets/completions" >/dev/null
+# cargo-deb names the sysusers file after its source; systemd-sysusers is given that name.
+install -m 0644 systemd/camscroll.sysusers.conf "$assets/sysusers.d/camscroll.conf"
+commit=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
+cat > "$assets/changelog" <<EOF
+camscroll ($version-1) unstable; urgency=medium
+
+  * camscroll $version, built from commit $commit: the repository's history
+    is the changelog.
+
+ -- $(awk -F'"' '/^maintainer *=/ {print $2; exit}' Cargo.toml)  $(date -u -R -d "@$SOURCE_DATE_EPOCH")
+EOF
+
+# Build (cargo build --release), strip, move the debug info into the -dbgsym package.
+cargo deb --locked --dbgsym --compress-debug-symbols=zlib --deb-revision 1
+deb=target/debian/camscroll_${version}-1_$(dpkg --print-architecture).deb
+ddeb=target/debian/camscroll-dbgsym_${version}-1_$(dpkg --print-architecture).ddeb
+[ -f "$deb" ] && [ -f "$ddeb" ] || { echo "package: $deb or $ddeb was not made" >&2; exit 1; }
+
+# cargo-deb's -dbgsym package made like debhelper's: Priority optional (not the obsolete
+# extra), Depends on the very version of camscroll (not Recommends), and its doc directory a
+# symlink to camscroll's (copyright, changelog).
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+dpkg-deb -R "$ddeb" "$tmp/dbgsym"
+sed -i -e 's/^Priority: extra$/Priority: optional/' -e 's/^Recommends: camscroll /Depends: camscroll /' \
+  "$tmp/dbgsym/DEBIAN/control"
+mkdir -p "$tmp/dbgsym/usr/share/doc"
+ln -s camscroll "$tmp/dbgsym/usr/share/doc/camscroll-dbgsym"
+dpkg-deb --root-owner-group -Zxz -b "$tmp/dbgsym" "$ddeb" >/dev/null
+ls -l "$deb" "$ddeb" >&2
+
+if [ "$check" = yes ]; then
+  command -v lintian >/dev/null || { echo "package: lintian is missing (scripts/setup.sh installs it)" >&2; exit 1; }
+  echo "== lintian $deb $ddeb" >&2
+  # Exit status 1 on any error tag (--fail-on error); warnings and infos are shown.
+  lintian --fail-on error --info --display-info "$deb" "$ddeb"
+fi
