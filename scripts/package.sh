@@ -6,7 +6,8 @@
 # completions (the xtask crate, from the clap definitions, config/camscroll.toml and
 # docs/protocol.md), the sysusers.d file under its installed name, and the changelog.
 # Usage: scripts/package.sh [--check]
-#   --check  then runs lintian on both packages and fails on any error (warnings are printed).
+#   --check  then runs lintian on both packages and fails on any error (warnings are printed),
+#            the xtask crate's tests, and scripts/install.sh into a DESTDIR and back out.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 check=no
@@ -72,6 +73,21 @@ ls -l "$deb" "$ddeb" >&2
 if [ "$check" = yes ]; then
   command -v lintian >/dev/null || { echo "package: lintian is missing (scripts/setup.sh installs it)" >&2; exit 1; }
   echo "== lintian $deb $ddeb" >&2
-  # Exit status 1 on any error tag (--fail-on error); warnings and infos are shown.
-  lintian --fail-on error --info --display-info "$deb" "$ddeb"
+  # Exit status 1 on any error tag (--fail-on error); warnings and infos are shown. Kept:
+  # W initial-upload-closes-no-bugs (no Debian ITP bug: the package is not for Debian's archive);
+  # I hardening-no-fortify-functions (Rust code calls no fortifiable libc function);
+  # I no-md5sums-control-file (cargo-deb writes none; dpkg records the sums at install);
+  # I package-supports-alternative-init-but-no-init.d-script (a socket-activated systemd
+  #   service: there is no sysvinit equivalent).
+  lintian --fail-on error --info "$deb" "$ddeb"
+  echo "== xtask's tests: the pages render without a warning, bash loads the completion" >&2
+  cargo test --release --locked --quiet --manifest-path xtask/Cargo.toml --target-dir target
+  echo "== scripts/install.sh into a DESTDIR, then --uninstall" >&2
+  mkdir "$tmp/dest"
+  DESTDIR="$tmp/dest" scripts/install.sh --no-build 2>/dev/null
+  [ -x "$tmp/dest/usr/local/bin/camscroll" ] && [ -f "$tmp/dest/etc/camscroll/camscroll.toml" ] \
+    || { echo "package: scripts/install.sh did not install" >&2; exit 1; }
+  DESTDIR="$tmp/dest" scripts/install.sh --uninstall 2>/dev/null
+  left=$(find "$tmp/dest" -mindepth 1)
+  [ -z "$left" ] || { echo "package: scripts/install.sh --uninstall left: $left" >&2; exit 1; }
 fi

@@ -431,3 +431,229 @@ fn the_shipped_units_under_real_systemd() {
         journal.clone(),
     );
 }
+
+/// The .deb scripts/package.sh made (scripts/test.sh runs it before the tests).
+fn deb_package() -> PathBuf {
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(|t| root().join(t))
+        .unwrap_or_else(|| root().join("target"));
+    let prefix = format!("camscroll_{}-1_", env!("CARGO_PKG_VERSION"));
+    std::fs::read_dir(target.join("debian"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| {
+            let name = p.file_name().unwrap().to_string_lossy();
+            name.starts_with(&prefix) && name.ends_with(".deb")
+        })
+        .unwrap_or_else(|| {
+            panic!(
+                "no {prefix}*.deb in {}: run `bash scripts/package.sh` first",
+                target.join("debian").display()
+            )
+        })
+}
+
+/// The package as an admin installs it, under real systemd in the VM (tests/vm/deb-setup.sh,
+/// tests/vm/deb-job.sh): dpkg -i enables and starts nothing; the system socket and the user
+/// socket each start the daemon for a client, which gets vivid's motion; the wheel's user unit
+/// makes the virtual wheel; man and bash completion find their files; dpkg --purge leaves
+/// nothing of the package but the group camscroll (kept, as Debian does with system groups).
+#[test]
+fn the_deb_package_under_real_systemd() {
+    let _one = VM.lock().unwrap_or_else(|e| e.into_inner());
+    let deb = deb_package();
+    let (cache, version) = prepare();
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vm-deb-out");
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::copy(root().join("tests/vm/deb-job.sh"), out.join("deb-job.sh")).unwrap();
+    let setup = out.with_extension("setup.sh");
+    std::fs::write(
+        &setup,
+        format!(
+            "D={}\nK={}\nV={}\n{}",
+            deb.display(),
+            cache.join("kroot").display(),
+            version,
+            std::fs::read_to_string(root().join("tests/vm/deb-setup.sh")).unwrap()
+        ),
+    )
+    .unwrap();
+    let run = Command::new("bash")
+        .arg(root().join("scripts/vm/run.sh"))
+        .arg(&cache)
+        .arg(&setup)
+        .arg(&out)
+        .arg("900")
+        .env("VM_MODE", "systemd")
+        .output()
+        .unwrap();
+    let logs = || {
+        let mut s = logs(&out);
+        for name in [
+            "setup.log",
+            "deb-steps",
+            "deb-install.log",
+            "deb-journal.txt",
+            "deb-user-journal.txt",
+            "deb-purge.log",
+        ] {
+            if let Ok(t) = std::fs::read_to_string(out.join(name)) {
+                s.push_str(&format!("--- {name}\n{t}\n"));
+            }
+        }
+        s
+    };
+    assert!(
+        run.status.success(),
+        "the VM did not finish: {}\n{}",
+        String::from_utf8_lossy(&run.stderr),
+        logs()
+    );
+    let check = |ok: bool, what: String| assert!(ok, "{what}\n{}", logs());
+    let file = |name: &str| read(&out, name);
+    check(
+        file("deb-steps").contains("done"),
+        "the job stopped early".into(),
+    );
+
+    // Installed; the group made; nothing enabled, nothing running (no camera turned on).
+    check(
+        file("deb-install.log").contains("dpkg -i exit 0"),
+        file("deb-install.log"),
+    );
+    check(
+        file("deb-group.txt").starts_with("camscroll:"),
+        file("deb-group.txt"),
+    );
+    check(
+        file("deb-state.txt")
+            == "camscroll.socket disabled inactive\ncamscroll.service disabled inactive\n",
+        file("deb-state.txt"),
+    );
+    let files = file("deb-files.txt");
+    for path in [
+        "/usr/bin/camscroll",
+        "/usr/lib/systemd/system/camscroll.socket",
+        "/usr/lib/systemd/user/camscroll-wheel.service",
+        "/usr/lib/sysusers.d/camscroll.conf",
+        "/etc/camscroll/camscroll.toml",
+        "/usr/share/man/man1/camscroll-run.1.gz",
+        "/usr/share/man/man5/camscroll.toml.5.gz",
+        "/usr/share/man/man7/camscroll-protocol.7.gz",
+        "/usr/share/bash-completion/completions/camscroll",
+        "/usr/share/zsh/vendor-completions/_camscroll",
+        "/usr/share/fish/vendor_completions.d/camscroll.fish",
+        "/usr/share/doc/camscroll/protocol.md",
+        "/usr/share/doc/camscroll/examples/70-camscroll-uinput.rules",
+    ] {
+        check(
+            files.lines().any(|l| l == path),
+            format!("{path} not in the package"),
+        );
+    }
+
+    // The system socket: a member of group camscroll connects; the service starts for it.
+    check(
+        file("deb-socket.txt").trim() == "660 camscroll socket",
+        file("deb-socket.txt"),
+    );
+    let show = file("deb-show.txt");
+    check(
+        show.contains("ActiveState=active") && show.contains("StatusText=tracking"),
+        show.clone(),
+    );
+    for name in ["deb-watch.jsonl", "deb-user-watch.jsonl"] {
+        let watch = lines(&out, name);
+        let dx: f64 = of(&watch, "scroll").iter().map(|s| f(s, "dx")).sum();
+        check(
+            of(&watch, "hello").len() == 1 && of(&watch, "scroll").len() >= 20 && dx > 40.0,
+            format!(
+                "{name}: {} scrolls, dx sum {dx}",
+                of(&watch, "scroll").len()
+            ),
+        );
+    }
+    check(
+        file("deb-journal.txt").contains("activated=true"),
+        file("deb-journal.txt"),
+    );
+
+    // The user socket, in the user's runtime directory, and its service.
+    check(
+        file("deb-user-socket.txt").trim() == "600 tester socket",
+        file("deb-user-socket.txt"),
+    );
+    let show = file("deb-user-show.txt");
+    check(
+        show.contains("ActiveState=active") && show.contains("StatusText=tracking"),
+        show.clone(),
+    );
+
+    // The wheel's unit: valid, running, the wheel made, the socket unit stopped for it.
+    check(
+        file("deb-wheel-verify.txt").trim() == "verify exit 0",
+        file("deb-wheel-verify.txt"),
+    );
+    let wheel = file("deb-wheel.txt");
+    check(
+        wheel.contains("ActiveState=active") && wheel.contains("camscroll.socket inactive"),
+        wheel.clone(),
+    );
+    check(
+        file("deb-wheel-devices.txt").contains("camscroll wheel"),
+        file("deb-wheel-devices.txt"),
+    );
+
+    // man renders the pages; bash completes camscroll's subcommands.
+    check(file("deb-man.err").is_empty(), file("deb-man.err"));
+    let man = file("deb-man.txt");
+    check(
+        man.contains("camscroll-run(1)") && man.contains("EXIT STATUS"),
+        man.clone(),
+    );
+    check(
+        file("deb-man-run.txt").contains("--uinput"),
+        file("deb-man-run.txt"),
+    );
+    check(
+        file("deb-man5.txt").contains("[scroll.inertia]"),
+        file("deb-man5.txt"),
+    );
+    check(
+        file("deb-man7.txt").contains("CLIENT COMMANDS"),
+        file("deb-man7.txt"),
+    );
+    let completion = file("deb-completion.txt");
+    check(
+        completion.contains("complete -F _camscroll")
+            && ["run", "watch", "ctl", "calibrate"]
+                .iter()
+                .all(|s| completion.lines().any(|l| l == *s)),
+        completion.clone(),
+    );
+
+    // Removed: stopped, the config kept; purged: nothing left but the group.
+    check(
+        file("deb-remove.log").contains("dpkg --remove exit 0"),
+        file("deb-remove.log"),
+    );
+    check(
+        file("deb-removed.txt") == "inactive\ninactive\nconfig kept\n",
+        file("deb-removed.txt"),
+    );
+    check(
+        file("deb-purge.log").contains("dpkg --purge exit 0"),
+        file("deb-purge.log"),
+    );
+    check(
+        file("deb-leftover.txt").is_empty(),
+        format!("left after the purge:\n{}", file("deb-leftover.txt")),
+    );
+    check(
+        file("deb-group-after.txt").starts_with("camscroll:"),
+        file("deb-group-after.txt"),
+    );
+}
