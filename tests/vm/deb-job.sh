@@ -1,11 +1,20 @@
-# Runs under real systemd in the VM: the .deb installed with dpkg, the system and the user
-# socket enabled, clients receiving events from vivid through socket activation, the wheel's
-# user unit, the man pages, the bash completion, then dpkg --remove and --purge. Leaves its
+# Runs under real systemd in the VM: the .deb installed with dpkg, its man pages and bash
+# completion, the system and the user socket enabled, clients receiving events from vivid
+# through socket activation, the wheel's user unit, then dpkg --remove and --purge. Leaves its
 # findings in /mnt for tests/vm/main.rs.
 set -u
 step() { echo "== $*"; echo "$*" >> /mnt/deb-steps; }
 uid=$(id -u tester)
 as_tester() { runuser -u tester -- env XDG_RUNTIME_DIR="/run/user/$uid" "$@"; }
+# Waits up to a minute for a command to succeed (a unit to become active under emulation).
+wait_for() {
+  local i
+  for i in $(seq 60); do
+    "$@" >/dev/null 2>&1 && return 0
+    sleep 1
+  done
+  return 1
+}
 
 step install
 dpkg -i /root/camscroll.deb > /mnt/deb-install.log 2>&1
@@ -16,55 +25,6 @@ getent group camscroll > /mnt/deb-group.txt
 for u in camscroll.socket camscroll.service; do
   echo "$u $(systemctl is-enabled "$u" 2>&1) $(systemctl is-active "$u" 2>&1)"
 done > /mnt/deb-state.txt
-
-step modprobe
-modprobe vivid n_devs=1 node_types=0x1 || exit 1
-# udev would give the node to group video (the VM has no udev).
-chgrp video /dev/video0 && chmod 0660 /dev/video0
-v4l2-ctl -d /dev/video0 -c test_pattern=10 -c osd_text_mode=2 -c horizontal_movement=1 -c vertical_movement=3
-
-step system-socket
-# A member of group camscroll may use the system socket; the first client starts the service.
-usermod -a -G camscroll tester
-systemctl enable --now camscroll.socket > /mnt/deb-enable.txt 2>&1
-stat -c '%a %G %F' /run/camscroll.sock > /mnt/deb-socket.txt
-runuser -u tester -- timeout -s INT 8 camscroll watch --json --socket /run/camscroll.sock --streams scroll,status > /mnt/deb-watch.jsonl 2> /mnt/deb-watch.err &
-watcher=$!
-sleep 5
-systemctl show camscroll.service -p ActiveState -p SubState -p StatusText > /mnt/deb-show.txt
-wait "$watcher"
-systemctl stop camscroll.service
-journalctl -b -u camscroll.service --no-pager > /mnt/deb-journal.txt 2>&1
-
-step user-socket
-systemctl start "user@$uid.service"
-as_tester systemctl --user enable --now camscroll.socket > /mnt/deb-user-enable.txt 2>&1
-as_tester stat -c '%a %U %F' "/run/user/$uid/camscroll.sock" > /mnt/deb-user-socket.txt 2>&1
-# The default socket of a user's client: $XDG_RUNTIME_DIR/camscroll.sock.
-as_tester timeout -s INT 8 camscroll watch --json --streams scroll,status > /mnt/deb-user-watch.jsonl 2> /mnt/deb-user-watch.err &
-watcher=$!
-sleep 5
-as_tester systemctl --user show camscroll.service -p ActiveState -p SubState -p StatusText > /mnt/deb-user-show.txt 2>&1
-wait "$watcher"
-
-step wheel
-as_tester systemd-analyze --user verify --man=no /usr/lib/systemd/user/camscroll-wheel.service > /mnt/deb-wheel-verify.txt 2>&1
-echo "verify exit $?" >> /mnt/deb-wheel-verify.txt
-modprobe uinput && modprobe evdev || exit 1
-# What the example udev rule 70-camscroll-uinput.rules does (the VM has no udev).
-chgrp camscroll /dev/uinput && chmod 0660 /dev/uinput
-as_tester systemctl --user start camscroll-wheel.service
-sleep 4
-{
-  as_tester systemctl --user show camscroll-wheel.service -p ActiveState -p SubState -p StatusText
-  echo "camscroll.socket $(as_tester systemctl --user is-active camscroll.socket)"
-} > /mnt/deb-wheel.txt 2>&1
-cat /sys/class/input/*/name > /mnt/deb-wheel-devices.txt 2>&1
-as_tester systemctl --user stop camscroll-wheel.service
-# The user's own enable link is the user's to remove (dpkg does not touch home directories).
-as_tester systemctl --user disable --now camscroll.socket >> /mnt/deb-user-enable.txt 2>&1
-journalctl -b "_UID=$uid" --no-pager > /mnt/deb-user-journal.txt 2>&1
-systemctl stop "user@$uid.service"
 
 step man
 MANWIDTH=80 man camscroll > /mnt/deb-man.txt 2> /mnt/deb-man.err
@@ -78,6 +38,58 @@ bash --norc -c 'source /usr/share/bash-completion/bash_completion
   __load_completion camscroll && complete -p camscroll
   COMP_WORDS=(camscroll ""); COMP_CWORD=1; COMP_LINE="camscroll "; COMP_POINT=10
   _camscroll camscroll "" camscroll && printf "%s\n" "${COMPREPLY[@]}"' > /mnt/deb-completion.txt 2>&1
+
+step modprobe
+modprobe vivid n_devs=1 node_types=0x1 || exit 1
+# udev would give the node to group video (the VM has no udev).
+chgrp video /dev/video0 && chmod 0660 /dev/video0
+v4l2-ctl -d /dev/video0 -c test_pattern=10 -c osd_text_mode=2 -c horizontal_movement=1 -c vertical_movement=3
+
+step system-socket
+# A member of group camscroll may use the system socket; the first client starts the service.
+usermod -a -G camscroll tester
+systemctl enable --now camscroll.socket > /mnt/deb-enable.txt 2>&1
+stat -c '%a %G %F' /run/camscroll.sock > /mnt/deb-socket.txt
+runuser -u tester -- timeout -s INT 30 camscroll watch --json --socket /run/camscroll.sock --streams scroll,status > /mnt/deb-watch.jsonl 2> /mnt/deb-watch.err &
+watcher=$!
+wait_for systemctl is-active camscroll.service
+sleep 3
+systemctl show camscroll.service -p ActiveState -p SubState -p StatusText > /mnt/deb-show.txt
+wait "$watcher"
+systemctl stop camscroll.service
+journalctl -b -u camscroll.service --no-pager > /mnt/deb-journal.txt 2>&1
+
+step user-socket
+timeout 180 systemctl start "user@$uid.service"
+systemctl show "user@$uid.service" -p ActiveState -p SubState -p Result > /mnt/deb-user-manager.txt 2>&1
+as_tester timeout 60 systemctl --user enable --now camscroll.socket > /mnt/deb-user-enable.txt 2>&1
+as_tester stat -c '%a %U %F' "/run/user/$uid/camscroll.sock" > /mnt/deb-user-socket.txt 2>&1
+# The default socket of a user's client: $XDG_RUNTIME_DIR/camscroll.sock.
+as_tester timeout -s INT 30 camscroll watch --json --streams scroll,status > /mnt/deb-user-watch.jsonl 2> /mnt/deb-user-watch.err &
+watcher=$!
+wait_for as_tester systemctl --user is-active camscroll.service
+sleep 3
+as_tester systemctl --user show camscroll.service -p ActiveState -p SubState -p StatusText > /mnt/deb-user-show.txt 2>&1
+wait "$watcher"
+
+step wheel
+as_tester systemd-analyze --user verify --man=no /usr/lib/systemd/user/camscroll-wheel.service > /mnt/deb-wheel-verify.txt 2>&1
+echo "verify exit $?" >> /mnt/deb-wheel-verify.txt
+modprobe uinput && modprobe evdev || exit 1
+# What the example udev rule 70-camscroll-uinput.rules does (the VM has no udev).
+chgrp camscroll /dev/uinput && chmod 0660 /dev/uinput
+as_tester timeout 90 systemctl --user start camscroll-wheel.service > /mnt/deb-wheel-start.txt 2>&1
+sleep 2
+{
+  as_tester systemctl --user show camscroll-wheel.service -p ActiveState -p SubState -p StatusText
+  echo "camscroll.socket $(as_tester systemctl --user is-active camscroll.socket)"
+} > /mnt/deb-wheel.txt 2>&1
+cat /sys/class/input/*/name > /mnt/deb-wheel-devices.txt 2>&1
+as_tester timeout 60 systemctl --user stop camscroll-wheel.service
+# The user's own enable link is the user's to remove (dpkg does not touch home directories).
+as_tester timeout 60 systemctl --user disable --now camscroll.socket >> /mnt/deb-user-enable.txt 2>&1
+journalctl -b "_UID=$uid" --no-pager > /mnt/deb-user-journal.txt 2>&1
+timeout 60 systemctl stop "user@$uid.service"
 
 step remove
 # The system socket stays enabled: removing must stop it, purging must remove its links.

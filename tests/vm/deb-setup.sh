@@ -13,6 +13,9 @@ cp "$D" /root/camscroll.deb
 mkdir -p /lib/modules
 rm -rf "/lib/modules/$V"
 ln -s "$K/lib/modules/$V" "/lib/modules/$V"
+# No man-db index update in dpkg's trigger: under emulation, over 9p, it takes over ten
+# minutes (man finds the pages without it).
+rm -f /var/lib/man-db/auto-update
 # A desktop user: the camera's group, as logind's ACL would give the session's user.
 useradd -m -G video tester
 # user@.service's PAM stack, as Debian's systemd ships it (this host root has none).

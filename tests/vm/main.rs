@@ -486,7 +486,7 @@ fn the_deb_package_under_real_systemd() {
         .arg(&cache)
         .arg(&setup)
         .arg(&out)
-        .arg("900")
+        .arg("1200")
         .env("VM_MODE", "systemd")
         .output()
         .unwrap();
@@ -497,7 +497,10 @@ fn the_deb_package_under_real_systemd() {
             "deb-steps",
             "deb-install.log",
             "deb-journal.txt",
+            "deb-user-manager.txt",
+            "deb-user-enable.txt",
             "deb-user-journal.txt",
+            "deb-wheel-start.txt",
             "deb-purge.log",
         ] {
             if let Ok(t) = std::fs::read_to_string(out.join(name)) {

@@ -59,7 +59,8 @@ README).
 
 /// Writes every man page into `dir/man1`, `dir/man5` and `dir/man7`; returns the files written.
 /// `cmd` is camscroll's clap command, `config` the text of config/camscroll.toml, `protocol`
-/// that of docs/protocol.md, `date` the pages' date (YYYY-MM-DD, or empty).
+/// that of docs/protocol.md, `date` the pages' date (YYYY-MM-DD; not empty: clap_mangen leaves
+/// an empty one out of `.TH`, which shifts the fields after it).
 pub fn write_all(
     cmd: clap::Command,
     config: &str,
@@ -112,6 +113,9 @@ fn command_pages(
         text.push_str(ROOT_EXTRA);
     }
     let mut see = Vec::new();
+    if parent.is_some_and(|p| p != "camscroll") {
+        see.push("camscroll".to_string());
+    }
     see.extend(parent.map(str::to_string));
     see.extend(
         subs.iter()

@@ -72,14 +72,18 @@ pub fn title(name: &str, section: &str, date: &str, version: &str, manual: &str)
     format!(".TH \"{name}\" \"{section}\" \"{date}\" \"camscroll {version}\" \"{manual}\"\n")
 }
 
-/// The page's date (YYYY-MM-DD) from SOURCE_DATE_EPOCH, for reproducible pages; empty when it
-/// is not set.
+/// The page's date (YYYY-MM-DD) from SOURCE_DATE_EPOCH, for reproducible pages, else today's.
 pub fn date_from_env() -> String {
-    std::env::var("SOURCE_DATE_EPOCH")
+    let now = || {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs() as i64)
+    };
+    let secs = std::env::var("SOURCE_DATE_EPOCH")
         .ok()
         .and_then(|s| s.trim().parse::<i64>().ok())
-        .map(date_of_epoch)
-        .unwrap_or_default()
+        .unwrap_or_else(now);
+    date_of_epoch(secs)
 }
 
 /// The UTC date of a Unix time, YYYY-MM-DD (days to civil date, after Howard Hinnant).
