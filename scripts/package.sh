@@ -7,7 +7,8 @@
 # docs/protocol.md), the sysusers.d file under its installed name, and the changelog.
 # Usage: scripts/package.sh [--check]
 #   --check  then runs lintian on both packages and fails on any error (warnings are printed),
-#            the xtask crate's tests, and scripts/install.sh into a DESTDIR and back out.
+#            the xtask crate's tests, systemd-analyze verify of the wheel's user unit, and
+#            scripts/install.sh into a DESTDIR and back out.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 check=no
@@ -52,7 +53,7 @@ camscroll ($version-1) unstable; urgency=medium
 EOF
 
 # Build (cargo build --release), strip, move the debug info into the -dbgsym package.
-cargo deb --locked --dbgsym --compress-debug-symbols=zlib --deb-revision 1
+cargo deb --locked --dbgsym --deb-revision 1
 deb=target/debian/camscroll_${version}-1_$(dpkg --print-architecture).deb
 ddeb=target/debian/camscroll-dbgsym_${version}-1_$(dpkg --print-architecture).ddeb
 [ -f "$deb" ] && [ -f "$ddeb" ] || { echo "package: $deb or $ddeb was not made" >&2; exit 1; }
@@ -79,9 +80,16 @@ if [ "$check" = yes ]; then
   # I no-md5sums-control-file (cargo-deb writes none; dpkg records the sums at install);
   # I package-supports-alternative-init-but-no-init.d-script (a socket-activated systemd
   #   service: there is no sysvinit equivalent).
-  lintian --fail-on error --info "$deb" "$ddeb"
+  lintian --fail-on error --display-info "$deb" "$ddeb"
   echo "== xtask's tests: the pages render without a warning, bash loads the completion" >&2
   cargo test --release --locked --quiet --manifest-path xtask/Cargo.toml --target-dir target
+  echo "== systemd-analyze verify of the wheel's user unit" >&2
+  # (tests/it verifies the other units.) Any output is a finding; ExecStart must exist.
+  mkdir "$tmp/units" "$tmp/run"
+  sed "s|/usr/bin/camscroll|$PWD/target/release/camscroll|" systemd/user/camscroll-wheel.service \
+    > "$tmp/units/camscroll-wheel.service"
+  found=$(XDG_RUNTIME_DIR="$tmp/run" systemd-analyze --user verify --man=no "$tmp/units/camscroll-wheel.service" 2>&1) \
+    && [ -z "$found" ] || { echo "package: camscroll-wheel.service: $found" >&2; exit 1; }
   echo "== scripts/install.sh into a DESTDIR, then --uninstall" >&2
   mkdir "$tmp/dest"
   DESTDIR="$tmp/dest" scripts/install.sh --no-build 2>/dev/null

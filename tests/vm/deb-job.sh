@@ -17,6 +17,10 @@ wait_for() {
 }
 
 step install
+# Which of the package's paths exist before it is installed (directories like /usr/bin).
+dpkg-deb -c /root/camscroll.deb | awk '{print $6}' | sed -e 's|^\.||' -e 's|/$||' | while read -r p; do
+  [ -n "$p" ] && [ -e "$p" ] && echo "$p"
+done > /mnt/deb-before.txt
 dpkg -i /root/camscroll.deb > /mnt/deb-install.log 2>&1
 echo "dpkg -i exit $?" >> /mnt/deb-install.log
 dpkg -L camscroll > /mnt/deb-files.txt
@@ -73,8 +77,6 @@ as_tester systemctl --user show camscroll.service -p ActiveState -p SubState -p 
 wait "$watcher"
 
 step wheel
-as_tester systemd-analyze --user verify --man=no /usr/lib/systemd/user/camscroll-wheel.service > /mnt/deb-wheel-verify.txt 2>&1
-echo "verify exit $?" >> /mnt/deb-wheel-verify.txt
 modprobe uinput && modprobe evdev || exit 1
 # What the example udev rule 70-camscroll-uinput.rules does (the VM has no udev).
 chgrp camscroll /dev/uinput && chmod 0660 /dev/uinput
@@ -101,13 +103,12 @@ if [ -f /etc/camscroll/camscroll.toml ]; then echo "config kept"; fi >> /mnt/deb
 step purge
 dpkg --purge camscroll > /mnt/deb-purge.log 2>&1
 echo "dpkg --purge exit $?" >> /mnt/deb-purge.log
-# What is left: any file the package had, any of its directories no other package owns, and
-# anything named after it in systemd's and dpkg's places (links, masks, state).
+# What is left: any path of the package (dpkg -L before the purge) that was not there before
+# the install, and anything named after it in systemd's and dpkg's places (links, masks, state).
 while read -r p; do
   [ "$p" != /. ] || continue
   [ -e "$p" ] || [ -L "$p" ] || continue
-  if [ -d "$p" ] && [ ! -L "$p" ] && dpkg-query -S "$p" >/dev/null 2>&1; then continue; fi
-  echo "$p"
+  grep -qxF "$p" /mnt/deb-before.txt || echo "$p"
 done < /mnt/deb-files.txt > /mnt/deb-leftover.txt
 find /etc /usr/lib/systemd /usr/lib/sysusers.d /var/lib/systemd /var/lib/dpkg/info /home/tester/.config \
   -name '*camscroll*' ! -name 'camscroll-vmtest*' >> /mnt/deb-leftover.txt 2>/dev/null

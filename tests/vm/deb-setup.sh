@@ -13,6 +13,13 @@ cp "$D" /root/camscroll.deb
 mkdir -p /lib/modules
 rm -rf "/lib/modules/$V"
 ln -s "$K/lib/modules/$V" "/lib/modules/$V"
+# What a Debian system has that this host root (a container image) lacks or changes: no
+# policy-rc.d (the image's refuses every service action, so deb-systemd-invoke would not stop
+# the units on removal), and the XDG_RUNTIME_DIR that pam_systemd gives a user manager (the VM
+# runs no logind).
+rm -f /usr/sbin/policy-rc.d
+mkdir -p /etc/systemd/system/user@.service.d
+printf '[Service]\nEnvironment=XDG_RUNTIME_DIR=/run/user/%%i\n' > /etc/systemd/system/user@.service.d/vm.conf
 # No man-db index update in dpkg's trigger: under emulation, over 9p, it takes over ten
 # minutes (man finds the pages without it).
 rm -f /var/lib/man-db/auto-update

@@ -595,11 +595,8 @@ fn the_deb_package_under_real_systemd() {
         show.clone(),
     );
 
-    // The wheel's unit: valid, running, the wheel made, the socket unit stopped for it.
-    check(
-        file("deb-wheel-verify.txt").trim() == "verify exit 0",
-        file("deb-wheel-verify.txt"),
-    );
+    // The wheel's unit (systemd-analyze verify: scripts/package.sh --check): running, the
+    // wheel made, the socket unit stopped for it.
     let wheel = file("deb-wheel.txt");
     check(
         wheel.contains("ActiveState=active") && wheel.contains("camscroll.socket inactive"),
