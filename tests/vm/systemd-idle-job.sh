@@ -94,5 +94,5 @@ for round in 1 2 3; do
   fi
 done
 systemctl stop camscroll.service camscroll.socket
-journalctl -b -u camscroll.service -u camscroll.socket --no-pager > /mnt/sd-journal.txt 2>&1
+journalctl -b -u camscroll.service -u camscroll.socket --no-pager -o verbose > /mnt/sd-journal.txt 2>&1
 step done
