@@ -15,5 +15,7 @@ cargo clippy --release --locked --all-targets -- -D warnings
 cargo clippy --release --locked --manifest-path fuzz/Cargo.toml --target-dir target --all-targets -- -D warnings
 echo "== cargo doc" >&2
 RUSTDOCFLAGS="-D warnings" cargo doc --release --locked --no-deps
+echo "== package (the .deb the VM test installs; lintian fails it on any error)" >&2
+bash scripts/package.sh --check
 echo "== cargo test" >&2
 cargo test --release --locked
