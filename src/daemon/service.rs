@@ -102,6 +102,7 @@ impl Daemon {
             started,
             uinput,
             demand,
+            source_wanted: true,
         };
         Ok(Daemon {
             shutdown,

@@ -27,6 +27,8 @@ pub(super) struct State {
     pub(super) uinput: Option<Uinput>,
     /// When the source is wanted (the on-demand camera) and when the daemon may exit.
     pub(super) demand: Demand,
+    /// What the daemon last asked of the worker: the source open (Wake) or closed (Idle).
+    pub(super) source_wanted: bool,
 }
 
 impl State {
@@ -99,8 +101,7 @@ impl State {
     /// (which announces `idle`, or starts a new track).
     pub(super) fn follow_demand(&mut self, now: Instant) {
         let want = self.demand.wants_source(now);
-        let gate = &self.stats.gate;
-        if want == gate.wanted() {
+        if want == self.source_wanted {
             return;
         }
         if let Some(p) = &self.pipeline {
@@ -110,9 +111,10 @@ impl State {
                 "{} the source",
                 if want { "opening" } else { "closing" }
             );
-            // The worker first, so that it discards what is still in flight.
+            // The worker opens or closes the source itself, in the order of its controls: it
+            // announces `idle` before the device closes, so no motion follows it.
             p.control(if want { Control::Wake } else { Control::Idle });
-            gate.set_wanted(want);
+            self.source_wanted = want;
         }
     }
 

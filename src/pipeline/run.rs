@@ -86,10 +86,19 @@ impl Runner {
     fn run_worker(&mut self, worker: &mut FlowWorker) -> Result<(), PipelineError> {
         loop {
             while let Ok(c) = self.control.try_recv() {
+                // The on-demand source follows the worker's controls, after their status.
+                let gate = match c {
+                    Control::Idle => Some(false),
+                    Control::Wake => Some(true),
+                    _ => None,
+                };
                 if let Some(status) = worker.apply(c)?
                     && self.announce(status) == Step::Stop
                 {
                     return Ok(());
+                }
+                if let Some(want) = gate {
+                    self.stats.gate.set_wanted(want);
                 }
             }
             let step = if worker.holding() {

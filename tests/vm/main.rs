@@ -580,8 +580,19 @@ fn on_demand_camera_on_vivid() {
                 .is_some_and(|r| r.contains("source is open")),
             format!("cycle: {c}"),
         );
+        // The previous cycle's `idle` may reach a client that subscribed between the device
+        // closing and the worker announcing it (the daemon promises no first status): skip it.
+        let states: Vec<&str> = c["states"]
+            .as_array()
+            .map(|a| a.iter().filter_map(Value::as_str).collect())
+            .unwrap_or_default();
+        let fresh: Vec<&str> = states
+            .iter()
+            .copied()
+            .skip_while(|s| *s == "idle")
+            .collect();
         check(
-            c["states"][0] == "starting" && c["states"][1] == "tracking",
+            fresh.first() == Some(&"starting") && fresh.get(1) == Some(&"tracking"),
             format!("cycle: {c}"),
         );
         first_motion.push(secs(c, "first_motion_s").unwrap());
