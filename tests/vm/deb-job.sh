@@ -15,6 +15,11 @@ wait_for() {
   done
   return 1
 }
+# Whether a unit's status says tracking (as the tester for --user).
+tracking() {
+  if [ "$1" = --user ]; then shift; as_tester systemctl --user show "$@" -p StatusText
+  else systemctl show "$@" -p StatusText; fi | grep -q 'StatusText=tracking'
+}
 
 step install
 # Which of the package's paths exist before it is installed (directories like /usr/bin).
@@ -56,7 +61,7 @@ systemctl enable --now camscroll.socket > /mnt/deb-enable.txt 2>&1
 stat -c '%a %G %F' /run/camscroll.sock > /mnt/deb-socket.txt
 runuser -u tester -- timeout -s INT 30 camscroll watch --json --socket /run/camscroll.sock --streams scroll,status > /mnt/deb-watch.jsonl 2> /mnt/deb-watch.err &
 watcher=$!
-wait_for systemctl is-active camscroll.service
+wait_for tracking camscroll.service
 sleep 3
 systemctl show camscroll.service -p ActiveState -p SubState -p StatusText > /mnt/deb-show.txt
 wait "$watcher"
@@ -71,7 +76,7 @@ as_tester stat -c '%a %U %F' "/run/user/$uid/camscroll.sock" > /mnt/deb-user-soc
 # The default socket of a user's client: $XDG_RUNTIME_DIR/camscroll.sock.
 as_tester timeout -s INT 30 camscroll watch --json --streams scroll,status > /mnt/deb-user-watch.jsonl 2> /mnt/deb-user-watch.err &
 watcher=$!
-wait_for as_tester systemctl --user is-active camscroll.service
+wait_for tracking --user camscroll.service
 sleep 3
 as_tester systemctl --user show camscroll.service -p ActiveState -p SubState -p StatusText > /mnt/deb-user-show.txt 2>&1
 wait "$watcher"

@@ -1,8 +1,7 @@
-# Runs in the VM before systemd boots, in a writable overlay over the host's root: the VM
-# kernel's modules where modprobe looks, a user for the user units, and the test job
-# (tests/vm/deb-job.sh) as the only thing the boot target starts. The package itself is
-# installed by the job, under systemd, as an admin would. tests/vm/main.rs prepends D (the
-# .deb), K and V (modules).
+# Runs in the VM before systemd boots, in a writable overlay over the host's root: a user for
+# the user units, and what a Debian system has that this host root lacks. The package itself
+# is installed by the job (tests/vm/deb-job.sh), under systemd, as an admin would.
+# tests/vm/main.rs prepends D (the .deb), B, R, K and V, and appends tests/vm/systemd-boot.sh.
 set -eux
 # The host root must not have camscroll already (the purge check compares against nothing).
 if [ -e /usr/bin/camscroll ] || dpkg-query -W camscroll 2>/dev/null; then
@@ -10,9 +9,6 @@ if [ -e /usr/bin/camscroll ] || dpkg-query -W camscroll 2>/dev/null; then
   exit 1
 fi
 cp "$D" /root/camscroll.deb
-mkdir -p /lib/modules
-rm -rf "/lib/modules/$V"
-ln -s "$K/lib/modules/$V" "/lib/modules/$V"
 # What a Debian system has that this host root (a container image) lacks or changes: no
 # policy-rc.d (the image's refuses every service action, so deb-systemd-invoke would not stop
 # the units on removal), and the XDG_RUNTIME_DIR that pam_systemd gives a user manager (the VM
@@ -27,22 +23,3 @@ rm -f /var/lib/man-db/auto-update
 useradd -m -G video tester
 # user@.service's PAM stack, as Debian's systemd ships it (this host root has none).
 [ -e /etc/pam.d/systemd-user ] || printf '@include common-account\n@include common-session-noninteractive\n' > /etc/pam.d/systemd-user
-cat > /etc/systemd/system/camscroll-vmtest.target <<'UNIT'
-[Unit]
-Description=camscroll VM test
-Requires=basic.target camscroll-vmtest.service
-After=basic.target
-AllowIsolate=yes
-UNIT
-cat > /etc/systemd/system/camscroll-vmtest.service <<'UNIT'
-[Unit]
-Description=camscroll VM test job
-After=basic.target
-[Service]
-Type=oneshot
-ExecStart=/bin/bash -c '/bin/bash /mnt/deb-job.sh > /mnt/job.log 2>&1; echo "vm: job exit $?" > /mnt/job.exit; systemctl poweroff --no-block'
-StandardOutput=journal+console
-UNIT
-ln -sf camscroll-vmtest.target /etc/systemd/system/default.target
-systemctl mask getty@ttyS0.service serial-getty@ttyS0.service console-getty.service 2>/dev/null || true
-echo setup done

@@ -302,57 +302,8 @@ fn camscroll_on_the_kernels_vivid_driver() {
 #[test]
 fn the_shipped_units_under_real_systemd() {
     let _one = VM.lock().unwrap_or_else(|e| e.into_inner());
-    let (cache, version) = prepare();
-    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vm-systemd-out");
-    let _ = std::fs::remove_dir_all(&out);
-    std::fs::create_dir_all(&out).unwrap();
-    std::fs::copy(
-        root().join("tests/vm/systemd-job.sh"),
-        out.join("systemd-job.sh"),
-    )
-    .unwrap();
-    let setup = out.with_extension("setup.sh");
-    std::fs::write(
-        &setup,
-        format!(
-            "B={}\nR={}\nK={}\nV={}\n{}",
-            env!("CARGO_BIN_EXE_camscroll"),
-            root().display(),
-            cache.join("kroot").display(),
-            version,
-            std::fs::read_to_string(root().join("tests/vm/systemd-setup.sh")).unwrap()
-        ),
-    )
-    .unwrap();
-    let run = Command::new("bash")
-        .arg(root().join("scripts/vm/run.sh"))
-        .arg(&cache)
-        .arg(&setup)
-        .arg(&out)
-        .arg("900")
-        .env("VM_MODE", "systemd")
-        .output()
-        .unwrap();
-    let logs = || {
-        let mut s = logs(&out);
-        for name in [
-            "setup.log",
-            "sd-steps",
-            "sd-journal.txt",
-            "sd-journal-early.txt",
-        ] {
-            if let Ok(t) = std::fs::read_to_string(out.join(name)) {
-                s.push_str(&format!("--- {name}\n{t}\n"));
-            }
-        }
-        s
-    };
-    assert!(
-        run.status.success(),
-        "the VM did not finish: {}\n{}",
-        String::from_utf8_lossy(&run.stderr),
-        logs()
-    );
+    let out = run_in_vm("vm-systemd-out", "tests/vm/systemd-job.sh", true);
+    let logs = || all_logs(&out);
     let check = |ok: bool, what: String| assert!(ok, "{what}\n{}", logs());
     check(
         read(&out, "sd-steps").contains("done"),
@@ -441,32 +392,58 @@ fn the_shipped_units_under_real_systemd() {
 /// its output directory, `target/tmp/NAME`. With `systemd`, `script` is the job run under
 /// real systemd after tests/vm/systemd-setup.sh installed the shipped units.
 fn run_in_vm(name: &str, script: &str, systemd: bool) -> PathBuf {
+    let boot = if systemd {
+        Boot::Systemd {
+            setup: "tests/vm/systemd-setup.sh",
+            vars: String::new(),
+        }
+    } else {
+        Boot::Job
+    };
+    run_in_vm_with(name, script, boot, 900)
+}
+
+/// How a VM run boots.
+enum Boot {
+    /// The job is the VM's init script.
+    Job,
+    /// `setup` (with `vars` and B, K, V, R prepended, tests/vm/systemd-boot.sh appended) runs
+    /// before real systemd boots, which then runs the job as its only unit.
+    Systemd { setup: &'static str, vars: String },
+}
+
+/// Boots the VM on `script` as `boot` says, allowing it `timeout_s`, and returns its output
+/// directory, `target/tmp/NAME`.
+fn run_in_vm_with(name: &str, script: &str, boot: Boot, timeout_s: u32) -> PathBuf {
     let (cache, version) = prepare();
     let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&out);
     std::fs::create_dir_all(&out).unwrap();
-    let header = format!(
+    let mut header = format!(
         "B={}\nK={}\nV={}\nR={}\n",
         env!("CARGO_BIN_EXE_camscroll"),
         cache.join("kroot").display(),
         version,
         root().display(),
     );
-    let (first, mode) = if systemd {
-        std::fs::copy(root().join(script), out.join("systemd-job.sh")).unwrap();
-        ("tests/vm/systemd-setup.sh", "systemd")
-    } else {
-        (script, "job")
+    let text = |path: &str| std::fs::read_to_string(root().join(path)).unwrap();
+    let (body, mode) = match boot {
+        Boot::Job => (text(script), "job"),
+        Boot::Systemd { setup, vars } => {
+            std::fs::copy(root().join(script), out.join("systemd-job.sh")).unwrap();
+            header.push_str(&vars);
+            let boot = text("tests/vm/systemd-boot.sh");
+            (format!("{}\n{boot}", text(setup)), "systemd")
+        }
     };
     let job = out.with_extension("job.sh");
-    let body = std::fs::read_to_string(root().join(first)).unwrap();
     std::fs::write(&job, format!("{header}{body}")).unwrap();
     let run = Command::new("bash")
         .arg(root().join("scripts/vm/run.sh"))
         .arg(&cache)
         .arg(&job)
         .arg(&out)
-        .arg("900")
+        .arg(timeout_s.to_string())
         .env("VM_MODE", mode)
         .output()
         .unwrap();
@@ -479,12 +456,22 @@ fn run_in_vm(name: &str, script: &str, systemd: bool) -> PathBuf {
     out
 }
 
-/// [`logs`], and those of a systemd run.
+/// [`logs`], and every finding of a systemd run (setup.log, sd-*, deb-*), for a failure
+/// message.
 fn all_logs(out: &Path) -> String {
     let mut s = logs(out);
-    for name in ["setup.log", "sd-steps", "sd-journal.txt"] {
-        if let Ok(t) = std::fs::read_to_string(out.join(name)) {
-            s.push_str(&format!("--- {name}\n{t}\n"));
+    let mut names: Vec<String> = std::fs::read_dir(out)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n == "setup.log" || n.starts_with("sd-") || n.starts_with("deb-"))
+        .collect();
+    names.sort();
+    for name in names {
+        if let Ok(t) = std::fs::read_to_string(out.join(&name)) {
+            let cut: String = t.chars().take(20_000).collect();
+            s.push_str(&format!("--- {name}\n{cut}\n"));
         }
     }
     s
@@ -924,61 +911,14 @@ fn deb_package() -> PathBuf {
 /// makes the virtual wheel; man and bash completion find their files; dpkg --purge leaves
 /// nothing of the package but the group camscroll (kept, as Debian does with system groups).
 #[test]
-#[ignore = "its user-session steps have not passed in the VM yet (user@.service without logind); run with --ignored"]
 fn the_deb_package_under_real_systemd() {
     let _one = VM.lock().unwrap_or_else(|e| e.into_inner());
-    let deb = deb_package();
-    let (cache, version) = prepare();
-    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("vm-deb-out");
-    let _ = std::fs::remove_dir_all(&out);
-    std::fs::create_dir_all(&out).unwrap();
-    std::fs::copy(root().join("tests/vm/deb-job.sh"), out.join("deb-job.sh")).unwrap();
-    let setup = out.with_extension("setup.sh");
-    std::fs::write(
-        &setup,
-        format!(
-            "D={}\nK={}\nV={}\n{}",
-            deb.display(),
-            cache.join("kroot").display(),
-            version,
-            std::fs::read_to_string(root().join("tests/vm/deb-setup.sh")).unwrap()
-        ),
-    )
-    .unwrap();
-    let run = Command::new("bash")
-        .arg(root().join("scripts/vm/run.sh"))
-        .arg(&cache)
-        .arg(&setup)
-        .arg(&out)
-        .arg("1200")
-        .env("VM_MODE", "systemd")
-        .output()
-        .unwrap();
-    let logs = || {
-        let mut s = logs(&out);
-        for name in [
-            "setup.log",
-            "deb-steps",
-            "deb-install.log",
-            "deb-journal.txt",
-            "deb-user-manager.txt",
-            "deb-user-enable.txt",
-            "deb-user-journal.txt",
-            "deb-wheel-start.txt",
-            "deb-purge.log",
-        ] {
-            if let Ok(t) = std::fs::read_to_string(out.join(name)) {
-                s.push_str(&format!("--- {name}\n{t}\n"));
-            }
-        }
-        s
+    let boot = Boot::Systemd {
+        setup: "tests/vm/deb-setup.sh",
+        vars: format!("D={}\n", deb_package().display()),
     };
-    assert!(
-        run.status.success(),
-        "the VM did not finish: {}\n{}",
-        String::from_utf8_lossy(&run.stderr),
-        logs()
-    );
+    let out = run_in_vm_with("vm-deb-out", "tests/vm/deb-job.sh", boot, 1200);
+    let logs = || all_logs(&out);
     let check = |ok: bool, what: String| assert!(ok, "{what}\n{}", logs());
     let file = |name: &str| read(&out, name);
     check(
@@ -1032,11 +972,13 @@ fn the_deb_package_under_real_systemd() {
         show.contains("ActiveState=active") && show.contains("StatusText=tracking"),
         show.clone(),
     );
+    // Motion arrives (its direction is the vivid test's to check: vivid's 16x16 checkers alias
+    // when a starved VM drops frames, as a loaded machine does).
     for name in ["deb-watch.jsonl", "deb-user-watch.jsonl"] {
         let watch = lines(&out, name);
         let dx: f64 = of(&watch, "scroll").iter().map(|s| f(s, "dx")).sum();
         check(
-            of(&watch, "hello").len() == 1 && of(&watch, "scroll").len() >= 20 && dx > 40.0,
+            of(&watch, "hello").len() == 1 && of(&watch, "scroll").len() >= 20 && dx.abs() > 40.0,
             format!(
                 "{name}: {} scrolls, dx sum {dx}",
                 of(&watch, "scroll").len()

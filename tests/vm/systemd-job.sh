@@ -2,6 +2,17 @@
 # receiving events from vivid, stop. Leaves its findings in /mnt for tests/vm/main.rs.
 set -u
 step() { echo "== $*"; echo "$*" >> /mnt/sd-steps; }
+# Waits up to a minute for a command to succeed (a unit to reach a state under emulation,
+# where a loaded host can make start-up take seconds).
+wait_for() {
+  local i
+  for i in $(seq 60); do
+    "$@" >/dev/null 2>&1 && return 0
+    sleep 1
+  done
+  return 1
+}
+tracking() { systemctl show "$@" -p StatusText | grep -q 'StatusText=tracking'; }
 step modprobe
 modprobe vivid n_devs=1 node_types=0x1 || exit 1
 # udev would give the node to group video (the VM has no udev).
@@ -13,9 +24,10 @@ systemctl show camscroll.service -p ActiveState > /mnt/sd-before.txt
 stat -c '%a %G %F' /run/camscroll.sock > /mnt/sd-socket.txt
 step activation
 # The first client starts the service (socket activation).
-timeout -s INT 8 camscroll watch --json --socket /run/camscroll.sock --streams scroll,status > /mnt/sd-watch.jsonl 2> /mnt/sd-watch.err &
+timeout -s INT 30 camscroll watch --json --socket /run/camscroll.sock --streams scroll,status > /mnt/sd-watch.jsonl 2> /mnt/sd-watch.err &
 watcher=$!
-sleep 5
+wait_for tracking camscroll.service
+sleep 2
 systemctl show camscroll.service -p ActiveState -p SubState -p StatusText -p NRestarts -p Type > /mnt/sd-show.txt
 journalctl -b -u camscroll.service --no-pager > /mnt/sd-journal-early.txt 2>&1
 timeout 20 camscroll ctl --socket /run/camscroll.sock status > /mnt/sd-ctl-status.json 2>&1
