@@ -1,8 +1,15 @@
 //! From per-feature movement vectors to one movement vector per frame, and the frame's quality.
 //!
 //! Pure code (no OpenCV): the tracker measures, this module decides. The paper's step 2 is
-//! [`Aggregate::Mean`]; camscroll's default is [`Aggregate::Consensus`], applied after the
-//! tracker's forward-backward consistency check, with inliers judged around its result.
+//! [`Aggregate::Mean`]; camscroll's default is [`Aggregate::Similarity`]: a robust fit of a 2-D
+//! motion model ([`fit`]) to the features that pass the tracker's forward-backward check, with
+//! inliers judged on their residuals to the model and thresholds that follow the frame's
+//! measured noise. The scroll is the model's translation of the content at the frame centre.
+//! The translation-only aggregates of before (`consensus`, `median`, `mean`) remain as options.
+
+mod fit;
+
+pub use fit::{Fit, FitScratch, Model, ModelKind, fb_limit, fit};
 
 use serde::{Deserialize, Serialize};
 
@@ -21,7 +28,17 @@ pub enum Aggregate {
     /// and the rest spread out; the median of all of them lands between surfaces. Within the
     /// group the interquartile mean keeps the median's robustness at a lower noise: at rest it
     /// jitters about a fifth less than the median.
+    ///
+    /// The default before issue 12; translation only, with fixed thresholds: a rotation,
+    /// a zoom or a rolling shutter's shear makes its frames `lost`.
     Consensus,
+    /// A robust similarity fit (translation, rotation, uniform scale; see [`fit`]) to the
+    /// forward-backward-checked features, the forward-backward threshold and the inlier
+    /// radius following the frame's measured noise (the default).
+    Similarity,
+    /// As `Similarity` with a full affine map: also the shear of a rolling shutter and
+    /// anisotropic scale.
+    Affine,
 }
 
 impl Aggregate {
@@ -30,6 +47,17 @@ impl Aggregate {
             Aggregate::Mean => "mean",
             Aggregate::Median => "median",
             Aggregate::Consensus => "consensus",
+            Aggregate::Similarity => "similarity",
+            Aggregate::Affine => "affine",
+        }
+    }
+
+    /// The model this aggregate fits, if it fits one (else it is a translation-only rule).
+    pub fn model(self) -> Option<ModelKind> {
+        match self {
+            Aggregate::Similarity => Some(ModelKind::Similarity),
+            Aggregate::Affine => Some(ModelKind::Affine),
+            Aggregate::Mean | Aggregate::Median | Aggregate::Consensus => None,
         }
     }
 }
@@ -66,6 +94,13 @@ pub struct QualityRules {
     /// Fewer inliers than this fraction of the good features: `lost` (the vectors disagree, as
     /// on noise or a blank wall).
     pub min_inlier_ratio: f32,
+    /// Model fits only: the inlier radius is this many times the median residual (the frame's
+    /// measured noise), no less than [`QualityRules::radius`] (the floor)...
+    pub inlier_factor: f32,
+    /// ...and no more than this, pixels (unless the floor is larger).
+    pub inlier_ceiling: f32,
+    /// Model fits only: minimal samples tried by the least-median-of-squares start.
+    pub hypotheses: u32,
 }
 
 impl QualityRules {
@@ -78,39 +113,77 @@ impl QualityRules {
 /// The verdict for one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrameMotion {
-    /// Image motion (not yet negated into device motion).
+    /// Image motion at the centre (not yet negated into device motion).
     pub mx: f64,
     pub my: f64,
+    /// The image motion as a map about the centre (a translation for the translation-only
+    /// aggregates).
+    pub model: Model,
     /// Good features used.
     pub tracked: usize,
     /// Inliers around the aggregate.
     pub inliers: usize,
-    /// Median distance of the good vectors from the aggregate, pixels.
+    /// Median distance of the good vectors from the aggregate (or the model), pixels.
     pub spread: f64,
     /// Whether the estimate passes the quality rules; when false, `mx`/`my` must not be used.
     pub reliable: bool,
 }
 
-/// Aggregates the good vectors in `features`. `scratch` is reused between calls so that no
-/// allocation happens per frame.
+/// Aggregates the good vectors in `features` of a frame whose centre is `centre`. `scratch` is
+/// reused between calls so that no allocation happens per frame.
 pub fn aggregate(
     features: &[FeatureVector],
     method: Aggregate,
     rules: &QualityRules,
+    centre: (f64, f64),
+    scratch: &mut Scratch,
+) -> FrameMotion {
+    let tracked = features.iter().filter(|f| f.good).count();
+    let nothing = FrameMotion {
+        mx: 0.0,
+        my: 0.0,
+        model: Model::translation(centre, 0.0, 0.0),
+        tracked,
+        inliers: 0,
+        spread: 0.0,
+        reliable: false,
+    };
+    if tracked == 0 {
+        return nothing;
+    }
+    let Some(kind) = method.model() else {
+        return translation(features, method, rules, centre, scratch);
+    };
+    let Some(f) = fit(features, kind, rules, centre, &mut scratch.fit) else {
+        return nothing;
+    };
+    FrameMotion {
+        mx: f.model.tx,
+        my: f.model.ty,
+        model: f.model,
+        tracked,
+        inliers: f.inliers,
+        spread: f.spread,
+        reliable: verdict(tracked, f.inliers, rules),
+    }
+}
+
+/// Whether `inliers` of `tracked` good features pass the quality rules.
+fn verdict(tracked: usize, inliers: usize, rules: &QualityRules) -> bool {
+    tracked >= rules.min_tracked
+        && inliers as f64 >= f64::from(rules.min_inlier_ratio) * tracked as f64
+}
+
+/// The translation-only aggregates (`mean`, `median`, `consensus`), as before issue 12.
+fn translation(
+    features: &[FeatureVector],
+    method: Aggregate,
+    rules: &QualityRules,
+    centre: (f64, f64),
     scratch: &mut Scratch,
 ) -> FrameMotion {
     let good = || features.iter().filter(|f| f.good);
     let tracked = good().count();
-    if tracked == 0 {
-        return FrameMotion {
-            mx: 0.0,
-            my: 0.0,
-            tracked: 0,
-            inliers: 0,
-            spread: 0.0,
-            reliable: false,
-        };
-    }
     let (mx, my) = match method {
         Aggregate::Mean => {
             let (sx, sy) = good().fold((0.0f64, 0.0f64), |(sx, sy), f| {
@@ -128,7 +201,7 @@ pub fn aggregate(
             let my = median(values);
             (mx, my)
         }
-        Aggregate::Consensus => {
+        Aggregate::Consensus | Aggregate::Similarity | Aggregate::Affine => {
             let near = |a: &FeatureVector, b: &FeatureVector| {
                 let r = rules.radius(f64::from(a.dx).hypot(f64::from(a.dy)));
                 f64::from(a.dx - b.dx).hypot(f64::from(a.dy - b.dy)) <= r
@@ -161,15 +234,14 @@ pub fn aggregate(
     let radius = rules.radius(mx.hypot(my));
     let inliers = values.iter().filter(|d| **d <= radius).count();
     let spread = median(values);
-    let reliable = tracked >= rules.min_tracked
-        && inliers as f64 >= f64::from(rules.min_inlier_ratio) * tracked as f64;
     FrameMotion {
         mx,
         my,
+        model: Model::translation(centre, mx, my),
+        reliable: verdict(tracked, inliers, rules),
         tracked,
         inliers,
         spread,
-        reliable,
     }
 }
 
@@ -178,6 +250,7 @@ pub fn aggregate(
 pub struct Scratch {
     values: Vec<f64>,
     pairs: Vec<(f64, f64)>,
+    fit: FitScratch,
 }
 
 /// Per-axis median of the features' vectors, each weighted by its `weight`.
@@ -278,6 +351,9 @@ mod tests {
         inlier_radius: 0.5,
         inlier_relative: 0.0,
         min_inlier_ratio: 0.5,
+        inlier_factor: 3.0,
+        inlier_ceiling: 2.0,
+        hypotheses: 32,
     };
 
     fn v(dx: f32, dy: f32) -> FeatureVector {
@@ -299,7 +375,13 @@ mod tests {
             good: false,
             ..v(100.0, 100.0)
         });
-        let m = aggregate(&fs, Aggregate::Mean, &RULES, &mut Scratch::default());
+        let m = aggregate(
+            &fs,
+            Aggregate::Mean,
+            &RULES,
+            (0.0, 0.0),
+            &mut Scratch::default(),
+        );
         assert_eq!(m.mx, 3.0);
         assert_eq!(m.my, 1.0);
         assert_eq!(m.tracked, 3);
@@ -309,13 +391,25 @@ mod tests {
     fn median_ignores_a_minority_of_outliers() {
         let mut fs: Vec<_> = (0..7).map(|i| v(2.0 + 0.01 * i as f32, -1.0)).collect();
         fs.extend([v(40.0, 40.0), v(-30.0, 10.0), v(15.0, -9.0)]);
-        let m = aggregate(&fs, Aggregate::Median, &RULES, &mut Scratch::default());
+        let m = aggregate(
+            &fs,
+            Aggregate::Median,
+            &RULES,
+            (0.0, 0.0),
+            &mut Scratch::default(),
+        );
         assert!((m.mx - 2.035).abs() < 1e-6, "{m:?}");
         assert_eq!(m.my, -1.0);
         assert_eq!(m.inliers, 7);
         assert!(m.reliable);
         // The mean is dragged away by the same outliers: the paper's weakness.
-        let mean = aggregate(&fs, Aggregate::Mean, &RULES, &mut Scratch::default());
+        let mean = aggregate(
+            &fs,
+            Aggregate::Mean,
+            &RULES,
+            (0.0, 0.0),
+            &mut Scratch::default(),
+        );
         assert!((mean.mx - 2.0).abs() > 1.0);
     }
 
@@ -331,10 +425,22 @@ mod tests {
             min_inlier_ratio: 0.3,
             ..RULES
         };
-        let c = aggregate(&fs, Aggregate::Consensus, &rules, &mut Scratch::default());
+        let c = aggregate(
+            &fs,
+            Aggregate::Consensus,
+            &rules,
+            (0.0, 0.0),
+            &mut Scratch::default(),
+        );
         assert!((c.mx - 1.01).abs() < 0.02, "{c:?}");
         assert!(c.reliable);
-        let m = aggregate(&fs, Aggregate::Median, &rules, &mut Scratch::default());
+        let m = aggregate(
+            &fs,
+            Aggregate::Median,
+            &rules,
+            (0.0, 0.0),
+            &mut Scratch::default(),
+        );
         assert!(m.mx > 1.2, "{m:?}");
     }
 
@@ -351,10 +457,22 @@ mod tests {
             weight: 10.0,
             ..v(1.0, 0.0)
         }));
-        let c = aggregate(&fs, Aggregate::Consensus, &RULES, &mut Scratch::default());
+        let c = aggregate(
+            &fs,
+            Aggregate::Consensus,
+            &RULES,
+            (0.0, 0.0),
+            &mut Scratch::default(),
+        );
         assert!((c.mx - 1.0).abs() < 1e-6, "{c:?}");
         // Unweighted, the median is a weak feature's value.
-        let m = aggregate(&fs, Aggregate::Median, &RULES, &mut Scratch::default());
+        let m = aggregate(
+            &fs,
+            Aggregate::Median,
+            &RULES,
+            (0.0, 0.0),
+            &mut Scratch::default(),
+        );
         assert!((m.mx - 1.04).abs() < 1e-6, "{m:?}");
     }
 
@@ -363,7 +481,13 @@ mod tests {
         let fs: Vec<_> = (0..10)
             .map(|i| v((i as f32 * 2.3) % 5.0 - 2.5, (i as f32 * 1.7) % 4.0 - 2.0))
             .collect();
-        let m = aggregate(&fs, Aggregate::Median, &RULES, &mut Scratch::default());
+        let m = aggregate(
+            &fs,
+            Aggregate::Median,
+            &RULES,
+            (0.0, 0.0),
+            &mut Scratch::default(),
+        );
         assert!(!m.reliable, "{m:?}");
         assert!(m.spread > 0.5);
     }
@@ -374,10 +498,17 @@ mod tests {
             &[v(1.0, 1.0), v(1.0, 1.0)],
             Aggregate::Median,
             &RULES,
+            (0.0, 0.0),
             &mut Scratch::default(),
         );
         assert!(!m.reliable);
-        let none = aggregate(&[], Aggregate::Median, &RULES, &mut Scratch::default());
+        let none = aggregate(
+            &[],
+            Aggregate::Median,
+            &RULES,
+            (0.0, 0.0),
+            &mut Scratch::default(),
+        );
         assert_eq!(
             (none.mx, none.my, none.tracked, none.reliable),
             (0.0, 0.0, 0, false)

@@ -373,7 +373,7 @@ pub(crate) mod tests {
     fn defaults_are_the_papers_and_ours() {
         let s = parse("", &[]).unwrap();
         assert_eq!(s.tracker.features, 40);
-        assert_eq!(s.tracker.aggregate, Aggregate::Consensus);
+        assert_eq!(s.tracker.aggregate, Aggregate::Similarity);
         assert_eq!(s.scroll, ScrollParams::default());
         match s.source {
             SourceSpec::Device(d) => assert_eq!(d.path, PathBuf::from("/dev/video0")),
@@ -419,6 +419,12 @@ pub(crate) mod tests {
             "max_width",
             "detect_level",
             "spread_grid",
+            "fb_factor",
+            "fb_ceiling",
+            "inlier_factor",
+            "inlier_ceiling",
+            "hypotheses",
+            "glitch_jump",
             "scale_x",
             "scale_y",
             "threshold_x",

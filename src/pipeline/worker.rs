@@ -189,11 +189,18 @@ impl FlowWorker {
             None
         };
         let (vx, vy) = if held { (0.0, 0.0) } else { (e.vx, e.vy) };
+        let (rotation, zoom) = if held {
+            (0.0, 0.0)
+        } else {
+            (e.rotation, e.zoom)
+        };
         let motion = Motion {
             seq,
             t,
             vx,
             vy,
+            rotation,
+            zoom,
             tracked: e.tracked as u32,
             quality: e.quality(),
             spread: e.spread,

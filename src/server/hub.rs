@@ -527,6 +527,8 @@ mod tests {
             t: seq as f64 / 30.0,
             vx: 1.0,
             vy: 0.0,
+            rotation: 0.0,
+            zoom: 0.0,
             tracked: 40,
             quality: 1.0,
             spread: 0.0,

@@ -2,7 +2,7 @@
 //! backward pass of the forward-backward consistency check, and the per-feature vectors.
 
 use super::{TrackerError, TrackerParams, cv};
-use crate::motion::{Aggregate, FeatureVector};
+use crate::motion::{self, Aggregate, FeatureVector, Model};
 use opencv::core::{
     Mat, Point2f, Size, TermCriteria, TermCriteria_COUNT, TermCriteria_EPS, ToInputArray, Vector,
 };
@@ -61,6 +61,8 @@ pub(super) struct Lk {
     criteria: TermCriteria,
     forward: Pass,
     backward: Pass,
+    /// The forward-backward errors of the found features, for the adaptive threshold.
+    errors: Vec<f64>,
 }
 
 impl Lk {
@@ -75,6 +77,7 @@ impl Lk {
             criteria,
             forward: Pass::with_capacity(params.features),
             backward: Pass::with_capacity(params.features),
+            errors: Vec::with_capacity(params.features),
         })
     }
 
@@ -85,7 +88,7 @@ impl Lk {
         &mut self,
         (prev, cur): (&Vector<Mat>, &Vector<Mat>),
         pts: &Vector<Point2f>,
-        prediction: (f32, f32),
+        prediction: &Model,
         params: &TrackerParams,
         vectors: &mut Vec<FeatureVector>,
     ) -> Result<(), TrackerError> {
@@ -97,7 +100,42 @@ impl Lk {
         if check_fb {
             self.backward_pass((cur, prev), pts, params)?;
         }
-        self.vectors(pts, check_fb, weigh, params.fb_threshold, vectors)
+        let limit = if check_fb {
+            self.fb_limit(pts, params)?
+        } else {
+            f32::INFINITY
+        };
+        self.vectors(pts, check_fb, weigh, limit, vectors)
+    }
+
+    /// The forward-backward threshold of this frame: `fb_threshold`, or for the model fits
+    /// the frame's measured limit ([`motion::fb_limit`]).
+    fn fb_limit(
+        &mut self,
+        pts: &Vector<Point2f>,
+        params: &TrackerParams,
+    ) -> Result<f32, TrackerError> {
+        if params.aggregate.model().is_none() {
+            return Ok(params.fb_threshold);
+        }
+        self.errors.clear();
+        for i in 0..pts.len() {
+            let found = self.forward.status.get(i).map_err(cv("status"))? == 1
+                && self.backward.status.get(i).map_err(cv("status"))? == 1;
+            if found {
+                let (p, b) = (
+                    pts.get(i).map_err(cv("points"))?,
+                    self.backward.pts.get(i).map_err(cv("points"))?,
+                );
+                let e = f64::from((b.x - p.x).hypot(b.y - p.y));
+                if e.is_finite() {
+                    self.errors.push(e);
+                }
+            }
+        }
+        let floor = f64::from(params.fb_threshold);
+        let (factor, ceiling) = (f64::from(params.fb_factor), f64::from(params.fb_ceiling));
+        Ok(motion::fb_limit(&mut self.errors, floor, factor, ceiling) as f32)
     }
 
     /// The forward pass of `pts` on all pyramid levels, reporting minimum eigenvalues if
@@ -106,16 +144,18 @@ impl Lk {
         &mut self,
         pyramids: (&Vector<Mat>, &Vector<Mat>),
         pts: &Vector<Point2f>,
-        prediction: (f32, f32),
+        prediction: &Model,
         params: &TrackerParams,
         eigen: bool,
     ) -> Result<(), TrackerError> {
         // Constant-velocity prediction: start each feature where the last motion would put it.
         // Fewer iterations, and motion faster than the pyramid alone could follow.
-        let (px, py) = prediction;
         self.forward.pts.clear();
         for p in pts.iter() {
-            self.forward.pts.push(Point2f::new(p.x + px, p.y + py));
+            let (px, py) = prediction.flow(f64::from(p.x), f64::from(p.y));
+            self.forward
+                .pts
+                .push(Point2f::new(p.x + px as f32, p.y + py as f32));
         }
         let eigen_flag = if eigen {
             video::OPTFLOW_LK_GET_MIN_EIGENVALS
@@ -278,10 +318,14 @@ mod tests {
         for (x, y) in [(40.0, 30.0), (80.0, 60.0), (120.0, 90.0), (60.0, 100.0)] {
             pts.push(Point2f::new(x, y));
         }
-        let params = TrackerParams::default();
+        let params = TrackerParams {
+            aggregate: Aggregate::Consensus,
+            ..TrackerParams::default()
+        };
         let mut lk = Lk::new(&params).unwrap();
         let mut vectors = Vec::new();
-        lk.track((&prev, &cur), &pts, (0.0, 0.0), &params, &mut vectors)
+        let still = Model::translation((80.0, 60.0), 0.0, 0.0);
+        lk.track((&prev, &cur), &pts, &still, &params, &mut vectors)
             .unwrap();
         assert_eq!(vectors.len(), pts.len());
         for v in &vectors {

@@ -16,7 +16,7 @@ mod params;
 pub use params::TrackerParams;
 
 use crate::frame::Frame;
-use crate::motion::{self, FeatureVector, FrameMotion};
+use crate::motion::{self, FeatureVector, FrameMotion, Model};
 use downscale::Downscale;
 use features::Features;
 use lk::Lk;
@@ -51,15 +51,27 @@ pub struct Estimate {
     /// verdict is [`Verdict::Tracking`].
     pub vx: f64,
     pub vy: f64,
-    /// Good features behind the estimate.
+    /// Rotation of the image content, radians per frame, counter-clockwise on screen positive
+    /// (see [`Model::rotation`]); zero unless tracking with a model fit.
+    pub rotation: f64,
+    /// Relative scale change of the image content per frame (0.01: it grew 1 %; see
+    /// [`Model::zoom`]); zero unless tracking with a model fit.
+    pub zoom: f64,
+    /// Good features behind the estimate (found again and consistent forward-backward).
     pub tracked: usize,
+    /// Those of them that agree with the estimate (within the inlier radius).
+    pub inliers: usize,
     pub requested: usize,
-    /// Median distance of the features' vectors from the estimate, source pixels.
+    /// Median distance of the features' vectors from the estimate (the model), source pixels:
+    /// the frame's residual scale.
     pub spread: f64,
     /// What the frame's motion is worth.
     pub verdict: Verdict,
     /// Whether features were selected anew on this frame.
     pub redetected: bool,
+    /// The frame disagreed violently with its neighbours (a torn or glitched frame): it is
+    /// `Tracking` with zero motion, and the next frame is measured against the one before it.
+    pub glitch: bool,
 }
 
 /// The tracker's verdict on one frame.
@@ -75,12 +87,13 @@ pub enum Verdict {
 }
 
 impl Estimate {
-    /// `tracked / requested`, at most 1.
+    /// The inlier share: `inliers / tracked`, 0 to 1 (0 when nothing was tracked). How well one
+    /// motion explains the features; `tracked` says how many there were.
     pub fn quality(&self) -> f64 {
-        if self.requested == 0 {
+        if self.tracked == 0 {
             0.0
         } else {
-            (self.tracked as f64 / self.requested as f64).min(1.0)
+            (self.inliers as f64 / self.tracked as f64).min(1.0)
         }
     }
 
@@ -127,8 +140,11 @@ pub struct Tracker {
     /// The previous frame's size; `None` before the first frame of a track.
     size: Option<(u32, u32)>,
     down: Downscale,
-    /// The last reliable image motion (tracking pixels), for the forward pass's prediction.
-    last_motion: Option<(f32, f32)>,
+    /// The last reliable image motion per frame (tracking pixels), for the forward pass's
+    /// prediction and the glitch rule.
+    last_motion: Option<Model>,
+    /// The last frame was a glitch: this one is measured against the frame before it.
+    skipped: bool,
     features: Features,
     lk: Lk,
     prev_pyr: Vector<Mat>,
@@ -151,6 +167,7 @@ impl Tracker {
             size: None,
             down: Downscale::new(),
             last_motion: None,
+            skipped: false,
             features: Features::new(),
             prev_pyr: Vector::new(),
             cur_pyr: Vector::new(),
@@ -171,6 +188,7 @@ impl Tracker {
     pub fn reset(&mut self) {
         self.size = None;
         self.last_motion = None;
+        self.skipped = false;
         self.prev_pts.clear();
         self.vectors.clear();
     }
@@ -186,7 +204,10 @@ impl Tracker {
         let mut estimate = Estimate {
             vx: 0.0,
             vy: 0.0,
+            rotation: 0.0,
+            zoom: 0.0,
             tracked: 0,
+            inliers: 0,
             requested: self.params.features,
             spread: 0.0,
             verdict: if first {
@@ -195,9 +216,15 @@ impl Tracker {
                 Verdict::Lost(LostReason::TooFewFeatures)
             },
             redetected: false,
+            glitch: false,
         };
         if !first && !self.prev_pts.is_empty() {
             self.measure(&mut estimate, size)?;
+        }
+        self.skipped = estimate.glitch;
+        if estimate.glitch {
+            // The reference stays the last good frame, with its features.
+            return Ok(estimate);
         }
         let survivors = self.prev_pts.len() as f64;
         if estimate.verdict != Verdict::Tracking
@@ -257,16 +284,25 @@ impl Tracker {
     /// Tracks the previous frame's features into the current pyramid (a `size` tracking
     /// image) and fills in `estimate`; keeps the good features for the next frame.
     fn measure(&mut self, estimate: &mut Estimate, size: (u32, u32)) -> Result<(), TrackerError> {
-        let motion = self.track()?;
+        // After a glitch the reference is two frames back.
+        let span = if self.skipped { 2.0 } else { 1.0 };
+        let centre = (f64::from(size.0 - 1) / 2.0, f64::from(size.1 - 1) / 2.0);
+        let motion = self.track(centre, span)?;
         let scale = self.down.scale();
-        self.last_motion = motion
-            .reliable
-            .then_some((motion.mx as f32, motion.my as f32));
         estimate.tracked = motion.tracked;
+        estimate.inliers = motion.inliers;
         estimate.spread = motion.spread * scale;
+        if self.is_glitch(&motion) {
+            estimate.glitch = true;
+            estimate.verdict = Verdict::Tracking;
+            return Ok(());
+        }
+        self.last_motion = motion.reliable.then_some(motion.model.times(1.0 / span));
         if motion.reliable {
             estimate.vx = -motion.mx * scale;
             estimate.vy = -motion.my * scale;
+            estimate.rotation = motion.model.rotation();
+            estimate.zoom = motion.model.zoom();
             estimate.verdict = Verdict::Tracking;
         } else if motion.tracked >= self.params.min_tracked {
             estimate.verdict = Verdict::Lost(LostReason::Inconsistent);
@@ -275,17 +311,40 @@ impl Tracker {
         Ok(())
     }
 
-    /// Tracks `prev_pts` into the current pyramid and aggregates their vectors.
-    fn track(&mut self) -> Result<FrameMotion, TrackerError> {
+    /// Whether `m`, measured on a frame after a tracked one, disagrees violently with it: a
+    /// jump of more than `glitch_jump` source pixels (and more than the last motion itself), or
+    /// an incoherent frame with texture enough. Never twice in a row; model fits only.
+    fn is_glitch(&self, m: &FrameMotion) -> bool {
+        let jump = self.params.glitch_jump;
+        let Some(last) = self.last_motion else {
+            return false;
+        };
+        if jump <= 0.0 || self.skipped || self.params.aggregate.model().is_none() {
+            return false;
+        }
+        if !m.reliable {
+            return m.tracked >= self.params.min_tracked;
+        }
+        let scale = self.down.scale();
+        let change = (m.mx - last.tx).hypot(m.my - last.ty) * scale;
+        change > jump.max(last.tx.hypot(last.ty) * scale)
+    }
+
+    /// Tracks `prev_pts` into the current pyramid (`span` frames after them) and aggregates
+    /// their vectors about `centre`.
+    fn track(&mut self, centre: (f64, f64), span: f64) -> Result<FrameMotion, TrackerError> {
         let pyramids = (&self.prev_pyr, &self.cur_pyr);
-        let prediction = self.last_motion.unwrap_or((0.0, 0.0));
+        let prediction = self
+            .last_motion
+            .map_or(Model::translation(centre, 0.0, 0.0), |m| m.times(span));
         let (pts, params) = (&self.prev_pts, &self.params);
         self.lk
-            .track(pyramids, pts, prediction, params, &mut self.vectors)?;
+            .track(pyramids, pts, &prediction, params, &mut self.vectors)?;
         Ok(motion::aggregate(
             &self.vectors,
             self.params.aggregate,
             &self.params.rules(),
+            centre,
             &mut self.scratch,
         ))
     }

@@ -57,6 +57,27 @@ pub struct TrackerParams {
     /// Features are spread over a `spread_grid` x `spread_grid` grid of cells (0 or 1: the
     /// strongest corners wherever they are).
     pub spread_grid: u32,
+    /// Model fits (`similarity`, `affine`): the forward-backward threshold is this many times
+    /// the frame's median forward-backward error, no less than `fb_threshold`...
+    #[serde(with = "crate::config::f32_as_f64")]
+    pub fb_factor: f32,
+    /// ...and no more than this, pixels.
+    #[serde(with = "crate::config::f32_as_f64")]
+    pub fb_ceiling: f32,
+    /// Model fits: the inlier radius is this many times the median residual to the model, no
+    /// less than the floor of `inlier_radius` / `inlier_relative`...
+    #[serde(with = "crate::config::f32_as_f64")]
+    pub inlier_factor: f32,
+    /// ...and no more than this, pixels.
+    #[serde(with = "crate::config::f32_as_f64")]
+    pub inlier_ceiling: f32,
+    /// Model fits: minimal samples tried by the least-median-of-squares start.
+    pub hypotheses: u32,
+    /// Model fits: a frame whose motion differs from the last frame's by more than this many
+    /// source pixels (and by more than the last motion itself), or that is incoherent right
+    /// after a tracked frame, is taken for a glitch (a torn frame): it scrolls nothing and the
+    /// next frame is tracked against the frame before it. 0 turns the rule off.
+    pub glitch_jump: f64,
 }
 
 impl Default for TrackerParams {
@@ -70,7 +91,7 @@ impl Default for TrackerParams {
             max_iterations: 30,
             epsilon: 0.03,
             min_eigen: 1e-3,
-            aggregate: Aggregate::Consensus,
+            aggregate: Aggregate::Similarity,
             fb_threshold: 0.1,
             redetect_below: 0.75,
             min_tracked: 8,
@@ -81,6 +102,12 @@ impl Default for TrackerParams {
             max_width: 320,
             detect_level: 1,
             spread_grid: 0,
+            fb_factor: 3.0,
+            fb_ceiling: 1.0,
+            inlier_factor: 3.0,
+            inlier_ceiling: 1.5,
+            hypotheses: 24,
+            glitch_jump: 12.0,
         }
     }
 }
@@ -93,6 +120,9 @@ impl TrackerParams {
             inlier_radius: self.inlier_radius,
             inlier_relative: self.inlier_relative,
             min_inlier_ratio: self.min_inlier_ratio,
+            inlier_factor: self.inlier_factor,
+            inlier_ceiling: self.inlier_ceiling,
+            hypotheses: self.hypotheses,
         }
     }
 
@@ -138,7 +168,18 @@ impl TrackerParams {
             ));
         }
         s.range("spread_grid", f64::from(self.spread_grid), 0.0, 16.0)?;
+        self.validate_model(s)?;
         let levels = f64::from(self.pyramid_levels);
         s.range("detect_level", f64::from(self.detect_level), 0.0, levels)
+    }
+
+    /// The model fit's keys (issue 12).
+    fn validate_model(&self, s: Section) -> Result<(), KeyError> {
+        s.range_f32("fb_factor", self.fb_factor, 1.0, 20.0)?;
+        s.range_f32("fb_ceiling", self.fb_ceiling, 1e-3, 100.0)?;
+        s.range_f32("inlier_factor", self.inlier_factor, 1.0, 20.0)?;
+        s.range_f32("inlier_ceiling", self.inlier_ceiling, 1e-3, 100.0)?;
+        s.range("hypotheses", f64::from(self.hypotheses), 0.0, 1000.0)?;
+        s.range("glitch_jump", self.glitch_jump, 0.0, 10000.0)
     }
 }

@@ -107,7 +107,10 @@ pub struct Hello {
 
 /// Device motion measured on one processed frame.
 ///
-/// `{"type":"motion","seq":12,"t":0.4,"vx":2.5,"vy":0.0,"tracked":38,"quality":0.95,"spread":0.02,"state":"tracking"}`
+/// `{"type":"motion","seq":12,"t":0.4,"vx":2.5,"vy":0.0,"rotation":0.0012,"zoom":-0.003,"tracked":38,"quality":0.95,"spread":0.02,"state":"tracking"}`
+///
+/// `rotation` and `zoom` are additive fields (protocol 1 daemons before them left them out):
+/// a line without them reads them as 0.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Motion {
     /// Frame sequence number (continues counting across `--loop` restarts).
@@ -115,13 +118,26 @@ pub struct Motion {
     /// Source timestamp, seconds.
     pub t: f64,
     /// Device motion, source pixels per frame: x right, y down (camera moved right: vx > 0).
+    /// The motion of the scene point at the frame centre, so a roll or a zoom about the centre
+    /// gives none.
     pub vx: f64,
     pub vy: f64,
-    /// Good features behind the estimate.
+    /// Rotation of the image content, radians per frame: positive when the content turns
+    /// counter-clockwise on screen (the camera rolled clockwise). 0 unless `tracking`.
+    #[serde(default)]
+    pub rotation: f64,
+    /// Relative scale change of the image content per frame: 0.01 = the content grew 1 %
+    /// (the camera moved toward the surface). 0 unless `tracking`.
+    #[serde(default)]
+    pub zoom: f64,
+    /// Good features behind the estimate (found again, consistent forward-backward).
     pub tracked: u32,
-    /// tracked / requested features, 0 to 1.
+    /// The inlier share: the fraction of the tracked features that agree with the estimate
+    /// (within the inlier radius of the motion model), 0 to 1; 0 when none were tracked.
     pub quality: f64,
-    /// Median distance of the features' vectors from the estimate, pixels.
+    /// The residual scale: the median distance of the tracked features' vectors from the
+    /// estimate (the motion model), source pixels. Low means they agree; sensor noise, blur
+    /// and flicker raise it.
     pub spread: f64,
     pub state: State,
 }
@@ -456,6 +472,17 @@ mod tests {
         };
         assert_eq!(e.code, ErrorCode::Other("overheated".into()));
         assert_eq!(ServerMessage::Error(e).to_line().trim_end(), line);
+    }
+
+    #[test]
+    fn a_motion_line_without_rotation_and_zoom_reads_them_as_zero() {
+        let old = r#"{"type":"motion","seq":12,"t":0.4,"vx":2.5,"vy":0.0,"tracked":38,"quality":0.95,"spread":0.02,"state":"tracking"}"#;
+        let ServerMessage::Motion(m) = serde_json::from_str(old).unwrap() else {
+            panic!("not a motion line");
+        };
+        assert_eq!((m.vx, m.rotation, m.zoom), (2.5, 0.0, 0.0));
+        let line = ServerMessage::Motion(m).to_line();
+        assert!(line.contains(r#""rotation":0.0,"zoom":0.0"#), "{line}");
     }
 
     #[test]

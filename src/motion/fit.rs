@@ -1,0 +1,544 @@
+//! The robust 2-D motion model (issue 12): a similarity (translation, rotation, uniform
+//! scale) or an affine map (adding the shear a rolling shutter makes) fitted to the features'
+//! vectors. Pure code: the tracker measures, this fits.
+//!
+//! The fit, on `n` good features, is O(n) per step: least-median-of-squares over a fixed
+//! number of minimal samples (two features for a similarity, three for an affine map, drawn
+//! by a deterministic generator, plus the per-axis median translation), then a few
+//! iteratively reweighted least-squares steps with Tukey's biweight, whose radius follows the
+//! measured residual scale (the median residual times `inlier_factor`, between a floor and a
+//! ceiling). Inliers are the features within that radius of the model.
+
+use super::{FeatureVector, QualityRules, median};
+
+/// The reweighting steps after the sample consensus.
+const IRLS_STEPS: usize = 4;
+/// Below this mean squared distance of the features from their centroid (pixels²), rotation
+/// and scale are not measurable and the model is a translation.
+const MIN_SPREAD_SQ: f64 = 16.0;
+
+/// The model's family.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelKind {
+    /// Translation, rotation and uniform scale (4 parameters).
+    Similarity,
+    /// Any linear map and a translation (6 parameters): also shear and anisotropic scale.
+    Affine,
+}
+
+impl ModelKind {
+    /// Features in a minimal sample.
+    fn sample_size(self) -> usize {
+        match self {
+            ModelKind::Similarity => 2,
+            ModelKind::Affine => 3,
+        }
+    }
+
+    fn parameters(self) -> usize {
+        2 * self.sample_size()
+    }
+}
+
+/// Image motion as a map about a centre `c`: the feature at `p` moves by
+/// `t + L (p - c)`, where `L = A - I` for the map `A` of the content about `c`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Model {
+    /// The centre (the frame's centre), pixels.
+    pub cx: f64,
+    pub cy: f64,
+    /// Image motion of the content at the centre, pixels.
+    pub tx: f64,
+    pub ty: f64,
+    /// `A - I`, row-major: `[a11 - 1, a12, a21, a22 - 1]` (x right, y down).
+    pub l: [f64; 4],
+}
+
+impl Model {
+    /// A pure translation by (`tx`, `ty`) about centre (`cx`, `cy`).
+    pub fn translation((cx, cy): (f64, f64), tx: f64, ty: f64) -> Model {
+        Model {
+            cx,
+            cy,
+            tx,
+            ty,
+            l: [0.0; 4],
+        }
+    }
+
+    /// The image motion of the content at (`x`, `y`).
+    pub fn flow(&self, x: f64, y: f64) -> (f64, f64) {
+        let (u, v) = (x - self.cx, y - self.cy);
+        let l = &self.l;
+        (self.tx + l[0] * u + l[1] * v, self.ty + l[2] * u + l[3] * v)
+    }
+
+    /// Rotation of the content, radians per frame: positive when it turns counter-clockwise on
+    /// screen. The angle of the similarity nearest to `A`; image y points down, so a turn that
+    /// is counter-clockwise on screen is a negative angle in image coordinates.
+    pub fn rotation(&self) -> f64 {
+        let l = &self.l;
+        let (a11, a22) = (1.0 + l[0], 1.0 + l[3]);
+        -(l[2] - l[1]).atan2(a11 + a22)
+    }
+
+    /// Relative scale change of the content per frame: 0.01 = it grew 1 % (the square root
+    /// of the area change, for an affine map).
+    pub fn zoom(&self) -> f64 {
+        let l = &self.l;
+        let det = (1.0 + l[0]) * (1.0 + l[3]) - l[1] * l[2];
+        det.max(0.0).sqrt() - 1.0
+    }
+
+    /// The same map with a centre and translation `k` times as large (pixels `k` times as
+    /// small): the map is unchanged by a change of pixel size.
+    pub fn scaled(&self, k: f64) -> Model {
+        Model {
+            cx: self.cx * k,
+            cy: self.cy * k,
+            tx: self.tx * k,
+            ty: self.ty * k,
+            l: self.l,
+        }
+    }
+
+    /// The motion over `n` frames at this rate, to first order (a prediction).
+    pub fn times(&self, n: f64) -> Model {
+        Model {
+            tx: self.tx * n,
+            ty: self.ty * n,
+            l: self.l.map(|x| x * n),
+            ..*self
+        }
+    }
+}
+
+/// One good feature about the centre: position relative to it and its vector, pixels.
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    u: f64,
+    v: f64,
+    dx: f64,
+    dy: f64,
+}
+
+/// Buffers of the fit, reused between frames.
+#[derive(Debug, Default)]
+pub struct FitScratch {
+    points: Vec<Point>,
+    residuals: Vec<f64>,
+    sorted: Vec<f64>,
+    weights: Vec<f64>,
+}
+
+/// What the fit found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fit {
+    pub model: Model,
+    /// Features within `radius` of the model.
+    pub inliers: usize,
+    /// The median distance of the features' vectors from the model, pixels.
+    pub spread: f64,
+    /// The inlier radius used, pixels.
+    pub radius: f64,
+}
+
+/// Fits a `kind` model about `centre` to the good features, robustly (see the module docs).
+/// `None` with fewer good features than a minimal sample.
+pub fn fit(
+    features: &[FeatureVector],
+    kind: ModelKind,
+    rules: &QualityRules,
+    centre: (f64, f64),
+    s: &mut FitScratch,
+) -> Option<Fit> {
+    s.points.clear();
+    s.points
+        .extend(features.iter().filter(|f| f.good).map(|f| Point {
+            u: f64::from(f.x) - centre.0,
+            v: f64::from(f.y) - centre.1,
+            dx: f64::from(f.dx),
+            dy: f64::from(f.dy),
+        }));
+    let n = s.points.len();
+    if n < kind.sample_size() {
+        return None;
+    }
+    let mut model = sample_consensus(kind, centre, rules.hypotheses, s);
+    let mut radius = 0.0;
+    for _ in 0..IRLS_STEPS {
+        radius = inlier_radius(&model, kind, rules, s);
+        s.weights.clear();
+        s.weights
+            .extend(s.residuals.iter().map(|&r| tukey(r, radius)));
+        match solve(kind, &s.points, &s.weights) {
+            Some((tx, ty, l)) => model = Model { tx, ty, l, ..model },
+            None => break,
+        }
+    }
+    residuals(&model, s);
+    let inliers = s.residuals.iter().filter(|&&r| r <= radius).count();
+    s.sorted.clear();
+    s.sorted.extend_from_slice(&s.residuals);
+    let spread = median(&mut s.sorted);
+    Some(Fit {
+        model,
+        inliers,
+        spread,
+        radius,
+    })
+}
+
+/// Tukey's biweight of residual `r` for radius `c`.
+fn tukey(r: f64, c: f64) -> f64 {
+    if r >= c {
+        0.0
+    } else {
+        let q = 1.0 - (r / c) * (r / c);
+        q * q
+    }
+}
+
+/// The residuals of `model` into `s.residuals`, then the inlier radius they imply: the median
+/// residual (with the small-sample correction of least median of squares) times
+/// `inlier_factor`, no less than the floor and no more than the ceiling.
+fn inlier_radius(model: &Model, kind: ModelKind, rules: &QualityRules, s: &mut FitScratch) -> f64 {
+    residuals(model, s);
+    s.sorted.clear();
+    s.sorted.extend_from_slice(&s.residuals);
+    let n = s.sorted.len();
+    let correction = 1.0 + 5.0 / (n.saturating_sub(kind.parameters()).max(1)) as f64;
+    let scale = median(&mut s.sorted) * correction;
+    let floor = rules.radius(model.tx.hypot(model.ty));
+    let ceiling = f64::from(rules.inlier_ceiling).max(floor);
+    (f64::from(rules.inlier_factor) * scale).clamp(floor, ceiling)
+}
+
+/// The distance of every point's vector from `model`'s flow there, into `s.residuals`.
+fn residuals(model: &Model, s: &mut FitScratch) {
+    s.residuals.clear();
+    let origin = Model {
+        cx: 0.0,
+        cy: 0.0,
+        ..*model
+    };
+    s.residuals.extend(s.points.iter().map(|p| {
+        let (fx, fy) = origin.flow(p.u, p.v);
+        (p.dx - fx).hypot(p.dy - fy)
+    }));
+}
+
+/// Least median of squares over `hypotheses` minimal samples and the per-axis median
+/// translation: the candidate whose median residual is smallest.
+fn sample_consensus(
+    kind: ModelKind,
+    centre: (f64, f64),
+    hypotheses: u32,
+    s: &mut FitScratch,
+) -> Model {
+    let n = s.points.len();
+    s.sorted.clear();
+    s.sorted.extend(s.points.iter().map(|p| p.dx));
+    let mx = median(&mut s.sorted);
+    s.sorted.clear();
+    s.sorted.extend(s.points.iter().map(|p| p.dy));
+    let my = median(&mut s.sorted);
+    let mut best = Model::translation(centre, mx, my);
+    let mut best_score = median_residual(&best, s);
+    let mut rng = SplitMix(0x9e37_79b9_7f4a_7c15 ^ n as u64);
+    for _ in 0..hypotheses {
+        s.weights.clear();
+        s.weights.resize(n, 0.0);
+        for _ in 0..kind.sample_size() {
+            s.weights[(rng.next() % n as u64) as usize] = 1.0;
+        }
+        let Some((tx, ty, l)) = solve(kind, &s.points, &s.weights) else {
+            continue;
+        };
+        let candidate = Model { tx, ty, l, ..best };
+        let score = median_residual(&candidate, s);
+        if score < best_score {
+            (best, best_score) = (candidate, score);
+        }
+    }
+    best
+}
+
+/// The median residual of `model` over the points (residuals left in `s.residuals`).
+fn median_residual(model: &Model, s: &mut FitScratch) -> f64 {
+    residuals(model, s);
+    median(&mut s.residuals)
+}
+
+/// Weighted least squares of a `kind` model to `points` (positions about the centre):
+/// `(tx, ty, L)`, or `None` when the weights are all zero or the sample is degenerate for
+/// even a translation. Points too close together for rotation and scale give a translation; an
+/// affine map that the points cannot determine falls back to a similarity.
+fn solve(kind: ModelKind, points: &[Point], weights: &[f64]) -> Option<(f64, f64, [f64; 4])> {
+    let m = Moments::of(points, weights)?;
+    let spread = (m.uu + m.vv) / m.w;
+    let l = if spread < MIN_SPREAD_SQ {
+        [0.0; 4]
+    } else {
+        let similarity = || {
+            let (a, b) = ((m.ux + m.vy) / (m.uu + m.vv), (m.uy - m.vx) / (m.uu + m.vv));
+            [a, -b, b, a]
+        };
+        match kind {
+            ModelKind::Similarity => similarity(),
+            ModelKind::Affine => {
+                let det = m.uu * m.vv - m.uv * m.uv;
+                if det < 0.05 * (m.uu * m.vv) || det <= 0.0 {
+                    similarity()
+                } else {
+                    let inv =
+                        |p: f64, q: f64| ((m.vv * p - m.uv * q) / det, (m.uu * q - m.uv * p) / det);
+                    let (l11, l12) = inv(m.ux, m.vx);
+                    let (l21, l22) = inv(m.uy, m.vy);
+                    [l11, l12, l21, l22]
+                }
+            }
+        }
+    };
+    // The translation at the centre: the centroid's flow less the linear part's share.
+    let tx = m.mdx - (l[0] * m.mu + l[1] * m.mv);
+    let ty = m.mdy - (l[2] * m.mu + l[3] * m.mv);
+    Some((tx, ty, l))
+}
+
+/// Weighted first and centred second moments of points and vectors.
+struct Moments {
+    w: f64,
+    mu: f64,
+    mv: f64,
+    mdx: f64,
+    mdy: f64,
+    uu: f64,
+    uv: f64,
+    vv: f64,
+    ux: f64,
+    vx: f64,
+    uy: f64,
+    vy: f64,
+}
+
+impl Moments {
+    fn of(points: &[Point], weights: &[f64]) -> Option<Moments> {
+        let pw = || points.iter().zip(weights).filter(|(_, w)| **w > 0.0);
+        let w: f64 = pw().map(|(_, w)| w).sum();
+        if w <= 0.0 {
+            return None;
+        }
+        let mean = |f: fn(&Point) -> f64| pw().map(|(p, w)| w * f(p)).sum::<f64>() / w;
+        let (mu, mv, mdx, mdy) = (mean(|p| p.u), mean(|p| p.v), mean(|p| p.dx), mean(|p| p.dy));
+        let mut m = Moments {
+            w,
+            mu,
+            mv,
+            mdx,
+            mdy,
+            uu: 0.0,
+            uv: 0.0,
+            vv: 0.0,
+            ux: 0.0,
+            vx: 0.0,
+            uy: 0.0,
+            vy: 0.0,
+        };
+        for (p, w) in pw() {
+            let (u, v, dx, dy) = (p.u - mu, p.v - mv, p.dx - mdx, p.dy - mdy);
+            m.uu += w * u * u;
+            m.uv += w * u * v;
+            m.vv += w * v * v;
+            m.ux += w * u * dx;
+            m.vx += w * v * dx;
+            m.uy += w * u * dy;
+            m.vy += w * v * dy;
+        }
+        Some(m)
+    }
+}
+
+/// A small deterministic generator (SplitMix64) for the minimal samples: the same frame gives
+/// the same fit.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+}
+
+/// The forward-backward threshold of a frame whose found features came back with `errors`
+/// (reordered in place): `factor` times their median, no less than `floor` and no more than
+/// `ceiling` pixels.
+pub fn fb_limit(errors: &mut [f64], floor: f64, factor: f64, ceiling: f64) -> f64 {
+    if errors.is_empty() {
+        return floor;
+    }
+    (factor * median(errors)).clamp(floor, ceiling.max(floor))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RULES: QualityRules = QualityRules {
+        min_tracked: 3,
+        inlier_radius: 0.05,
+        inlier_relative: 0.0,
+        min_inlier_ratio: 0.5,
+        inlier_factor: 3.0,
+        inlier_ceiling: 2.0,
+        hypotheses: 32,
+    };
+
+    /// Features on a grid over a 320 x 240 frame moved by `model` (centre 159.5, 119.5), with
+    /// deterministic noise of amplitude `noise`.
+    fn moved(model: &Model, noise: f64) -> Vec<FeatureVector> {
+        let mut out = Vec::new();
+        let mut rng = SplitMix(7);
+        for i in 0..8 {
+            for j in 0..6 {
+                let (x, y) = (20.0 + 40.0 * i as f64, 20.0 + 40.0 * j as f64);
+                let (fx, fy) = model.flow(x, y);
+                let mut jitter = || noise * ((rng.next() % 2001) as f64 / 1000.0 - 1.0);
+                out.push(FeatureVector {
+                    x: x as f32,
+                    y: y as f32,
+                    dx: (fx + jitter()) as f32,
+                    dy: (fy + jitter()) as f32,
+                    fb_error: Some(0.0),
+                    good: true,
+                    weight: 1.0,
+                });
+            }
+        }
+        out
+    }
+
+    /// The similarity that turns the content by `angle` (counter-clockwise on screen
+    /// positive) and scales it by `1 + zoom` about the centre, then moves it by `t`.
+    fn similarity(angle: f64, zoom: f64, t: (f64, f64)) -> Model {
+        // Counter-clockwise on screen is a negative angle in image coordinates (y down).
+        let (s, c) = (-angle).sin_cos();
+        let k = 1.0 + zoom;
+        Model {
+            cx: 159.5,
+            cy: 119.5,
+            tx: t.0,
+            ty: t.1,
+            l: [k * c - 1.0, -k * s, k * s, k * c - 1.0],
+        }
+    }
+
+    #[test]
+    fn rotation_sign_follows_the_screen() {
+        // The point right of the centre moves up the screen (y decreases): counter-clockwise.
+        let m = similarity(0.02, 0.0, (0.0, 0.0));
+        let (_, dy) = m.flow(259.5, 119.5);
+        assert!(dy < 0.0, "{dy}");
+        assert!((m.rotation() - 0.02).abs() < 1e-12, "{}", m.rotation());
+        let grow = similarity(0.0, 0.01, (0.0, 0.0));
+        assert!((grow.zoom() - 0.01).abs() < 1e-12);
+        assert!(
+            grow.flow(259.5, 119.5).0 > 0.0,
+            "growing content moves outwards"
+        );
+    }
+
+    #[test]
+    fn a_similarity_is_recovered_with_its_rotation_zoom_and_centre_translation() {
+        let truth = similarity(0.03, -0.02, (2.5, -1.25));
+        let fs = moved(&truth, 0.05);
+        let f = fit(
+            &fs,
+            ModelKind::Similarity,
+            &RULES,
+            (159.5, 119.5),
+            &mut FitScratch::default(),
+        )
+        .unwrap();
+        assert!((f.model.tx - 2.5).abs() < 0.02, "{f:?}");
+        assert!((f.model.ty + 1.25).abs() < 0.02, "{f:?}");
+        assert!((f.model.rotation() - 0.03).abs() < 2e-4, "{f:?}");
+        assert!((f.model.zoom() + 0.02).abs() < 2e-4, "{f:?}");
+        assert_eq!(f.inliers, fs.len());
+        assert!(f.spread > 0.01 && f.spread < 0.08, "{f:?}");
+    }
+
+    #[test]
+    fn outliers_and_an_independent_object_do_not_move_the_fit() {
+        let truth = similarity(-0.01, 0.005, (-3.0, 1.0));
+        let mut fs = moved(&truth, 0.02);
+        // A third of the features on an object moving on its own.
+        for f in fs.iter_mut().step_by(3) {
+            f.dx += 6.0;
+            f.dy -= 4.0;
+        }
+        let f = fit(
+            &fs,
+            ModelKind::Similarity,
+            &RULES,
+            (159.5, 119.5),
+            &mut FitScratch::default(),
+        )
+        .unwrap();
+        assert!((f.model.tx + 3.0).abs() < 0.02, "{f:?}");
+        assert!((f.model.ty - 1.0).abs() < 0.02, "{f:?}");
+        assert!((f.model.rotation() + 0.01).abs() < 2e-4, "{f:?}");
+        assert_eq!(f.inliers, fs.len() - fs.len().div_ceil(3), "{f:?}");
+    }
+
+    #[test]
+    fn an_affine_fit_absorbs_rolling_shutter_shear() {
+        // A pan of 10 px/frame read out over the frame's rows: x shift grows with the row.
+        let truth = Model {
+            cx: 159.5,
+            cy: 119.5,
+            tx: 10.0,
+            ty: 0.0,
+            l: [0.0, 0.02, 0.0, 0.0],
+        };
+        let fs = moved(&truth, 0.05);
+        let mut s = FitScratch::default();
+        let a = fit(&fs, ModelKind::Affine, &RULES, (159.5, 119.5), &mut s).unwrap();
+        assert!((a.model.tx - 10.0).abs() < 0.02, "{a:?}");
+        assert!((a.model.l[1] - 0.02).abs() < 2e-4, "{a:?}");
+        assert_eq!(a.inliers, fs.len());
+        // A similarity cannot: its residuals are larger, though its centre translation holds.
+        let sim = fit(&fs, ModelKind::Similarity, &RULES, (159.5, 119.5), &mut s).unwrap();
+        assert!(sim.spread > 3.0 * a.spread, "{sim:?} vs {a:?}");
+        assert!((sim.model.tx - 10.0).abs() < 0.1, "{sim:?}");
+    }
+
+    #[test]
+    fn a_cluster_of_features_gives_a_translation() {
+        let mut fs = moved(&Model::translation((159.5, 119.5), 1.0, 2.0), 0.0);
+        for f in fs.iter_mut() {
+            (f.x, f.y) = (100.0 + f.x / 100.0, 100.0 + f.y / 100.0);
+        }
+        let f = fit(
+            &fs,
+            ModelKind::Affine,
+            &RULES,
+            (159.5, 119.5),
+            &mut FitScratch::default(),
+        )
+        .unwrap();
+        assert_eq!(f.model.l, [0.0; 4]);
+        assert!((f.model.tx - 1.0).abs() < 1e-9 && (f.model.ty - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_forward_backward_limit_follows_the_noise_within_bounds() {
+        assert_eq!(fb_limit(&mut [0.01, 0.02, 0.03], 0.1, 3.0, 1.0), 0.1);
+        assert!((fb_limit(&mut [0.1, 0.2, 0.3], 0.1, 3.0, 1.0) - 0.6).abs() < 1e-12);
+        assert_eq!(fb_limit(&mut [1.0, 2.0, 3.0], 0.1, 3.0, 1.0), 1.0);
+        assert_eq!(fb_limit(&mut [], 0.1, 3.0, 1.0), 0.1);
+    }
+}
