@@ -579,7 +579,7 @@ fn main() {
             let (m, d, e) = accuracy(&motion, &truth);
             (p50, p99, m, d, e)
         };
-        for agg in ["consensus", "mean"] {
+        for agg in ["similarity", "consensus", "mean"] {
             let (p50, p99, m, d, e) = measure(format!("tracker.aggregate={agg}"));
             println!(
                 "| {w}x{h} | {agg} | {p50:.3} | {p99:.3} | {:.2} % | {d:.5} |",

@@ -164,8 +164,14 @@ pub fn aggregate(
         tracked,
         inliers: f.inliers,
         spread: f.spread,
-        reliable: verdict(tracked, f.inliers, rules),
+        reliable: model_verdict(tracked, f.inliers, rules),
     }
+}
+
+/// Whether `inliers` of `tracked` good features pass the quality rules (for a model fit, the
+/// inliers must also be `min_tracked` at least: a model on fewer is no evidence).
+fn model_verdict(tracked: usize, inliers: usize, rules: &QualityRules) -> bool {
+    inliers >= rules.min_tracked && verdict(tracked, inliers, rules)
 }
 
 /// Whether `inliers` of `tracked` good features pass the quality rules.

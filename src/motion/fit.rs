@@ -120,6 +120,8 @@ struct Point {
     v: f64,
     dx: f64,
     dy: f64,
+    /// How well the feature's window constrains its motion (its `weight`).
+    w: f64,
 }
 
 /// Buffers of the fit, reused between frames.
@@ -159,6 +161,7 @@ pub fn fit(
             v: f64::from(f.y) - centre.1,
             dx: f64::from(f.dx),
             dy: f64::from(f.dy),
+            w: f64::from(f.weight).max(1e-12),
         }));
     let n = s.points.len();
     if n < kind.sample_size() {

@@ -92,9 +92,9 @@ impl Lk {
         params: &TrackerParams,
         vectors: &mut Vec<FeatureVector>,
     ) -> Result<(), TrackerError> {
-        // The consensus weighs features by their minimum eigenvalue, which LK reports instead
-        // of its patch error on request.
-        let weigh = params.aggregate == Aggregate::Consensus;
+        // The consensus and the model fits weigh features by their minimum eigenvalue, which LK
+        // reports instead of its patch error on request.
+        let weigh = params.aggregate == Aggregate::Consensus || params.aggregate.model().is_some();
         self.forward_pass((prev, cur), pts, prediction, params, weigh)?;
         let check_fb = params.aggregate != Aggregate::Mean;
         if check_fb {

@@ -351,6 +351,9 @@ impl Tracker {
 }
 
 #[cfg(test)]
+mod model_tests;
+
+#[cfg(test)]
 mod tests {
     use super::*;
     use crate::motion::Aggregate;

@@ -1,0 +1,268 @@
+//! The motion model on real OpenCV with synthetic frames of known motion (issue 12): roll,
+//! zoom, shear, a gain change, a torn frame, a noisy rest, a blank wall. Each test measures the
+//! error against the exact truth.
+
+use super::*;
+use crate::motion::Aggregate;
+use crate::synth::{GrayImage, Rng};
+use std::path::Path;
+
+fn photo(name: &str) -> GrayImage {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/photos")
+        .join(name);
+    GrayImage::load_pgm(&path).unwrap()
+}
+
+/// How one synthetic frame sees the photo: the photo point under the frame centre, the turn
+/// of the content (counter-clockwise on screen positive, radians) and its scale, a shear
+/// (x shifted by `shear` times the row's distance from the centre, as a rolling shutter
+/// does), the light (gain, offset) and the sensor noise.
+#[derive(Debug, Clone, Copy)]
+struct View {
+    centre: (f64, f64),
+    angle: f64,
+    scale: f64,
+    shear: f64,
+    gain: f64,
+    offset: f64,
+    noise: f64,
+}
+
+impl View {
+    fn at(x: f64, y: f64) -> View {
+        View {
+            centre: (x, y),
+            angle: 0.0,
+            scale: 1.0,
+            shear: 0.0,
+            gain: 1.0,
+            offset: 0.0,
+            noise: 0.0,
+        }
+    }
+}
+
+const SIZE: (u32, u32) = (320, 240);
+
+/// Renders `view` of `photo` as a 320 x 240 frame `seq`.
+fn render(photo: &GrayImage, view: &View, seq: u64) -> Frame {
+    let (w, h) = SIZE;
+    let (cx, cy) = (f64::from(w - 1) / 2.0, f64::from(h - 1) / 2.0);
+    // Counter-clockwise on screen is a negative angle in image coordinates (y down); the
+    // photo point of frame pixel p is centre + R(-a_img) (p - c) / scale.
+    let (s, c) = view.angle.sin_cos();
+    let mut rng = Rng::new(seq + 1);
+    let mut luma = Vec::with_capacity((w * h) as usize);
+    for y in 0..h {
+        for x in 0..w {
+            let v = f64::from(y) - cy;
+            let u = f64::from(x) - cx - view.shear * v;
+            let (pu, pv) = ((c * u - s * v) / view.scale, (s * u + c * v) / view.scale);
+            let g = photo.sample(view.centre.0 + pu, view.centre.1 + pv);
+            let g = view.gain * g + view.offset + view.noise * rng.normal();
+            luma.push(g.round().clamp(0.0, 255.0) as u8);
+        }
+    }
+    Frame {
+        seq,
+        timestamp: Default::default(),
+        width: w,
+        height: h,
+        luma,
+    }
+}
+
+fn tracker(aggregate: Aggregate) -> Tracker {
+    Tracker::new(TrackerParams {
+        aggregate,
+        ..TrackerParams::default()
+    })
+    .unwrap()
+}
+
+/// The estimates of `views` rendered from `photo`, after the first frame's.
+fn run(t: &mut Tracker, photo: &GrayImage, views: &[View]) -> Vec<Estimate> {
+    let mut out = Vec::new();
+    for (k, v) in views.iter().enumerate() {
+        let e = t.process(&render(photo, v, k as u64)).unwrap();
+        if k == 0 {
+            assert_eq!(e.verdict, Verdict::First);
+        } else {
+            out.push(e);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_roll_about_the_centre_is_rotation_and_no_translation() {
+    let coffee = photo("coffee.pgm").mirror_tiled(900, 700);
+    // 0.03 rad (1.7 degrees) per frame counter-clockwise, the camera still over one point.
+    let views: Vec<View> = (0..6)
+        .map(|k| View {
+            angle: 0.03 * k as f64,
+            ..View::at(450.0, 350.0)
+        })
+        .collect();
+    let es = run(&mut tracker(Aggregate::Similarity), &coffee, &views);
+    for e in &es {
+        assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
+        assert!((e.rotation - 0.03).abs() < 0.0015, "{e:?}");
+        assert!(e.zoom.abs() < 0.002, "{e:?}");
+        assert!(e.vx.hypot(e.vy) < 0.1, "{e:?}");
+        assert!(e.quality() > 0.8, "{e:?}");
+    }
+    // The translation-only consensus of before loses these frames.
+    let before = run(&mut tracker(Aggregate::Consensus), &coffee, &views);
+    assert!(before.iter().any(|e| !e.reliable()), "{before:?}");
+}
+
+#[test]
+fn moving_closer_is_zoom_and_moving_sideways_is_translation() {
+    let gravel = photo("gravel.pgm").mirror_tiled(900, 700);
+    // The content grows 1.5 % a frame while the camera moves 2 px right a frame.
+    let views: Vec<View> = (0..6)
+        .map(|k| View {
+            scale: 1.015f64.powi(k),
+            ..View::at(450.0 + 2.0 * k as f64 / 1.015f64.powi(k), 350.0)
+        })
+        .collect();
+    let es = run(&mut tracker(Aggregate::Similarity), &gravel, &views);
+    for e in &es {
+        assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
+        assert!((e.zoom - 0.015).abs() < 0.0015, "{e:?}");
+        assert!(e.rotation.abs() < 0.0015, "{e:?}");
+    }
+    // The scene point under the centre of frame k - 1 moved 2 (k - 1) photo px at scale
+    // 1.015^(k-1) to 2 k at 1.015^k: it is seen to move by 2 - 0.03 (k - 1) px.
+    for (k, e) in (1..).zip(&es) {
+        let truth = 2.0 - 0.03 * f64::from(k - 1);
+        assert!(
+            (e.vx - truth).abs() < 0.05 && e.vy.abs() < 0.05,
+            "{k}: {e:?}"
+        );
+    }
+}
+
+#[test]
+fn the_affine_model_absorbs_a_rolling_shutter_shear() {
+    let gravel = photo("gravel.pgm").mirror_tiled(900, 700);
+    // A pan speeding up: the skew of the rows changes from frame to frame.
+    let views: Vec<View> = (0..5)
+        .map(|k| View {
+            shear: 0.01 * k as f64,
+            ..View::at(450.0 + 6.0 * k as f64, 350.0)
+        })
+        .collect();
+    for agg in [Aggregate::Affine, Aggregate::Similarity] {
+        let es = run(&mut tracker(agg), &gravel, &views);
+        for e in &es {
+            assert_eq!(e.verdict, Verdict::Tracking, "{agg:?}: {e:?}");
+            // At the centre row the shear moves nothing: the truth is the pan. The affine map
+            // models the shear; a similarity only approximates it (by a roll and a zoom).
+            let (tolerance, spread) = match agg {
+                Aggregate::Affine => (0.05, 0.1),
+                _ => (0.25, 1.0),
+            };
+            assert!((e.vx - 6.0).abs() < tolerance, "{agg:?}: {e:?}");
+            assert!(
+                e.vy.abs() < tolerance && e.spread < spread,
+                "{agg:?}: {e:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_gain_and_offset_change_keeps_tracking() {
+    let coffee = photo("coffee.pgm").mirror_tiled(900, 700);
+    let views = [
+        View::at(450.0, 350.0),
+        View {
+            gain: 1.3,
+            offset: -20.0,
+            ..View::at(453.0, 351.0)
+        },
+        View {
+            gain: 0.75,
+            offset: 15.0,
+            ..View::at(456.0, 352.0)
+        },
+    ];
+    let es = run(&mut tracker(Aggregate::Similarity), &coffee, &views);
+    for e in &es {
+        assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
+        assert!(
+            (e.vx - 3.0).abs() < 0.1 && (e.vy - 1.0).abs() < 0.1,
+            "{e:?}"
+        );
+    }
+}
+
+#[test]
+fn a_torn_frame_at_rest_scrolls_nothing_and_the_next_is_measured_against_the_last_good() {
+    let coffee = photo("coffee.pgm").mirror_tiled(900, 700);
+    let still = View {
+        noise: 2.0,
+        ..View::at(450.0, 350.0)
+    };
+    let mut t = tracker(Aggregate::Similarity);
+    let mut total = (0.0, 0.0);
+    let mut glitches = 0;
+    for k in 0..8u64 {
+        let mut f = render(&coffee, &still, k);
+        if k == 4 {
+            // Its rows wrapped by 40 px.
+            for row in f.luma.chunks_mut(SIZE.0 as usize) {
+                row.rotate_right(40);
+            }
+        }
+        let e = t.process(&f).unwrap();
+        if k > 0 {
+            assert_eq!(e.verdict, Verdict::Tracking, "frame {k}: {e:?}");
+        }
+        glitches += usize::from(e.glitch);
+        total = (total.0 + e.vx, total.1 + e.vy);
+    }
+    assert_eq!(glitches, 1);
+    assert!(total.0.hypot(total.1) < 0.1, "{total:?}");
+}
+
+#[test]
+fn a_noisy_rest_is_tracking_with_motion_near_zero() {
+    let chelsea = photo("chelsea.pgm").mirror_tiled(900, 700);
+    let dim = View {
+        gain: 0.6,
+        noise: 12.0,
+        ..View::at(450.0, 350.0)
+    };
+    let views = vec![dim; 20];
+    let es = run(&mut tracker(Aggregate::Similarity), &chelsea, &views);
+    let lost = es.iter().filter(|e| !e.reliable()).count();
+    let mean = es.iter().map(|e| e.vx.hypot(e.vy)).sum::<f64>() / es.len() as f64;
+    assert_eq!(lost, 0, "{es:?}");
+    // About 30 features whose vectors scatter by 0.45 px (the spread): the fit's noise is near
+    // 0.45 / sqrt(30); measured 0.13 px/frame.
+    assert!(mean < 0.15, "mean |v| at rest {mean}");
+    assert!(
+        es.iter().all(|e| e.spread > 0.02),
+        "the noise shows in the spread"
+    );
+}
+
+#[test]
+fn a_noisy_blank_wall_is_lost_for_want_of_texture() {
+    let wall = GrayImage::blank_wall(900, 700, 3);
+    let views: Vec<View> = (0..5)
+        .map(|k| View {
+            noise: 3.0,
+            ..View::at(450.0 + 2.0 * k as f64, 350.0)
+        })
+        .collect();
+    let es = run(&mut tracker(Aggregate::Similarity), &wall, &views);
+    for e in &es {
+        assert!(!e.reliable(), "{e:?}");
+        assert_eq!((e.vx, e.vy, e.rotation, e.zoom), (0.0, 0.0, 0.0, 0.0));
+    }
+}
