@@ -24,9 +24,10 @@ const HOMES: [(&str, &[&str]); 6] = [
 ];
 
 /// Modules of pure code: they do no I/O and spawn nothing, so that they are tested on values.
-const PURE: [&str; 6] = [
+const PURE: [&str; 7] = [
     "src/gesture.rs",
     "src/motion.rs",
+    "src/motion/fit.rs",
     "src/frame.rs",
     "src/pretty.rs",
     "src/output/wheel.rs",
