@@ -7,6 +7,8 @@
 
 #[path = "../bench/accuracy_cases.rs"]
 mod cases;
+#[path = "../bench/stress.rs"]
+mod stress;
 #[path = "../tests/it/support/mod.rs"]
 mod support;
 
@@ -61,14 +63,31 @@ struct Row {
 }
 
 fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    // `cargo test --bench accuracy` runs this binary without `--bench`: the generator's checks.
+    if !args.iter().any(|a| a == "--bench") {
+        let n = stress::checks::all();
+        println!("stress generator checks: {n} passed, 0 failed");
+        return;
+    }
     let cache = root().join("target/bench-cache/accuracy");
     // `-- --publish` writes the tables and plots where the README shows them (docs/bench/).
-    let publish = std::env::args().any(|a| a == "--publish");
+    let publish = args.iter().any(|a| a == "--publish");
     let out = if publish {
         root().join("docs/bench")
     } else {
         cache.join("results")
     };
+    // `-- --stress`: only the stress table (bench/stress.rs).
+    if args.iter().any(|a| a == "--stress") {
+        let stress_out = if publish {
+            out.clone()
+        } else {
+            root().join("target/bench-cache/stress/results")
+        };
+        stress::main_stress(&args, &stress_out);
+        return;
+    }
     std::fs::create_dir_all(&cache).unwrap();
     std::fs::create_dir_all(&out).unwrap();
     let steps = RESOLUTIONS.len() + SPEEDS.len() + CHECK_CASES.len() + 4;
