@@ -172,8 +172,9 @@ pub fn fit(
     for _ in 0..IRLS_STEPS {
         radius = inlier_radius(&model, kind, rules, s);
         s.weights.clear();
+        let weighted = s.residuals.iter().zip(&s.points);
         s.weights
-            .extend(s.residuals.iter().map(|&r| tukey(r, radius)));
+            .extend(weighted.map(|(&r, p)| tukey(r, radius) * p.w));
         match solve(kind, &s.points, &s.weights) {
             Some((tx, ty, l)) => model = Model { tx, ty, l, ..model },
             None => break,

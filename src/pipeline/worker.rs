@@ -207,9 +207,11 @@ impl FlowWorker {
             state,
         };
         let tracking = e.reliable() && !held;
+        // A frame set aside before this one and found real scrolls now, with this one.
+        let (rx, ry) = if held { (0.0, 0.0) } else { e.released };
         let scroll = self
             .gesture
-            .step(Vec2::new(vx, vy), tracking, t)
+            .step(Vec2::new(vx + rx, vy + ry), tracking, t)
             .map(|d| Scroll {
                 seq,
                 t,

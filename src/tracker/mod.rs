@@ -10,6 +10,7 @@
 
 mod downscale;
 mod features;
+mod glitch;
 mod lk;
 mod params;
 
@@ -19,6 +20,7 @@ use crate::frame::Frame;
 use crate::motion::{self, FeatureVector, FrameMotion, Model};
 use downscale::Downscale;
 use features::Features;
+use glitch::Held;
 use lk::Lk;
 use opencv::core::{Mat, Point2f, ToInputArray, Vector};
 
@@ -69,9 +71,14 @@ pub struct Estimate {
     pub verdict: Verdict,
     /// Whether features were selected anew on this frame.
     pub redetected: bool,
-    /// The frame disagreed violently with its neighbours (a torn or glitched frame): it is
-    /// `Tracking` with zero motion, and the next frame is measured against the one before it.
+    /// The frame disagreed violently with the one before (a torn or glitched frame, or an
+    /// abrupt start): it is `Tracking` with zero motion, set aside until the next frame tells.
     pub glitch: bool,
+    /// The device motion (source pixels) of the frame set aside before this one, found real on
+    /// this frame (the next frame went on from it): to be scrolled with this frame's motion.
+    /// Zero otherwise (when the set-aside frame was a glitch, this frame's motion is measured
+    /// from the frame before it, and nothing is released).
+    pub released: (f64, f64),
 }
 
 /// The tracker's verdict on one frame.
@@ -143,8 +150,11 @@ pub struct Tracker {
     /// The last reliable image motion per frame (tracking pixels), for the forward pass's
     /// prediction and the glitch rule.
     last_motion: Option<Model>,
-    /// The last frame was a glitch: this one is measured against the frame before it.
-    skipped: bool,
+    /// The last frame was set aside (see [`Estimate::glitch`]): its jump and the frame before.
+    held: Option<Held>,
+    /// The pyramid of the frame before a frame set aside.
+    held_pyr: Vector<Mat>,
+    held_vectors: Vec<FeatureVector>,
     features: Features,
     lk: Lk,
     prev_pyr: Vector<Mat>,
@@ -163,11 +173,13 @@ impl Tracker {
             prev_pts: Vector::with_capacity(params.features),
             vectors: Vec::with_capacity(params.features),
             scratch: motion::Scratch::default(),
+            held_vectors: Vec::with_capacity(params.features),
             params,
             size: None,
             down: Downscale::new(),
             last_motion: None,
-            skipped: false,
+            held: None,
+            held_pyr: Vector::new(),
             features: Features::new(),
             prev_pyr: Vector::new(),
             cur_pyr: Vector::new(),
@@ -188,7 +200,7 @@ impl Tracker {
     pub fn reset(&mut self) {
         self.size = None;
         self.last_motion = None;
-        self.skipped = false;
+        self.held = None;
         self.prev_pts.clear();
         self.vectors.clear();
     }
@@ -217,14 +229,10 @@ impl Tracker {
             },
             redetected: false,
             glitch: false,
+            released: (0.0, 0.0),
         };
         if !first && !self.prev_pts.is_empty() {
             self.measure(&mut estimate, size)?;
-        }
-        self.skipped = estimate.glitch;
-        if estimate.glitch {
-            // The reference stays the last good frame, with its features.
-            return Ok(estimate);
         }
         let survivors = self.prev_pts.len() as f64;
         if estimate.verdict != Verdict::Tracking
@@ -239,6 +247,10 @@ impl Tracker {
             estimate.redetected = true;
         }
         self.size = Some((w, h));
+        if estimate.glitch {
+            // The frame before a frame set aside is kept, to measure the next frame against.
+            std::mem::swap(&mut self.held_pyr, &mut self.prev_pyr);
+        }
         std::mem::swap(&mut self.prev_pyr, &mut self.cur_pyr);
         Ok(estimate)
     }
@@ -282,61 +294,60 @@ impl Tracker {
     }
 
     /// Tracks the previous frame's features into the current pyramid (a `size` tracking
-    /// image) and fills in `estimate`; keeps the good features for the next frame.
+    /// image) and fills in `estimate`; keeps the good features for the next frame. A frame
+    /// set aside is resolved here (see [`glitch`]).
     fn measure(&mut self, estimate: &mut Estimate, size: (u32, u32)) -> Result<(), TrackerError> {
-        // After a glitch the reference is two frames back.
-        let span = if self.skipped { 2.0 } else { 1.0 };
-        let centre = (f64::from(size.0 - 1) / 2.0, f64::from(size.1 - 1) / 2.0);
-        let motion = self.track(centre, span)?;
         let scale = self.down.scale();
+        // The source frame's centre, in tracking pixels (a halving maps source x to x / 2);
+        // `self.size` is the track's source size (the previous frame's, and so this one's).
+        let (w, h) = self.size.unwrap_or(size);
+        let half = |n: u32| (f64::from(n) - 1.0) / 2.0 / scale;
+        let centre = (half(w), half(h));
+        let held = self.held.take();
+        let check = match &held {
+            Some(h) => Some(self.track_held(h, centre)?),
+            None => None,
+        };
+        let mut motion = self.track(centre)?;
+        let mut span = 1.0;
+        if let (Some(h), Some(d)) = (&held, check) {
+            if h.was_glitch(&d, centre) {
+                // This frame, measured from the frame before the glitch: two frames' motion.
+                (motion, span) = (d, 2.0);
+            } else if h.coherent {
+                estimate.released = (-h.jump.tx * scale, -h.jump.ty * scale);
+            }
+        } else if self.is_suspect(&motion) {
+            self.hold(&motion, centre);
+            estimate.glitch = true;
+        }
         estimate.tracked = motion.tracked;
         estimate.inliers = motion.inliers;
         estimate.spread = motion.spread * scale;
-        if self.is_glitch(&motion) {
-            estimate.glitch = true;
+        if estimate.glitch {
             estimate.verdict = Verdict::Tracking;
-            return Ok(());
-        }
-        self.last_motion = motion.reliable.then_some(motion.model.times(1.0 / span));
-        if motion.reliable {
-            estimate.vx = -motion.mx * scale;
-            estimate.vy = -motion.my * scale;
-            estimate.rotation = motion.model.rotation();
-            estimate.zoom = motion.model.zoom();
-            estimate.verdict = Verdict::Tracking;
-        } else if motion.tracked >= self.params.min_tracked {
-            estimate.verdict = Verdict::Lost(LostReason::Inconsistent);
+        } else {
+            self.last_motion = motion.reliable.then_some(motion.model.times(1.0 / span));
+            if motion.reliable {
+                estimate.vx = -motion.mx * scale;
+                estimate.vy = -motion.my * scale;
+                estimate.rotation = motion.model.rotation();
+                estimate.zoom = motion.model.zoom();
+                estimate.verdict = Verdict::Tracking;
+            } else if motion.tracked >= self.params.min_tracked {
+                estimate.verdict = Verdict::Lost(LostReason::Inconsistent);
+            }
         }
         self.lk.keep_good(&self.vectors, size, &mut self.prev_pts);
         Ok(())
     }
 
-    /// Whether `m`, measured on a frame after a tracked one, disagrees violently with it: a
-    /// jump of more than `glitch_jump` source pixels (and more than the last motion itself), or
-    /// an incoherent frame with texture enough. Never twice in a row; model fits only.
-    fn is_glitch(&self, m: &FrameMotion) -> bool {
-        let jump = self.params.glitch_jump;
-        let Some(last) = self.last_motion else {
-            return false;
-        };
-        if jump <= 0.0 || self.skipped || self.params.aggregate.model().is_none() {
-            return false;
-        }
-        if !m.reliable {
-            return m.tracked >= self.params.min_tracked;
-        }
-        let scale = self.down.scale();
-        let change = (m.mx - last.tx).hypot(m.my - last.ty) * scale;
-        change > jump.max(last.tx.hypot(last.ty) * scale)
-    }
-
-    /// Tracks `prev_pts` into the current pyramid (`span` frames after them) and aggregates
-    /// their vectors about `centre`.
-    fn track(&mut self, centre: (f64, f64), span: f64) -> Result<FrameMotion, TrackerError> {
+    /// Tracks `prev_pts` into the current pyramid and aggregates their vectors about `centre`.
+    fn track(&mut self, centre: (f64, f64)) -> Result<FrameMotion, TrackerError> {
         let pyramids = (&self.prev_pyr, &self.cur_pyr);
         let prediction = self
             .last_motion
-            .map_or(Model::translation(centre, 0.0, 0.0), |m| m.times(span));
+            .unwrap_or(Model::translation(centre, 0.0, 0.0));
         let (pts, params) = (&self.prev_pts, &self.params);
         self.lk
             .track(pyramids, pts, &prediction, params, &mut self.vectors)?;

@@ -222,11 +222,37 @@ fn a_torn_frame_at_rest_scrolls_nothing_and_the_next_is_measured_against_the_las
         if k > 0 {
             assert_eq!(e.verdict, Verdict::Tracking, "frame {k}: {e:?}");
         }
+        assert_eq!(e.released, (0.0, 0.0), "frame {k}: {e:?}");
         glitches += usize::from(e.glitch);
         total = (total.0 + e.vx, total.1 + e.vy);
     }
     assert_eq!(glitches, 1);
     assert!(total.0.hypot(total.1) < 0.1, "{total:?}");
+}
+
+#[test]
+fn an_abrupt_start_is_set_aside_for_one_frame_then_released_whole() {
+    let gravel = photo("gravel.pgm").mirror_tiled(900, 700);
+    // At rest, then 20 px/frame right at once.
+    let xs = [450.0, 450.0, 450.0, 470.0, 490.0, 510.0, 530.0];
+    let views: Vec<View> = xs.iter().map(|&x| View::at(x, 350.0)).collect();
+    let es = run(&mut tracker(Aggregate::Similarity), &gravel, &views);
+    assert!(
+        es[2].glitch && (es[2].vx, es[2].vy) == (0.0, 0.0),
+        "{:?}",
+        es[2]
+    );
+    let e = &es[3];
+    assert!(
+        (e.released.0 - 20.0).abs() < 0.1 && e.released.1.abs() < 0.1,
+        "{e:?}"
+    );
+    for e in &es[3..] {
+        assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
+        assert!((e.vx - 20.0).abs() < 0.1 && e.vy.abs() < 0.1, "{e:?}");
+    }
+    let scrolled: f64 = es.iter().map(|e| e.vx + e.released.0).sum();
+    assert!((scrolled - 80.0).abs() < 0.3, "{scrolled}");
 }
 
 #[test]
