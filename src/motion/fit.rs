@@ -203,20 +203,31 @@ fn tukey(r: f64, c: f64) -> f64 {
     }
 }
 
-/// The residuals of `model` into `s.residuals`, then the inlier radius they imply: the median
-/// residual (with the small-sample correction of least median of squares) times
-/// `inlier_factor`, no less than the floor and no more than the ceiling.
+/// The residuals of `model` into `s.residuals`, then the inlier radius they imply: the residual
+/// scale (from the residual at the [`SCALE_QUANTILE`], as the median it would be for a
+/// Gaussian 2-D noise, with the small-sample correction of least median of squares) times
+/// `inlier_factor`, no less than the floor and no more than the ceiling. A low quantile keeps a
+/// large independent object (or parallax) from inflating the scale.
 fn inlier_radius(model: &Model, kind: ModelKind, rules: &QualityRules, s: &mut FitScratch) -> f64 {
     residuals(model, s);
     s.sorted.clear();
     s.sorted.extend_from_slice(&s.residuals);
     let n = s.sorted.len();
     let correction = 1.0 + 5.0 / (n.saturating_sub(kind.parameters()).max(1)) as f64;
-    let scale = median(&mut s.sorted) * correction;
+    let at = ((n as f64 * SCALE_QUANTILE) as usize).min(n - 1);
+    let (_, q, _) = s.sorted.select_nth_unstable_by(at, f64::total_cmp);
+    // The Rayleigh distribution's median over its SCALE_QUANTILE quantile.
+    let to_median =
+        (2.0 * std::f64::consts::LN_2).sqrt() / (-2.0 * (1.0 - SCALE_QUANTILE).ln()).sqrt();
+    let scale = *q * to_median * correction;
     let floor = rules.radius(model.tx.hypot(model.ty));
     let ceiling = f64::from(rules.inlier_ceiling).max(floor);
     (f64::from(rules.inlier_factor) * scale).clamp(floor, ceiling)
 }
+
+/// The quantile of the residuals that gives their scale: the smallest share of features
+/// that may be a frame's inliers (`min_inlier_ratio`'s default).
+const SCALE_QUANTILE: f64 = 0.3;
 
 /// The distance of every point's vector from `model`'s flow there, into `s.residuals`.
 fn residuals(model: &Model, s: &mut FitScratch) {

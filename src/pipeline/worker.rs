@@ -39,6 +39,9 @@ pub struct FlowWorker {
     restart_reason: Option<&'static str>,
     /// The last frame's seq and t.
     last: Option<(u64, f64)>,
+    /// The time of a frame the tracker set aside (a glitch or an abrupt start): its motion, if
+    /// found real on the next frame, goes through the gesture pipeline then, at this time.
+    set_aside: Option<f64>,
 }
 
 impl FlowWorker {
@@ -52,6 +55,7 @@ impl FlowWorker {
             closed: false,
             restart_reason: None,
             last: None,
+            set_aside: None,
         })
     }
 
@@ -124,6 +128,7 @@ impl FlowWorker {
     pub fn new_track(&mut self, why: Option<&'static str>) {
         self.tracker.reset();
         self.gesture.reset();
+        self.set_aside = None;
         self.clutch.reset();
         if why.is_some() {
             self.restart_reason = why;
@@ -207,24 +212,47 @@ impl FlowWorker {
             state,
         };
         let tracking = e.reliable() && !held;
-        // A frame set aside before this one and found real scrolls now, with this one.
-        let (rx, ry) = if held { (0.0, 0.0) } else { e.released };
-        let scroll = self
-            .gesture
-            .step(Vec2::new(vx + rx, vy + ry), tracking, t)
-            .map(|d| Scroll {
-                seq,
-                t,
-                dx: d.x,
-                dy: d.y,
-                first_seq: None,
-                merged: None,
-            });
+        let scroll = self.gesture_step(e, (vx, vy), tracking, t).map(|d| Scroll {
+            seq,
+            t,
+            dx: d.x,
+            dy: d.y,
+            first_seq: None,
+            merged: None,
+        });
         FrameOutput {
             status,
             motion,
             scroll,
             lost: measured == State::Lost,
+        }
+    }
+
+    /// The gesture pipeline's delta for this frame's motion `v`. A frame the tracker set aside
+    /// does not step it; if the next frame finds it real, its motion steps it first, one frame
+    /// late, at its own time, and the two deltas are summed.
+    fn gesture_step(
+        &mut self,
+        e: &Estimate,
+        v: (f64, f64),
+        tracking: bool,
+        t: f64,
+    ) -> Option<Vec2> {
+        if e.glitch && tracking {
+            self.set_aside = Some(t);
+            return None;
+        }
+        let late = match self.set_aside.take() {
+            Some(at) if tracking && e.released != (0.0, 0.0) => {
+                let (rx, ry) = e.released;
+                self.gesture.step(Vec2::new(rx, ry), true, at)
+            }
+            _ => None,
+        };
+        let now = self.gesture.step(Vec2::new(v.0, v.1), tracking, t);
+        match (late, now) {
+            (Some(a), Some(b)) => Some(Vec2::new(a.x + b.x, a.y + b.y)),
+            (a, b) => a.or(b),
         }
     }
 
