@@ -28,7 +28,7 @@ fn rendered_scene_meets_the_targets_and_beats_the_papers_mean() {
         let refs: Vec<&[u8]> = frames.iter().step_by(s).map(Vec::as_slice).collect();
         write_y4m(&clip, 160, 120, &refs);
         let truth = scene_truth(40, s, 160);
-        let ours = indexes(&measure(&clip, &sets("consensus")), &truth);
+        let ours = indexes(&measure(&clip, &sets("similarity")), &truth);
         let paper = indexes(&measure(&clip, &sets("mean")), &truth);
         // 160x120 is r = 2 in the paper's sweep: module <= 2 %, direction <= 0.01 rad.
         assert!(ours.steps_used >= 10, "s={s}: {ours:?}");
@@ -62,7 +62,7 @@ fn planar_case_meets_the_targets() {
         seed: 7,
     };
     let truth = planar_clip(&photo, &clip, &case);
-    let ours = indexes(&measure(&clip, &sets("consensus")), &truth);
+    let ours = indexes(&measure(&clip, &sets("similarity")), &truth);
     let paper = indexes(&measure(&clip, &sets("mean")), &truth);
     assert!(ours.module <= 0.004, "module {:.5}", ours.module);
     assert!(ours.direction <= 0.003, "direction {:.5}", ours.direction);
@@ -87,7 +87,7 @@ fn planar_case_meets_the_targets() {
 fn near_uniform_surface_is_lost_without_false_motion() {
     let clip = cache().join("uniform.y4m");
     uniform_clip(&clip, 160, 120, 30, 2.0);
-    let m = measure(&clip, &sets("consensus"));
+    let m = measure(&clip, &sets("similarity"));
     assert!(m.scrolls.is_empty(), "scrolled on a blank wall");
     assert!(m.lost.len() >= 29, "{} of 30 frames lost", m.lost.len());
     let false_motion = m.motion.iter().map(|v| v.0.hypot(v.1)).sum::<f64>() / m.motion.len() as f64;

@@ -96,7 +96,7 @@ async fn malformed_lines_get_errors_and_the_connection_stays_open() {
         status["source"]["path"],
         fixture("rest.y4m").to_str().unwrap()
     );
-    assert_eq!(status["settings"]["aggregate"], "consensus");
+    assert_eq!(status["settings"]["aggregate"], "similarity");
     // An over-long line closes that connection only.
     let mut long = vec![b'x'; 1000];
     long.push(b'\n');
