@@ -10,15 +10,17 @@
 
 mod downscale;
 mod features;
+mod glitch;
 mod lk;
 mod params;
 
 pub use params::TrackerParams;
 
 use crate::frame::Frame;
-use crate::motion::{self, FeatureVector, FrameMotion};
+use crate::motion::{self, FeatureVector, FrameMotion, Model};
 use downscale::Downscale;
 use features::Features;
+use glitch::Held;
 use lk::Lk;
 use opencv::core::{Mat, Point2f, ToInputArray, Vector};
 
@@ -51,15 +53,32 @@ pub struct Estimate {
     /// verdict is [`Verdict::Tracking`].
     pub vx: f64,
     pub vy: f64,
-    /// Good features behind the estimate.
+    /// Rotation of the image content, radians per frame, counter-clockwise on screen positive
+    /// (see [`Model::rotation`]); zero unless tracking with a model fit.
+    pub rotation: f64,
+    /// Relative scale change of the image content per frame (0.01: it grew 1 %; see
+    /// [`Model::zoom`]); zero unless tracking with a model fit.
+    pub zoom: f64,
+    /// Good features behind the estimate (found again and consistent forward-backward).
     pub tracked: usize,
+    /// Those of them that agree with the estimate (within the inlier radius).
+    pub inliers: usize,
     pub requested: usize,
-    /// Median distance of the features' vectors from the estimate, source pixels.
+    /// Median distance of the features' vectors from the estimate (the model), source pixels:
+    /// the frame's residual scale.
     pub spread: f64,
     /// What the frame's motion is worth.
     pub verdict: Verdict,
     /// Whether features were selected anew on this frame.
     pub redetected: bool,
+    /// The frame disagreed violently with the one before (a torn or glitched frame, or an
+    /// abrupt start): it is `Tracking` with zero motion, set aside until the next frame tells.
+    pub glitch: bool,
+    /// The device motion (source pixels) of the frame set aside before this one, found real on
+    /// this frame (the next frame went on from it): to be scrolled with this frame's motion.
+    /// Zero otherwise (when the set-aside frame was a glitch, this frame's motion is measured
+    /// from the frame before it, and nothing is released).
+    pub released: (f64, f64),
 }
 
 /// The tracker's verdict on one frame.
@@ -75,12 +94,13 @@ pub enum Verdict {
 }
 
 impl Estimate {
-    /// `tracked / requested`, at most 1.
+    /// The inlier share: `inliers / tracked`, 0 to 1 (0 when nothing was tracked). How well one
+    /// motion explains the features; `tracked` says how many there were.
     pub fn quality(&self) -> f64 {
-        if self.requested == 0 {
+        if self.tracked == 0 {
             0.0
         } else {
-            (self.tracked as f64 / self.requested as f64).min(1.0)
+            (self.inliers as f64 / self.tracked as f64).min(1.0)
         }
     }
 
@@ -127,8 +147,14 @@ pub struct Tracker {
     /// The previous frame's size; `None` before the first frame of a track.
     size: Option<(u32, u32)>,
     down: Downscale,
-    /// The last reliable image motion (tracking pixels), for the forward pass's prediction.
-    last_motion: Option<(f32, f32)>,
+    /// The last reliable image motion per frame (tracking pixels), for the forward pass's
+    /// prediction and the glitch rule.
+    last_motion: Option<Model>,
+    /// The last frame was set aside (see [`Estimate::glitch`]): its jump and the frame before.
+    held: Option<Held>,
+    /// The pyramid of the frame before a frame set aside.
+    held_pyr: Vector<Mat>,
+    held_vectors: Vec<FeatureVector>,
     features: Features,
     lk: Lk,
     prev_pyr: Vector<Mat>,
@@ -147,10 +173,13 @@ impl Tracker {
             prev_pts: Vector::with_capacity(params.features),
             vectors: Vec::with_capacity(params.features),
             scratch: motion::Scratch::default(),
+            held_vectors: Vec::with_capacity(params.features),
             params,
             size: None,
             down: Downscale::new(),
             last_motion: None,
+            held: None,
+            held_pyr: Vector::new(),
             features: Features::new(),
             prev_pyr: Vector::new(),
             cur_pyr: Vector::new(),
@@ -171,6 +200,7 @@ impl Tracker {
     pub fn reset(&mut self) {
         self.size = None;
         self.last_motion = None;
+        self.held = None;
         self.prev_pts.clear();
         self.vectors.clear();
     }
@@ -186,7 +216,10 @@ impl Tracker {
         let mut estimate = Estimate {
             vx: 0.0,
             vy: 0.0,
+            rotation: 0.0,
+            zoom: 0.0,
             tracked: 0,
+            inliers: 0,
             requested: self.params.features,
             spread: 0.0,
             verdict: if first {
@@ -195,6 +228,8 @@ impl Tracker {
                 Verdict::Lost(LostReason::TooFewFeatures)
             },
             redetected: false,
+            glitch: false,
+            released: (0.0, 0.0),
         };
         if !first && !self.prev_pts.is_empty() {
             self.measure(&mut estimate, size)?;
@@ -212,6 +247,10 @@ impl Tracker {
             estimate.redetected = true;
         }
         self.size = Some((w, h));
+        if estimate.glitch {
+            // The frame before a frame set aside is kept, to measure the next frame against.
+            std::mem::swap(&mut self.held_pyr, &mut self.prev_pyr);
+        }
         std::mem::swap(&mut self.prev_pyr, &mut self.cur_pyr);
         Ok(estimate)
     }
@@ -255,41 +294,75 @@ impl Tracker {
     }
 
     /// Tracks the previous frame's features into the current pyramid (a `size` tracking
-    /// image) and fills in `estimate`; keeps the good features for the next frame.
+    /// image) and fills in `estimate`; keeps the good features for the next frame. A frame
+    /// set aside is resolved here (see [`glitch`]).
     fn measure(&mut self, estimate: &mut Estimate, size: (u32, u32)) -> Result<(), TrackerError> {
-        let motion = self.track()?;
         let scale = self.down.scale();
-        self.last_motion = motion
-            .reliable
-            .then_some((motion.mx as f32, motion.my as f32));
+        // The source frame's centre, in tracking pixels (a halving maps source x to x / 2);
+        // `self.size` is the track's source size (the previous frame's, and so this one's).
+        let (w, h) = self.size.unwrap_or(size);
+        let half = |n: u32| (f64::from(n) - 1.0) / 2.0 / scale;
+        let centre = (half(w), half(h));
+        let held = self.held.take();
+        let check = match &held {
+            Some(h) => Some(self.track_held(h, centre)?),
+            None => None,
+        };
+        let mut motion = self.track(centre)?;
+        let mut span = 1.0;
+        if let (Some(h), Some(d)) = (&held, check) {
+            if h.was_glitch(&d, centre) {
+                // This frame, measured from the frame before the glitch: two frames' motion.
+                (motion, span) = (d, 2.0);
+            } else if h.coherent {
+                estimate.released = (-h.jump.tx * scale, -h.jump.ty * scale);
+            }
+        } else if self.is_suspect(&motion) {
+            self.hold(&motion, centre);
+            estimate.glitch = true;
+        }
         estimate.tracked = motion.tracked;
+        estimate.inliers = motion.inliers;
         estimate.spread = motion.spread * scale;
-        if motion.reliable {
-            estimate.vx = -motion.mx * scale;
-            estimate.vy = -motion.my * scale;
+        if estimate.glitch {
             estimate.verdict = Verdict::Tracking;
-        } else if motion.tracked >= self.params.min_tracked {
-            estimate.verdict = Verdict::Lost(LostReason::Inconsistent);
+        } else {
+            self.last_motion = motion.reliable.then_some(motion.model.times(1.0 / span));
+            if motion.reliable {
+                estimate.vx = -motion.mx * scale;
+                estimate.vy = -motion.my * scale;
+                estimate.rotation = motion.model.rotation();
+                estimate.zoom = motion.model.zoom();
+                estimate.verdict = Verdict::Tracking;
+            } else if motion.tracked >= self.params.min_tracked {
+                estimate.verdict = Verdict::Lost(LostReason::Inconsistent);
+            }
         }
         self.lk.keep_good(&self.vectors, size, &mut self.prev_pts);
         Ok(())
     }
 
-    /// Tracks `prev_pts` into the current pyramid and aggregates their vectors.
-    fn track(&mut self) -> Result<FrameMotion, TrackerError> {
+    /// Tracks `prev_pts` into the current pyramid and aggregates their vectors about `centre`.
+    fn track(&mut self, centre: (f64, f64)) -> Result<FrameMotion, TrackerError> {
         let pyramids = (&self.prev_pyr, &self.cur_pyr);
-        let prediction = self.last_motion.unwrap_or((0.0, 0.0));
+        let prediction = self
+            .last_motion
+            .unwrap_or(Model::translation(centre, 0.0, 0.0));
         let (pts, params) = (&self.prev_pts, &self.params);
         self.lk
-            .track(pyramids, pts, prediction, params, &mut self.vectors)?;
+            .track(pyramids, pts, &prediction, params, &mut self.vectors)?;
         Ok(motion::aggregate(
             &self.vectors,
             self.params.aggregate,
             &self.params.rules(),
+            centre,
             &mut self.scratch,
         ))
     }
 }
+
+#[cfg(test)]
+mod model_tests;
 
 #[cfg(test)]
 mod tests {
