@@ -158,6 +158,10 @@ pub struct ReplaySection {
     pub fps: Option<f64>,
 }
 
+/// Lines all clients' queues may hold at once (`server.client_queue` × `server.max_clients`):
+/// what bounds the memory the queues can take (about 32 MB of entries, the lines shared).
+pub const MAX_QUEUED: usize = 1_048_576;
+
 /// `[server]`: the socket and what each client may do.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -179,6 +183,19 @@ pub struct ServerSection {
     /// supplementary) may connect; the daemon's own uid always may.
     pub allow_uids: Vec<u32>,
     pub allow_gids: Vec<u32>,
+    /// Besides the daemon's own uid and root, these users and groups (primary or
+    /// supplementary) may use the control commands (pause, resume, toggle, recenter, set);
+    /// every other client may only read.
+    pub control_uids: Vec<u32>,
+    pub control_gids: Vec<u32>,
+    /// Connections one uid may hold at once (control users are bound by `max_clients` only).
+    pub max_clients_per_uid: usize,
+    /// Of `max_clients`, the slots only control users may take (at most `max_clients - 1`
+    /// are kept), so that no other user can lock the owner out.
+    pub reserved_slots: usize,
+    /// Seconds a connection without a subscription may go without a complete request before
+    /// it is closed.
+    pub idle_timeout_s: f64,
     /// Seconds with no client connected after which the daemon exits cleanly (status 0), for
     /// socket activation: systemd starts it again on the next connection. 0: never. The
     /// virtual wheel keeps the daemon running.
@@ -196,6 +213,11 @@ impl Default for ServerSection {
             socket_group: None,
             allow_uids: Vec::new(),
             allow_gids: Vec::new(),
+            control_uids: Vec::new(),
+            control_gids: Vec::new(),
+            max_clients_per_uid: 32,
+            reserved_slots: 4,
+            idle_timeout_s: 10.0,
             idle_exit_s: 0.0,
         }
     }
@@ -206,8 +228,21 @@ impl ServerSection {
     pub fn validate(&self) -> Result<(), KeyError> {
         let s = Section("server");
         s.range("max_line", self.max_line as f64, 64.0, 1_048_576.0)?;
-        s.range("client_queue", self.client_queue as f64, 16.0, 1_048_576.0)?;
-        s.range("max_clients", self.max_clients as f64, 1.0, 65_536.0)?;
+        s.range("client_queue", self.client_queue as f64, 16.0, 65_536.0)?;
+        s.range("max_clients", self.max_clients as f64, 1.0, 4096.0)?;
+        if self.client_queue * self.max_clients > MAX_QUEUED {
+            return Err(s.error(
+                "client_queue",
+                format!(
+                    "{} lines for each of {} clients (server.max_clients) is more than the {MAX_QUEUED} lines the daemon may hold queued; lower one of them",
+                    self.client_queue, self.max_clients
+                ),
+            ));
+        }
+        let per_uid = self.max_clients_per_uid as f64;
+        s.range("max_clients_per_uid", per_uid, 1.0, 4096.0)?;
+        s.range("reserved_slots", self.reserved_slots as f64, 0.0, 4096.0)?;
+        s.range("idle_timeout_s", self.idle_timeout_s, 0.1, 3600.0)?;
         let rate = f64::from(self.max_requests_per_second);
         s.range("max_requests_per_second", rate, 1.0, 1_000_000.0)?;
         s.range("idle_exit_s", self.idle_exit_s, 0.0, 31_536_000.0)?;

@@ -14,18 +14,34 @@ pub const RESTART_ONLY: [&str; 5] = [
     "output",
 ];
 
-/// The entry of [`RESTART_ONLY`] that covers the dotted `key` (the key itself or a section
-/// holding it), if a running daemon cannot change it.
-pub fn restart_only(key: &str) -> Option<&'static str> {
-    RESTART_ONLY.into_iter().find(|r| {
-        key.strip_prefix(r)
-            .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
+/// The section a client's `set` may never change, whatever the key: the server's settings
+/// and its access rules change only through the file and SIGHUP.
+const CLIENT_NEVER: &str = "server";
+
+/// Whether dotted key `section` is `key` or a section holding it.
+fn covers(section: &str, key: &str) -> bool {
+    key.strip_prefix(section)
+        .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
+}
+
+/// The command line's `--set` argument (`key=value`) that pins `key`: the same key, a section
+/// holding it, or a key inside it (a `set` of a whole section would change it).
+fn pinned<'a>(key: &str, sets: &'a [String]) -> Option<&'a str> {
+    sets.iter().map(String::as_str).find(|arg| {
+        let pin = arg.split_once('=').map_or(*arg, |(k, _)| k).trim();
+        covers(pin, key) || covers(key, pin)
     })
 }
 
-/// `current` with `changes` (dotted key, JSON value) applied, validated as at start. Keys that
-/// only take effect on restart are refused. The command line's overrides still win, as they do
-/// over the file.
+/// The entry of [`RESTART_ONLY`] that covers the dotted `key` (the key itself or a section
+/// holding it), if a running daemon cannot change it.
+pub fn restart_only(key: &str) -> Option<&'static str> {
+    RESTART_ONLY.into_iter().find(|r| covers(r, key))
+}
+
+/// `current` with `changes` (dotted key, JSON value) applied, validated as at start. Refused
+/// (nothing applied): any `server` key, keys that only take effect on
+/// restart, and keys the command line's `--set` pins (they win over the file and over `set`).
 pub fn with_changes(
     current: &Settings,
     changes: &[(String, serde_json::Value)],
@@ -37,9 +53,19 @@ pub fn with_changes(
             key: key.clone(),
             message,
         };
+        if covers(CLIENT_NEVER, key) || covers(key, CLIENT_NEVER) {
+            return Err(refused(format!(
+                "'{CLIENT_NEVER}' settings (the socket, its limits and who may connect or steer) never change from a client; edit the config file and send SIGHUP"
+            )));
+        }
         if let Some(section) = restart_only(key) {
             return Err(refused(format!(
                 "'{section}' takes effect on restart only; edit the config file and restart"
+            )));
+        }
+        if let Some(pin) = pinned(key, &current.origin.overrides.set) {
+            return Err(refused(format!(
+                "pinned by the command line (--set {pin}), which wins over live changes; restart the daemon without it to change it live"
             )));
         }
         let value = json_to_toml(value).ok_or_else(|| {
@@ -179,6 +205,51 @@ mod tests {
         let new = with_changes(&s, &[("scroll.smoothing.beta".into(), json!(0.5))]).unwrap();
         assert_eq!(new.scroll.smoothing.beta, 0.5);
         assert_eq!(s.changed_keys(&new), ["scroll.smoothing.beta"]);
+    }
+
+    #[test]
+    fn set_never_changes_the_server_section() {
+        let s = from_str("", "t", &Overrides::default()).unwrap();
+        for key in [
+            "server",
+            "server.allow_uids",
+            "server.max_clients",
+            "server.socket",
+        ] {
+            let e = with_changes(&s, &[(key.into(), json!([]))]).unwrap_err();
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "set: {key}: 'server' settings (the socket, its limits and who may connect or steer) never change from a client; edit the config file and send SIGHUP"
+                )
+            );
+        }
+        let whole = json!({"socket": "/tmp/x.sock"});
+        assert!(with_changes(&s, &[("server".into(), whole)]).is_err());
+        // Not a prefix of a word: `serverx` is an unknown section, refused by validation.
+        let e = with_changes(&s, &[("serverx.a".into(), json!(1))]).unwrap_err();
+        assert!(!e.to_string().contains("never change"), "{e}");
+    }
+
+    #[test]
+    fn set_of_a_key_pinned_by_the_command_line_is_refused_naming_the_pin() {
+        let overrides = Overrides {
+            set: vec!["scroll.scale_x = 2".into(), "tracker.features=80".into()],
+            ..Overrides::default()
+        };
+        let s = from_str("", "t", &overrides).unwrap();
+        let e = with_changes(&s, &[("scroll.scale_x".into(), json!(3.0))]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "set: scroll.scale_x: pinned by the command line (--set scroll.scale_x = 2), which wins over live changes; restart the daemon without it to change it live"
+        );
+        // A whole section holding a pinned key is refused too; its neighbours are not.
+        let e = with_changes(&s, &[("tracker".into(), json!({"features": 90}))]).unwrap_err();
+        assert!(e.to_string().contains("--set tracker.features=80"), "{e}");
+        let new = with_changes(&s, &[("scroll.scale_y".into(), json!(3.0))]).unwrap();
+        assert_eq!(new.scroll.scale_y, 3.0);
+        assert_eq!(pinned("scroll.scale", &overrides.set), None);
+        assert_eq!(pinned("scroll", &overrides.set), Some("scroll.scale_x = 2"));
     }
 
     #[test]

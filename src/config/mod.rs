@@ -58,6 +58,13 @@ pub struct Limits {
     pub client_queue: usize,
     pub max_clients: usize,
     pub max_requests_per_second: u32,
+    /// `server.max_clients_per_uid`: connections one uid may hold (control users aside).
+    pub max_clients_per_uid: usize,
+    /// `server.reserved_slots`: of `max_clients`, the slots only control users may take.
+    pub reserved_slots: usize,
+    /// `server.idle_timeout_s`: a connection with no subscription is closed after this long
+    /// without a request.
+    pub idle_timeout: std::time::Duration,
 }
 
 /// The on-demand timers (zero turns one off).
@@ -69,12 +76,16 @@ pub struct Idle {
     pub exit: std::time::Duration,
 }
 
-/// Who may connect, and the socket file's group.
+/// Who may connect, who may steer, and the socket file's group.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Access {
     pub socket_group: Option<String>,
     pub allow_uids: Vec<u32>,
     pub allow_gids: Vec<u32>,
+    /// Users and groups that may use the control commands besides the daemon's own uid and
+    /// root (`server.control_uids`, `server.control_gids`).
+    pub control_uids: Vec<u32>,
+    pub control_gids: Vec<u32>,
 }
 
 /// Where settings came from, so that they can be changed live (`set`) or reloaded (SIGHUP)

@@ -203,6 +203,9 @@ fn assemble(file: ConfigFile, source: SourceSpec, o: &Overrides) -> Settings {
             client_queue: sv.client_queue,
             max_clients: sv.max_clients,
             max_requests_per_second: sv.max_requests_per_second,
+            max_clients_per_uid: sv.max_clients_per_uid,
+            reserved_slots: sv.reserved_slots,
+            idle_timeout: Duration::from_secs_f64(sv.idle_timeout_s),
         },
         idle: Idle {
             close: Duration::from_secs_f64(file.source.idle_close_s),
@@ -212,6 +215,8 @@ fn assemble(file: ConfigFile, source: SourceSpec, o: &Overrides) -> Settings {
             socket_group: sv.socket_group.clone(),
             allow_uids: sv.allow_uids.clone(),
             allow_gids: sv.allow_gids.clone(),
+            control_uids: sv.control_uids.clone(),
+            control_gids: sv.control_gids.clone(),
         },
         start_paused: file.scroll.start_paused,
         uinput,

@@ -19,6 +19,10 @@ pub enum ServerError {
         #[source]
         source: io::Error,
     },
+    #[error(
+        "refusing to create the socket in {dir}: {reason}; choose another directory (--socket), or remove others' write access or set its sticky bit (chmod +t)"
+    )]
+    UnsafeDirectory { dir: PathBuf, reason: String },
     #[error("server.socket_group: {reason}")]
     Group { reason: String },
     #[error("the socket passed by systemd (LISTEN_FDS) is unusable: {source}")]
@@ -31,6 +35,9 @@ pub enum ServerError {
 impl ServerError {
     /// Whether the user must fix the configuration (exit code 2).
     pub fn is_usage(&self) -> bool {
-        matches!(self, ServerError::Group { .. })
+        matches!(
+            self,
+            ServerError::Group { .. } | ServerError::UnsafeDirectory { .. }
+        )
     }
 }

@@ -6,6 +6,8 @@
 //! dropped and counted, and it gets a `lagged` notice before the merged `scroll`. Status lines
 //! have a reserve beyond the queue; when even that is full they are dropped and counted too.
 
+use super::access::{self, Peer, Role};
+use super::fairness::Load;
 use crate::config::{Access, Limits};
 use crate::protocol::{self, ClientCommand, ScrollMode, ServerMessage, StreamKind};
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -131,6 +133,9 @@ pub(super) struct Outbox {
     accumulated: Option<ScrollSum>,
     /// Write what is queued, then close.
     pub(super) closing: bool,
+    /// Replies (and other lines of this client's own) queued since the writer last took the
+    /// queue: the reader reads no more requests while they are many.
+    pub(super) own: usize,
 }
 
 fn stream_index(s: StreamKind) -> usize {
@@ -193,6 +198,7 @@ impl Outbox {
     /// What the writer is to write now, and whether it is to close after. The lag since the
     /// queue filled is newer than everything queued: it goes last.
     pub(super) fn take_batch(&mut self) -> (VecDeque<Item>, bool) {
+        self.own = 0;
         self.flush_lag();
         (std::mem::take(&mut self.queue), self.closing)
     }
@@ -297,7 +303,10 @@ impl ClientSlot {
     }
 
     pub(super) fn push_own(&self, msg: &ServerMessage) {
-        self.lock().queue.push_back(Item::Own(msg.to_line()));
+        let mut out = self.lock();
+        out.queue.push_back(Item::Own(msg.to_line()));
+        out.own += 1;
+        drop(out);
         self.ready.notify_one();
     }
 }
@@ -312,6 +321,8 @@ pub struct Hub {
     clients: Mutex<HashMap<u64, Arc<ClientSlot>>>,
     next_id: AtomicU64,
     connected: AtomicU64,
+    /// Connections held by each uid.
+    per_uid: Mutex<HashMap<u32, usize>>,
     hello: String,
     limits: Mutex<Limits>,
     access: Mutex<Access>,
@@ -345,6 +356,7 @@ impl Hub {
             clients: Mutex::new(HashMap::new()),
             next_id: AtomicU64::new(1),
             connected: AtomicU64::new(0),
+            per_uid: Mutex::new(HashMap::new()),
             hello: hello.to_line(),
             limits: Mutex::new(limits),
             access: Mutex::new(access),
@@ -385,9 +397,22 @@ impl Hub {
         *lock(&self.access) = access;
     }
 
-    /// The allow-list now.
-    pub(super) fn access(&self) -> Access {
-        lock(&self.access).clone()
+    /// Whether the allow-lists let `peer` connect now.
+    pub(super) fn may_connect(&self, peer: &Peer) -> bool {
+        access::may_connect(&lock(&self.access), peer, access::own_uid())
+    }
+
+    /// What `peer` may do now (the control lists may change on SIGHUP).
+    pub(super) fn role(&self, peer: &Peer) -> Role {
+        access::role(&lock(&self.access), peer, access::own_uid())
+    }
+
+    /// The connections held now, all and `uid`'s.
+    pub(super) fn load(&self, uid: u32) -> Load {
+        Load {
+            total: self.clients() as usize,
+            of_uid: lock(&self.per_uid).get(&uid).copied().unwrap_or(0),
+        }
     }
 
     /// Where the commands the daemon answers go.
@@ -400,10 +425,11 @@ impl Hub {
         *lock(&self.last_frame)
     }
 
-    /// Counts a new connection in (at once, so that `server.max_clients` sees it) and gives
-    /// it its id.
-    pub(super) fn connect(&self) -> u64 {
+    /// Counts a new connection of `uid` in (at once, so that the next admission sees it) and
+    /// gives it its id.
+    pub(super) fn connect(&self, uid: u32) -> u64 {
         self.connected.fetch_add(1, Ordering::Relaxed);
+        *lock(&self.per_uid).entry(uid).or_default() += 1;
         self.next_id.fetch_add(1, Ordering::Relaxed)
     }
 
@@ -426,10 +452,18 @@ impl Hub {
         slot
     }
 
-    /// Connection `id` is gone.
-    pub(super) fn detach(&self, id: u64) {
+    /// Connection `id` of `uid` is gone.
+    pub(super) fn detach(&self, id: u64, uid: u32) {
         lock(&self.clients).remove(&id);
         self.connected.fetch_sub(1, Ordering::Relaxed);
+        let mut per_uid = lock(&self.per_uid);
+        if let Some(n) = per_uid.get_mut(&uid) {
+            *n -= 1;
+            if *n == 0 {
+                per_uid.remove(&uid);
+            }
+        }
+        drop(per_uid);
         self.refresh_presence();
     }
 
@@ -697,6 +731,9 @@ mod tests {
             client_queue: 1,
             max_clients: 8,
             max_requests_per_second: 100,
+            max_clients_per_uid: 8,
+            reserved_slots: 0,
+            idle_timeout: std::time::Duration::from_secs(10),
         };
         let hub = Hub::new(
             &status(protocol::State::Starting),
@@ -705,7 +742,8 @@ mod tests {
             tx,
         );
         let stop = CancellationToken::new();
-        let (a, b) = (hub.connect(), hub.connect());
+        let (a, b) = (hub.connect(7), hub.connect(7));
+        assert_eq!(hub.load(7).of_uid, 2);
         let (sa, sb) = (hub.attach(a, &stop), hub.attach(b, &stop));
         sa.lock()
             .subscribe(&[StreamKind::Motion], ScrollMode::Stream);
@@ -719,8 +757,23 @@ mod tests {
         assert_eq!(hub.overflows(), 6);
         assert_eq!(hub.client_overflows(), BTreeMap::from([(a, 3), (b, 3)]));
         assert_eq!(hub.queued(), 2);
-        hub.detach(a);
+        hub.detach(a, 7);
         assert_eq!(hub.client_overflows(), BTreeMap::from([(b, 3)]));
         assert_eq!((hub.overflows(), hub.clients()), (6, 1));
+        assert_eq!(
+            hub.load(7),
+            Load {
+                total: 1,
+                of_uid: 1
+            }
+        );
+        hub.detach(b, 7);
+        assert_eq!(
+            hub.load(7),
+            Load {
+                total: 0,
+                of_uid: 0
+            }
+        );
     }
 }

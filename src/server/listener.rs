@@ -1,9 +1,15 @@
-//! The listening socket: binding a path (stale and live socket checks, mode 0660, group),
-//! unlinking it on drop, or taking over a listener passed by systemd.
+//! The listening socket: binding a path (stale and live socket checks, a directory others
+//! cannot swap files in, mode 0660 from its creation, group), unlinking it on drop, or taking
+//! over a listener passed by systemd.
+//!
+//! Nothing follows the path after bind: the socket gets its mode before it has a name (fchmod
+//! on the unbound socket, whose mode bind(2) gives the file, and a umask that lets 0660
+//! through for the bind), and its group through a descriptor of the file itself (opened
+//! without following links).
 
 use super::ServerError;
 use std::io;
-use std::os::unix::fs::{FileTypeExt, MetadataExt, PermissionsExt};
+use std::os::unix::fs::{FileTypeExt, MetadataExt};
 use std::path::{Path, PathBuf};
 use tokio::net::UnixListener;
 
@@ -19,9 +25,11 @@ pub struct BoundSocket {
 impl BoundSocket {
     /// Binds `path` with mode 0660 (and `group`, if given). A stale socket file (nobody
     /// accepting) is replaced; a live one is never taken over; anything that is not a socket
-    /// is never removed.
+    /// is never removed. A directory that others may write to without the sticky bit is
+    /// refused (another user could swap the socket file).
     pub fn bind(path: &Path, group: Option<&str>) -> Result<BoundSocket, ServerError> {
         let gid = group.map(resolve_group).transpose()?;
+        check_directory(path)?;
         if let Ok(meta) = std::fs::symlink_metadata(path) {
             if !meta.file_type().is_socket() {
                 return Err(ServerError::NotASocket {
@@ -53,17 +61,24 @@ impl BoundSocket {
             path: path.to_path_buf(),
             source,
         };
-        let listener = UnixListener::bind(path).map_err(bind_err)?;
-        let meta = std::fs::symlink_metadata(path).map_err(bind_err)?;
+        let listener = bind_0660(path).map_err(bind_err)?;
+        let listener = UnixListener::from_std(listener).map_err(bind_err)?;
+        let file = open_no_follow(path).map_err(bind_err)?;
+        let meta = file.metadata().map_err(bind_err)?;
+        if !meta.file_type().is_socket() {
+            // Not what bind made: someone swapped it; it is not ours to remove.
+            return Err(ServerError::NotASocket {
+                path: path.to_path_buf(),
+            });
+        }
         let bound = BoundSocket {
             listener: Some(listener),
             path: path.to_path_buf(),
             identity: Some((meta.dev(), meta.ino())),
         };
         // From here on, an error drops `bound`, which removes the file again.
-        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o660)).map_err(bind_err)?;
         if let Some(gid) = gid {
-            std::os::unix::fs::lchown(path, None, Some(gid)).map_err(bind_err)?;
+            chown_fd(&file, gid).map_err(bind_err)?;
         }
         Ok(bound)
     }
@@ -120,6 +135,126 @@ impl Drop for BoundSocket {
             _ => {}
         }
     }
+}
+
+/// The socket file's mode, from its creation on.
+const SOCKET_MODE: libc::mode_t = 0o660;
+
+/// Refuses to bind in a directory where another user could replace the socket file between
+/// bind and its use: writable by all, or by a group that is not the daemon's own, without the
+/// sticky bit (which keeps others from removing or renaming files they do not own).
+fn check_directory(path: &Path) -> Result<(), ServerError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let meta = std::fs::metadata(dir).map_err(|source| ServerError::Bind {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    // SAFETY: getegid has no preconditions and cannot fail.
+    let own_gid = unsafe { libc::getegid() };
+    let mode = meta.mode();
+    let sticky = mode & 0o1000 != 0;
+    let by_all = mode & 0o002 != 0;
+    let by_group = mode & 0o020 != 0 && meta.gid() != own_gid;
+    if (by_all || by_group) && !sticky {
+        let who = if by_all {
+            "everyone".to_string()
+        } else {
+            format!("group {}", meta.gid())
+        };
+        return Err(ServerError::UnsafeDirectory {
+            dir: dir.to_path_buf(),
+            reason: format!(
+                "it is writable by {who} (mode {:04o}) without the sticky bit, so another user could replace the socket file",
+                mode & 0o7777
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// A listening socket bound at `path` whose file has mode 0660 from the start.
+fn bind_0660(path: &Path) -> io::Result<std::os::unix::net::UnixListener> {
+    use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+    use std::os::unix::ffi::OsStrExt;
+    // SAFETY: an all-zero sockaddr_un is valid; the path is copied in within its bounds.
+    let mut addr: libc::sockaddr_un = unsafe { std::mem::zeroed() };
+    addr.sun_family = libc::AF_UNIX as libc::sa_family_t;
+    let bytes = path.as_os_str().as_bytes();
+    if bytes.len() >= addr.sun_path.len() || bytes.contains(&0) {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!(
+                "a socket path must be shorter than {} bytes, without NUL",
+                addr.sun_path.len()
+            ),
+        ));
+    }
+    for (d, s) in addr.sun_path.iter_mut().zip(bytes) {
+        *d = *s as libc::c_char;
+    }
+    let flags = libc::SOCK_STREAM | libc::SOCK_CLOEXEC | libc::SOCK_NONBLOCK;
+    // SAFETY: socket has no memory preconditions; a valid result is a new descriptor we own.
+    let raw = unsafe { libc::socket(libc::AF_UNIX, flags, 0) };
+    if raw < 0 {
+        return Err(io::Error::last_os_error());
+    }
+    // SAFETY: `raw` is a fresh descriptor owned by nothing else.
+    let fd = unsafe { OwnedFd::from_raw_fd(raw) };
+    // SAFETY: fchmod on our descriptor; bind(2) gives the file this mode, less the umask.
+    if unsafe { libc::fchmod(fd.as_raw_fd(), SOCKET_MODE) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    let len = (std::mem::offset_of!(libc::sockaddr_un, sun_path) + bytes.len() + 1) as u32;
+    // The umask must not take bits of 0660 for the bind. It is the process's: tightened to
+    // 0077 first, then loosened by the group's and owner's bits alone, for the bind only.
+    // SAFETY: umask cannot fail; bind gets a valid address of `len` bytes.
+    let rc = unsafe {
+        let old = libc::umask(0o077);
+        libc::umask(old & !SOCKET_MODE);
+        let rc = libc::bind(fd.as_raw_fd(), (&raw const addr).cast(), len);
+        libc::umask(old);
+        rc
+    };
+    if rc != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    // SAFETY: listen on our bound descriptor.
+    if unsafe { libc::listen(fd.as_raw_fd(), 1024) } != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(std::os::unix::net::UnixListener::from(fd))
+}
+
+/// The file at `path` itself (a link is not followed), as a descriptor for its metadata and
+/// owner.
+fn open_no_follow(path: &Path) -> io::Result<std::fs::File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_PATH | libc::O_NOFOLLOW)
+        .open(path)
+}
+
+/// Gives the file behind `file` (an O_PATH descriptor) the group `gid`.
+fn chown_fd(file: &std::fs::File, gid: u32) -> io::Result<()> {
+    use std::os::fd::AsRawFd;
+    // SAFETY: fchownat on our descriptor with an empty, NUL-terminated path.
+    let rc = unsafe {
+        libc::fchownat(
+            file.as_raw_fd(),
+            c"".as_ptr(),
+            u32::MAX,
+            gid,
+            libc::AT_EMPTY_PATH,
+        )
+    };
+    if rc != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(())
 }
 
 /// A group name or number to a gid.

@@ -9,16 +9,26 @@
 //!
 //! - `listener`: binding the socket file (or taking systemd's listener), unlinking it.
 //! - `hub`: the clients' queues and routing into them ([`Hub`]).
-//! - `session`: accepting clients ([`serve`]) and each client's reader and writer.
+//! - `accept`: accepting clients ([`serve`]): credentials, allow-lists, a fair share of the
+//!   slots; failed accepts back off; refusals are logged rate-limited.
+//! - `access`: a peer's credentials and its role (every client reads, control users steer).
+//! - `fairness`: who gets a slot (per-uid cap, slots kept for control users).
+//! - `session`: each client's reader (idle timeout, role check) and writer.
+//! - `tally`: rate-limited log lines (a count per interval).
 //!
 //! The other end (`watch`, `ctl`, `view`, client apps) is the protocol crate's `Connection`.
 
+mod accept;
+mod access;
 mod error;
+mod fairness;
 mod hub;
 mod listener;
 mod session;
+mod tally;
 
+pub use accept::serve;
 pub use error::ServerError;
 pub use hub::{ControlRequest, Hub, Presence};
 pub use listener::BoundSocket;
-pub use session::{ClientTokens, serve};
+pub use session::ClientTokens;

@@ -1,10 +1,9 @@
-//! Clients' sessions: accepting a connection (peer credentials, allow-lists, the client
-//! limit), then one task per client with a reader (line limit, rate limit, subscriptions and
-//! `poll` answered here, other commands passed to the daemon) and a writer draining the
-//! client's queue.
+//! Clients' sessions: one task per admitted client with a reader (line limit, rate limit, the
+//! idle timeout, the control role, subscriptions and `poll` answered here, other commands
+//! passed to the daemon) and a writer draining the client's queue.
 
+use super::access::{self, Peer, Role};
 use super::hub::{ClientSlot, ControlRequest, Hub, Item};
-use crate::config::Access;
 use crate::protocol::{
     self, ClientCommand, ErrorCode, RequestError, ScrollMode, ServerMessage, StreamKind,
 };
@@ -13,16 +12,14 @@ use std::io;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
-use tokio::net::unix::{OwnedReadHalf, OwnedWriteHalf, UCred};
-use tokio::net::{UnixListener, UnixStream};
+use tokio::net::UnixStream;
+use tokio::net::unix::{OwnedReadHalf, OwnedWriteHalf};
 use tokio::sync::oneshot;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
-/// Replies a client may have queued beyond its queue before its requests wait.
+/// Replies a client may have queued (not yet taken by its writer) before its requests wait.
 const REPLY_RESERVE: usize = 64;
-/// How long a refused client gets to read why.
-const REFUSE_TIMEOUT: Duration = Duration::from_secs(1);
 
 /// Why a client's connection ended before the client or the daemon closed it.
 #[derive(Debug, thiserror::Error)]
@@ -42,125 +39,24 @@ pub struct ClientTokens {
     pub kill: CancellationToken,
 }
 
-/// Accepts clients until `cancel` fires; each client runs on `tasks`.
-pub async fn serve(
-    listener: UnixListener,
-    hub: Arc<Hub>,
-    cancel: CancellationToken,
-    tokens: ClientTokens,
-    tasks: TaskTracker,
+/// Runs a session for an admitted `stream` on `tasks`: counted in at once (for the next
+/// admission), counted out when it ends.
+pub(super) fn start(
+    stream: UnixStream,
+    peer: Peer,
+    hub: &Arc<Hub>,
+    tokens: &ClientTokens,
+    tasks: &TaskTracker,
 ) {
-    loop {
-        let accepted = tokio::select! {
-            _ = cancel.cancelled() => break,
-            a = listener.accept() => a,
-        };
-        match accepted {
-            Ok((stream, _)) => admit(stream, &hub, &tokens, &tasks),
-            Err(e) => {
-                // EMFILE and friends: back off instead of spinning.
-                tracing::warn!(error = %e, "accept failed");
-                tokio::time::sleep(Duration::from_millis(100)).await;
-            }
-        }
-    }
-}
-
-/// Starts a session for `stream` on `tasks`, or tells the peer why it is refused.
-fn admit(stream: UnixStream, hub: &Arc<Hub>, tokens: &ClientTokens, tasks: &TaskTracker) {
-    let cred = stream.peer_cred().ok();
-    if let Some((code, message)) = refusal(hub, cred.as_ref()) {
-        tracing::warn!(
-            uid = cred.as_ref().map(|c| c.uid()),
-            pid = cred.as_ref().and_then(|c| c.pid()),
-            "refused a client: {message}"
-        );
-        tasks.spawn(refuse(stream, ServerMessage::error(code, message)));
-        return;
-    }
-    if let Some(c) = &cred {
-        tracing::info!(uid = c.uid(), gid = c.gid(), pid = ?c.pid(), "client connected");
-    }
-    let id = hub.connect();
+    let id = hub.connect(peer.uid);
     let (hub, tokens) = (hub.clone(), tokens.clone());
     tasks.spawn(async move {
         let slot = hub.attach(id, &tokens.stop);
-        if let Err(e) = client(stream, &hub, &slot, &tokens).await {
+        if let Err(e) = client(stream, &peer, &hub, &slot, &tokens).await {
             tracing::debug!(error = %e, "client connection ended with an error");
         }
-        hub.detach(id);
+        hub.detach(id, peer.uid);
     });
-}
-
-/// Why a peer may not connect (error code, message), if it may not.
-fn refusal(hub: &Hub, cred: Option<&UCred>) -> Option<(ErrorCode, String)> {
-    let access = hub.access();
-    let max_clients = hub.limits().max_clients;
-    match cred {
-        Some(c) if !allowed(&access, c) => Some((
-            ErrorCode::Forbidden,
-            format!(
-                "uid {} is not allowed to use this socket (server.allow_uids, server.allow_gids)",
-                c.uid()
-            ),
-        )),
-        None if restricted(&access) => Some((
-            ErrorCode::Forbidden,
-            "the peer's credentials are unknown".to_string(),
-        )),
-        _ if hub.clients() >= max_clients as u64 => Some((
-            ErrorCode::TooManyClients,
-            format!("the daemon serves at most {max_clients} clients (server.max_clients)"),
-        )),
-        _ => None,
-    }
-}
-
-fn restricted(a: &Access) -> bool {
-    !a.allow_uids.is_empty() || !a.allow_gids.is_empty()
-}
-
-/// Whether the allow-lists let `cred` in: no lists, the daemon's own user, an allowed user,
-/// or an allowed group (primary or supplementary).
-fn allowed(a: &Access, cred: &UCred) -> bool {
-    if !restricted(a) {
-        return true;
-    }
-    // SAFETY: geteuid has no preconditions.
-    let own_uid = unsafe { libc::geteuid() };
-    if cred.uid() == own_uid || a.allow_uids.contains(&cred.uid()) {
-        return true;
-    }
-    if a.allow_gids.contains(&cred.gid()) {
-        return true;
-    }
-    cred.pid().is_some_and(|pid| {
-        supplementary_groups(pid)
-            .iter()
-            .any(|g| a.allow_gids.contains(g))
-    })
-}
-
-/// The supplementary groups of process `pid` (from /proc; empty if it is gone).
-fn supplementary_groups(pid: i32) -> Vec<u32> {
-    std::fs::read_to_string(format!("/proc/{pid}/status"))
-        .ok()
-        .and_then(|s| {
-            s.lines().find_map(|l| l.strip_prefix("Groups:")).map(|g| {
-                g.split_whitespace()
-                    .filter_map(|n| n.parse().ok())
-                    .collect()
-            })
-        })
-        .unwrap_or_default()
-}
-
-async fn refuse(mut stream: UnixStream, msg: ServerMessage) {
-    let _ = tokio::time::timeout(REFUSE_TIMEOUT, async {
-        let _ = stream.write_all(msg.to_line().as_bytes()).await;
-        let _ = stream.shutdown().await;
-    })
-    .await;
 }
 
 /// Outcome of reading one request line.
@@ -241,12 +137,14 @@ impl RateLimit {
 /// Runs one client's connection: its writer and its reader, until both end.
 async fn client(
     stream: UnixStream,
+    peer: &Peer,
     hub: &Hub,
     slot: &ClientSlot,
     tokens: &ClientTokens,
 ) -> Result<(), SessionError> {
     let (read, write) = stream.into_split();
     let session = Session {
+        peer,
         hub,
         slot,
         tokens,
@@ -271,6 +169,7 @@ async fn client(
 
 /// One client's connection, as its reader and writer share it.
 struct Session<'a> {
+    peer: &'a Peer,
     hub: &'a Hub,
     slot: &'a ClientSlot,
     tokens: &'a ClientTokens,
@@ -311,21 +210,24 @@ impl Session<'_> {
         batch
     }
 
-    /// Answers the client's requests until it closes, sends a line too long, the daemon
-    /// stops or the writer ends.
+    /// Answers the client's requests until it closes, sends a line too long, stays idle
+    /// without a subscription, the daemon stops or the writer ends.
     async fn read(&self, read: OwnedReadHalf) -> Result<(), SessionError> {
         let mut reader = BufReader::new(read);
         let mut line = Vec::with_capacity(256);
         let mut rate = RateLimit::new(self.hub.limits().max_requests_per_second);
+        let mut last_request = Instant::now();
         loop {
-            if !self.wait_for_room().await {
-                return Ok(());
-            }
             let limits = self.hub.limits();
+            let idle = self.idle_deadline(last_request, limits.idle_timeout);
             let read = tokio::select! {
                 _ = self.tokens.stop.cancelled() => return Ok(()),
                 _ = self.dead.cancelled() => return Ok(()),
-                r = read_line_limited(&mut reader, &mut line, limits.max_line) => {
+                _ = until(idle) => {
+                    tracing::debug!(uid = self.peer.uid, "closing a connection idle without a subscription");
+                    return Ok(());
+                }
+                r = self.next_line(&mut reader, &mut line, limits.max_line) => {
                     r.map_err(SessionError::Read)?
                 }
             };
@@ -341,6 +243,7 @@ impl Session<'_> {
                 line.clear();
                 continue;
             }
+            last_request = Instant::now();
             if !rate.allow(limits.max_requests_per_second) {
                 line.clear();
                 self.slot
@@ -356,19 +259,38 @@ impl Session<'_> {
         }
     }
 
+    /// When this connection is closed for being idle: `timeout` after its last request, unless
+    /// it is subscribed to something.
+    fn idle_deadline(&self, last_request: Instant, timeout: Duration) -> Option<Instant> {
+        let subscribed = !self.slot.lock().subscriptions().is_empty();
+        (!subscribed).then(|| last_request + timeout)
+    }
+
+    /// The next request line, once the client has room for its reply. Cancel-safe.
+    async fn next_line(
+        &self,
+        reader: &mut BufReader<OwnedReadHalf>,
+        line: &mut Vec<u8>,
+        max_line: usize,
+    ) -> io::Result<LineRead> {
+        self.wait_for_room().await;
+        read_line_limited(reader, line, max_line).await
+    }
+
     /// Waits while this client leaves its replies unread (no more requests are read
-    /// meanwhile); false when the session is to end instead.
-    async fn wait_for_room(&self) -> bool {
+    /// meanwhile): its replies beyond `REPLY_RESERVE`, or its queue beyond its size and the
+    /// reserve.
+    async fn wait_for_room(&self) {
         loop {
             let waiting = self.slot.space.notified();
-            if self.slot.lock().queue.len() < self.hub.limits().client_queue + REPLY_RESERVE {
-                return true;
+            {
+                let out = self.slot.lock();
+                let cap = self.hub.limits().client_queue + REPLY_RESERVE;
+                if out.own < REPLY_RESERVE && out.queue.len() < cap {
+                    return;
+                }
             }
-            tokio::select! {
-                _ = self.tokens.stop.cancelled() => return false,
-                _ = self.dead.cancelled() => return false,
-                _ = waiting => {}
-            }
+            waiting.await;
         }
     }
 
@@ -386,7 +308,10 @@ impl Session<'_> {
                 })
             }
             Ok(ClientCommand::Poll) => self.poll(),
-            Ok(command) => return self.forward(command).await,
+            Ok(command) => match access::steering(&command) {
+                Some(name) if self.hub.role(self.peer) == Role::Read => forbidden(name, self.peer),
+                _ => return self.forward(command).await,
+            },
             Err(e) => e.to_message(),
         })
     }
@@ -449,6 +374,29 @@ impl Session<'_> {
             }
         })
     }
+}
+
+/// Sleeps until `t`, or forever.
+pub(super) async fn until(t: Option<Instant>) {
+    match t {
+        Some(t) => tokio::time::sleep_until(t.into()).await,
+        None => std::future::pending().await,
+    }
+}
+
+/// The reply to a control command from a client that may only read.
+fn forbidden(command: &str, peer: &Peer) -> ServerMessage {
+    tracing::debug!(
+        uid = peer.uid,
+        "refused '{command}': the client may only read"
+    );
+    ServerMessage::error(
+        ErrorCode::Forbidden,
+        format!(
+            "'{command}' steers the daemon: uid {} may only read (control: the daemon's own user, root, server.control_uids, server.control_gids)",
+            peer.uid
+        ),
+    )
 }
 
 fn line_too_long(max_line: usize) -> ServerMessage {

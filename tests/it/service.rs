@@ -640,7 +640,7 @@ fn only_allowed_users_may_connect() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::set_permissions(
         dir.path(),
-        std::os::unix::fs::PermissionsExt::from_mode(0o777),
+        std::os::unix::fs::PermissionsExt::from_mode(0o1777),
     )
     .unwrap();
     let sock = dir.path().join("cs.sock");

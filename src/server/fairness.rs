@@ -1,0 +1,146 @@
+//! Who gets a connection slot (pure): `server.max_clients` in all, of which
+//! `server.reserved_slots` only control users may take, and `server.max_clients_per_uid` for
+//! any other uid, so that no other user can fill the slots and lock the owner out. (Idle
+//! connections without a subscription are closed after `server.idle_timeout_s`: the session's
+//! reader does it.)
+
+use super::access::Role;
+use crate::config::Limits;
+use crate::protocol::ErrorCode;
+
+/// The connections held when a new one arrives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Load {
+    /// All clients connected.
+    pub(super) total: usize,
+    /// Clients of the newcomer's uid.
+    pub(super) of_uid: usize,
+}
+
+/// Why a connection gets no slot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Full {
+    /// All `max_clients` slots are taken.
+    All { max: usize },
+    /// The slots left are kept for control users.
+    Reserved { max: usize, kept: usize },
+    /// The uid holds `max_clients_per_uid` connections.
+    Uid { uid: u32, max: usize },
+}
+
+impl Full {
+    /// The `error` the refused peer gets.
+    pub(super) fn reply(self) -> (ErrorCode, String) {
+        let message = match self {
+            Full::All { max } => {
+                format!("the daemon serves at most {max} clients (server.max_clients)")
+            }
+            Full::Reserved { max, kept } => format!(
+                "the daemon serves at most {max} clients, of which {kept} are kept for control users (server.max_clients, server.reserved_slots)"
+            ),
+            Full::Uid { uid, max } => {
+                format!("uid {uid} already holds {max} connections (server.max_clients_per_uid)")
+            }
+        };
+        (ErrorCode::TooManyClients, message)
+    }
+}
+
+/// The slots kept for control users: `reserved_slots`, but one slot always stays open to
+/// everyone.
+pub(super) fn kept_slots(limits: &Limits) -> usize {
+    limits
+        .reserved_slots
+        .min(limits.max_clients.saturating_sub(1))
+}
+
+/// Whether a newcomer of `uid` with `role` gets a slot under `load`.
+pub(super) fn admit(load: Load, uid: u32, role: Role, limits: &Limits) -> Result<(), Full> {
+    let max = limits.max_clients;
+    if load.total >= max {
+        return Err(Full::All { max });
+    }
+    if role == Role::Control {
+        return Ok(());
+    }
+    let kept = kept_slots(limits);
+    if load.total >= max - kept {
+        return Err(Full::Reserved { max, kept });
+    }
+    if load.of_uid >= limits.max_clients_per_uid {
+        return Err(Full::Uid {
+            uid,
+            max: limits.max_clients_per_uid,
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    fn limits(max_clients: usize, per_uid: usize, reserved: usize) -> Limits {
+        Limits {
+            max_line: 4096,
+            client_queue: 16,
+            max_clients,
+            max_requests_per_second: 10,
+            max_clients_per_uid: per_uid,
+            reserved_slots: reserved,
+            idle_timeout: Duration::from_secs(10),
+        }
+    }
+
+    fn load(total: usize, of_uid: usize) -> Load {
+        Load { total, of_uid }
+    }
+
+    #[test]
+    fn one_uid_cannot_take_more_than_its_share() {
+        let l = limits(256, 32, 4);
+        assert_eq!(admit(load(31, 31), 9, Role::Read, &l), Ok(()));
+        assert_eq!(
+            admit(load(32, 32), 9, Role::Read, &l),
+            Err(Full::Uid { uid: 9, max: 32 })
+        );
+        // Another uid still gets in; a control user is not counted per uid.
+        assert_eq!(admit(load(32, 0), 10, Role::Read, &l), Ok(()));
+        assert_eq!(admit(load(100, 100), 0, Role::Control, &l), Ok(()));
+    }
+
+    #[test]
+    fn the_reserved_slots_are_for_control_users_only() {
+        let l = limits(10, 32, 4);
+        assert_eq!(admit(load(5, 0), 9, Role::Read, &l), Ok(()));
+        assert_eq!(
+            admit(load(6, 0), 9, Role::Read, &l),
+            Err(Full::Reserved { max: 10, kept: 4 })
+        );
+        assert_eq!(admit(load(9, 0), 0, Role::Control, &l), Ok(()));
+        assert_eq!(
+            admit(load(10, 0), 0, Role::Control, &l),
+            Err(Full::All { max: 10 })
+        );
+    }
+
+    #[test]
+    fn one_slot_always_stays_open_to_everyone() {
+        let l = limits(3, 32, 4);
+        assert_eq!(kept_slots(&l), 2);
+        assert_eq!(admit(load(0, 0), 9, Role::Read, &l), Ok(()));
+        assert!(admit(load(1, 0), 9, Role::Read, &l).is_err());
+        assert_eq!(kept_slots(&limits(1, 32, 4)), 0);
+        assert_eq!(admit(load(0, 0), 9, Role::Read, &limits(1, 32, 4)), Ok(()));
+    }
+
+    #[test]
+    fn a_refusal_names_its_setting() {
+        let (code, message) = Full::Uid { uid: 9, max: 32 }.reply();
+        assert_eq!(code, ErrorCode::TooManyClients);
+        assert!(message.contains("server.max_clients_per_uid"), "{message}");
+        let (_, message) = Full::Reserved { max: 10, kept: 4 }.reply();
+        assert!(message.contains("server.reserved_slots"), "{message}");
+    }
+}
