@@ -311,10 +311,14 @@ pub enum ErrorCode {
     RateLimited,
     /// A request line over `server.max_line` bytes; the connection is closed after the error.
     LineTooLong,
-    /// `server.max_clients` clients are connected; sent instead of `hello`, then closed.
+    /// No slot for the client (`server.max_clients`, `server.reserved_slots` kept for control
+    /// users, `server.max_clients_per_uid`); sent instead of `hello`, then closed.
     TooManyClients,
-    /// The client's uid and groups are not in `server.allow_uids` / `server.allow_gids`; sent
-    /// instead of `hello`, then closed.
+    /// The client's uid and groups are not in `server.allow_uids` / `server.allow_gids` (sent
+    /// instead of `hello`, then closed); or a client that may only read sent a command that
+    /// steers the daemon (pause, resume, toggle, recenter, set), named in the message (the
+    /// connection stays open):
+    /// `{"type":"error","code":"forbidden","message":"'pause' steers the daemon: uid 1001 may only read"}`
     Forbidden,
     /// The source failed (sent on the status stream).
     SourceError,
