@@ -159,8 +159,8 @@ pub struct ReplaySection {
 }
 
 /// Lines all clients' queues may hold at once (`server.client_queue` × `server.max_clients`):
-/// what bounds the memory the queues can take (about 32 MB of entries, the lines shared).
-pub const MAX_QUEUED: usize = 1_048_576;
+/// what bounds the memory the queues can take (about 13 MB of entries at most, the lines shared).
+pub const MAX_QUEUED: usize = 262_144;
 
 /// `[server]`: the socket and what each client may do.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -228,7 +228,7 @@ impl ServerSection {
     pub fn validate(&self) -> Result<(), KeyError> {
         let s = Section("server");
         s.range("max_line", self.max_line as f64, 64.0, 1_048_576.0)?;
-        s.range("client_queue", self.client_queue as f64, 16.0, 65_536.0)?;
+        s.range("client_queue", self.client_queue as f64, 16.0, 16_384.0)?;
         s.range("max_clients", self.max_clients as f64, 1.0, 4096.0)?;
         if self.client_queue * self.max_clients > MAX_QUEUED {
             return Err(s.error(

@@ -193,7 +193,7 @@ fn the_queues_are_bounded_in_validation() {
         ("[server]\nclient_queue = 1048576\n", "server.client_queue"),
         ("[server]\nmax_clients = 65536\n", "server.max_clients"),
         (
-            "[server]\nclient_queue = 65536\nmax_clients = 256\n",
+            "[server]\nclient_queue = 4096\nmax_clients = 256\n",
             "server.client_queue",
         ),
         ("[server]\nidle_timeout_s = 0\n", "server.idle_timeout_s"),
@@ -205,7 +205,7 @@ fn the_queues_are_bounded_in_validation() {
         let e = from_str(text, "t.toml", &Overrides::default()).unwrap_err();
         assert!(e.to_string().contains(key), "{text}: {e}");
     }
-    let ok = "[server]\nclient_queue = 4096\nmax_clients = 256\n";
+    let ok = "[server]\nclient_queue = 1024\nmax_clients = 256\n";
     assert!(from_str(ok, "t.toml", &Overrides::default()).is_ok());
 }
 
