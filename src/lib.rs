@@ -18,7 +18,8 @@
 //! - [`daemon`]: `run` (its state apart from its machinery), `replay` and `record`;
 //!   [`config`]: settings, one type per section, live changes; [`cli`]: the command line, one
 //!   function per subcommand.
-//! - `output`: the virtual scroll wheel; `record`: recordings; `calibrate`, `view`, `pretty`:
+//! - [`output`]: the virtual scroll wheel (public for the VM tests' zoom driver); [`zoom`]:
+//!   per-frame zoom to zoom steps (pure); `record`: recordings; `calibrate`, `view`, `pretty`:
 //!   the commands of those names.
 //! - [`synth`]: deterministic synthetic clips for fixtures, tests and benchmarks.
 //!
@@ -33,7 +34,7 @@ pub mod daemon;
 pub mod frame;
 pub(crate) mod gesture;
 pub mod motion;
-pub(crate) mod output;
+pub mod output;
 pub mod pipeline;
 pub(crate) mod pretty;
 pub mod protocol;
@@ -43,3 +44,4 @@ pub mod source;
 pub mod synth;
 pub mod tracker;
 pub(crate) mod view;
+pub mod zoom;

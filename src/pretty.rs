@@ -37,6 +37,19 @@ impl Pretty {
                 l.motion_dropped, l.status_dropped, l.scroll_merged
             ),
             ServerMessage::Error(e) => format!("error    {}: {}", e.code, e.message),
+            ServerMessage::Zoom(z) => format!(
+                "{:>7} {:>9.3}s zoom    x{:.4} ({})",
+                z.seq,
+                z.t,
+                z.factor,
+                if z.factor >= 1.0 { "in" } else { "out" }
+            ),
+            ServerMessage::Rotate(r) => format!(
+                "{:>7} {:>9.3}s rotate  {} deg",
+                r.seq,
+                r.t,
+                signed(r.rotation.to_degrees(), 7, 3)
+            ),
         }
     }
 
@@ -184,5 +197,16 @@ mod tests {
             let line = p.line(json);
             assert!(line.contains(expect), "{line}");
         }
+    }
+
+    #[test]
+    fn zoom_and_rotate_read_as_words() {
+        let mut p = Pretty::default();
+        let z = p.line(r#"{"type":"zoom","seq":12,"t":0.4,"factor":1.012}"#);
+        assert!(z.contains("zoom    x1.0120 (in)"), "{z}");
+        let z = p.line(r#"{"type":"zoom","seq":13,"t":0.433,"factor":0.98}"#);
+        assert!(z.contains("(out)"), "{z}");
+        let r = p.line(r#"{"type":"rotate","seq":12,"t":0.4,"rotation":-0.01}"#);
+        assert!(r.contains("rotate   -0.573 deg"), "{r}");
     }
 }

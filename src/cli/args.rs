@@ -191,8 +191,9 @@ pub enum CtlAction {
 }
 
 fn parse_stream(s: &str) -> Result<StreamKind, String> {
-    StreamKind::parse(s)
-        .ok_or_else(|| format!("unknown stream '{s}' (expected scroll, motion, status)"))
+    StreamKind::parse(s).ok_or_else(|| {
+        format!("unknown stream '{s}' (expected scroll, motion, status, zoom, rotate)")
+    })
 }
 
 impl SettingsArgs {

@@ -20,6 +20,7 @@ pub struct ConfigFile {
     pub scroll: ScrollParams,
     pub server: ServerSection,
     pub output: OutputSection,
+    pub zoom: crate::zoom::ZoomParams,
 }
 
 /// `[output]`: outputs besides the socket.
@@ -45,6 +46,8 @@ pub struct UinputSection {
     pub pixels_per_notch: f64,
     /// The virtual device's name.
     pub name: String,
+    /// Zoom steps as Ctrl + wheel notches (the device gets a Ctrl key).
+    pub zoom: bool,
 }
 
 impl Default for UinputSection {
@@ -53,6 +56,7 @@ impl Default for UinputSection {
             enabled: false,
             pixels_per_notch: 60.0,
             name: "camscroll wheel".into(),
+            zoom: false,
         }
     }
 }

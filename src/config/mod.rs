@@ -103,6 +103,8 @@ pub struct Settings {
     pub replay: ReplayMode,
     pub tracker: TrackerParams,
     pub scroll: ScrollParams,
+    /// The zoom gesture (`[zoom]`).
+    pub zoom: crate::zoom::ZoomParams,
     /// Socket path; `None` when no default exists (not root and no `XDG_RUNTIME_DIR`).
     pub socket: Option<PathBuf>,
     pub limits: Limits,

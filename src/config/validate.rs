@@ -82,6 +82,7 @@ pub(super) fn validate(
     })?;
     file.server.validate().map_err(at)?;
     file.output.validate().map_err(at)?;
+    file.zoom.validate().map_err(at)?;
     Ok(assemble(file, source, o))
 }
 
@@ -184,6 +185,7 @@ fn assemble(file: ConfigFile, source: SourceSpec, o: &Overrides) -> Settings {
     let uinput = (o.uinput || u.enabled).then(|| UinputParams {
         pixels_per_notch: u.pixels_per_notch,
         name: u.name.clone(),
+        zoom: u.zoom,
     });
     let mut settings = Settings {
         source,
@@ -193,6 +195,7 @@ fn assemble(file: ConfigFile, source: SourceSpec, o: &Overrides) -> Settings {
         },
         tracker: file.tracker.clone(),
         scroll: file.scroll,
+        zoom: file.zoom.clone(),
         socket: o
             .socket
             .clone()

@@ -118,7 +118,7 @@ impl Routed {
 /// One client's subscription and pending output.
 #[derive(Default)]
 pub(super) struct Outbox {
-    streams: [bool; 3],
+    streams: [bool; StreamKind::ALL.len()],
     mode: ScrollMode,
     pub(super) queue: VecDeque<Item>,
     /// Deltas merged while the queue was full; delivered (after a `lagged`) when it drains.
@@ -138,6 +138,8 @@ fn stream_index(s: StreamKind) -> usize {
         StreamKind::Scroll => 0,
         StreamKind::Motion => 1,
         StreamKind::Status => 2,
+        StreamKind::Zoom => 3,
+        StreamKind::Rotate => 4,
     }
 }
 
@@ -156,7 +158,7 @@ impl Outbox {
     /// Sets the client's subscription. Leaving accumulate mode delivers what was summed, not
     /// lost.
     pub(super) fn subscribe(&mut self, streams: &[StreamKind], mode: ScrollMode) {
-        self.streams = [false; 3];
+        self.streams = [false; StreamKind::ALL.len()];
         for s in streams {
             self.streams[stream_index(*s)] = true;
         }
@@ -169,7 +171,7 @@ impl Outbox {
     }
 
     pub(super) fn unsubscribe(&mut self) {
-        self.streams = [false; 3];
+        self.streams = [false; StreamKind::ALL.len()];
     }
 
     /// The streams subscribed to, in the protocol's order.

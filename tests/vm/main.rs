@@ -4,6 +4,8 @@
 //! tests/vm/vivid.sh inside; this test checks what that job left in its output directory.
 //! A failing step fails the test with the VM's logs.
 
+mod libinput;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -265,8 +267,8 @@ fn camscroll_on_the_kernels_vivid_driver() {
     );
     // What came out of /dev/input/eventN adds up to the scroll deltas the daemon emitted:
     // 60 px a notch, so 2 high-resolution units a pixel, the fraction carried (under one unit
-    // left over per axis); the legacy notches are the whole multiples of 120; one axis per
-    // report; the kernel's signs (dy > 0, the page scrolling down, is a negative wheel).
+    // left over per axis); the legacy notches are the whole multiples of 120; a frame's two
+    // axes in one report (tests/vm/libinput.rs: why); the kernel's signs (dy > 0, the page scrolling down, is a negative wheel).
     let scrolls = lines(&out, "uinput-scroll.jsonl");
     let (dx, dy, n) = of(&scrolls, "scroll")
         .iter()
@@ -291,7 +293,7 @@ fn camscroll_on_the_kernels_vivid_driver() {
         format!("notches: {what}"),
     );
     check(
-        w("mixed_reports") == 0 && w("empty_reports") == 0 && w("other_events") == 0,
+        w("empty_reports") == 0 && w("other_events") == 0,
         format!("reports: {what}"),
     );
     check(w("reports") > 50, format!("reports: {what}"));
@@ -441,12 +443,17 @@ fn the_shipped_units_under_real_systemd() {
 /// its output directory, `target/tmp/NAME`. With `systemd`, `script` is the job run under
 /// real systemd after tests/vm/systemd-setup.sh installed the shipped units.
 fn run_in_vm(name: &str, script: &str, systemd: bool) -> PathBuf {
+    run_in_vm_with(name, script, systemd, "")
+}
+
+/// [`run_in_vm`] with more shell variables (`extra`, lines of NAME=value) before the job.
+fn run_in_vm_with(name: &str, script: &str, systemd: bool, extra: &str) -> PathBuf {
     let (cache, version) = prepare();
     let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&out);
     std::fs::create_dir_all(&out).unwrap();
     let header = format!(
-        "B={}\nK={}\nV={}\nR={}\n",
+        "B={}\nK={}\nV={}\nR={}\n{extra}",
         env!("CARGO_BIN_EXE_camscroll"),
         cache.join("kroot").display(),
         version,

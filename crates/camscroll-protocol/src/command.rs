@@ -11,7 +11,9 @@ use serde::{Deserialize, Serialize};
 #[serde(tag = "cmd", rename_all = "lowercase")]
 pub enum ClientCommand {
     /// `{"cmd":"subscribe","streams":["scroll","status"],"mode":"accumulate"}`; streams default
-    /// to all three, mode to `stream`. Replaces the previous subscription.
+    /// to scroll, motion and status (`zoom` and `rotate` are asked for by name:
+    /// `{"cmd":"subscribe","streams":["scroll","zoom","rotate"],"mode":"stream"}`), mode to `stream`. Replaces
+    /// the previous subscription.
     Subscribe {
         #[serde(default = "all_streams")]
         streams: Vec<StreamKind>,
@@ -44,7 +46,7 @@ pub enum ClientCommand {
 }
 
 fn all_streams() -> Vec<StreamKind> {
-    StreamKind::ALL.to_vec()
+    StreamKind::DEFAULT.to_vec()
 }
 
 /// Why a request line was refused: an error code and a message for the `error` reply.
@@ -144,7 +146,7 @@ mod tests {
         assert_eq!(
             parse_command(br#"{"cmd":"subscribe"}"#),
             Ok(ClientCommand::Subscribe {
-                streams: StreamKind::ALL.to_vec(),
+                streams: StreamKind::DEFAULT.to_vec(),
                 mode: ScrollMode::Stream,
             })
         );

@@ -37,6 +37,7 @@ pub use message::{
     Ack, ErrorCode, ErrorMessage, Hello, Lagged, Motion, Scroll, ScrollMode, ServerMessage,
     SettingsMessage, SettingsView, Snapshot, State, Status, StreamKind,
 };
+pub use message::{Rotate, Zoom};
 pub use source::{PixelFormat, SourceInfo};
 
 /// The protocol version sent in `hello`. It changes only when a change would break a client

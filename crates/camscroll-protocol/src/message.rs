@@ -63,10 +63,25 @@ pub enum StreamKind {
     Scroll,
     Motion,
     Status,
+    /// Zoom steps (`zoom` messages), when `[zoom]` is enabled.
+    Zoom,
+    /// Rotation (`rotate` messages).
+    Rotate,
 }
 
 impl StreamKind {
-    pub const ALL: [StreamKind; 3] = [StreamKind::Scroll, StreamKind::Motion, StreamKind::Status];
+    /// Every stream, in the protocol's order.
+    pub const ALL: [StreamKind; 5] = [
+        StreamKind::Scroll,
+        StreamKind::Motion,
+        StreamKind::Status,
+        StreamKind::Zoom,
+        StreamKind::Rotate,
+    ];
+
+    /// The streams a `subscribe` without `streams` gets: those older clients know.
+    pub const DEFAULT: [StreamKind; 3] =
+        [StreamKind::Scroll, StreamKind::Motion, StreamKind::Status];
 
     /// The name on the wire and on the command line.
     pub fn name(self) -> &'static str {
@@ -74,6 +89,8 @@ impl StreamKind {
             StreamKind::Scroll => "scroll",
             StreamKind::Motion => "motion",
             StreamKind::Status => "status",
+            StreamKind::Zoom => "zoom",
+            StreamKind::Rotate => "rotate",
         }
     }
 
@@ -147,6 +164,35 @@ pub struct Scroll {
     /// For a sum: how many deltas it adds up (0 for a `poll` with nothing to report).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub merged: Option<u64>,
+}
+
+/// A zoom step of the zoom gesture (stream `zoom`): `factor` > 1 zooms in (the content is to
+/// grow; the camera moved toward the surface), < 1 zooms out; the product of the factors is
+/// the total zoom.
+///
+/// `{"type":"zoom","seq":12,"t":0.4,"factor":1.012}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Zoom {
+    /// The frame of the step.
+    pub seq: u64,
+    /// Source timestamp, seconds.
+    pub t: f64,
+    /// Relative scale to apply to the page (1.0 = none).
+    pub factor: f64,
+}
+
+/// The camera's roll on one frame (stream `rotate`), in radians, positive clockwise as the
+/// camera sees the surface (x right, y down); the sum of the angles is the total roll.
+///
+/// `{"type":"rotate","seq":12,"t":0.4,"rotation":0.0061}`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Rotate {
+    /// The frame of the rotation.
+    pub seq: u64,
+    /// Source timestamp, seconds.
+    pub t: f64,
+    /// Rotation on this frame, radians.
+    pub rotation: f64,
 }
 
 /// What a lagging client missed since its last notice; sent before its merged scroll.
@@ -377,6 +423,8 @@ pub enum ServerMessage {
     Hello(Hello),
     Motion(Motion),
     Scroll(Scroll),
+    Zoom(Zoom),
+    Rotate(Rotate),
     Status(Status),
     Ack(Ack),
     Settings(SettingsMessage),
@@ -397,6 +445,8 @@ impl ServerMessage {
         match self {
             ServerMessage::Motion(_) => Some(StreamKind::Motion),
             ServerMessage::Scroll(_) => Some(StreamKind::Scroll),
+            ServerMessage::Zoom(_) => Some(StreamKind::Zoom),
+            ServerMessage::Rotate(_) => Some(StreamKind::Rotate),
             ServerMessage::Status(_) | ServerMessage::Settings(_) => Some(StreamKind::Status),
             _ => None,
         }

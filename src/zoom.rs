@@ -1,0 +1,258 @@
+//! From the motion model's per-frame zoom to zoom steps: pure code, like the scroll stages of
+//! [`crate::gesture`].
+//!
+//! The input is the relative change of scale the tracker measured on one frame (0.01: the
+//! content grew 1 %, the camera moved toward the surface). Per frame, in order:
+//!
+//! 1. To the log of the scale (`ln(1 + zoom)`), where steps add up: the product of the factors
+//!    is `exp` of the sum.
+//! 2. Smoothing: an exponential moving average with time constant `smoothing` seconds (0: off).
+//! 3. A dead zone with hysteresis like the scroll axes': zooming starts when the smoothed
+//!    rate exceeds `threshold * (1 + hysteresis)` (log units per frame, about the relative
+//!    change) and stops when it falls to `threshold`, so that depth jitter and rest never
+//!    zoom.
+//! 4. A gain: the step's factor is `exp(gain * rate)`, so gain 1 zooms the page by what the
+//!    camera saw and gain 2 by its square.
+//!
+//! A frame that is not tracked resets the stage and zooms nothing.
+
+use crate::config::{KeyError, Section};
+use serde::{Deserialize, Serialize};
+
+/// `[zoom]`: the zoom gesture (moving toward the surface zooms in). Every key can be changed
+/// while the daemon runs.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZoomParams {
+    /// The zoom stream and the wheel's Ctrl + wheel steps; off by default.
+    pub enabled: bool,
+    /// Dead zone: the smoothed relative scale change per frame at which zooming stops.
+    pub threshold: f64,
+    /// Zooming starts above `threshold * (1 + hysteresis)`.
+    pub hysteresis: f64,
+    /// Zoom factor exponent: the page zooms by (camera zoom)^gain.
+    pub gain: f64,
+    /// Smoothing time constant, seconds (0: none).
+    pub smoothing: f64,
+}
+
+impl Default for ZoomParams {
+    fn default() -> Self {
+        ZoomParams {
+            enabled: false,
+            threshold: 0.003,
+            hysteresis: 0.5,
+            gain: 1.0,
+            smoothing: 0.05,
+        }
+    }
+}
+
+impl ZoomParams {
+    /// Checks `[zoom]`.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        let s = Section("zoom");
+        s.range("threshold", self.threshold, 0.0, 0.5)?;
+        s.range("hysteresis", self.hysteresis, 0.0, 10.0)?;
+        s.range("gain", self.gain, 0.01, 100.0)?;
+        s.range("smoothing", self.smoothing, 0.0, 10.0)?;
+        Ok(())
+    }
+}
+
+/// Frame interval assumed for the first frame and for timestamps that do not advance.
+const DEFAULT_DT: f64 = 1.0 / 30.0;
+
+/// The running zoom gesture.
+#[derive(Debug, Clone)]
+pub struct ZoomStage {
+    params: ZoomParams,
+    /// Smoothed log-scale rate, per frame.
+    rate: f64,
+    /// Inside the dead zone's "on" state.
+    active: bool,
+    last_t: Option<f64>,
+}
+
+impl ZoomStage {
+    pub fn new(params: ZoomParams) -> ZoomStage {
+        ZoomStage {
+            params,
+            rate: 0.0,
+            active: false,
+            last_t: None,
+        }
+    }
+
+    /// New parameters (a live `set`); the state is kept.
+    pub fn set_params(&mut self, params: ZoomParams) {
+        self.params = params;
+    }
+
+    /// Whether the gesture is zooming now (scroll caused by the zoom is to be held back).
+    pub fn zooming(&self) -> bool {
+        self.active
+    }
+
+    /// One frame: its measured `zoom` (relative scale change; 0.01 = grew 1 %), whether it was
+    /// tracked, its time (seconds). Returns the zoom step's factor (> 1: zoom in), if any.
+    pub fn push(&mut self, zoom: f64, tracking: bool, t: f64) -> Option<f64> {
+        if !tracking || !zoom.is_finite() || zoom <= -1.0 {
+            self.reset();
+            return None;
+        }
+        let dt = match self.last_t {
+            Some(last) if t > last => t - last,
+            _ => DEFAULT_DT,
+        };
+        self.last_t = Some(t);
+        let log = (1.0 + zoom).ln();
+        self.rate = if self.params.smoothing > 0.0 {
+            let alpha = 1.0 - (-dt / self.params.smoothing).exp();
+            self.rate + alpha * (log - self.rate)
+        } else {
+            log
+        };
+        let on = self.params.threshold * (1.0 + self.params.hysteresis);
+        self.active = if self.active {
+            self.rate.abs() > self.params.threshold
+        } else {
+            self.rate.abs() > on
+        };
+        (self.active && self.params.enabled).then(|| (self.params.gain * self.rate).exp())
+    }
+
+    /// Forgets the motion (tracking lost, paused, a new track).
+    pub fn reset(&mut self) {
+        self.rate = 0.0;
+        self.active = false;
+        self.last_t = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn on() -> ZoomParams {
+        ZoomParams {
+            enabled: true,
+            ..ZoomParams::default()
+        }
+    }
+
+    /// Runs `zooms` (one a frame at 30 fps) through a stage; the product of the factors and
+    /// the number of steps.
+    fn run(params: ZoomParams, zooms: &[f64]) -> (f64, usize) {
+        let mut s = ZoomStage::new(params);
+        let steps: Vec<f64> = zooms
+            .iter()
+            .enumerate()
+            .filter_map(|(i, &z)| s.push(z, true, i as f64 / 30.0))
+            .collect();
+        (steps.iter().product(), steps.len())
+    }
+
+    #[test]
+    fn an_approach_zooms_in_by_what_the_camera_saw() {
+        // The content grows 25 % over one second, then rests.
+        let per_frame = 1.25f64.powf(1.0 / 30.0) - 1.0;
+        let mut zooms = vec![per_frame; 30];
+        zooms.extend([0.0; 30]);
+        let (total, steps) = run(on(), &zooms);
+        assert!((total / 1.25 - 1.0).abs() < 0.02, "{total}");
+        assert!(steps >= 25, "{steps}");
+        // And back out: the factors' product returns to 1.
+        let back = zooms.iter().map(|z| 1.0 / (1.0 + z) - 1.0);
+        let zooms: Vec<f64> = zooms.iter().copied().chain(back).collect();
+        let (total, _) = run(on(), &zooms);
+        assert!((total - 1.0).abs() < 0.02, "{total}");
+    }
+
+    #[test]
+    fn the_gain_is_an_exponent() {
+        let zooms = vec![0.01; 30];
+        let (one, _) = run(on(), &zooms);
+        let (two, _) = run(ZoomParams { gain: 2.0, ..on() }, &zooms);
+        assert!((two / (one * one) - 1.0).abs() < 1e-9, "{one} {two}");
+    }
+
+    #[test]
+    fn jitter_and_rest_never_zoom() {
+        // Depth noise below the threshold, alternating.
+        let zooms: Vec<f64> = (0..300)
+            .map(|i| if i % 2 == 0 { 0.002 } else { -0.002 })
+            .collect();
+        assert_eq!(run(on(), &zooms).1, 0);
+        assert_eq!(run(on(), &[0.0; 100]).1, 0);
+    }
+
+    #[test]
+    fn hysteresis_keeps_zooming_near_the_threshold() {
+        let p = ZoomParams {
+            smoothing: 0.0,
+            ..on()
+        };
+        let mut s = ZoomStage::new(p.clone());
+        // 0.0040 does not start (needs > 0.0045), 0.0050 does, 0.0040 goes on, 0.0029 stops.
+        let steps: Vec<bool> = [0.0040, 0.0050, 0.0040, 0.0035, 0.0029, 0.0040]
+            .iter()
+            .enumerate()
+            .map(|(i, &z)| s.push(z, true, i as f64 / 30.0).is_some())
+            .collect();
+        assert_eq!(steps, [false, true, true, true, false, false]);
+    }
+
+    #[test]
+    fn off_lost_or_nonsense_zooms_nothing() {
+        let (_, steps) = run(ZoomParams::default(), &[0.02; 30]);
+        assert_eq!(steps, 0);
+        let mut s = ZoomStage::new(on());
+        for i in 0..10 {
+            s.push(0.02, true, f64::from(i) / 30.0);
+        }
+        assert!(s.zooming());
+        assert_eq!(s.push(0.02, false, 0.4), None);
+        assert!(!s.zooming());
+        assert_eq!(s.push(f64::NAN, true, 0.5), None);
+        assert_eq!(s.push(-1.5, true, 0.6), None);
+    }
+
+    #[test]
+    fn validation_names_the_key() {
+        let bad = ZoomParams {
+            gain: 0.0,
+            ..ZoomParams::default()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("zoom.gain")
+        );
+        assert!(ZoomParams::default().validate().is_ok());
+    }
+
+    /// `[zoom]` is read from the file and `--set`, and every key can be changed live.
+    #[test]
+    fn the_section_is_read_and_live() {
+        use crate::config::{tests::parse, with_changes};
+        let s = parse("[zoom]\nthreshold = 0.01\n", &["zoom.enabled=true"]).unwrap();
+        assert!(s.zoom.enabled);
+        assert_eq!(s.zoom.threshold, 0.01);
+        let changes = [
+            ("zoom.gain".to_string(), serde_json::json!(2.0)),
+            ("zoom.hysteresis".to_string(), serde_json::json!(0.25)),
+            ("zoom.smoothing".to_string(), serde_json::json!(0.0)),
+        ];
+        let live = with_changes(&s, &changes).unwrap();
+        assert_eq!(
+            (live.zoom.gain, live.zoom.hysteresis, live.zoom.smoothing),
+            (2.0, 0.25, 0.0)
+        );
+        let bad = [("zoom.threshold".to_string(), serde_json::json!(-1.0))];
+        let e = with_changes(&s, &bad).unwrap_err().to_string();
+        assert!(e.contains("zoom.threshold"), "{e}");
+        assert!(parse("[zoom]\nspeed = 1\n", &[]).is_err());
+    }
+}
