@@ -22,9 +22,12 @@ use std::time::Duration;
 /// Units per page pixel at the default 60 px a notch.
 const UNITS_PER_PX: f64 = 2.0;
 
+/// One high-resolution unit (the fraction the wheel carries), and rounding.
+const ONE_UNIT: f64 = 1.0 + 1e-6;
+
 /// The clip, at 5 frames a second (the emulated VM tracks no faster): 3 s of rest, then slow
 /// diagonal motion with rests longer than libinput's 500 ms, reversals of each axis and changes
-/// of axis, then 2 s of rest. Velocities in output pixels per frame (3 px a frame = 30 units a
+/// of axis, then 2 s of rest; about 32 px right and 26 px down in all. Velocities in output pixels per frame (3 px a frame = 30 units a
 /// second: half a notch takes libinput two seconds to let through).
 fn clip(path: &Path) {
     let photo = GrayImage::load_pgm(&root().join("fixtures/photos/coffee.pgm")).unwrap();
@@ -37,7 +40,7 @@ fn clip(path: &Path) {
         (0.0, -3.6, 6),
         (2.1, 0.0, 6),
         (0.0, 0.0, 5),
-        (-1.5, -1.5, 10),
+        (1.5, 1.2, 10),
         (0.0, 0.0, 10),
     ];
     let zoom = 2.0;
@@ -170,12 +173,21 @@ fn libinput_reads_the_wheel_as_sent() {
     eprintln!("{what}");
     check(n > 20 && dx.abs() + dy.abs() > 30.0, what.clone());
     check(
-        (v - dy * UNITS_PER_PX).abs() <= 1.0,
+        (v - dy * UNITS_PER_PX).abs() <= ONE_UNIT,
         format!("vertical: {what}"),
     );
     check(
-        (h - dx * UNITS_PER_PX).abs() <= 1.0,
+        (h - dx * UNITS_PER_PX).abs() <= ONE_UNIT,
         format!("horizontal: {what}"),
+    );
+
+    // The raw node carried the same (the settling pairs add up to nothing).
+    let raw: serde_json::Value = serde_json::from_str(raw.trim()).unwrap();
+    let units = |k: &str| raw[k].as_f64().unwrap();
+    check(
+        (units("wheel_hi_res") + dy * UNITS_PER_PX).abs() <= ONE_UNIT
+            && (units("hwheel_hi_res") - dx * UNITS_PER_PX).abs() <= ONE_UNIT,
+        format!("raw node: {what}"),
     );
 
     // Zoom: Ctrl around the zoom notches, nothing else with it, released at the end.
@@ -193,8 +205,8 @@ fn libinput_reads_the_wheel_as_sent() {
     check(z.odd == 0 && z.zoom.1 == 0.0, what.clone());
     check((notches - expect).abs() < 1.0, what.clone());
     check(
-        (z.scroll.0 - f(&sent, "dy") * UNITS_PER_PX).abs() <= 1.0
-            && (z.scroll.1 - f(&sent, "dx") * UNITS_PER_PX).abs() <= 1.0,
+        (z.scroll.0 - f(&sent, "dy") * UNITS_PER_PX).abs() <= ONE_UNIT
+            && (z.scroll.1 - f(&sent, "dx") * UNITS_PER_PX).abs() <= ONE_UNIT,
         what.clone(),
     );
     let log = read(&out, "zoom-driver.log");
@@ -210,7 +222,8 @@ extern "C" fn on_term(_: libc::c_int) {
 /// Inside the VM only (tests/vm/libinput-job.sh sets CAMSCROLL_VM_ZOOM to the output
 /// directory): a zoom wheel driven through the output module's API at 30 frames a second.
 /// Scrolls, rests, zooms in and out, scrolls, then zooms one notch a frame until SIGTERM,
-/// when it closes the wheel as the daemon does; writes what it sent to zoom-sent.json.
+/// when it stops, waits a second and closes the wheel as the daemon does; writes what it sent
+/// to zoom-sent.json.
 #[test]
 #[ignore = "run inside the VM by tests/vm/libinput-job.sh"]
 fn zoom_driver() {
@@ -257,6 +270,9 @@ fn zoom_driver() {
         zoom_ln += 1.1f64.ln();
         frame();
     }
+    // A reader that lags (libinput in the emulated VM) loses what is still buffered when the
+    // device goes away: give it a second first.
+    std::thread::sleep(Duration::from_secs(1));
     wheel.close();
     let sent = serde_json::json!({"dx": dx, "dy": dy, "zoom_ln": zoom_ln});
     std::fs::write(Path::new(&out).join("zoom-sent.json"), sent.to_string()).unwrap();
