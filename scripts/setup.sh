@@ -8,9 +8,10 @@ cd "$(dirname "$0")/.."
 # qemu-system-x86 busybox-static v4l-utils kmod cpio: the VM of the real-driver test (tests/vm).
 # python3 socat: the example clients; tmux: the terminal viewer's test.
 # lintian man-db bash-completion: the package's checks (scripts/package.sh --check, tests/vm).
+# udev libinput-tools: libinput reading the virtual wheel in the VM (tests/vm/libinput.rs).
 packages=(libopencv-dev clang libclang-dev pkg-config build-essential povray fonts-dejavu-core systemd
           qemu-system-x86 busybox-static v4l-utils kmod cpio python3 socat tmux
-          lintian man-db bash-completion)
+          lintian man-db bash-completion udev libinput-tools)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

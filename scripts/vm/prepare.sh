@@ -9,7 +9,8 @@ cache=$(realpath -m "${1:?usage: prepare.sh CACHE_DIR}")
 here=$(cd "$(dirname "$0")" && pwd)
 mkdir -p "$cache"
 
-packages=(qemu-system-x86 busybox-static v4l-utils kmod cpio)
+# udev and libinput-tools: the libinput job (tests/vm/libinput-job.sh) runs them from the host root.
+packages=(qemu-system-x86 busybox-static v4l-utils kmod cpio udev libinput-tools)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
