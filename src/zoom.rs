@@ -1,5 +1,5 @@
 //! From the motion model's per-frame zoom to zoom steps: pure code, like the scroll stages of
-//! [`crate::gesture`].
+//! `gesture`.
 //!
 //! The input is the relative change of scale the tracker measured on one frame (0.01: the
 //! content grew 1 %, the camera moved toward the surface). Per frame, in order:
