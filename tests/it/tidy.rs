@@ -32,6 +32,7 @@ const PURE: [&str; 7] = [
     "src/pretty.rs",
     "src/output/wheel.rs",
     "src/daemon/demand.rs",
+    "src/zoom.rs",
 ];
 
 /// What pure code must not name.

@@ -4,6 +4,8 @@
 //! tests/vm/vivid.sh inside; this test checks what that job left in its output directory.
 //! A failing step fails the test with the VM's logs.
 
+mod libinput;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -265,8 +267,8 @@ fn camscroll_on_the_kernels_vivid_driver() {
     );
     // What came out of /dev/input/eventN adds up to the scroll deltas the daemon emitted:
     // 60 px a notch, so 2 high-resolution units a pixel, the fraction carried (under one unit
-    // left over per axis); the legacy notches are the whole multiples of 120; one axis per
-    // report; the kernel's signs (dy > 0, the page scrolling down, is a negative wheel).
+    // left over per axis); the legacy notches are the whole multiples of 120; a frame's two
+    // axes in one report (tests/vm/libinput.rs: why); the kernel's signs (dy > 0, the page scrolling down, is a negative wheel).
     let scrolls = lines(&out, "uinput-scroll.jsonl");
     let (dx, dy, n) = of(&scrolls, "scroll")
         .iter()
@@ -291,7 +293,7 @@ fn camscroll_on_the_kernels_vivid_driver() {
         format!("notches: {what}"),
     );
     check(
-        w("mixed_reports") == 0 && w("empty_reports") == 0 && w("other_events") == 0,
+        w("empty_reports") == 0 && w("other_events") == 0,
         format!("reports: {what}"),
     );
     check(w("reports") > 50, format!("reports: {what}"));
@@ -398,15 +400,17 @@ fn run_in_vm(name: &str, script: &str, systemd: bool) -> PathBuf {
             vars: String::new(),
         }
     } else {
-        Boot::Job
+        Boot::Job {
+            vars: String::new(),
+        }
     };
     run_in_vm_with(name, script, boot, 900)
 }
 
 /// How a VM run boots.
-enum Boot {
-    /// The job is the VM's init script.
-    Job,
+pub(crate) enum Boot {
+    /// The job (with `vars` and B, K, V, R prepended) is the VM's init script.
+    Job { vars: String },
     /// `setup` (with `vars` and B, K, V, R prepended, tests/vm/systemd-boot.sh appended) runs
     /// before real systemd boots, which then runs the job as its only unit.
     Systemd { setup: &'static str, vars: String },
@@ -414,7 +418,7 @@ enum Boot {
 
 /// Boots the VM on `script` as `boot` says, allowing it `timeout_s`, and returns its output
 /// directory, `target/tmp/NAME`.
-fn run_in_vm_with(name: &str, script: &str, boot: Boot, timeout_s: u32) -> PathBuf {
+pub(crate) fn run_in_vm_with(name: &str, script: &str, boot: Boot, timeout_s: u32) -> PathBuf {
     let (cache, version) = prepare();
     let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&out);
@@ -428,7 +432,10 @@ fn run_in_vm_with(name: &str, script: &str, boot: Boot, timeout_s: u32) -> PathB
     );
     let text = |path: &str| std::fs::read_to_string(root().join(path)).unwrap();
     let (body, mode) = match boot {
-        Boot::Job => (text(script), "job"),
+        Boot::Job { vars } => {
+            header.push_str(&vars);
+            (text(script), "job")
+        }
         Boot::Systemd { setup, vars } => {
             std::fs::copy(root().join(script), out.join("systemd-job.sh")).unwrap();
             header.push_str(&vars);
