@@ -20,6 +20,7 @@
 //!   function per subcommand.
 //! - `output`: the virtual scroll wheel; `record`: recordings; `calibrate`, `view`, `pretty`:
 //!   the commands of those names.
+//! - [`trial`]: the paper's usability test (`camscroll trial`), with a simulated hand.
 //! - [`synth`]: deterministic synthetic clips for fixtures, tests and benchmarks.
 //!
 //! The modules without a link are the crate's own; the others are public for the binary, the
@@ -42,4 +43,5 @@ pub mod server;
 pub mod source;
 pub mod synth;
 pub mod tracker;
+pub mod trial;
 pub(crate) mod view;

@@ -218,3 +218,91 @@ impl SettingsArgs {
         }
     }
 }
+
+#[derive(Debug, Args)]
+#[command(after_long_help = TRIAL_HELP)]
+pub struct TrialArgs {
+    /// No person, no camera: a simulated hand moves a virtual camera over a photograph and its
+    /// frames go through the real pipeline (tracker, gesture stages, scroll).
+    #[arg(long)]
+    pub simulate: bool,
+    /// Targets per session.
+    #[arg(long, value_name = "N", default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub targets: u32,
+    /// The target sequence (the same for every session of a run). Default: 1 simulated,
+    /// the clock interactive (recorded with the results).
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Print the results as JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write the results to PATH.json and PATH.csv (one row per target).
+    #[arg(long, short = 'o', value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// The sessions, in order. Simulated: settings (default, paper, acceleration, inertia);
+    /// interactive: inputs (camera, keyboard, mouse; the paper's order by default).
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    pub sessions: Vec<String>,
+    /// Simulated: one more session, NAME=KEY=VALUE[,KEY=VALUE...] over the defaults
+    /// (repeatable).
+    #[arg(long = "session", value_name = "NAME=K=V,...")]
+    pub define: Vec<String>,
+    /// The session the variations are against (default: keyboard, or the first session).
+    #[arg(long, value_name = "NAME")]
+    pub baseline: Option<String>,
+    /// Seconds a target may take before it counts as a miss and the next one appears.
+    #[arg(long, value_name = "S", value_parser = positive)]
+    pub time_limit: Option<f64>,
+    /// Simulated: the photograph the virtual camera looks at (binary PGM).
+    #[arg(long, value_name = "FILE.pgm")]
+    pub photo: Option<PathBuf>,
+    /// Interactive: socket path (default as for `run`).
+    #[arg(long, value_name = "PATH")]
+    pub socket: Option<PathBuf>,
+    /// Interactive: page pixels per row of text.
+    #[arg(long, value_name = "PX", default_value_t = 16.0, value_parser = positive)]
+    pub row_px: f64,
+    /// Interactive: page pixels per column of text.
+    #[arg(long, value_name = "PX", default_value_t = 8.0, value_parser = positive)]
+    pub col_px: f64,
+    /// Simulated: a config file (its stem names a session of its settings) and --set pairs
+    /// (a session `custom`, over that file or the defaults).
+    #[command(flatten)]
+    pub settings: SettingsArgs,
+}
+
+/// What `camscroll trial --help` adds after the options: what the figures mean.
+pub const TRIAL_HELP: &str = "\
+The paper's usability test (Davanzo, Medvet, Bartoli, IV 2008, section 4.2). Targets appear one at
+a time at random positions on a page larger than the window; move the window until the target lies
+inside the centre zone (a hit), and the next one appears. A larger proximity zone surrounds each
+target.
+
+Figures, per session:
+  t_hit        seconds to hit every target: the sum over targets of the time from its appearance
+               to its hit (lower is faster)
+  t_prox/t_hit the share of t_hit spent between first entering a target's proximity zone and
+               hitting it: the inaccuracy index (lower is more accurate)
+  misses       targets not hit within --time-limit (the next one appears)
+  var t, var prox
+               the variation against the baseline session, (x - baseline) / baseline, as in the
+               paper's Tables 1 and 2 (the paper: keyboard 54 s / 18 %, mouse 14 s / 30 %,
+               touchpad 19 s / 34 %, camera 43 then 41 s / 33-35 %)
+  TP           Fitts' law throughput, bits/s: the mean of ID / t_hit over the hit targets, with
+               ID = log2(D / W + 1), D the distance to the target, W twice the centre zone's
+               radius less the target's
+
+Interactive (camscroll run must be going for a camera session): each session starts on Space;
+arrows move the window in a keyboard session, the pointer in a mouse session (terminal mouse
+reporting), the daemon's scroll stream in a camera session; q ends the run.
+
+Simulated (--simulate): a hand model (Meyer et al. 1988's stochastic optimized submovements, with
+minimum-jerk profiles, a reaction time and tremor) moves a virtual camera over a photograph; the
+frames go through the real tracker and gesture stages; the same seed gives the same figures.
+Sessions: default (the defaults), paper (no smoothing, hysteresis, axis lock, acceleration,
+inertia), acceleration, inertia, and any --session NAME=KEY=VALUE,...
+
+Examples:
+  camscroll trial --simulate
+  camscroll trial --simulate --sessions paper --session fast=scroll.scale_x=2,scroll.scale_y=2
+  camscroll trial --seed 7 --output results      (camera, keyboard, mouse, camera)";

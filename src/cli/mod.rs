@@ -7,6 +7,7 @@ mod client;
 mod devices;
 mod run;
 mod signals;
+mod trial;
 
 pub use args::*;
 
@@ -51,6 +52,9 @@ pub enum Command {
     /// Show a large text in the terminal and move over it with the daemon's scroll stream
     /// (q quits, r recenters, arrows move by hand).
     View(ViewArgs),
+    /// The paper's usability test: hit targets on a page with the camera, the keyboard or the
+    /// mouse and compare t_hit and t_prox/t_hit; or --simulate it with a simulated hand.
+    Trial(TrialArgs),
     /// Print the shell completion script for SHELL (bash, zsh, fish, elvish, powershell), e.g.
     /// `camscroll completions bash > ~/.local/share/bash-completion/completions/camscroll`.
     Completions {
@@ -82,6 +86,8 @@ pub enum CliError {
     View(#[from] crate::view::ViewError),
     #[error(transparent)]
     Calibrate(#[from] crate::calibrate::CalibrateError),
+    #[error(transparent)]
+    Trial(#[from] crate::trial::TrialError),
     #[error("cannot write {path}: {source}")]
     Write {
         path: PathBuf,
@@ -98,6 +104,7 @@ impl CliError {
             CliError::Calibrate(crate::calibrate::CalibrateError::Daemon(e)) => e.exit_code(),
             CliError::View(ViewError::Read { .. } | ViewError::NotText { .. }) => 2,
             CliError::Config(_) | CliError::Usage(_) => 2,
+            CliError::Trial(e) => e.exit_code(),
             CliError::Refused {
                 code: ErrorCode::InvalidSetting,
                 ..
@@ -118,6 +125,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Devices(args) => devices::devices(args),
         Command::Calibrate(args) => calibrate::calibrate(args),
         Command::View(args) => client::view(args),
+        Command::Trial(args) => trial::trial(args),
         Command::Completions { shell } => completions(shell),
     }
 }

@@ -13,6 +13,8 @@ mod stats;
 mod worker;
 
 pub use stats::PipelineStats;
+/// The flow worker, for the simulated trial (`trial/simulate.rs`), which runs it in process.
+pub(crate) use worker::FlowWorker;
 
 use crate::capture::{CaptureHandle, CaptureSource, FrameSlot, SlotPolicy};
 use crate::config::Settings;

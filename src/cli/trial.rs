@@ -1,0 +1,162 @@
+//! `camscroll trial`: the usability test, interactive ([`crate::trial::ui`]) or simulated
+//! ([`crate::trial::simulate`]); the results as a table or JSON, and `--output` files.
+
+use super::{CliError, TrialArgs};
+use crate::synth::GrayImage;
+use crate::trial::sessions::{self, SessionSpec};
+use crate::trial::{self, Geometry, SimOptions, TrialError, TrialResult};
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// The photograph a simulated camera looks at by default (from the source tree).
+fn default_photo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/photos/coffee.pgm")
+}
+
+pub fn trial(args: TrialArgs) -> Result<ExitCode, CliError> {
+    let result = if args.simulate {
+        simulated(&args)?
+    } else {
+        interactive(&args)?
+    };
+    finish(&result, &args)
+}
+
+/// The simulated sessions `args` ask for, in order: the built-in ones named by --sessions
+/// (default and paper), each --session, and a session of --config / --set.
+fn sim_sessions(args: &TrialArgs) -> Result<Vec<SessionSpec>, CliError> {
+    let names: Vec<String> = if args.sessions.is_empty() {
+        vec!["default".into(), "paper".into()]
+    } else {
+        args.sessions.clone()
+    };
+    let mut out = Vec::new();
+    for n in names {
+        out.push(sessions::built_in(n.trim()).map_err(CliError::Usage)?);
+    }
+    for d in &args.define {
+        out.push(sessions::defined(d)?);
+    }
+    let set = &args.settings.set;
+    if let Some(path) = &args.settings.config {
+        let text = std::fs::read_to_string(path).map_err(|source| {
+            crate::config::ConfigError::Read {
+                path: path.clone(),
+                source,
+            }
+        })?;
+        let origin = format!("config file {}", path.display());
+        let name = path
+            .file_stem()
+            .map_or("config".into(), |s| s.to_string_lossy().to_string());
+        let settings = sessions::settings(&text, &origin, set)?;
+        out.push(SessionSpec {
+            name,
+            set: set.clone(),
+            settings,
+        });
+    } else if !set.is_empty() {
+        let settings = sessions::settings("", "built-in defaults", set)?;
+        out.push(SessionSpec {
+            name: "custom".into(),
+            set: set.clone(),
+            settings,
+        });
+    }
+    Ok(out)
+}
+
+fn simulated(args: &TrialArgs) -> Result<TrialResult, CliError> {
+    let specs = sim_sessions(args)?;
+    let seed = args.seed.unwrap_or(1);
+    let g = Geometry::SIMULATED;
+    let path = args.photo.clone().unwrap_or_else(default_photo);
+    let photo =
+        GrayImage::load_pgm(&path).map_err(|source| TrialError::Photo { path, source })?;
+    let mut opts = SimOptions::new(seed, trial::sequence(seed, args.targets as usize, &g), g);
+    if let Some(l) = args.time_limit {
+        opts.time_limit = l;
+    }
+    let mut result = TrialResult {
+        seed,
+        geometry: g,
+        baseline: None,
+        hand: Some(opts.hand),
+        sessions: Vec::new(),
+    };
+    for spec in &specs {
+        result.sessions.push(trial::simulate(spec, &photo, &opts)?);
+    }
+    let first = result.sessions[0].settings.clone();
+    result.compare(args.baseline.as_deref().unwrap_or(&first));
+    Ok(result)
+}
+
+fn interactive(args: &TrialArgs) -> Result<TrialResult, CliError> {
+    if !args.define.is_empty() || !args.settings.set.is_empty() || args.settings.config.is_some()
+    {
+        return Err(CliError::Usage(
+            "--session, --set and --config are for --simulate; an interactive camera session uses the running daemon's settings (change them with camscroll ctl set)".into(),
+        ));
+    }
+    let names: Vec<String> = if args.sessions.is_empty() {
+        ["camera", "keyboard", "mouse", "camera"].map(String::from).to_vec()
+    } else {
+        args.sessions.clone()
+    };
+    let inputs = names
+        .iter()
+        .map(|n| trial::ui::Input::parse(n.trim()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(CliError::Usage)?;
+    let seed = args.seed.unwrap_or_else(|| {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(1, |d| d.as_secs())
+    });
+    let socket = if inputs.contains(&trial::ui::Input::Camera) {
+        Some(client_socket(args.socket.clone())?)
+    } else {
+        None
+    };
+    let opts = trial::ui::Options {
+        seed,
+        targets: args.targets as usize,
+        inputs,
+        socket,
+        time_limit: args.time_limit.unwrap_or(60.0),
+        cell: (args.col_px, args.row_px),
+    };
+    let mut result = trial::ui::run(&opts)?;
+    result.compare(args.baseline.as_deref().unwrap_or("keyboard"));
+    Ok(result)
+}
+
+/// The daemon's socket: `--socket`, else the default `run` uses.
+fn client_socket(socket: Option<PathBuf>) -> Result<PathBuf, CliError> {
+    let o = crate::config::Overrides {
+        socket,
+        ..crate::config::Overrides::default()
+    };
+    Ok(crate::config::from_str("", "defaults", &o)?
+        .socket_path()?
+        .to_path_buf())
+}
+
+fn finish(result: &TrialResult, args: &TrialArgs) -> Result<ExitCode, CliError> {
+    let text = if args.json {
+        result.json()
+    } else {
+        result.table()
+    };
+    std::io::stdout()
+        .lock()
+        .write_all(text.as_bytes())
+        .map_err(CliError::Output)?;
+    if let Some(path) = &args.output {
+        let (json, csv) = result.write(path)?;
+        eprintln!("results written to {} and {}", json.display(), csv.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
