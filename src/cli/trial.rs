@@ -40,12 +40,11 @@ fn sim_sessions(args: &TrialArgs) -> Result<Vec<SessionSpec>, CliError> {
     }
     let set = &args.settings.set;
     if let Some(path) = &args.settings.config {
-        let text = std::fs::read_to_string(path).map_err(|source| {
-            crate::config::ConfigError::Read {
+        let text =
+            std::fs::read_to_string(path).map_err(|source| crate::config::ConfigError::Read {
                 path: path.clone(),
                 source,
-            }
-        })?;
+            })?;
         let origin = format!("config file {}", path.display());
         let name = path
             .file_stem()
@@ -72,8 +71,7 @@ fn simulated(args: &TrialArgs) -> Result<TrialResult, CliError> {
     let seed = args.seed.unwrap_or(1);
     let g = Geometry::SIMULATED;
     let path = args.photo.clone().unwrap_or_else(default_photo);
-    let photo =
-        GrayImage::load_pgm(&path).map_err(|source| TrialError::Photo { path, source })?;
+    let photo = GrayImage::load_pgm(&path).map_err(|source| TrialError::Photo { path, source })?;
     let mut opts = SimOptions::new(seed, trial::sequence(seed, args.targets as usize, &g), g);
     if let Some(l) = args.time_limit {
         opts.time_limit = l;
@@ -94,14 +92,15 @@ fn simulated(args: &TrialArgs) -> Result<TrialResult, CliError> {
 }
 
 fn interactive(args: &TrialArgs) -> Result<TrialResult, CliError> {
-    if !args.define.is_empty() || !args.settings.set.is_empty() || args.settings.config.is_some()
-    {
+    if !args.define.is_empty() || !args.settings.set.is_empty() || args.settings.config.is_some() {
         return Err(CliError::Usage(
             "--session, --set and --config are for --simulate; an interactive camera session uses the running daemon's settings (change them with camscroll ctl set)".into(),
         ));
     }
     let names: Vec<String> = if args.sessions.is_empty() {
-        ["camera", "keyboard", "mouse", "camera"].map(String::from).to_vec()
+        ["camera", "keyboard", "mouse", "camera"]
+            .map(String::from)
+            .to_vec()
     } else {
         args.sessions.clone()
     };
@@ -156,7 +155,11 @@ fn finish(result: &TrialResult, args: &TrialArgs) -> Result<ExitCode, CliError> 
         .map_err(CliError::Output)?;
     if let Some(path) = &args.output {
         let (json, csv) = result.write(path)?;
-        eprintln!("results written to {} and {}", json.display(), csv.display());
+        eprintln!(
+            "results written to {} and {}",
+            json.display(),
+            csv.display()
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -84,10 +84,14 @@ struct Submovement {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
     /// Until the target is seen.
-    Reacting { until: f64 },
+    Reacting {
+        until: f64,
+    },
     Moving(Submovement),
     /// The last submovement ended: see where, wait for the window to settle.
-    Settling { since: f64 },
+    Settling {
+        since: f64,
+    },
 }
 
 /// The hand's state.
@@ -104,6 +108,10 @@ pub struct Hand {
     width: f64,
     tremor_phase: [f64; 4],
     submovements: u32,
+    /// The gain the hand starts believing: its estimate stays within a factor 4 of it.
+    nominal: Point,
+    /// Where the camera can go (the photograph's extent), camera pixels.
+    bounds: (Point, Point),
 }
 
 /// The minimum-jerk profile: the fraction of the way done at fraction `s` of the time.
@@ -127,7 +135,23 @@ impl Hand {
             width,
             tremor_phase,
             submovements: 0,
+            nominal: gain,
+            bounds: (
+                Point::new(f64::MIN, f64::MIN),
+                Point::new(f64::MAX, f64::MAX),
+            ),
         }
+    }
+
+    /// The camera cannot leave `lo`..`hi` (the edges of what it looks at): a submovement aims
+    /// within them, as a hand stops at the end of its reach.
+    pub fn confine(&mut self, lo: Point, hi: Point) {
+        self.bounds = (lo, hi);
+    }
+
+    fn inside(&self, p: Point) -> Point {
+        let (lo, hi) = self.bounds;
+        Point::new(p.x.clamp(lo.x, hi.x), p.y.clamp(lo.y, hi.y))
     }
 
     /// A new target appears at `t`.
@@ -190,14 +214,21 @@ impl Hand {
         let d = ex.hypot(ey).max(1e-9);
         let duration = self.p.t0_s + self.p.c_s * (d / self.width).sqrt();
         let sigma = self.p.k_s * d / duration;
-        let (along, across) = (sigma * self.rng.normal(), sigma * self.p.across * self.rng.normal());
+        let (along, across) = (
+            sigma * self.rng.normal(),
+            sigma * self.p.across * self.rng.normal(),
+        );
         let (ux, uy) = (ex / d, ey / d);
         let aim = Point::new(ex + along * ux - across * uy, ey + along * uy + across * ux);
+        let to = self.inside(Point::new(
+            self.camera.x + aim.x / self.gain.x,
+            self.camera.y + aim.y / self.gain.y,
+        ));
         let m = Submovement {
             t0: t,
             duration,
             from: self.camera,
-            delta: Point::new(aim.x / self.gain.x, aim.y / self.gain.y),
+            delta: Point::new(to.x - self.camera.x, to.y - self.camera.y),
             cursor_at_start: view.cursor,
         };
         self.submovements += 1;
@@ -206,20 +237,24 @@ impl Hand {
 
     /// Adapts the gain estimate to what the submovement `m` did to the window.
     fn learn(&mut self, m: &Submovement, cursor: Point) {
-        let moved = Point::new(cursor.x - m.cursor_at_start.x, cursor.y - m.cursor_at_start.y);
-        let adapt = |g: f64, page: f64, cam: f64, lr: f64| {
+        let moved = Point::new(
+            cursor.x - m.cursor_at_start.x,
+            cursor.y - m.cursor_at_start.y,
+        );
+        // Seen: page / cam, with the belief's sign; the belief stays within a factor 4 of
+        // the nominal gain (a user knows the pointer's speed roughly).
+        let adapt = |g: f64, nominal: f64, page: f64, cam: f64, lr: f64| {
             if cam.abs() < 3.0 {
                 return g;
             }
-            // Seen: page / cam; kept within a factor 10 of the belief, with its sign.
-            let seen = (page / cam).clamp(g.abs() * 0.1, g.abs() * 10.0);
-            let seen = if g < 0.0 { -seen.abs() } else { seen.abs() };
+            let n = nominal.abs();
+            let seen = (page / cam).abs().clamp(n / 4.0, n * 4.0) * nominal.signum();
             g + lr * (seen - g)
         };
         let lr = self.p.learning;
         self.gain = Point::new(
-            adapt(self.gain.x, moved.x, m.delta.x, lr),
-            adapt(self.gain.y, moved.y, m.delta.y, lr),
+            adapt(self.gain.x, self.nominal.x, moved.x, m.delta.x, lr),
+            adapt(self.gain.y, self.nominal.y, moved.y, m.delta.y, lr),
         );
     }
 }
@@ -261,7 +296,11 @@ mod tests {
     fn the_hand_waits_its_reaction_time_then_reaches_the_target() {
         let (hand, path) = run(1.0, 1.0, 4.0);
         // Still (but for tremor) for the reaction time.
-        assert!(path[4].1.distance(Point::new(0.0, 0.0)) < 1.0, "{:?}", path[4]);
+        assert!(
+            path[4].1.distance(Point::new(0.0, 0.0)) < 1.0,
+            "{:?}",
+            path[4]
+        );
         let end = path.last().unwrap().1;
         assert!(end.distance(Point::new(300.0, -200.0)) < 16.0, "{end:?}");
         assert!(hand.submovements() >= 1);

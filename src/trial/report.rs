@@ -1,10 +1,10 @@
 //! A trial's results: JSON (everything, with the settings in force), CSV (one row per
 //! target) and the table printed at the end.
 
+use super::TrialError;
 use super::hand::HandParams;
 use super::score::{Summary, TargetRecord, Variation};
 use super::task::{Geometry, Point};
-use super::TrialError;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -53,7 +53,11 @@ impl TrialResult {
             .iter()
             .position(|s| s.settings == baseline)
             .or_else(|| self.sessions.iter().position(|s| s.input == baseline))
-            .or(if self.sessions.is_empty() { None } else { Some(0) });
+            .or(if self.sessions.is_empty() {
+                None
+            } else {
+                Some(0)
+            });
         let Some(b) = base else { return };
         let base = self.sessions[b].summary.clone();
         self.baseline = Some(self.sessions[b].settings.clone());
@@ -104,7 +108,15 @@ impl TrialResult {
         let _ = writeln!(
             out,
             "{:<14} {:<9} {:>4} {:>6} {:>8} {:>7} {:>8} {:>8} {:>10}",
-            "session", "input", "hits", "misses", "t_hit s", "prox %", "var t", "var prox", "TP bit/s"
+            "session",
+            "input",
+            "hits",
+            "misses",
+            "t_hit s",
+            "prox %",
+            "var t",
+            "var prox",
+            "TP bit/s"
         );
         let pct = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:+.0}%", v * 100.0));
         for s in &self.sessions {

@@ -78,7 +78,8 @@ impl Scorer {
 
     /// The target shown now, if any.
     pub fn current(&self) -> Option<Point> {
-        self.shown.and(self.targets.get(self.records.len()).copied())
+        self.shown
+            .and(self.targets.get(self.records.len()).copied())
     }
 
     /// How many targets are done (hit or missed).
@@ -180,7 +181,11 @@ pub fn fitts(records: &[TargetRecord], width: f64) -> Option<Fitts> {
         return None;
     }
     let b = sxy / sxx;
-    let r2 = if syy > 0.0 { sxy * sxy / (sxx * syy) } else { 1.0 };
+    let r2 = if syy > 0.0 {
+        sxy * sxy / (sxx * syy)
+    } else {
+        1.0
+    };
     Some(Fitts {
         a_s: my - b * mx,
         b_s_per_bit: b,
@@ -288,8 +293,14 @@ mod tests {
         assert_eq!(events[7], Event::Hit(1));
         assert!(s.finished());
         let r = s.records();
-        assert_eq!((r[0].t_hit_s, r[0].t_prox_s, r[0].prox_exits), (5.0, 3.0, 1));
-        assert_eq!((r[1].t_hit_s, r[1].t_prox_s, r[1].prox_exits), (2.5, 1.0, 0));
+        assert_eq!(
+            (r[0].t_hit_s, r[0].t_prox_s, r[0].prox_exits),
+            (5.0, 3.0, 1)
+        );
+        assert_eq!(
+            (r[1].t_hit_s, r[1].t_prox_s, r[1].prox_exits),
+            (2.5, 1.0, 0)
+        );
         assert_eq!(r[1].start, Point::new(107.0, 50.0));
         let sum = Summary::of(r, &geometry());
         assert_eq!((sum.targets, sum.hits, sum.misses), (2, 2, 0));

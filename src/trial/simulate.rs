@@ -3,15 +3,15 @@
 //! to the flow worker exactly as the daemon runs it (tracker, gesture stages, scroll); the
 //! window moves by the scroll it emits, and the scorer watches the window's centre.
 
+use super::TrialError;
 use super::hand::{Hand, HandParams, View};
 use super::report::SessionResult;
 use super::score::{Event, Scorer, Summary};
 use super::sessions::{SessionSpec, recorded};
 use super::task::{Geometry, Point};
-use super::TrialError;
 use crate::frame::Frame;
 use crate::pipeline::FlowWorker;
-use crate::synth::{ClipSpec, GrayImage, Rng, render_frame};
+use crate::synth::{GrayImage, Rng};
 use std::time::Duration;
 
 /// How a simulated session runs.
@@ -50,14 +50,27 @@ impl SimOptions {
 
 /// The largest photograph side a session tiles (memory: its square, in bytes).
 const MAX_TILE: f64 = 6144.0;
+/// Sensor noise, grey levels (as the bundled fixtures).
+const NOISE_SIGMA: f64 = 2.0;
+/// The shutter is open over the last half of the frame interval (motion blur).
+const EXPOSURE: f64 = 0.5;
+const NOISE_TABLE: usize = 1 << 16;
 
 /// The virtual camera over the photograph, mirror-tiled large enough for the session's
-/// travel: its top-left corner in photo pixels (one photo pixel per camera pixel).
+/// travel: one photo pixel per camera pixel. A frame is the window at the camera's position
+/// (bilinear, as [`GrayImage::sample`]), averaged with the window halfway back along the last
+/// frame's motion (motion blur over the exposure), plus Gaussian sensor noise. This is the
+/// case of [`crate::synth::render_frame`] at zoom 1 with two blur samples, specialised to a
+/// translation (one set of bilinear weights per frame) and with the noise drawn from a table,
+/// so that rendering costs a fraction of tracking.
 struct Camera {
     photo: GrayImage,
     origin: Point,
-    spec: ClipSpec,
+    size: (usize, usize),
+    last: Point,
+    noise: Vec<f32>,
     rng: Rng,
+    acc: Vec<f32>,
     frame: Frame,
 }
 
@@ -76,45 +89,86 @@ impl Camera {
             (w - f64::from(opts.width)) / 2.0,
             (h - f64::from(opts.height)) / 2.0,
         );
-        let spec = ClipSpec {
-            width: opts.width,
-            height: opts.height,
-            zoom: 1.0,
-            path: vec![(origin.x, origin.y); 2],
-            blur_samples: 2,
-            exposure: 0.5,
-            noise_sigma: 2.0,
-            seed: opts.seed,
-            fps: opts.fps,
-        };
+        let mut rng = Rng::new(opts.seed ^ 0x63_616d_6572_61);
+        let noise = (0..NOISE_TABLE)
+            .map(|_| (NOISE_SIGMA * rng.normal()) as f32)
+            .collect();
         let mut frame = Frame::default();
         frame.reshape(opts.width, opts.height);
+        let size = (opts.width as usize, opts.height as usize);
         Camera {
             photo,
             origin,
-            spec,
-            rng: Rng::new(opts.seed ^ 0x63_616d_6572_61),
+            size,
+            last: origin,
+            noise,
+            rng,
+            acc: vec![0.0; size.0 * size.1],
             frame,
         }
     }
 
+    /// Adds `weight` times the window whose top-left corner is at `at` (photo pixels, inside
+    /// the photograph) into `acc`.
+    fn add_window(&mut self, at: Point, weight: f32) {
+        let (x0, y0) = (at.x.floor(), at.y.floor());
+        let (fx, fy) = ((at.x - x0) as f32, (at.y - y0) as f32);
+        let w = [
+            (1.0 - fx) * (1.0 - fy) * weight,
+            fx * (1.0 - fy) * weight,
+            (1.0 - fx) * fy * weight,
+            fx * fy * weight,
+        ];
+        let (x0, y0, pw) = (x0 as usize, y0 as usize, self.photo.width as usize);
+        let (width, height) = self.size;
+        for y in 0..height {
+            let top = &self.photo.data[(y0 + y) * pw + x0..][..width + 1];
+            let bottom = &self.photo.data[(y0 + y + 1) * pw + x0..][..width + 1];
+            let row = &mut self.acc[y * width..][..width];
+            for (x, out) in row.iter_mut().enumerate() {
+                *out += w[0] * f32::from(top[x])
+                    + w[1] * f32::from(top[x + 1])
+                    + w[2] * f32::from(bottom[x])
+                    + w[3] * f32::from(bottom[x + 1]);
+            }
+        }
+    }
+
+    /// How far the camera can move from its start (camera pixels), a frame's tremor inside
+    /// the photograph's edges.
+    fn reach(&self) -> (Point, Point) {
+        let max_x = f64::from(self.photo.width) - self.size.0 as f64 - 1.0;
+        let max_y = f64::from(self.photo.height) - self.size.1 as f64 - 1.0;
+        (
+            Point::new(4.0 - self.origin.x, 4.0 - self.origin.y),
+            Point::new(max_x - self.origin.x - 4.0, max_y - self.origin.y - 4.0),
+        )
+    }
+
     /// The frame `seq` at `t` with the camera at `at` (camera pixels from the start).
     fn shoot(&mut self, seq: u64, t: f64, at: Point) -> &Frame {
-        let max_x = f64::from(self.photo.width - self.spec.width - 1);
-        let max_y = f64::from(self.photo.height - self.spec.height - 1);
-        let pos = (
+        let max_x = f64::from(self.photo.width) - self.size.0 as f64 - 1.0;
+        let max_y = f64::from(self.photo.height) - self.size.1 as f64 - 1.0;
+        let pos = Point::new(
             (self.origin.x + at.x).clamp(0.0, max_x),
             (self.origin.y + at.y).clamp(0.0, max_y),
         );
-        self.spec.path[0] = self.spec.path[1];
-        self.spec.path[1] = pos;
-        render_frame(
-            &self.photo,
-            &self.spec,
-            1,
-            &mut self.rng,
-            &mut self.frame.luma,
+        let mid = Point::new(
+            pos.x - (pos.x - self.last.x) * EXPOSURE,
+            pos.y - (pos.y - self.last.y) * EXPOSURE,
         );
+        self.acc.fill(0.0);
+        self.add_window(mid, 0.5);
+        self.add_window(pos, 0.5);
+        self.last = pos;
+        // The noise: the table read from a random place with a random odd stride.
+        let r = self.rng.next_u64();
+        let (start, stride) = ((r & 0xffff) as usize, ((r >> 16) as usize & 0xfff) | 1);
+        let mask = NOISE_TABLE - 1;
+        for (i, (o, a)) in self.frame.luma.iter_mut().zip(&self.acc).enumerate() {
+            let n = self.noise[(start + i * stride) & mask];
+            *o = (a + n).round().clamp(0.0, 255.0) as u8;
+        }
         self.frame.seq = seq;
         self.frame.timestamp = Duration::from_secs_f64(t);
         &self.frame
@@ -137,6 +191,8 @@ pub fn simulate(
     let mut camera = Camera::new(photo, opts, gain);
     let g = opts.geometry;
     let mut hand = Hand::new(opts.hand, opts.seed, Point::new(0.0, 0.0), gain, g.width());
+    let (lo, hi) = camera.reach();
+    hand.confine(lo, hi);
     let mut scorer = Scorer::new(g, opts.targets.clone(), opts.time_limit);
     let mut cursor = g.start();
     let mut speed = 0.0;
@@ -159,6 +215,16 @@ pub fn simulate(
         );
         let before = cursor;
         let out = worker.on_frame(camera.shoot(seq, t, at))?;
+        if seq % 10 == 0 {
+            tracing::trace!(
+                t,
+                ?at,
+                ?cursor,
+                ?target,
+                state = ?out.as_ref().map(|o| o.motion.state),
+                "simulated frame"
+            );
+        }
         if let Some(d) = out.and_then(|o| o.scroll) {
             cursor = g.clamp(Point::new(cursor.x + d.dx, cursor.y + d.dy));
         }
@@ -166,7 +232,9 @@ pub fn simulate(
         if opts.keep_path {
             path.push((t, cursor));
         }
-        if matches!(scorer.sample(t, cursor), Event::Hit(_) | Event::Missed(_)) {
+        let event = scorer.sample(t, cursor);
+        if event != Event::None {
+            tracing::debug!(session = %session.name, t, ?event, "simulated target");
             hand.target_appeared(t);
         }
     }

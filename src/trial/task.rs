@@ -185,7 +185,10 @@ mod tests {
         for p in &a {
             assert!(p.x >= g.margin && p.x <= g.page_width - g.margin, "{p:?}");
             assert!(p.y >= g.margin && p.y <= g.page_height - g.margin, "{p:?}");
-            assert!(p.distance(prev) >= 2.0 * g.prox_radius, "{p:?} after {prev:?}");
+            assert!(
+                p.distance(prev) >= 2.0 * g.prox_radius,
+                "{p:?} after {prev:?}"
+            );
             prev = *p;
         }
     }
@@ -198,7 +201,11 @@ mod tests {
         let mut prev = g.start();
         for (k, p) in seq.iter().enumerate() {
             let d = [100.0, 300.0][k % 2];
-            assert!((p.distance(prev) - d).abs() < 1e-9, "{k}: {}", p.distance(prev));
+            assert!(
+                (p.distance(prev) - d).abs() < 1e-9,
+                "{k}: {}",
+                p.distance(prev)
+            );
             prev = *p;
         }
     }

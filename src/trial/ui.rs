@@ -5,10 +5,10 @@
 //! pointer through the terminal's mouse reporting (mouse: the pointer's place in the
 //! terminal is the window's place on the page). Each session starts on Space; q quits.
 
+use super::TrialError;
 use super::report::{SessionResult, TrialResult};
 use super::score::{Scorer, Summary};
 use super::task::{Geometry, Point, sequence};
-use super::TrialError;
 use crate::protocol::{
     ClientCommand, ClientError, Connection, ScrollMode, Sender, ServerMessage, StreamKind,
 };
@@ -283,8 +283,10 @@ impl<'a> Ui<'a> {
         while let Ok(m) = d.rx.try_recv() {
             match m {
                 FromDaemon::Scroll(dx, dy) => {
+                    // Every position the scroll passes through is scored.
                     if let (true, Some(r)) = (camera, &mut self.running) {
                         r.cursor = self.g.clamp(Point::new(r.cursor.x + dx, r.cursor.y + dy));
+                        r.scorer.sample(r.t0.elapsed().as_secs_f64(), r.cursor);
                     }
                 }
                 FromDaemon::State(s) => self.daemon_state = s,
@@ -342,7 +344,9 @@ impl<'a> Ui<'a> {
                     r.cursor = g.clamp(Point::new(r.cursor.x + step.0, r.cursor.y + step.1));
                 }
             }
-            Event::Mouse(m) if matches!(m.kind, MouseEventKind::Moved | MouseEventKind::Drag(_)) => {
+            Event::Mouse(m)
+                if matches!(m.kind, MouseEventKind::Moved | MouseEventKind::Drag(_)) =>
+            {
                 if let (Input::Mouse, Some(r)) = (input, &mut self.running) {
                     let fx = f64::from(m.column) / f64::from(size.0.max(2) - 1);
                     let fy = f64::from(m.row) / f64::from(size.1.max(3) - 2);
@@ -504,11 +508,17 @@ impl<'a> Page<'a> {
             return ':';
         }
         let (cx, cy) = ((p.x / self.cell.0) as u64, (p.y / self.cell.1) as u64);
-        if cx % 10 == 0 && cy % 5 == 0 { '.' } else { ' ' }
+        if cx % 10 == 0 && cy % 5 == 0 {
+            '.'
+        } else {
+            ' '
+        }
     }
 
     fn row(&self, row: u16, target: Point) -> String {
-        (0..self.size.0).map(|c| self.glyph(self.at(c, row), target)).collect()
+        (0..self.size.0)
+            .map(|c| self.glyph(self.at(c, row), target))
+            .collect()
     }
 
     /// Where to draw the target: its cell, or (off screen) an arrow at the edge toward it.

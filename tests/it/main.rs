@@ -20,4 +20,5 @@ mod socket;
 mod support;
 mod systemd;
 mod tidy;
+mod trial;
 mod view;

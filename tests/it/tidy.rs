@@ -24,13 +24,16 @@ const HOMES: [(&str, &[&str]); 6] = [
 ];
 
 /// Modules of pure code: they do no I/O and spawn nothing, so that they are tested on values.
-const PURE: [&str; 6] = [
+const PURE: [&str; 9] = [
     "src/gesture.rs",
     "src/motion.rs",
     "src/frame.rs",
     "src/pretty.rs",
     "src/output/wheel.rs",
     "src/daemon/demand.rs",
+    "src/trial/task.rs",
+    "src/trial/score.rs",
+    "src/trial/hand.rs",
 ];
 
 /// What pure code must not name.
