@@ -124,7 +124,7 @@ impl Hand {
     /// A hand at camera position `camera` that believes the gain is `gain` and aims within
     /// `width` page pixels; `seed` makes its noise.
     pub fn new(p: HandParams, seed: u64, camera: Point, gain: Point, width: f64) -> Hand {
-        let mut rng = Rng::new(seed ^ 0x68_616e_6400);
+        let mut rng = Rng::new(seed ^ 0x0068_616e_6400);
         let tremor_phase = std::array::from_fn(|_| rng.uniform() * std::f64::consts::TAU);
         Hand {
             p,

@@ -89,7 +89,7 @@ impl Camera {
             (w - f64::from(opts.width)) / 2.0,
             (h - f64::from(opts.height)) / 2.0,
         );
-        let mut rng = Rng::new(opts.seed ^ 0x63_616d_6572_61);
+        let mut rng = Rng::new(opts.seed ^ 0x6361_6d65_7261);
         let noise = (0..NOISE_TABLE)
             .map(|_| (NOISE_SIGMA * rng.normal()) as f32)
             .collect();
