@@ -21,6 +21,7 @@
 //! - [`output`]: the virtual scroll wheel (public for the VM tests' zoom driver); [`zoom`]:
 //!   per-frame zoom to zoom steps (pure); `record`: recordings; `calibrate`, `view`, `pretty`:
 //!   the commands of those names.
+//! - [`trial`]: the paper's usability test (`camscroll trial`), with a simulated hand.
 //! - [`synth`]: deterministic synthetic clips for fixtures, tests and benchmarks.
 //!
 //! The modules without a link are the crate's own; the others are public for the binary, the
@@ -43,5 +44,6 @@ pub mod server;
 pub mod source;
 pub mod synth;
 pub mod tracker;
+pub mod trial;
 pub(crate) mod view;
 pub mod zoom;

@@ -21,4 +21,5 @@ mod socket;
 mod support;
 mod systemd;
 mod tidy;
+mod trial;
 mod view;

@@ -20,11 +20,11 @@ const HOMES: [(&str, &[&str]); 6] = [
     ("zune_jpeg", &["src/source/mjpeg.rs"]),
     ("zune_core", &["src/source/mjpeg.rs"]),
     ("evdev", &["src/output/uinput.rs"]),
-    ("crossterm", &["src/view.rs"]),
+    ("crossterm", &["src/view.rs", "src/trial/ui.rs"]),
 ];
 
 /// Modules of pure code: they do no I/O and spawn nothing, so that they are tested on values.
-const PURE: [&str; 7] = [
+const PURE: [&str; 11] = [
     "src/gesture.rs",
     "src/motion.rs",
     "src/motion/fit.rs",
@@ -33,6 +33,9 @@ const PURE: [&str; 7] = [
     "src/output/wheel.rs",
     "src/daemon/demand.rs",
     "src/zoom.rs",
+    "src/trial/task.rs",
+    "src/trial/score.rs",
+    "src/trial/hand.rs",
 ];
 
 /// What pure code must not name.
