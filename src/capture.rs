@@ -344,8 +344,11 @@ impl CaptureHandle {
         cancel: CancellationToken,
     ) -> std::io::Result<CaptureHandle> {
         let info = source.source.info().clone();
+        let mut opened = source.source;
+        // A stream's blocked read gives up when the pipeline stops.
+        opened.set_cancel(cancel.clone());
         let capture = Capture {
-            source: Some(source.source),
+            source: Some(opened),
             info,
             reopen: source.reopen,
             slot,
@@ -437,7 +440,7 @@ impl Capture {
 
     fn close_source(&mut self) {
         if self.source.take().is_some() {
-            tracing::info!(source = %self.info.path, "source closed");
+            tracing::info!(source = %crate::pretty::clip(&self.info.path), "source closed");
         }
         self.gate.set_open(false);
     }
@@ -450,7 +453,7 @@ impl Capture {
         };
         match reopen_source(spec, first, &self.gate, &self.cancel) {
             Reopen::Opened(s) => {
-                tracing::info!(source = %s.info().path, "source opened");
+                tracing::info!(source = %crate::pretty::clip(&s.info().path), "source opened");
                 self.info = s.info().clone();
                 if !s.is_live() {
                     // A file opened again starts over: its frames follow the last one sent.
@@ -540,8 +543,9 @@ fn reopen_source(
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        match crate::source::open(spec) {
+        match crate::source::open_cancellable(spec, cancel) {
             Ok(s) => return Reopen::Opened(s),
+            Err(_) if cancel.is_cancelled() => return Reopen::Abandoned,
             Err(e) if matches!(spec, SourceSpec::File { .. }) => return Reopen::Failed(e),
             Err(e) => tracing::debug!(error = %e, "the camera is not back yet"),
         }
@@ -618,6 +622,11 @@ fn capture_loop(
                 }
                 read_in_run = 0;
                 clock.restart(period);
+            }
+            Err(_) if cancel.is_cancelled() => {
+                // A stream's read gave up because of the stop, not because of the stream.
+                slot.recycle(frame);
+                return Some(Closed::Cancelled);
             }
             Err(e) => {
                 slot.recycle(frame);

@@ -1,5 +1,12 @@
 //! `camscroll watch` for people: one readable line per message (pure code). Scroll lines carry
 //! the running total, so that a sweep's distance can be read off.
+//!
+//! Also the one way text from outside (a file's header, a config value, a path, a daemon's
+//! line) is shown on a terminal or in the log: [`escape`] (control characters as `\u{1b}`),
+//! [`clip`] (escaped, and cut after [`CLIP`] bytes with the full length told), [`number`]
+//! (1e308, not 309 digits).
+
+use std::borrow::Cow;
 
 use crate::protocol::{Ack, Hello, Motion, Scroll, ServerMessage, SettingsMessage, Status};
 
@@ -17,10 +24,11 @@ impl Pretty {
     /// The line for one received JSON line: its message in words, or the line itself when it
     /// is not a message this version knows (a newer daemon).
     pub fn line(&mut self, json: &str) -> String {
-        match serde_json::from_str::<ServerMessage>(json) {
+        let line = match serde_json::from_str::<ServerMessage>(json) {
             Ok(m) => self.message(&m),
             Err(_) => format!("(raw) {json}"),
-        }
+        };
+        escape(&line).into_owned()
     }
 
     /// One message in words.
@@ -140,8 +148,77 @@ fn settings(s: &SettingsMessage) -> String {
     )
 }
 
+/// Bytes of a value shown before [`clip`] cuts it.
+pub const CLIP: usize = 200;
+
+/// `text` with its control characters (escape, newline, DEL, C1...) written as Rust writes
+/// them in a string (`\u{1b}`, `\n`), so that a file cannot move the cursor or forge log
+/// lines; unchanged (borrowed) when it has none.
+pub fn escape(text: &str) -> Cow<'_, str> {
+    if !text.chars().any(char::is_control) {
+        return Cow::Borrowed(text);
+    }
+    let mut out = String::with_capacity(text.len() + 8);
+    for c in text.chars() {
+        if c.is_control() {
+            out.extend(c.escape_debug());
+        } else {
+            out.push(c);
+        }
+    }
+    Cow::Owned(out)
+}
+
+/// `text` escaped ([`escape`]) and, when longer than [`CLIP`] bytes, cut there:
+/// `first 200 bytes… (5000000 bytes)`.
+pub fn clip(text: &str) -> String {
+    if text.len() <= CLIP {
+        return escape(text).into_owned();
+    }
+    let mut end = CLIP;
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}… ({} bytes)", escape(&text[..end]), text.len())
+}
+
+/// A path as [`clip`] shows text.
+pub fn path(p: &std::path::Path) -> String {
+    clip(&p.to_string_lossy())
+}
+
+/// A number as a person reads it: its shortest form, in exponent notation when that is
+/// shorter (`1e308`, `1e-9`, `0.25`, `30`).
+pub fn number(v: f64) -> String {
+    let plain = format!("{v}");
+    let exp = format!("{v:e}");
+    if exp.len() < plain.len() { exp } else { plain }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn outside_text_is_escaped_cut_and_numbers_are_short() {
+        assert_eq!(escape("plain"), "plain");
+        assert_eq!(escape("a\x1b[2Jb\nc\u{7f}"), "a\\u{1b}[2Jb\\nc\\u{7f}");
+        let long = "x".repeat(5_000_000);
+        let cut = clip(&long);
+        assert!(cut.starts_with(&"x".repeat(CLIP)), "{}", &cut[..210]);
+        assert!(cut.ends_with("… (5000000 bytes)"), "{}", &cut[190..]);
+        assert_eq!(cut.chars().count(), CLIP + " (5000000 bytes)".len() + 1);
+        // Cut on a character boundary.
+        assert!(clip(&"é".repeat(300)).starts_with(&"é".repeat(100)));
+        assert_eq!(number(1e308), "1e308");
+        assert_eq!(number(1e-9), "1e-9");
+        assert_eq!(number(0.25), "0.25");
+        assert_eq!(number(30.0), "30");
+        assert_eq!(number(-2.5e300), "-2.5e300");
+        assert_eq!(
+            path(std::path::Path::new("/tmp/\x1bx.y4m")),
+            "/tmp/\\u{1b}x.y4m"
+        );
+    }
+
     use super::*;
 
     #[test]

@@ -24,6 +24,16 @@ pub enum RecordError {
         #[source]
         source: std::io::Error,
     },
+    #[error(
+        "{path} already exists; camscroll record does not overwrite a file (pass --force to replace it)"
+    )]
+    Exists { path: PathBuf },
+    #[error(
+        "{path} is a symbolic link; camscroll record does not write through links (name the target itself)"
+    )]
+    Symlink { path: PathBuf },
+    #[error("{path} is {what}; --force replaces only a file or a link")]
+    NotReplaceable { path: PathBuf, what: &'static str },
     #[error("cannot write the recording {path}: {source}")]
     Write {
         path: PathBuf,
@@ -40,6 +50,59 @@ pub enum RecordError {
     },
     #[error("the recording thread panicked")]
     Panicked,
+}
+
+/// Creates `path` for writing, as a new file only: never through a symbolic link
+/// (`O_NOFOLLOW`), never over a file that exists (`O_EXCL`, which also refuses a dangling
+/// link), mode 0644 less the umask.
+pub fn create_new(path: &Path) -> Result<std::fs::File, RecordError> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let opened = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o644)
+        .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
+        .open(path);
+    opened.map_err(|source| {
+        let path = path.to_path_buf();
+        let link = std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_symlink());
+        match source.kind() {
+            _ if link => RecordError::Symlink { path },
+            std::io::ErrorKind::AlreadyExists => RecordError::Exists { path },
+            _ => RecordError::Create { path, source },
+        }
+    })
+}
+
+/// `--force`: removes what is at `path` so that [`create_new`] can make it anew. A link is
+/// removed itself (its target is left alone); a directory or a device is refused. Nothing
+/// there is fine.
+pub fn make_room(path: &Path) -> Result<(), RecordError> {
+    let meta = match std::fs::symlink_metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(source) => {
+            return Err(RecordError::Create {
+                path: path.to_path_buf(),
+                source,
+            });
+        }
+    };
+    let ft = meta.file_type();
+    if !(ft.is_file() || ft.is_symlink()) {
+        return Err(RecordError::NotReplaceable {
+            path: path.to_path_buf(),
+            what: if ft.is_dir() {
+                "a directory"
+            } else {
+                "not a file"
+            },
+        });
+    }
+    std::fs::remove_file(path).map_err(|source| RecordError::Create {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// The worker's end of a recording.
@@ -63,10 +126,7 @@ impl Recorder {
         fps: f64,
         limit: Option<u64>,
     ) -> Result<Recorder, RecordError> {
-        let file = std::fs::File::create(path).map_err(|source| RecordError::Create {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let file = create_new(path)?;
         let write_err = |source| RecordError::Write {
             path: path.to_path_buf(),
             source,
@@ -164,5 +224,43 @@ impl Drop for Recorder {
         if let Err(e) = self.finish_inner() {
             tracing::error!("{e}");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_recording_is_only_ever_a_new_file() {
+        let dir = std::env::temp_dir().join(format!("camscroll-record-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir(&dir).unwrap();
+        let target = dir.join("precious");
+        std::fs::write(&target, "keep").unwrap();
+        let link = dir.join("link.y4m");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        let e = create_new(&link).unwrap_err();
+        assert!(matches!(e, RecordError::Symlink { .. }), "{e}");
+        let e = create_new(&target).unwrap_err();
+        assert!(matches!(e, RecordError::Exists { .. }), "{e}");
+        assert!(e.to_string().contains("--force"), "{e}");
+        // A dangling link is refused too.
+        let dangling = dir.join("dangling.y4m");
+        std::os::unix::fs::symlink(dir.join("nothing"), &dangling).unwrap();
+        assert!(matches!(
+            create_new(&dangling),
+            Err(RecordError::Symlink { .. })
+        ));
+        assert!(!dir.join("nothing").exists());
+        // --force removes the link, not its target.
+        make_room(&link).unwrap();
+        create_new(&link).unwrap();
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep");
+        assert!(matches!(
+            make_room(&dir),
+            Err(RecordError::NotReplaceable { .. })
+        ));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -36,6 +36,8 @@ pub enum ViewError {
     },
     #[error(transparent)]
     Daemon(ClientError),
+    #[error("the daemon refused the connection: {0}")]
+    Refused(String),
     #[error("the terminal: {0}")]
     Terminal(#[source] std::io::Error),
 }
@@ -146,7 +148,11 @@ fn daemon_error(e: ClientError) -> ViewError {
 /// Runs the viewer until the user quits.
 pub fn view(file: &Path, socket: &Path, cell: CellSize) -> Result<(), ViewError> {
     let lines = load_text(file)?;
+    // Connecting and hello are bounded (the protocol crate's Limits); the stream is not.
     let mut conn = Connection::connect(socket).map_err(daemon_error)?;
+    if let ServerMessage::Error(e) = conn.hello().map_err(daemon_error)? {
+        return Err(ViewError::Refused(format!("{}: {}", e.code, e.message)));
+    }
     conn.send(&ClientCommand::Subscribe {
         streams: vec![StreamKind::Scroll, StreamKind::Status],
         mode: ScrollMode::Stream,

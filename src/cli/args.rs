@@ -128,9 +128,13 @@ pub struct ReplayArgs {
 pub struct RecordArgs {
     #[command(flatten)]
     pub source: SourceArgs,
-    /// The .y4m file to write (mono: the luma camscroll tracks).
+    /// The .y4m file to write (mono: the luma camscroll tracks). A new file: an existing one
+    /// is refused (see --force), a symbolic link always.
     #[arg(long, short = 'o', value_name = "FILE.y4m")]
     pub output: PathBuf,
+    /// Replace an existing --output file (a link there is removed, not followed).
+    #[arg(long)]
+    pub force: bool,
     /// Stop after this many frames.
     #[arg(long, value_name = "N", conflicts_with = "seconds")]
     pub frames: Option<u64>,

@@ -4,16 +4,15 @@
 use super::signals::until_signal;
 use super::{CliError, CtlAction, CtlArgs, ViewArgs, WatchArgs};
 use crate::config::{self, Overrides};
-use crate::protocol::{AsyncConnection, ClientCommand, Connection, ScrollMode, ServerMessage};
+use crate::protocol::{
+    AsyncConnection, ClientCommand, ClientError, Connection, ScrollMode, ServerMessage,
+};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 use tokio::io::AsyncWriteExt;
 use tokio_util::sync::CancellationToken;
-
-/// How long `camscroll ctl` waits for an answer.
-const REQUEST_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// The daemon's socket for a client command (`watch`, `ctl`, `view`): `--socket`, else the
 /// default `run` uses.
@@ -29,11 +28,15 @@ fn client_socket(socket: Option<PathBuf>) -> Result<PathBuf, CliError> {
 
 /// `camscroll watch`: subscribes to the streams and prints every line (as received with
 /// `--json`, else as words: [`crate::pretty`]) until the daemon closes the connection or a
-/// signal comes.
+/// signal comes. Connecting and `hello` are bounded by the protocol crate's
+/// [`Limits`](crate::protocol::Limits)
+/// (5 s each, a trusted listener, lines of at most 1 MiB); the stream itself may be quiet.
 pub fn watch(args: WatchArgs) -> Result<ExitCode, CliError> {
     let path = client_socket(args.socket)?;
     until_signal(|cancel| async move {
         let mut conn = AsyncConnection::connect(&path).await?;
+        let hello = first_line(&mut conn).await?;
+        print_line(&hello, args.json, &mut crate::pretty::Pretty::default()).await?;
         conn.send(&ClientCommand::Subscribe {
             streams: args.streams,
             mode: ScrollMode::Stream,
@@ -44,12 +47,41 @@ pub fn watch(args: WatchArgs) -> Result<ExitCode, CliError> {
     })
 }
 
+/// The daemon's first line (`hello`, or the `error` of a refusal), within the reply timeout.
+async fn first_line(conn: &mut AsyncConnection) -> Result<String, CliError> {
+    let after = conn.limits().reply_timeout.unwrap_or(Duration::MAX);
+    let path = conn.path().to_path_buf();
+    match tokio::time::timeout(after, conn.read_line()).await {
+        Ok(Ok(Some(line))) => Ok(line),
+        Ok(Ok(None)) => Err(ClientError::NoReply { path }.into()),
+        Ok(Err(e)) => Err(e.into()),
+        Err(_) => Err(ClientError::Timeout { path, after }.into()),
+    }
+}
+
+async fn print_line(
+    line: &str,
+    json: bool,
+    pretty: &mut crate::pretty::Pretty,
+) -> Result<(), CliError> {
+    let mut out = tokio::io::stdout();
+    let mut line = if json {
+        line.to_string()
+    } else {
+        pretty.line(line)
+    };
+    line.push('\n');
+    out.write_all(line.as_bytes())
+        .await
+        .map_err(CliError::Output)?;
+    out.flush().await.map_err(CliError::Output)
+}
+
 async fn print_lines(
     conn: &mut AsyncConnection,
     json: bool,
     cancel: CancellationToken,
 ) -> Result<(), CliError> {
-    let mut out = tokio::io::stdout();
     let mut pretty = crate::pretty::Pretty::default();
     loop {
         let line = tokio::select! {
@@ -57,12 +89,7 @@ async fn print_lines(
             l = conn.read_line() => l?,
         };
         let Some(line) = line else { return Ok(()) };
-        let mut line = if json { line } else { pretty.line(&line) };
-        line.push('\n');
-        out.write_all(line.as_bytes())
-            .await
-            .map_err(CliError::Output)?;
-        out.flush().await.map_err(CliError::Output)?;
+        print_line(&line, json, &mut pretty).await?;
     }
 }
 
@@ -94,12 +121,12 @@ fn ctl_command(action: CtlAction) -> Result<(ClientCommand, Option<String>), Cli
     })
 }
 
-/// `camscroll ctl ACTION`: one request, its reply on stdout (within 10 s).
+/// `camscroll ctl ACTION`: one request, its reply on stdout, within the protocol crate's
+/// [`Limits`](crate::protocol::Limits) (5 s to connect, 5 s for the reply, a trusted listener, lines of at most 1 MiB).
 pub fn ctl(args: CtlArgs) -> Result<ExitCode, CliError> {
     let path = client_socket(args.socket)?;
     let (command, key) = ctl_command(args.action)?;
     let mut conn = Connection::connect(&path)?;
-    conn.set_timeout(Some(REQUEST_TIMEOUT));
     let reply = conn.request(&command)?;
     if let ServerMessage::Error(e) = reply {
         return Err(CliError::Refused {

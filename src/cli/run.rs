@@ -106,6 +106,9 @@ pub fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
     let limit = record_limit(&args)?;
     let o = args.settings.source_overrides(&args.source, &args.file);
     let settings = config::load_found(args.settings.config.as_deref(), &o)?;
+    if args.force {
+        crate::record::make_room(&args.output).map_err(|e| CliError::Usage(e.to_string()))?;
+    }
     let (output, seconds) = (args.output.clone(), args.seconds);
     let (summary, frames) = blocking_until_signal(move |cancel| {
         if let Some(s) = seconds {

@@ -98,6 +98,8 @@ impl Pipeline {
         cancel: CancellationToken,
         recorder: Option<Recorder>,
     ) -> Result<(Pipeline, mpsc::Receiver<ServerMessage>), PipelineError> {
+        // --loop on a FIFO fails here, at start, not after one pass.
+        crate::source::check_loop(source.as_ref(), settings.replay.looped)?;
         let cancel = cancel.child_token();
         let policy = if source.is_live() || settings.replay.realtime {
             SlotPolicy::NewestWins

@@ -3,6 +3,7 @@
 //! Every source delivers the luma plane of each frame into a caller-owned [`Frame`] so that
 //! buffers are reused. Only `v4l2` touches the `v4l` crate; the file readers are plain Rust.
 
+pub(crate) mod input;
 pub mod mjpeg;
 pub(crate) mod raw;
 pub(crate) mod v4l2;
@@ -38,6 +39,14 @@ pub trait FrameSource: Send {
     fn sequence_gaps(&self) -> u64 {
         0
     }
+    /// Why [`FrameSource::rewind`] cannot work (`Some("a FIFO")`), for `--loop` to refuse at
+    /// start; `None` when it can.
+    fn cannot_rewind(&self) -> Option<&'static str> {
+        None
+    }
+    /// The cancellation a blocked read looks at from now on (the capture thread's own): a
+    /// stream (a FIFO) polls for data in short steps and gives up when it fires.
+    fn set_cancel(&mut self, _cancel: tokio_util::sync::CancellationToken) {}
 }
 
 /// Parameters of a raw `.yuv` file, which has no header.
@@ -82,63 +91,72 @@ pub const MIN_DIMENSION: u32 = 16;
 /// Errors of the frame sources. Each names the file or device it is about.
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {
-    #[error("cannot open {path}: {source}")]
+    #[error("cannot open {shown_path}: {source}", shown_path = crate::pretty::path(.path))]
     Open {
         path: PathBuf,
         #[source]
         source: io::Error,
     },
-    #[error("{path}: not a YUV4MPEG2 file: {reason}")]
+    #[error("{shown_path}: not a YUV4MPEG2 file: {reason}", shown_path = crate::pretty::path(.path))]
     NotY4m { path: PathBuf, reason: String },
-    #[error("{path}: malformed YUV4MPEG2 header: {reason}")]
+    #[error("{shown_path}: malformed YUV4MPEG2 header: {reason}", shown_path = crate::pretty::path(.path))]
     Header { path: PathBuf, reason: String },
-    #[error(
-        "{path}: unsupported YUV4MPEG2 colour space 'C{colorspace}' (supported: 420jpeg, 420mpeg2, 420paldv, 420, 422, 444, mono)"
-    )]
+    #[error("{shown_path}: unsupported YUV4MPEG2 colour space 'C{colorspace}' (supported: 420jpeg, 420mpeg2, 420paldv, 420, 422, 444, mono)", shown_path = crate::pretty::path(.path))]
     UnknownColorspace { path: PathBuf, colorspace: String },
-    #[error("{path}: impossible frame size {width}x{height}: {reason}")]
+    #[error("{shown_path}: impossible frame size {width}x{height}: {reason}", shown_path = crate::pretty::path(.path))]
     InvalidSize {
         path: PathBuf,
         width: u32,
         height: u32,
         reason: String,
     },
-    #[error("{path}: frame {frame} is truncated: expected {expected} bytes, found {found}")]
+    #[error("{shown_path}: frame {frame} is truncated: expected {expected} bytes, found {found}", shown_path = crate::pretty::path(.path))]
     Truncated {
         path: PathBuf,
         frame: u64,
         expected: usize,
         found: usize,
     },
-    #[error("{path}: frame {frame}: malformed frame header: {reason}")]
+    #[error("{shown_path}: frame {frame}: malformed frame header: {reason}", shown_path = crate::pretty::path(.path))]
     FrameHeader {
         path: PathBuf,
         frame: u64,
         reason: String,
     },
-    #[error("{path}: the file holds no frame")]
+    #[error("{shown_path}: the file holds no frame", shown_path = crate::pretty::path(.path))]
     Empty { path: PathBuf },
-    #[error("{path}: read error at frame {frame}: {source}")]
+    #[error("{shown_path} is {what}, not a recording (--replay takes a .y4m or .yuv file, or a FIFO)", shown_path = crate::pretty::path(.path))]
+    NotAFile { path: PathBuf, what: &'static str },
+    #[error("{shown_path}: the header claims {claimed} frames ({frame_size} bytes each), but {reason}", shown_path = crate::pretty::path(.path))]
+    TooLarge {
+        path: PathBuf,
+        claimed: String,
+        frame_size: usize,
+        reason: String,
+    },
+    #[error("{shown_path} is {what}, which cannot be rewound: --loop (replay.loop) needs a regular file", shown_path = crate::pretty::path(.path))]
+    CannotLoop { path: PathBuf, what: &'static str },
+    #[error("{shown_path}: read error at frame {frame}: {source}", shown_path = crate::pretty::path(.path))]
     Read {
         path: PathBuf,
         frame: u64,
         #[source]
         source: io::Error,
     },
-    #[error("{path}: {what}: {source}")]
+    #[error("{shown_path}: {what}: {source}", shown_path = crate::pretty::path(.path))]
     Device {
         path: PathBuf,
         what: &'static str,
         #[source]
         source: io::Error,
     },
-    #[error("{path} is not a video capture device")]
+    #[error("{shown_path} is not a video capture device", shown_path = crate::pretty::path(.path))]
     NotCapture { path: PathBuf },
-    #[error("{path} is busy: {holders}")]
+    #[error("{shown_path}: opening was cancelled (shutdown)", shown_path = crate::pretty::path(.path))]
+    Cancelled { path: PathBuf },
+    #[error("{shown_path} is busy: {holders}", shown_path = crate::pretty::path(.path))]
     Busy { path: PathBuf, holders: String },
-    #[error(
-        "{path}: none of the pixel formats camscroll can read is offered (device offers: {offered}; camscroll takes: {wanted})"
-    )]
+    #[error("{shown_path}: none of the pixel formats camscroll can read is offered (device offers: {offered}; camscroll takes: {wanted})", shown_path = crate::pretty::path(.path))]
     NoUsableFormat {
         path: PathBuf,
         offered: String,
@@ -160,9 +178,12 @@ impl SourceError {
             | SourceError::UnknownColorspace { .. }
             | SourceError::InvalidSize { .. }
             | SourceError::Empty { .. }
+            | SourceError::NotAFile { .. }
+            | SourceError::TooLarge { .. }
+            | SourceError::CannotLoop { .. }
             | SourceError::NotCapture { .. }
             | SourceError::NoUsableFormat { .. } => true,
-            SourceError::Busy { .. } => false,
+            SourceError::Busy { .. } | SourceError::Cancelled { .. } => false,
             SourceError::Truncated { .. }
             | SourceError::FrameHeader { .. }
             | SourceError::Read { .. }
@@ -211,16 +232,58 @@ pub(crate) fn check_size(
     Ok(())
 }
 
-/// Opens the source a spec names.
+/// Opens the source a spec names. A FIFO with no writer makes this wait for one: prefer
+/// [`open_cancellable`] where shutdown must be honoured.
 pub fn open(spec: &SourceSpec) -> Result<Box<dyn FrameSource>, SourceError> {
-    Ok(match spec {
-        SourceSpec::Device(dev) => Box::new(v4l2::V4l2Source::open(dev)?),
+    open_cancellable(spec, &tokio_util::sync::CancellationToken::new())
+}
+
+/// Opens the source a spec names; waiting for a FIFO's writer (or a stream's first bytes)
+/// ends when `cancel` fires, with [`SourceError::Cancelled`]. Reads look at `cancel` too,
+/// until the capture thread gives the source its own ([`FrameSource::set_cancel`]).
+pub fn open_cancellable(
+    spec: &SourceSpec,
+    cancel: &tokio_util::sync::CancellationToken,
+) -> Result<Box<dyn FrameSource>, SourceError> {
+    let interrupt = input::Interrupt::new(cancel);
+    let opened: Result<Box<dyn FrameSource>, SourceError> = match spec {
+        SourceSpec::Device(dev) => Ok(Box::new(v4l2::V4l2Source::open(dev)?)),
         SourceSpec::File {
             path,
             raw: Some(params),
-        } => Box::new(raw::RawSource::open(path, *params)?),
-        SourceSpec::File { path, raw: None } => Box::new(y4m::Y4mSource::open(path)?),
-    })
+        } => raw::RawSource::open_input(path, *params, interrupt).map(|s| Box::new(s) as _),
+        SourceSpec::File { path, raw: None } => {
+            y4m::Y4mSource::open_input(path, interrupt).map(|s| Box::new(s) as _)
+        }
+    };
+    match opened {
+        Err(_) if cancel.is_cancelled() => Err(SourceError::Cancelled {
+            path: spec.path().to_path_buf(),
+        }),
+        other => other,
+    }
+}
+
+/// Refuses `--loop` on a source that cannot be rewound (a FIFO, a character device), so that
+/// it fails at start rather than after one pass.
+pub fn check_loop(source: &dyn FrameSource, looped: bool) -> Result<(), SourceError> {
+    match source.cannot_rewind() {
+        Some(what) if looped => Err(SourceError::CannotLoop {
+            path: PathBuf::from(&source.info().path),
+            what,
+        }),
+        _ => Ok(()),
+    }
+}
+
+impl SourceSpec {
+    /// The device or file the spec names.
+    pub fn path(&self) -> &std::path::Path {
+        match self {
+            SourceSpec::Device(d) => &d.path,
+            SourceSpec::File { path, .. } => path,
+        }
+    }
 }
 
 /// Timestamp of frame `index` in a file at `fps` frames per second.

@@ -1,15 +1,16 @@
 //! Raw `.yuv` replay: headerless frames of a size, pixel format and rate given by the user.
 
+use super::input::{Input, InputKind, Interrupt};
 use super::{FrameSource, RawParams, Read, SourceError, check_size, file_timestamp};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
-use std::fs::File;
 use std::io::{self, BufReader, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 /// Replays a raw file of packed frames.
 pub struct RawSource {
     path: PathBuf,
-    reader: BufReader<File>,
+    reader: BufReader<Input>,
+    interrupt: Interrupt,
     params: RawParams,
     info: SourceInfo,
     frame_size: usize,
@@ -19,7 +20,13 @@ pub struct RawSource {
 }
 
 impl RawSource {
-    pub fn open(path: &Path, params: RawParams) -> Result<RawSource, SourceError> {
+    /// Opens `path` as [`Input`] does (a FIFO without blocking, its reads cancellable by
+    /// `interrupt`); a file must hold at least one frame, a stream's frame is capped.
+    pub(crate) fn open_input(
+        path: &Path,
+        params: RawParams,
+        interrupt: Interrupt,
+    ) -> Result<RawSource, SourceError> {
         check_size(path, params.width, params.height)?;
         if matches!(params.pixel_format, PixelFormat::Yuyv | PixelFormat::Uyvy)
             && !params.width.is_multiple_of(2)
@@ -35,22 +42,14 @@ impl RawSource {
             .pixel_format
             .frame_size(params.width, params.height)
             .expect("dimensions are bounded");
-        let file = File::open(path).map_err(|source| SourceError::Open {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let len = file
-            .metadata()
-            .map_err(|source| SourceError::Open {
-                path: path.to_path_buf(),
-                source,
-            })?
-            .len();
-        if len == 0 {
+        let input = Input::open(path, interrupt.clone())?;
+        if input.kind() == (InputKind::File { len: 0 }) {
             return Err(SourceError::Empty {
                 path: path.to_path_buf(),
             });
         }
+        let claimed = format!("{}x{} {}", params.width, params.height, params.pixel_format);
+        input.check_frame_fits(0, frame_size, &claimed)?;
         let info = SourceInfo {
             kind: "yuv".into(),
             path: path.display().to_string(),
@@ -61,7 +60,8 @@ impl RawSource {
         };
         Ok(RawSource {
             path: path.to_path_buf(),
-            reader: BufReader::with_capacity(1 << 16, file),
+            reader: BufReader::with_capacity(1 << 16, input),
+            interrupt,
             params,
             info,
             frame_size,
@@ -93,6 +93,12 @@ impl FrameSource for RawSource {
                 Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
                 Err(e) => return Err(self.read_error(e)),
             }
+        }
+        if filled == 0 && self.frame_index == 0 && self.cannot_rewind().is_some() {
+            // A FIFO whose writer left without a frame (a file is checked at open).
+            return Err(SourceError::Empty {
+                path: self.path.clone(),
+            });
         }
         if filled == 0 {
             return Ok(Read::End);
@@ -128,5 +134,13 @@ impl FrameSource for RawSource {
 
     fn is_live(&self) -> bool {
         false
+    }
+
+    fn cannot_rewind(&self) -> Option<&'static str> {
+        self.reader.get_ref().cannot_rewind()
+    }
+
+    fn set_cancel(&mut self, cancel: tokio_util::sync::CancellationToken) {
+        self.interrupt.set(cancel);
     }
 }

@@ -3,9 +3,10 @@
 //! The reader is strict where it matters for replay: a truncated last frame is an error naming
 //! the frame (not a silent end), and an unsupported colour space is named in the error.
 
+use super::input::{Input, InputKind, Interrupt, check_frame_fits};
 use super::{FrameSource, Read, SourceError, check_size, file_timestamp};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
-use std::fs::File;
+use crate::pretty::clip;
 use std::io::{self, BufRead, BufReader, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
@@ -58,12 +59,15 @@ impl Y4mHeader {
             let (tag, value) = token.split_at(1);
             match tag {
                 "W" => {
-                    width =
-                        Some(parse_dim(value).ok_or_else(|| bad(format!("bad width 'W{value}'")))?)
+                    width = Some(
+                        parse_dim(value)
+                            .ok_or_else(|| bad(format!("bad width 'W{}'", clip(value))))?,
+                    )
                 }
                 "H" => {
                     height = Some(
-                        parse_dim(value).ok_or_else(|| bad(format!("bad height 'H{value}'")))?,
+                        parse_dim(value)
+                            .ok_or_else(|| bad(format!("bad height 'H{}'", clip(value))))?,
                     )
                 }
                 "F" => {
@@ -71,29 +75,32 @@ impl Y4mHeader {
                         .filter(|(n, d)| *n > 0 && *d > 0)
                         .ok_or_else(|| {
                             bad(format!(
-                                "bad frame rate 'F{value}' (expected F<num>:<den>, both > 0)"
+                                "bad frame rate 'F{}' (expected F<num>:<den>, both > 0)",
+                                clip(value)
                             ))
                         })?;
                     let rate = rate.0 as f64 / rate.1 as f64;
                     if !(MIN_FPS..=MAX_FPS).contains(&rate) {
                         return Err(bad(format!(
-                            "frame rate 'F{value}' is {rate} frames/s (expected {MIN_FPS} to {MAX_FPS})"
+                            "frame rate 'F{}' is {} frames/s (expected {MIN_FPS} to {MAX_FPS})",
+                            clip(value),
+                            crate::pretty::number(rate)
                         )));
                     }
                     fps = Some(rate);
                 }
                 "I" => {
                     if !matches!(value, "p" | "t" | "b" | "m" | "?") {
-                        return Err(bad(format!("bad interlacing 'I{value}'")));
+                        return Err(bad(format!("bad interlacing 'I{}'", clip(value))));
                     }
                 }
                 "A" => {
                     parse_ratio(value)
-                        .ok_or_else(|| bad(format!("bad aspect ratio 'A{value}'")))?;
+                        .ok_or_else(|| bad(format!("bad aspect ratio 'A{}'", clip(value))))?;
                 }
                 "C" => colorspace = value.to_string(),
                 "X" => {}
-                _ => return Err(bad(format!("unknown tag '{token}'"))),
+                _ => return Err(bad(format!("unknown tag '{}'", clip(token)))),
             }
         }
         let width = width.ok_or_else(|| bad("no width (W) tag".into()))?;
@@ -106,7 +113,7 @@ impl Y4mHeader {
             _ => {
                 return Err(SourceError::UnknownColorspace {
                     path: path.to_path_buf(),
-                    colorspace,
+                    colorspace: clip(&colorspace),
                 });
             }
         };
@@ -204,19 +211,53 @@ pub struct Y4mSource {
     line: Vec<u8>,
     /// The planes after luma, read so that a truncated frame is noticed; reused.
     chroma: Vec<u8>,
+    /// A file (rewound by seeking) or a stream (never rewound).
+    kind: InputKind,
+    /// What a stream's reads look at, when opened from a path.
+    interrupt: Option<Interrupt>,
+}
+
+/// A file (its length) when `inner` seeks, else a stream; `inner` is left at its start.
+fn input_kind(inner: &mut Box<dyn ReadSeek>) -> InputKind {
+    match inner.seek(SeekFrom::End(0)) {
+        Ok(len) if inner.seek(SeekFrom::Start(0)).is_ok() => InputKind::File { len },
+        _ => InputKind::Stream {
+            what: "a stream that cannot seek",
+        },
+    }
 }
 
 impl Y4mSource {
     pub fn open(path: &Path) -> Result<Y4mSource, SourceError> {
-        let file = File::open(path).map_err(|source| SourceError::Open {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Y4mSource::from_reader(path, Box::new(file))
+        Y4mSource::open_input(path, Interrupt::default())
+    }
+
+    /// Opens `path` as [`Input`] does (a FIFO without blocking, its reads cancellable by
+    /// `interrupt`; a directory refused).
+    pub(crate) fn open_input(path: &Path, interrupt: Interrupt) -> Result<Y4mSource, SourceError> {
+        let input = Input::open(path, interrupt.clone())?;
+        let kind = input.kind();
+        let mut source = Y4mSource::from_parts(path, Box::new(input), kind)?;
+        source.interrupt = Some(interrupt);
+        Ok(source)
     }
 
     /// Reads a stream from `inner` (`path` names it in errors): for in-memory data and fuzzing.
-    pub fn from_reader(path: &Path, inner: Box<dyn ReadSeek>) -> Result<Y4mSource, SourceError> {
+    /// What the header claims must fit: a seekable input's length holds at least one frame,
+    /// and a frame from one that is not is at most [`super::input::MAX_STREAM_FRAME`].
+    pub fn from_reader(
+        path: &Path,
+        mut inner: Box<dyn ReadSeek>,
+    ) -> Result<Y4mSource, SourceError> {
+        let kind = input_kind(&mut inner);
+        Y4mSource::from_parts(path, inner, kind)
+    }
+
+    fn from_parts(
+        path: &Path,
+        inner: Box<dyn ReadSeek>,
+        kind: InputKind,
+    ) -> Result<Y4mSource, SourceError> {
         let mut reader = BufReader::with_capacity(1 << 16, inner);
         let mut line = Vec::with_capacity(MAX_HEADER + 1);
         let (consumed, complete) =
@@ -244,6 +285,9 @@ impl Y4mSource {
             });
         }
         let header = Y4mHeader::parse(path, &line)?;
+        let claimed = format!("{}x{} {}", header.width, header.height, header.pixel_format);
+        let first = consumed as u64 + b"FRAME\n".len() as u64;
+        check_frame_fits(path, kind, first, header.frame_size(), &claimed)?;
         let info = SourceInfo {
             kind: "y4m".into(),
             path: path.display().to_string(),
@@ -262,6 +306,8 @@ impl Y4mSource {
             frame_index: 0,
             line,
             chroma,
+            kind,
+            interrupt: None,
         };
         // Probe that there is at least one frame header, so an empty recording fails at open.
         let probe = source.reader.fill_buf().map(|b| !b.is_empty());
@@ -311,9 +357,11 @@ impl FrameSource for Y4mSource {
             });
         }
         if !(self.line == b"FRAME" || self.line.starts_with(b"FRAME ")) {
-            let shown: String =
-                String::from_utf8_lossy(&self.line[..self.line.len().min(16)]).into();
-            return Err(frame_error(format!("expected 'FRAME', found '{shown}'")));
+            let shown = String::from_utf8_lossy(&self.line[..self.line.len().min(16)]);
+            return Err(frame_error(format!(
+                "expected 'FRAME', found '{}'",
+                clip(&shown)
+            )));
         }
         let (w, h) = (self.header.width, self.header.height);
         frame.reshape(w, h);
@@ -348,6 +396,19 @@ impl FrameSource for Y4mSource {
 
     fn is_live(&self) -> bool {
         false
+    }
+
+    fn cannot_rewind(&self) -> Option<&'static str> {
+        match self.kind {
+            InputKind::File { .. } => None,
+            InputKind::Stream { what } => Some(what),
+        }
+    }
+
+    fn set_cancel(&mut self, cancel: tokio_util::sync::CancellationToken) {
+        if let Some(i) = &self.interrupt {
+            i.set(cancel);
+        }
     }
 }
 

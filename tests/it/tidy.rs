@@ -45,8 +45,9 @@ const IMPURE: [&str; 8] = [
     "tokio::fs",
 ];
 
-/// The protocol crate's dependencies: serde and serde_json, and tokio behind a feature.
-const PROTOCOL_DEPENDENCIES: [&str; 3] = ["serde", "serde_json", "tokio"];
+/// The protocol crate's dependencies: serde and serde_json, libc (the listener's uid, a
+/// connect that gives up), and tokio behind a feature.
+const PROTOCOL_DEPENDENCIES: [&str; 4] = ["serde", "serde_json", "libc", "tokio"];
 
 /// A source file: its path from the repository's root (with `/`), and its text with comments
 /// and literals blanked.

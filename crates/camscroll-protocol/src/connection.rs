@@ -3,8 +3,10 @@
 
 use crate::command::ClientCommand;
 use crate::message::ServerMessage;
+use crate::peer::{Limits, connect_within, untrusted_peer};
 use std::fmt;
 use std::io::{self, BufRead, BufReader, Write};
+use std::os::fd::AsFd;
 use std::os::unix::net::UnixStream;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -12,7 +14,7 @@ use std::time::{Duration, Instant};
 /// What went wrong talking to a daemon. Every variant names the socket.
 #[derive(Debug)]
 pub enum ClientError {
-    /// Nobody serves the socket (or it cannot be reached).
+    /// Nobody serves the socket (or it cannot be reached, or not within the connect timeout).
     Connect { path: PathBuf, source: io::Error },
     /// Reading or writing the connection failed.
     Io { path: PathBuf, source: io::Error },
@@ -23,8 +25,15 @@ pub enum ClientError {
     },
     /// The daemon closed the connection before it answered a request.
     NoReply { path: PathBuf },
-    /// No answer within the connection's timeout ([`Connection::set_timeout`]).
+    /// No answer within the connection's timeout ([`Connection::set_timeout`], or the reply
+    /// timeout of its [`Limits`]).
     Timeout { path: PathBuf, after: Duration },
+    /// The daemon sent a line longer than the connection's cap ([`Limits::max_line`]); the
+    /// connection is closed.
+    LineTooLong { path: PathBuf, cap: usize },
+    /// The process listening on the socket runs as a uid this client does not trust (neither
+    /// its own nor root's): someone else's socket, not the daemon.
+    Untrusted { path: PathBuf, uid: u32, own: u32 },
 }
 
 impl ClientError {
@@ -35,7 +44,9 @@ impl ClientError {
             | ClientError::Io { path, .. }
             | ClientError::NotProtocol { path, .. }
             | ClientError::NoReply { path }
-            | ClientError::Timeout { path, .. } => path,
+            | ClientError::Timeout { path, .. }
+            | ClientError::LineTooLong { path, .. }
+            | ClientError::Untrusted { path, .. } => path,
         }
     }
 }
@@ -58,6 +69,14 @@ impl fmt::Display for ClientError {
                 f,
                 "{path}: no answer within {after:?} (is the daemon starting, or stuck? a socket systemd holds answers only once the service runs)"
             ),
+            ClientError::LineTooLong { cap, .. } => write!(
+                f,
+                "{path}: the daemon sent a line longer than {cap} bytes (the cap of a reply line); connection closed"
+            ),
+            ClientError::Untrusted { uid, own, .. } => write!(
+                f,
+                "{path}: refusing to talk to it: the process listening there runs as uid {uid}, neither yours ({own}) nor root's; it is not your daemon (remove the socket, or pass --socket)"
+            ),
         }
     }
 }
@@ -67,9 +86,52 @@ impl std::error::Error for ClientError {
         match self {
             ClientError::Connect { source, .. } | ClientError::Io { source, .. } => Some(source),
             ClientError::NotProtocol { source, .. } => Some(source),
-            ClientError::NoReply { .. } | ClientError::Timeout { .. } => None,
+            ClientError::NoReply { .. }
+            | ClientError::Timeout { .. }
+            | ClientError::LineTooLong { .. }
+            | ClientError::Untrusted { .. } => None,
         }
     }
+}
+
+/// One step of reading a capped line: how much of the buffered bytes to consume, and whether
+/// the line is complete.
+pub(crate) enum Scan {
+    /// Consume this many bytes; `true` when they end the line (its newline included).
+    Take(usize, bool),
+    /// The line is longer than the cap.
+    TooLong,
+}
+
+/// Appends to `line` what of `available` belongs to it, without letting it grow past `cap`
+/// bytes (newline excluded).
+pub(crate) fn scan_line(line: &mut Vec<u8>, available: &[u8], cap: usize) -> Scan {
+    let (take, done) = match available.iter().position(|&b| b == b'\n') {
+        Some(pos) => (pos + 1, true),
+        None => (available.len(), false),
+    };
+    let body = take - usize::from(done);
+    if line.len() + body > cap {
+        return Scan::TooLong;
+    }
+    line.extend_from_slice(&available[..take]);
+    Scan::Take(take, done)
+}
+
+/// The text of a line read whole (or cut by the end of the stream), without its newline.
+pub(crate) fn line_text(mut line: Vec<u8>) -> io::Result<String> {
+    if line.last() == Some(&b'\n') {
+        line.pop();
+        if line.last() == Some(&b'\r') {
+            line.pop();
+        }
+    }
+    String::from_utf8(line).map_err(|_| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            "the daemon sent a line that is not UTF-8",
+        )
+    })
 }
 
 /// One command as a line, with its newline.
@@ -77,16 +139,6 @@ pub(crate) fn command_line(command: &ClientCommand) -> String {
     let mut line = serde_json::to_string(command).expect("commands always serialize");
     line.push('\n');
     line
-}
-
-/// Strips the line ending a reader left (`\n` or `\r\n`).
-pub(crate) fn trim_newline(line: &mut String) {
-    if line.ends_with('\n') {
-        line.pop();
-        if line.ends_with('\r') {
-            line.pop();
-        }
-    }
 }
 
 /// What a line is while a request waits for its reply: the reply, or `None` to read on. The
@@ -136,20 +188,34 @@ pub struct Connection {
     reader: BufReader<UnixStream>,
     /// When reads and writes give up, and the timeout that set it.
     deadline: Option<(Instant, Duration)>,
+    limits: Limits,
 }
 
 impl Connection {
-    /// Connects to the daemon's socket. The daemon sends `hello` first (or, refusing the
-    /// connection, an `error`).
+    /// Connects to the daemon's socket with the default [`Limits`]: 5 s to connect, 5 s for
+    /// `hello` and each reply, lines of at most 1 MiB, and a listener that runs as this
+    /// process's uid or root. The daemon sends `hello` first (or, refusing the connection, an
+    /// `error`).
     pub fn connect(path: impl AsRef<Path>) -> Result<Connection, ClientError> {
+        Connection::connect_with(path, Limits::default())
+    }
+
+    /// Connects as [`Connection::connect`] does, within `limits`.
+    pub fn connect_with(path: impl AsRef<Path>, limits: Limits) -> Result<Connection, ClientError> {
         let path = path.as_ref().to_path_buf();
-        match UnixStream::connect(&path) {
-            Ok(stream) => Ok(Connection {
+        let connect_error = |source| ClientError::Connect {
+            path: path.clone(),
+            source,
+        };
+        let stream = connect_within(&path, limits.connect_timeout).map_err(connect_error)?;
+        match untrusted_peer(stream.as_fd(), &limits).map_err(connect_error)? {
+            Some((uid, own)) => Err(ClientError::Untrusted { path, uid, own }),
+            None => Ok(Connection {
                 path,
                 reader: BufReader::new(stream),
                 deadline: None,
+                limits,
             }),
-            Err(source) => Err(ClientError::Connect { path, source }),
         }
     }
 
@@ -158,8 +224,14 @@ impl Connection {
         &self.path
     }
 
+    /// The limits the connection lives by.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
     /// From now on, reads and writes give up with [`ClientError::Timeout`] once `timeout`
-    /// has passed (a deadline for all of them, not a time per read); `None` waits forever.
+    /// has passed (a deadline for all of them, not a time per read); `None` waits forever
+    /// (but `hello` and `request` still wait at most the reply timeout of the [`Limits`]).
     pub fn set_timeout(&mut self, timeout: Option<Duration>) {
         self.deadline = timeout.map(|t| (Instant::now() + t, t));
     }
@@ -204,6 +276,21 @@ impl Connection {
             .map_err(|e| self.io_error(e))
     }
 
+    /// Runs `f` within the reply timeout, unless a deadline of [`Connection::set_timeout`]
+    /// is already set.
+    fn within_reply_timeout<T>(
+        &mut self,
+        f: impl FnOnce(&mut Connection) -> Result<T, ClientError>,
+    ) -> Result<T, ClientError> {
+        if self.deadline.is_some() {
+            return f(self);
+        }
+        self.set_timeout(self.limits.reply_timeout);
+        let result = f(self);
+        self.deadline = None;
+        result
+    }
+
     /// Sends one command.
     pub fn send(&mut self, command: &ClientCommand) -> Result<(), ClientError> {
         self.arm()?;
@@ -214,18 +301,51 @@ impl Connection {
     }
 
     /// The next line as received (without its newline), or `None` when the daemon closed
-    /// the connection.
+    /// the connection. A line longer than [`Limits::max_line`] is
+    /// [`ClientError::LineTooLong`] and closes the connection.
     pub fn read_line(&mut self) -> Result<Option<String>, ClientError> {
-        self.arm()?;
-        let mut line = String::new();
-        match self.reader.read_line(&mut line) {
-            Ok(0) => Ok(None),
-            Ok(_) => {
-                trim_newline(&mut line);
-                Ok(Some(line))
+        let mut line = Vec::new();
+        loop {
+            self.arm()?;
+            let available = match self.reader.fill_buf() {
+                Ok(b) => b,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(self.io_error(e)),
+            };
+            if available.is_empty() {
+                if line.is_empty() {
+                    return Ok(None);
+                }
+                break;
             }
-            Err(e) => Err(self.io_error(e)),
+            match scan_line(&mut line, available, self.limits.max_line) {
+                Scan::Take(n, done) => {
+                    self.reader.consume(n);
+                    if done {
+                        break;
+                    }
+                }
+                Scan::TooLong => {
+                    let _ = self.reader.get_ref().shutdown(std::net::Shutdown::Both);
+                    return Err(ClientError::LineTooLong {
+                        path: self.path.clone(),
+                        cap: self.limits.max_line,
+                    });
+                }
+            }
         }
+        line_text(line).map(Some).map_err(|e| self.io_error(e))
+    }
+
+    /// The first message, `hello` (or the `error` of a daemon that refuses the connection),
+    /// within the reply timeout.
+    pub fn hello(&mut self) -> Result<ServerMessage, ClientError> {
+        self.within_reply_timeout(|c| match c.read_message()? {
+            Some(msg) => Ok(msg),
+            None => Err(ClientError::NoReply {
+                path: c.path.clone(),
+            }),
+        })
     }
 
     /// The next message, or `None` when the daemon closed the connection. A line that is not
@@ -257,9 +377,14 @@ impl Connection {
     }
 
     /// Sends one command and returns the daemon's reply: the first message after `hello`
-    /// (an `error` if the daemon refused the command, or the connection). Meant for a
-    /// connection without a subscription, whose only other lines are replies.
+    /// (an `error` if the daemon refused the command, or the connection), within the reply
+    /// timeout. Meant for a connection without a subscription, whose only other lines are
+    /// replies.
     pub fn request(&mut self, command: &ClientCommand) -> Result<ServerMessage, ClientError> {
+        self.within_reply_timeout(|c| c.request_now(command))
+    }
+
+    fn request_now(&mut self, command: &ClientCommand) -> Result<ServerMessage, ClientError> {
         let sent = self.send(command);
         if let Err(e @ ClientError::Timeout { .. }) = sent {
             return Err(e);
@@ -508,6 +633,53 @@ mod tests {
         // The blocked reader returns once the connection is closed.
         let lines = reader.join().unwrap();
         assert!(lines <= 1, "{lines}");
+    }
+
+    #[test]
+    fn a_reply_longer_than_the_cap_is_an_error_in_bounded_memory() {
+        let served = Served::new("long", |mut s| {
+            // One line without a newline, far longer than the cap, until the client closes.
+            let chunk = vec![b'x'; 4096];
+            for _ in 0..10_000 {
+                if s.write_all(&chunk).is_err() {
+                    return;
+                }
+            }
+            panic!("the client read 40 MB of one line");
+        });
+        let limits = Limits {
+            max_line: 64 * 1024,
+            ..Limits::default()
+        };
+        let mut conn = Connection::connect_with(&served.path, limits).unwrap();
+        let e = conn.request(&ClientCommand::Status).unwrap_err();
+        assert!(
+            matches!(e, ClientError::LineTooLong { cap: 65536, .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("longer than 65536 bytes"), "{e}");
+        drop(conn);
+    }
+
+    #[test]
+    fn hello_and_requests_wait_at_most_the_reply_timeout() {
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let served = Served::new("mute", move |s| {
+            let _ = rx.recv();
+            drop(s);
+        });
+        let limits = Limits {
+            reply_timeout: Some(Duration::from_millis(100)),
+            ..Limits::default()
+        };
+        let mut conn = Connection::connect_with(&served.path, limits).unwrap();
+        let e = conn.hello().unwrap_err();
+        assert!(matches!(e, ClientError::Timeout { .. }), "{e}");
+        let e = conn.request(&ClientCommand::Status).unwrap_err();
+        assert!(matches!(e, ClientError::Timeout { .. }), "{e}");
+        // Streaming reads have no timeout of their own: the deadline was only the request's.
+        assert!(conn.deadline.is_none());
+        tx.send(()).unwrap();
     }
 
     #[test]

@@ -20,13 +20,18 @@
 //! # Ok::<(), camscroll_protocol::ClientError>(())
 //! ```
 //!
-//! Its only dependencies are serde and serde_json (and tokio, for the feature).
+//! A connection defends itself ([`Limits`]): it gives up connecting after 5 s and waiting for
+//! `hello` or a reply after 5 s, refuses lines over 1 MiB, and refuses a socket whose listener
+//! runs as another user than the client's or root (SO_PEERCRED).
+//!
+//! Its only dependencies are serde, serde_json and libc (and tokio, for the feature).
 
 #[cfg(feature = "tokio")]
 mod async_connection;
 mod command;
 mod connection;
 mod message;
+mod peer;
 mod source;
 
 #[cfg(feature = "tokio")]
@@ -36,6 +41,10 @@ pub use connection::{ClientError, Connection, Lines, Messages, Sender};
 pub use message::{
     Ack, ErrorCode, ErrorMessage, Hello, Lagged, Motion, Scroll, ScrollMode, ServerMessage,
     SettingsMessage, SettingsView, Snapshot, State, Status, StreamKind,
+};
+pub use peer::{
+    DEFAULT_CONNECT_TIMEOUT, DEFAULT_MAX_REPLY_LINE, DEFAULT_REPLY_TIMEOUT, Limits,
+    peer_credentials,
 };
 pub use source::{PixelFormat, SourceInfo};
 
