@@ -182,6 +182,12 @@ pub fn clip(text: &str) -> String {
     format!("{}… ({} bytes)", escape(&text[..end]), text.len())
 }
 
+/// A message of several lines (a parser's, quoting the line at fault) with each line shown as
+/// [`clip`] shows text: a 5 MB line is cut, the message's own line breaks are kept.
+pub fn clip_lines(text: &str) -> String {
+    text.split('\n').map(clip).collect::<Vec<_>>().join("\n")
+}
+
 /// A path as [`clip`] shows text.
 pub fn path(p: &std::path::Path) -> String {
     clip(&p.to_string_lossy())

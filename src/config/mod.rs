@@ -23,6 +23,7 @@ pub use validate::{KeyError, Section};
 use crate::frame::PixelFormat;
 use crate::gesture::ScrollParams;
 use crate::output::uinput::UinputParams;
+use crate::pretty::clip_lines;
 use crate::protocol::{self, ServerMessage};
 use crate::source::SourceSpec;
 use crate::tracker::TrackerParams;
@@ -37,17 +38,17 @@ pub enum ConfigError {
         #[source]
         source: std::io::Error,
     },
-    #[error("{origin}: {message}")]
+    #[error("{}: {}", clip_lines(.origin), clip_lines(.message))]
     Syntax { origin: String, message: String },
-    #[error("{origin}: {key}: {message}")]
+    #[error("{}: {}: {}", clip_lines(.origin), clip_lines(.key), clip_lines(.message))]
     Key {
         origin: String,
         key: String,
         message: String,
     },
-    #[error("--set {arg}: expected key=value")]
+    #[error("--set {}: expected key=value", clip_lines(.arg))]
     SetSyntax { arg: String },
-    #[error("{0}")]
+    #[error("{}", clip_lines(.0))]
     Usage(String),
 }
 

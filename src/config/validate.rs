@@ -54,7 +54,11 @@ impl Section {
         if v.is_finite() && v >= lo && v <= hi {
             Ok(())
         } else {
-            Err(self.error(name, format!("{v} is out of range (expected {lo} to {hi})")))
+            let n = crate::pretty::number;
+            Err(self.error(
+                name,
+                format!("{} is out of range (expected {} to {})", n(v), n(lo), n(hi)),
+            ))
         }
     }
 

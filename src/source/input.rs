@@ -21,7 +21,7 @@ use tokio_util::sync::CancellationToken;
 pub const MAX_STREAM_FRAME: usize = 64 << 20;
 
 /// How long a read at the end of a growing file waits for more before it calls it the end.
-const FOLLOW_WAIT: Duration = Duration::from_millis(500);
+const FOLLOW_WAIT: Duration = Duration::from_secs(2);
 
 /// How long one poll of a stream waits before it looks at cancellation.
 const POLL_STEP: Duration = Duration::from_millis(50);
