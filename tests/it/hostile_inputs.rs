@@ -57,17 +57,14 @@ fn run_measured(cmd: &mut Command) -> Ran {
         let _ = err.read_to_string(&mut s);
         s
     });
-    let pid = child.id() as libc::pid_t;
     let deadline = Instant::now() + WAIT;
     let status = loop {
-        let mut status = 0;
-        // SAFETY: `pid` is our child; status is valid for writes.
-        let r = unsafe { libc::waitpid(pid, &mut status, libc::WNOHANG) };
-        if r == pid {
+        if let Some(status) = child.try_wait().unwrap() {
             break status;
         }
         if Instant::now() > deadline {
             let _ = child.kill();
+            let _ = child.wait();
             panic!("{cmd:?} hangs");
         }
         std::thread::sleep(Duration::from_millis(10));
@@ -79,11 +76,9 @@ fn run_measured(cmd: &mut Command) -> Ran {
         stderr.truncate(at);
     }
     Ran {
-        code: if libc::WIFEXITED(status) {
-            libc::WEXITSTATUS(status)
-        } else {
-            -libc::WTERMSIG(status)
-        },
+        code: status.code().unwrap_or_else(|| {
+            -std::os::unix::process::ExitStatusExt::signal(&status).unwrap_or(0)
+        }),
         stdout: stdout.join().unwrap(),
         stderr,
         max_rss_kb,
