@@ -193,12 +193,17 @@ pub fn path(p: &std::path::Path) -> String {
     clip(&p.to_string_lossy())
 }
 
-/// A number as a person reads it: its shortest form, in exponent notation when that is
-/// shorter (`1e308`, `1e-9`, `0.25`, `30`).
+/// A number as a person reads it: its shortest decimal form (`0.25`, `1000`,
+/// `0.000000001`), in exponent notation once that runs past 12 characters (`1e308`, not 309
+/// digits; `1e-12`).
 pub fn number(v: f64) -> String {
     let plain = format!("{v}");
     let exp = format!("{v:e}");
-    if exp.len() < plain.len() { exp } else { plain }
+    if plain.len() > 12 && exp.len() < plain.len() {
+        exp
+    } else {
+        plain
+    }
 }
 
 #[cfg(test)]
@@ -215,7 +220,9 @@ mod tests {
         // Cut on a character boundary.
         assert!(clip(&"é".repeat(300)).starts_with(&"é".repeat(100)));
         assert_eq!(number(1e308), "1e308");
-        assert_eq!(number(1e-9), "1e-9");
+        assert_eq!(number(1e-9), "0.000000001");
+        assert_eq!(number(1e-12), "1e-12");
+        assert_eq!(number(1000.0), "1000");
         assert_eq!(number(0.25), "0.25");
         assert_eq!(number(30.0), "30");
         assert_eq!(number(-2.5e300), "-2.5e300");

@@ -244,7 +244,7 @@ impl Y4mSource {
 
     /// Reads a stream from `inner` (`path` names it in errors): for in-memory data and fuzzing.
     /// What the header claims must fit: a seekable input's length holds at least one frame,
-    /// and a frame from one that is not is at most [`super::input::MAX_STREAM_FRAME`].
+    /// and a frame from one that is not is at most 64 MiB.
     pub fn from_reader(
         path: &Path,
         mut inner: Box<dyn ReadSeek>,
@@ -286,6 +286,15 @@ impl Y4mSource {
         }
         let header = Y4mHeader::parse(path, &line)?;
         let claimed = format!("{}x{} {}", header.width, header.height, header.pixel_format);
+        if kind
+            == (InputKind::File {
+                len: consumed as u64,
+            })
+        {
+            return Err(SourceError::Empty {
+                path: path.to_path_buf(),
+            });
+        }
         let first = consumed as u64 + b"FRAME\n".len() as u64;
         check_frame_fits(path, kind, first, header.frame_size(), &claimed)?;
         let info = SourceInfo {
