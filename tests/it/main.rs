@@ -13,6 +13,7 @@ mod fuzz_checks;
 mod fuzz_regressions;
 mod gesture;
 mod hostile_access;
+mod hostile_inputs;
 mod install;
 mod ondemand;
 mod replay;

@@ -20,13 +20,18 @@
 //! # Ok::<(), camscroll_protocol::ClientError>(())
 //! ```
 //!
-//! Its only dependencies are serde and serde_json (and tokio, for the feature).
+//! A connection defends itself ([`Limits`]): it gives up connecting after 5 s and waiting for
+//! `hello` or a reply after 5 s, refuses lines over 1 MiB, and refuses a socket whose listener
+//! runs as another user than the client's or root (SO_PEERCRED).
+//!
+//! Its only dependencies are serde, serde_json and libc (and tokio, for the feature).
 
 #[cfg(feature = "tokio")]
 mod async_connection;
 mod command;
 mod connection;
 mod message;
+mod peer;
 mod source;
 
 #[cfg(feature = "tokio")]
@@ -38,6 +43,10 @@ pub use message::{
     SettingsMessage, SettingsView, Snapshot, State, Status, StreamKind,
 };
 pub use message::{Rotate, Zoom};
+pub use peer::{
+    DEFAULT_CONNECT_TIMEOUT, DEFAULT_MAX_REPLY_LINE, DEFAULT_REPLY_TIMEOUT, Limits,
+    peer_credentials,
+};
 pub use source::{PixelFormat, SourceInfo};
 
 /// The protocol version sent in `hello`. It changes only when a change would break a client
