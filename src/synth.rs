@@ -26,7 +26,12 @@ impl GrayImage {
     /// Reads a binary PGM (P5, maxval 255).
     pub fn load_pgm(path: &Path) -> io::Result<GrayImage> {
         let bytes = std::fs::read(path)?;
-        let bad = |what: &str| invalid(format!("{}: {what}", path.display()));
+        GrayImage::parse_pgm(&bytes, &path.display().to_string())
+    }
+
+    /// A binary 8-bit PGM held in memory; `name` names it in errors.
+    pub fn parse_pgm(bytes: &[u8], name: &str) -> io::Result<GrayImage> {
+        let bad = |what: &str| invalid(format!("{name}: {what}"));
         let mut fields = Vec::new();
         let mut i = 0;
         while fields.len() < 4 {

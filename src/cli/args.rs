@@ -258,7 +258,8 @@ pub struct TrialArgs {
     /// Seconds a target may take before it counts as a miss and the next one appears.
     #[arg(long, value_name = "S", value_parser = positive)]
     pub time_limit: Option<f64>,
-    /// Simulated: the photograph the virtual camera looks at (binary PGM).
+    /// Simulated: the photograph the virtual camera looks at (binary 8-bit PGM; default: a
+    /// built-in photograph of a coffee cup, fixtures/photos/coffee.pgm).
     #[arg(long, value_name = "FILE.pgm")]
     pub photo: Option<PathBuf>,
     /// Interactive: socket path (default as for `run`).

@@ -9,9 +9,24 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// The photograph a simulated camera looks at by default (from the source tree).
-fn default_photo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/photos/coffee.pgm")
+/// The photograph a simulated camera looks at by default, built into the binary (so that an
+/// installed camscroll needs no source tree): fixtures/photos/coffee.pgm.
+const DEFAULT_PHOTO: &[u8] = include_bytes!("../../fixtures/photos/coffee.pgm");
+
+/// The photograph of `--photo`, or the built-in one.
+fn photo(args: &TrialArgs) -> Result<GrayImage, TrialError> {
+    match &args.photo {
+        Some(path) => GrayImage::load_pgm(path).map_err(|source| TrialError::Photo {
+            path: path.clone(),
+            source,
+        }),
+        None => GrayImage::parse_pgm(DEFAULT_PHOTO, "the built-in photograph").map_err(|source| {
+            TrialError::Photo {
+                path: "fixtures/photos/coffee.pgm".into(),
+                source,
+            }
+        }),
+    }
 }
 
 pub fn trial(args: TrialArgs) -> Result<ExitCode, CliError> {
@@ -70,8 +85,7 @@ fn simulated(args: &TrialArgs) -> Result<TrialResult, CliError> {
     let specs = sim_sessions(args)?;
     let seed = args.seed.unwrap_or(1);
     let g = Geometry::SIMULATED;
-    let path = args.photo.clone().unwrap_or_else(default_photo);
-    let photo = GrayImage::load_pgm(&path).map_err(|source| TrialError::Photo { path, source })?;
+    let photo = photo(args)?;
     let mut opts = SimOptions::new(seed, trial::sequence(seed, args.targets as usize, &g), g);
     if let Some(l) = args.time_limit {
         opts.time_limit = l;
