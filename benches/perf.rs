@@ -572,15 +572,15 @@ fn main() {
     for (w, h) in [(320, 240), (640, 480), (1280, 720)] {
         let (path, truth) = perf_clip(w, h);
         let frames = read_frames(&path);
-        let measure = |set: String| {
-            let mut sets = vec![set];
+        let measure = |set: &[String]| {
+            let mut sets = set.to_vec();
             sets.extend(extra.iter().cloned());
             let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
             let (m, d, e) = accuracy(&motion, &truth);
             (p50, p99, m, d, e)
         };
         for agg in ["consensus", "mean"] {
-            let (p50, p99, m, d, e) = measure(format!("tracker.aggregate={agg}"));
+            let (p50, p99, m, d, e) = measure(&[format!("tracker.aggregate={agg}")]);
             println!(
                 "| {w}x{h} | {agg} | {p50:.3} | {p99:.3} | {:.2} % | {d:.5} |",
                 m * 100.0
@@ -590,10 +590,14 @@ fn main() {
             ours.insert((w, agg), (p50, m, d, e));
         }
         if w > 320 {
-            // What reduced-resolution tracking costs in accuracy: the same clip at full size.
-            let (p50, p99, m, d, _) = measure("tracker.max_width=0".to_string());
+            // What reduced-resolution tracking costs in accuracy: the same clip at the widest
+            // tracking size the cost bounds allow (640: full size at 640x480).
+            let (p50, p99, m, d, _) = measure(&[
+                "tracker.max_width=640".to_string(),
+                "tracker.detect_level=2".to_string(),
+            ]);
             println!(
-                "| {w}x{h} | consensus, full resolution | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
+                "| {w}x{h} | consensus, tracked 640 wide | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
                 m * 100.0
             );
             report["compute"][format!("{w}x{h}")]["consensus_full_resolution"] =

@@ -1,24 +1,32 @@
 //! The commands that run the pipeline on a source: `run` (the daemon), `replay` and `record`.
 
-use super::signals::{blocking_until_signal, until_signal};
+use super::signals::{blocking_until_signal, daemon_until_signal};
 use super::{CliError, RecordArgs, ReplayArgs, RunArgs};
 use crate::config::{self, Overrides};
 use crate::daemon;
 use std::io::Write;
 use std::process::ExitCode;
 
-/// `camscroll run`: the daemon, until SIGINT or SIGTERM.
+/// `camscroll run`: the daemon, until SIGINT or SIGTERM. The signals are taken first (a
+/// SIGHUP during start-up waits for the daemon to be ready; SIGINT or SIGTERM end the start at
+/// once, exit status 0), then the config is read off the runtime's threads.
 pub fn run(args: RunArgs) -> Result<ExitCode, CliError> {
     let o = Overrides {
         socket: args.socket.clone(),
         uinput: args.uinput,
         ..args.settings.source_overrides(&args.source, &args.file)
     };
-    let mut settings = config::load_found(args.settings.config.as_deref(), &o)?;
     // Before the runtime starts its threads.
-    settings.listen_fd = activation_fd()?;
-    until_signal(|shutdown| async move {
-        daemon::run(settings, shutdown).await?;
+    let listen_fd = activation_fd()?;
+    let explicit = args.settings.config.clone();
+    daemon_until_signal(|shutdown, hangup| async move {
+        let load = tokio::task::spawn_blocking(move || config::load_found(explicit.as_deref(), &o));
+        let mut settings = tokio::select! {
+            loaded = load => loaded.map_err(|e| CliError::Runtime(std::io::Error::other(e)))??,
+            _ = shutdown.cancelled() => return Ok(ExitCode::SUCCESS),
+        };
+        settings.listen_fd = listen_fd;
+        daemon::run_with_hangup(settings, shutdown, hangup).await?;
         Ok(ExitCode::SUCCESS)
     })
 }

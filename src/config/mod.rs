@@ -14,8 +14,8 @@ mod validate;
 
 pub use edit::edit_text;
 pub use file::{
-    ConfigFile, OutputSection, ReplaySection, ServerSection, SourceSection, UinputSection,
-    f32_as_f64, usize_as_u32,
+    CONFIG_READ_TIMEOUT, ConfigFile, MAX_CONFIG_BYTES, OutputSection, ReplaySection, ServerSection,
+    SourceSection, UinputSection, f32_as_f64, usize_as_u32,
 };
 pub use live::{Reloaded, reload, with_changes};
 pub use validate::{KeyError, Section};
@@ -247,10 +247,7 @@ pub fn load_found(explicit: Option<&Path>, overrides: &Overrides) -> Result<Sett
 
 pub fn load(path: Option<&Path>, overrides: &Overrides) -> Result<Settings, ConfigError> {
     let text = match path {
-        Some(p) => std::fs::read_to_string(p).map_err(|source| ConfigError::Read {
-            path: p.to_path_buf(),
-            source,
-        })?,
+        Some(p) => file::read_config(p)?,
         None => String::new(),
     };
     let mut settings = from_str(&text, &origin_of(path), overrides)?;

@@ -24,6 +24,7 @@ use crate::server::ServerError;
 use crate::source::SourceError;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
+use tokio::signal::unix::{Signal, SignalKind, signal};
 use tokio_util::sync::CancellationToken;
 
 /// Errors that end the daemon or a replay.
@@ -43,6 +44,9 @@ pub enum DaemonError {
     Signal(#[source] std::io::Error),
     #[error(transparent)]
     Uinput(#[from] crate::output::uinput::OutputError),
+    /// Shutdown came while the daemon was starting (the socket file is removed again).
+    #[error("stopped while starting")]
+    Cancelled,
 }
 
 impl DaemonError {
@@ -97,5 +101,24 @@ pub async fn run(
     settings: Settings,
     shutdown: CancellationToken,
 ) -> Result<RunSummary, DaemonError> {
-    Daemon::start(settings, shutdown).await?.serve().await
+    let hangup = signal(SignalKind::hangup()).map_err(DaemonError::Signal)?;
+    run_with_hangup(settings, shutdown, hangup).await
+}
+
+/// As [`run`] with SIGHUP taken by the caller (before anything that takes time: one that
+/// came during start-up is acted on once the daemon is ready). A shutdown during start-up
+/// ends it at once, with an empty summary.
+pub async fn run_with_hangup(
+    settings: Settings,
+    shutdown: CancellationToken,
+    hangup: Signal,
+) -> Result<RunSummary, DaemonError> {
+    match Daemon::start(settings, shutdown).await {
+        Ok(d) => d.serve_with(hangup).await,
+        Err(DaemonError::Cancelled) => {
+            tracing::info!("stopped while starting");
+            Ok(RunSummary::default())
+        }
+        Err(e) => Err(e),
+    }
 }

@@ -5,7 +5,7 @@
 use super::demand::Demand;
 use super::state::{State, timers};
 use super::{DaemonError, RunSummary, hello};
-use crate::config::Settings;
+use crate::config::{self, ConfigError, Settings};
 use crate::frame::SourceInfo;
 use crate::output::uinput::Uinput;
 use crate::pipeline::{Pipeline, PipelineError, PipelineStats};
@@ -56,6 +56,10 @@ pub struct Daemon {
     /// Who is connected and who consumes motion, from the hub.
     presence: watch::Receiver<Presence>,
     server: Server,
+    /// A SIGHUP's reload, read and validated on a blocking thread.
+    reloading: Option<JoinHandle<Result<config::Reloaded, ConfigError>>>,
+    /// Another SIGHUP came while a reload ran: read the file again after it.
+    reload_again: bool,
 }
 
 impl Daemon {
@@ -68,8 +72,9 @@ impl Daemon {
         // The socket first: a second daemon must fail on it before it touches the camera.
         let (bound, listener) = listen(&settings)?;
         // The virtual wheel next: asked for and impossible is fatal, before the camera opens.
-        let uinput = open_uinput(&settings).await?;
-        let source = open_source(&settings).await?;
+        // Each step that can wait gives way to a shutdown (the socket file goes with `bound`).
+        let uinput = until_cancelled(&shutdown, open_uinput(&settings)).await?;
+        let source = until_cancelled(&shutdown, open_source(&settings)).await?;
         let info = source.info().clone();
         // The camera is closed and opened by demand; a file replayed as fast as possible is not.
         let gated = source.is_live() || settings.replay.realtime;
@@ -112,6 +117,8 @@ impl Daemon {
             control_rx,
             presence,
             server,
+            reloading: None,
+            reload_again: false,
         })
     }
 
@@ -134,8 +141,23 @@ impl Daemon {
     /// failure), then shuts down in order: stop accepting, tell clients `stopping`, stop
     /// capture, drain the worker, join the threads, deliver the clients' queues and close
     /// them, unlink the socket file.
-    pub async fn serve(mut self) -> Result<RunSummary, DaemonError> {
+    pub async fn serve(self) -> Result<RunSummary, DaemonError> {
         let hangup = signal(SignalKind::hangup()).map_err(DaemonError::Signal)?;
+        self.serve_with(hangup).await
+    }
+
+    /// As [`Daemon::serve`], with SIGHUP taken by the caller before the start: a SIGHUP that
+    /// came while the daemon started is acted on now, once.
+    pub async fn serve_with(mut self, mut hangup: Signal) -> Result<RunSummary, DaemonError> {
+        let early = tokio::select! {
+            biased;
+            _ = hangup.recv() => true,
+            _ = std::future::ready(()) => false,
+        };
+        if early {
+            tracing::info!("SIGHUP came while the daemon started: reloading now that it is ready");
+            self.start_reload();
+        }
         let failure = self.serve_until_stopped(hangup).await;
         self.shut_down(failure).await
     }
@@ -169,7 +191,10 @@ impl Daemon {
                 _ = watchdog_tick.tick(), if watchdog.is_some() => {
                     notify(&[sd_notify::NotifyState::Watchdog]);
                 }
-                _ = hangup.recv() => self.reload(),
+                _ = hangup.recv() => self.start_reload(),
+                done = reload_done(&mut self.reloading), if self.reloading.is_some() => {
+                    self.finish_reload(done);
+                }
                 Some(req) = self.control_rx.recv() => {
                     let reply = self.state.answer(req.command);
                     let _ = req.reply.send(reply);
@@ -202,15 +227,32 @@ impl Daemon {
         self.state.publish(m);
     }
 
-    /// SIGHUP, told to systemd as a reload.
-    fn reload(&mut self) {
+    /// SIGHUP, told to systemd as a reload: the file is read and validated on a blocking
+    /// thread (the loop serves on meanwhile); one SIGHUP during a reload reads it again after.
+    fn start_reload(&mut self) {
+        if self.reloading.is_some() {
+            self.reload_again = true;
+            return;
+        }
         // systemd 253 and later refuse RELOADING=1 without the time it started.
         match sd_notify::NotifyState::monotonic_usec_now() {
             Ok(now) => notify(&[sd_notify::NotifyState::Reloading, now]),
             Err(_) => notify(&[sd_notify::NotifyState::Reloading]),
         }
-        self.state.reload();
+        let current = self.state.settings.clone();
+        self.reloading = Some(tokio::task::spawn_blocking(move || {
+            config::reload(&current)
+        }));
+    }
+
+    /// The reload's outcome into effect (or refused, the running settings kept).
+    fn finish_reload(&mut self, done: Result<config::Reloaded, ConfigError>) {
+        self.reloading = None;
+        self.state.reload(done);
         notify(&[sd_notify::NotifyState::Ready]);
+        if std::mem::take(&mut self.reload_again) {
+            self.start_reload();
+        }
     }
 
     /// The pipeline ended: a file without --loop (the daemon serves on), or a failure.
@@ -265,6 +307,30 @@ impl Daemon {
             Some(e) => Err(e.into()),
             None => Ok(summary),
         }
+    }
+}
+
+/// `step`, unless `shutdown` comes first ([`DaemonError::Cancelled`]).
+async fn until_cancelled<T>(
+    shutdown: &CancellationToken,
+    step: impl Future<Output = Result<T, DaemonError>>,
+) -> Result<T, DaemonError> {
+    tokio::select! {
+        biased;
+        _ = shutdown.cancelled() => Err(DaemonError::Cancelled),
+        r = step => r,
+    }
+}
+
+/// The outcome of the reload running in `reloading` (which is `Some`).
+async fn reload_done(
+    reloading: &mut Option<JoinHandle<Result<config::Reloaded, ConfigError>>>,
+) -> Result<config::Reloaded, ConfigError> {
+    match reloading.as_mut() {
+        Some(task) => task
+            .await
+            .unwrap_or_else(|e| Err(ConfigError::Usage(format!("the reload failed: {e}")))),
+        None => std::future::pending().await,
     }
 }
 

@@ -148,10 +148,11 @@ impl State {
         }
     }
 
-    /// SIGHUP: reads the config file again. An invalid file is rejected (the reason logged
-    /// and sent to status subscribers) and the running settings stay.
-    pub(super) fn reload(&mut self) {
-        match config::reload(&self.settings) {
+    /// SIGHUP: the config file read again (`config::reload`, run off the daemon's loop) into
+    /// effect. An invalid or refused file is rejected (the reason logged and sent to status
+    /// subscribers) and the running settings stay.
+    pub(super) fn reload(&mut self, read: Result<config::Reloaded, config::ConfigError>) {
+        match read {
             Ok(config::Reloaded {
                 settings: new,
                 ignored,

@@ -97,11 +97,24 @@ impl TrackerParams {
     }
 
     /// Checks every key of the `[tracker]` section; an error names the key.
+    ///
+    /// The ranges bound what one frame can cost, whatever is set live (`set`, SIGHUP), at any
+    /// frame size: frames are halved to at most [`MAX_WIDTH`] pixels wide, features are
+    /// selected on an image at most [`MAX_DETECT_WIDTH`] wide, and the Lucas-Kanade work
+    /// ([`TrackerParams::lk_work`]) is at most [`LK_WORK_BUDGET`]. Measured with
+    /// `examples/frame_cost.rs`: the worst allowed combination stays near 30 ms a frame at
+    /// 640x480 and 1920x1080 (config/camscroll.toml gives each range's reason).
     pub fn validate(&self) -> Result<(), KeyError> {
         let s = Section("tracker");
-        s.range("features", self.features as f64, 4.0, 2000.0)?;
-        s.range("window", f64::from(self.window), 5.0, 101.0)?;
-        s.range("pyramid_levels", f64::from(self.pyramid_levels), 0.0, 8.0)?;
+        s.range("features", self.features as f64, 4.0, MAX_FEATURES as f64)?;
+        s.range("window", f64::from(self.window), 5.0, f64::from(MAX_WINDOW))?;
+        let levels = f64::from(MAX_PYRAMID_LEVELS);
+        s.range(
+            "pyramid_levels",
+            f64::from(self.pyramid_levels),
+            0.0,
+            levels,
+        )?;
         if !(self.quality > 0.0 && self.quality < 1.0) {
             return Err(s.error(
                 "quality",
@@ -112,13 +125,14 @@ impl TrackerParams {
             ));
         }
         s.range("min_distance", self.min_distance, 0.0, 1000.0)?;
+        let iterations = f64::from(MAX_ITERATIONS);
         s.range(
             "max_iterations",
             f64::from(self.max_iterations),
             1.0,
-            1000.0,
+            iterations,
         )?;
-        s.range("epsilon", self.epsilon, 1e-9, 10.0)?;
+        s.range("epsilon", self.epsilon, MIN_EPSILON, 10.0)?;
         s.range("min_eigen", self.min_eigen, 0.0, 1.0)?;
         s.range_f32("fb_threshold", self.fb_threshold, 1e-3, 100.0)?;
         s.range("redetect_below", self.redetect_below, 0.0, 1.0)?;
@@ -127,18 +141,75 @@ impl TrackerParams {
         s.range_f32("inlier_radius", self.inlier_radius, 1e-3, 100.0)?;
         s.range_f32("inlier_relative", self.inlier_relative, 0.0, 1.0)?;
         s.range_f32("min_inlier_ratio", self.min_inlier_ratio, 0.0, 1.0)?;
-        s.range("threads", f64::from(self.threads), 0.0, 64.0)?;
-        if self.max_width != 0 && self.max_width < 64 {
+        s.range("threads", f64::from(self.threads), 0.0, 16.0)?;
+        s.range(
+            "max_width",
+            f64::from(self.max_width),
+            64.0,
+            f64::from(MAX_WIDTH),
+        )?;
+        s.range("spread_grid", f64::from(self.spread_grid), 0.0, 16.0)?;
+        let levels = f64::from(self.pyramid_levels);
+        s.range("detect_level", f64::from(self.detect_level), 0.0, levels)?;
+        self.check_budget(s)
+    }
+
+    /// The Lucas-Kanade work of one frame, in window pixels visited: per feature, per pyramid
+    /// level, per iteration, the window plus a fixed overhead (measured: about 64 pixels' worth).
+    pub fn lk_work(&self) -> u64 {
+        let window = u64::from(self.window);
+        self.features as u64
+            * u64::from(self.pyramid_levels + 1)
+            * u64::from(self.max_iterations)
+            * (window * window + 64)
+    }
+
+    /// The checks that join several keys: the detection image's width and the LK work.
+    fn check_budget(&self, s: Section) -> Result<(), KeyError> {
+        let detect = self.max_width >> self.detect_level.min(31);
+        if detect > MAX_DETECT_WIDTH {
             return Err(s.error(
-                "max_width",
+                "detect_level",
                 format!(
-                    "{} is out of range (expected 0 for full resolution, or at least 64)",
-                    self.max_width
+                    "{} selects features on an image {detect} pixels wide (max_width {} halved {} \
+                     times), more than {MAX_DETECT_WIDTH}: raise detect_level (and pyramid_levels) \
+                     or lower max_width",
+                    self.detect_level, self.max_width, self.detect_level
                 ),
             ));
         }
-        s.range("spread_grid", f64::from(self.spread_grid), 0.0, 16.0)?;
-        let levels = f64::from(self.pyramid_levels);
-        s.range("detect_level", f64::from(self.detect_level), 0.0, levels)
+        let work = self.lk_work();
+        if work > LK_WORK_BUDGET {
+            return Err(s.error(
+                "max_iterations",
+                format!(
+                    "features x (pyramid_levels + 1) x max_iterations x (window^2 + 64) is \
+                     {} x {} x {} x {} = {work}, more than the budget of {LK_WORK_BUDGET} (one \
+                     frame would take too long): lower one of them",
+                    self.features,
+                    self.pyramid_levels + 1,
+                    self.max_iterations,
+                    u64::from(self.window).pow(2) + 64
+                ),
+            ));
+        }
+        Ok(())
     }
 }
+
+/// The most features per frame.
+pub const MAX_FEATURES: usize = 200;
+/// The largest LK window side, pixels.
+pub const MAX_WINDOW: u32 = 31;
+/// The most pyramid levels above full resolution.
+pub const MAX_PYRAMID_LEVELS: u32 = 5;
+/// The most LK iterations per level.
+pub const MAX_ITERATIONS: u32 = 100;
+/// The smallest LK convergence epsilon.
+pub const MIN_EPSILON: f64 = 1e-4;
+/// The widest tracking image: wider frames are halved until they fit.
+pub const MAX_WIDTH: u32 = 640;
+/// The widest image features are selected on (`max_width` halved `detect_level` times).
+pub const MAX_DETECT_WIDTH: u32 = 160;
+/// The most LK work per frame ([`TrackerParams::lk_work`]); the defaults use 1 118 400.
+pub const LK_WORK_BUDGET: u64 = 2_500_000;

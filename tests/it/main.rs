@@ -12,6 +12,7 @@ mod fixtures;
 mod fuzz_checks;
 mod fuzz_regressions;
 mod gesture;
+mod hostile_phases;
 mod install;
 mod ondemand;
 mod replay;
