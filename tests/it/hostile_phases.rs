@@ -191,6 +191,9 @@ fn sigterm_after_the_costliest_allowed_settings_exits_promptly() {
     drop(log);
 }
 
+/// What a config file is replaced with: a word of the refusal, and how to make it.
+type Replacement<'a> = (&'a str, &'a dyn Fn(&Path));
+
 /// Finding 7: SIGHUP with the config file replaced by a FIFO, a device, a directory or a
 /// 2 MiB file: each is refused with a reason naming the file, the running settings stay, and
 /// the daemon keeps serving.
@@ -205,7 +208,7 @@ fn a_config_that_is_no_regular_small_file_is_refused_on_sighup() {
     let mut daemon = Process::daemon(&args(&a), &sock, &[]);
     wait_for(&sock);
     let mut w = watcher(&sock);
-    let replace: [(&str, &dyn Fn(&Path)); 4] = [
+    let replace: [Replacement; 4] = [
         ("FIFO", &|p| mkfifo(p)),
         ("character device", &|p| {
             std::os::unix::fs::symlink("/dev/zero", p).unwrap()
