@@ -50,7 +50,9 @@ where
     F: Future<Output = Result<T, CliError>>,
 {
     // Until the runtime can take it, a SIGHUP is ignored rather than fatal (no thread exists
-    // yet; the runtime's handler replaces this).
+    // yet; the runtime's handler replaces this). `EARLY` did so already, before the shared
+    // libraries' initialisers ran (it is named here so that it is linked in).
+    std::hint::black_box(EARLY);
     // SAFETY: SIG_IGN for SIGHUP has no memory preconditions.
     unsafe { libc::signal(libc::SIGHUP, libc::SIG_IGN) };
     block_on(runtime()?, async {
@@ -59,6 +61,35 @@ where
         let hangup = signal(SignalKind::hangup()).map_err(CliError::Runtime)?;
         work(cancel, hangup).await
     })
+}
+
+/// Run by the dynamic loader before any shared library's initialiser (OpenCV's take tens of
+/// milliseconds): for `camscroll run`, SIGHUP is ignored from then on, so that a SIGHUP in the
+/// daemon's first moments cannot kill it. The command is the first argument that is not an
+/// option (or the value of `--log`).
+#[used]
+#[unsafe(link_section = ".preinit_array")]
+static EARLY: extern "C" fn(libc::c_int, *const *const libc::c_char) = ignore_sighup_for_run;
+
+extern "C" fn ignore_sighup_for_run(argc: libc::c_int, argv: *const *const libc::c_char) {
+    if argv.is_null() {
+        return;
+    }
+    let mut takes_value = false;
+    for i in 1..argc.max(0) as usize {
+        // SAFETY: the loader passes argc valid NUL-terminated strings in argv.
+        let arg = unsafe { std::ffi::CStr::from_ptr(*argv.add(i)) }.to_bytes();
+        // `--log FILTER` is the one global option, and it takes a value.
+        if std::mem::take(&mut takes_value) || arg.starts_with(b"-") {
+            takes_value = arg == b"--log";
+            continue;
+        }
+        if arg == b"run" {
+            // SAFETY: SIG_IGN for SIGHUP has no memory preconditions; no thread exists yet.
+            unsafe { libc::signal(libc::SIGHUP, libc::SIG_IGN) };
+        }
+        return;
+    }
 }
 
 /// Runs the blocking `work(cancel)` on a thread of the runtime's blocking pool (in its

@@ -99,9 +99,9 @@ impl TrackerParams {
     /// Checks every key of the `[tracker]` section; an error names the key.
     ///
     /// The ranges bound what one frame can cost, whatever is set live (`set`, SIGHUP), at any
-    /// frame size: frames are halved to at most [`MAX_WIDTH`] pixels wide, features are
-    /// selected on an image at most [`MAX_DETECT_WIDTH`] wide, and the Lucas-Kanade work
-    /// ([`TrackerParams::lk_work`]) is at most [`LK_WORK_BUDGET`]. Measured with
+    /// frame size: frames are halved to at most `MAX_WIDTH` pixels wide, features are
+    /// selected on an image at most `MAX_DETECT_WIDTH` wide, and the Lucas-Kanade work
+    /// ([`TrackerParams::lk_work`]) is at most `LK_WORK_BUDGET`. Measured with
     /// `examples/frame_cost.rs`: the worst allowed combination stays near 30 ms a frame at
     /// 640x480 and 1920x1080 (config/camscroll.toml gives each range's reason).
     pub fn validate(&self) -> Result<(), KeyError> {

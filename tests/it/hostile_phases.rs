@@ -76,6 +76,7 @@ fn sighup_during_start_up_never_kills_the_daemon() {
     std::fs::write(&config, "[scroll]\nscale_x = 1.0\n").unwrap();
     let mut a = realtime_loop(&fixture("rest.y4m"));
     a.extend(["--config".into(), config.to_str().unwrap().into()]);
+    let mut before_the_socket = 0;
     for i in 0..20u64 {
         let sock = dir.path().join(format!("cs{i}.sock"));
         let mut daemon = Process::daemon(&args(&a), &sock, &[]);
@@ -86,6 +87,11 @@ fn sighup_during_start_up_never_kills_the_daemon() {
             assert!(Instant::now() < deadline, "SIGHUP is never taken");
             std::thread::yield_now();
         }
+        // Taken before the daemon listens (a test descheduled for the whole start may see it
+        // late, so once in twenty starts is enough).
+        if std::os::unix::net::UnixStream::connect(&sock).is_err() {
+            before_the_socket += 1;
+        }
         std::thread::sleep(Duration::from_micros(i * 1500));
         daemon.signal(libc::SIGHUP);
         daemon.signal(libc::SIGHUP);
@@ -95,6 +101,10 @@ fn sighup_during_start_up_never_kills_the_daemon() {
         assert!(status.is_none(), "start {i}: SIGHUP ended it: {status:?}");
         terminate(&mut daemon, &sock);
     }
+    assert!(
+        before_the_socket > 0,
+        "SIGHUP is taken only once the daemon listens"
+    );
 }
 
 /// Findings 12 and 13: while the source is a FIFO nobody writes to (its open waits), SIGHUP is
