@@ -18,7 +18,7 @@ pub fn replay(
     out: &mut dyn Write,
     cancel: CancellationToken,
 ) -> Result<RunSummary, DaemonError> {
-    let source = source::open(&settings.source)?;
+    let source = source::open_cancellable(&settings.source, &cancel)?;
     to_writer(source, settings, out, cancel, None)
 }
 
@@ -40,7 +40,7 @@ pub fn record(
     out: &mut dyn Write,
     cancel: CancellationToken,
 ) -> Result<(RunSummary, u64), DaemonError> {
-    let source = source::open(&settings.source)?;
+    let source = source::open_cancellable(&settings.source, &cancel)?;
     let info = source.info();
     let frames = match limit {
         RecordLimit::Frames(n) => Some(n),
