@@ -14,7 +14,13 @@ Two parameter sets:
   --params sample   lk_track.py's own: up to 500 corners (quality 0.3, min distance 7,
                     block 7), window 15, 2 levels, 10 iterations, eps 0.03.
 
-Usage: lk_track.py CLIP.y4m [--params paper|sample] [--threads N]
+With --fit similarity (the stress benchmark's second reference), the surviving tracks are fitted
+with a similarity (cv2.estimateAffinePartial2D, RANSAC, 1 px) instead, and the device motion is
+that of the frame centre ((W-1)/2, (H-1)/2); the output then also has per-frame `rotation`
+(radians, the content turning counter-clockwise on screen positive) and `zoom` (the scale
+change: 0.01 = the content grew 1 %).
+
+Usage: lk_track.py CLIP.y4m [--params paper|sample] [--fit median|similarity] [--threads N]
 Prints one JSON object: per-frame compute time (ms, file reading excluded), the device motion
 of every frame, and the median number of tracks.
 """
@@ -61,6 +67,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("clip")
     ap.add_argument("--params", choices=sorted(PARAMS), default="paper")
+    ap.add_argument("--fit", choices=["median", "similarity"], default="median")
     ap.add_argument("--threads", type=int, default=-1, help="cv2.setNumThreads (default: OpenCV's)")
     a = ap.parse_args()
     lk_params, feature_params = PARAMS[a.params]
@@ -69,15 +76,26 @@ def main():
         cv2.setNumThreads(a.threads)
     prev = None
     tracks = np.empty((0, 1, 2), np.float32)
-    times, motion, counts = [], [], []
+    times, motion, counts, rotation, zoom = [], [], [], [], []
     for idx, img in enumerate(frames(a.clip)):
         t0 = time.perf_counter()
-        v = (0.0, 0.0)
+        v, rot, zm = (0.0, 0.0), 0.0, 0.0
         if prev is not None and len(tracks) > 0:
             p1, _st, _err = cv2.calcOpticalFlowPyrLK(prev, img, tracks, None, **lk_params)
             p0r, _st, _err = cv2.calcOpticalFlowPyrLK(img, prev, p1, None, **lk_params)
             good = np.abs(tracks - p0r).reshape(-1, 2).max(-1) < 1
-            if good.any():
+            fit = None
+            if a.fit == "similarity" and good.sum() >= 3:
+                fit, _inliers = cv2.estimateAffinePartial2D(
+                    tracks[good], p1[good], method=cv2.RANSAC, ransacReprojThreshold=1.0)
+            if fit is not None:
+                h, w = img.shape
+                c = np.array([(w - 1) / 2, (h - 1) / 2])
+                moved = fit[:, :2] @ c + fit[:, 2] - c
+                v = (-float(moved[0]), -float(moved[1]))
+                rot = -float(np.arctan2(fit[1, 0], fit[0, 0]))
+                zm = float(np.hypot(fit[0, 0], fit[1, 0])) - 1.0
+            elif good.any():
                 m = np.median((p1 - tracks).reshape(-1, 2)[good], axis=0)
                 v = (-float(m[0]), -float(m[1]))
             tracks = p1[good].reshape(-1, 1, 2)
@@ -93,9 +111,14 @@ def main():
         prev = img
         times.append((time.perf_counter() - t0) * 1e3)
         motion.append(v)
+        rotation.append(rot)
+        zoom.append(zm)
     counts.sort()
-    json.dump({"opencv": cv2.__version__, "params": a.params, "frame_ms": times, "motion": motion,
-               "tracks": counts[len(counts) // 2]}, sys.stdout)
+    out = {"opencv": cv2.__version__, "params": a.params, "frame_ms": times, "motion": motion,
+           "tracks": counts[len(counts) // 2]}
+    if a.fit == "similarity":
+        out.update(fit="similarity", rotation=rotation, zoom=zoom)
+    json.dump(out, sys.stdout)
 
 
 if __name__ == "__main__":

@@ -790,12 +790,11 @@ pub fn measure(clip: &Path, auto_pause: bool, sets: &[String]) -> Reported {
             _ => {}
         }
     }
-    // Motion lines come one per frame, in order; a scroll names its frame by seq, which
-    // counts from the first motion line's.
-    let first = 0;
+    // Motion lines come one per frame, in order, their seq the frame's index (from 0); a
+    // scroll names its frame by seq.
     r.scroll = vec![None; r.motion.len()];
     for v in scrolls {
-        let k = v["seq"].as_u64().unwrap_or(0) as usize - first;
+        let k = v["seq"].as_u64().unwrap_or(0) as usize;
         let d = (
             v["dx"].as_f64().unwrap_or(0.0),
             v["dy"].as_f64().unwrap_or(0.0),
@@ -908,7 +907,14 @@ pub fn figures(r: &Reported, t: &Truth) -> Figures {
             .map(|j| mag(r.scroll[j]))
             .sum()
     });
-    let have_rot = r.rotation.iter().skip(1).all(Option::is_some);
+    turn_figures(&mut f, &r.rotation, &r.zoom, t);
+    f
+}
+
+/// Rotation and zoom errors of per-frame `rotation` and `zoom` (None where a frame lacks them:
+/// then the figure is None).
+pub fn turn_figures(f: &mut Figures, rotation: &[Option<f64>], zoom: &[Option<f64>], t: &Truth) {
+    let have_rot = rotation.iter().skip(1).all(Option::is_some);
     let rolls: Vec<_> = runs(&t.rotation)
         .into_iter()
         .filter(|&(a, b)| t.rotation[a..b].iter().sum::<f64>().abs() >= DEG)
@@ -918,13 +924,13 @@ pub fn figures(r: &Reported, t: &Truth) -> Figures {
             .iter()
             .map(|&(a, b)| {
                 let truth: f64 = t.rotation[a..b].iter().sum();
-                let got: f64 = r.rotation[a..b].iter().map(|v| v.unwrap_or(0.0)).sum();
+                let got: f64 = rotation[a..b].iter().map(|v| v.unwrap_or(0.0)).sum();
                 (got - truth).abs() / truth.abs()
             })
             .sum();
         f.rotation = Some(e / rolls.len() as f64);
     }
-    let have_zoom = r.zoom.iter().skip(1).all(Option::is_some);
+    let have_zoom = zoom.iter().skip(1).all(Option::is_some);
     let prod = |v: &mut dyn Iterator<Item = f64>| v.fold(1.0, |p, z| p * (1.0 + z));
     let approaches: Vec<_> = runs(&t.zoom)
         .into_iter()
@@ -935,13 +941,12 @@ pub fn figures(r: &Reported, t: &Truth) -> Figures {
             .iter()
             .map(|&(a, b)| {
                 let truth = prod(&mut t.zoom[a..b].iter().copied());
-                let got = prod(&mut r.zoom[a..b].iter().map(|v| v.unwrap_or(0.0)));
+                let got = prod(&mut zoom[a..b].iter().map(|v| v.unwrap_or(0.0)));
                 (got / truth - 1.0).abs()
             })
             .sum();
         f.zoom = Some(e / approaches.len() as f64);
     }
-    f
 }
 
 /// Creates (once) the venv with bench/requirements.txt (as benches/perf.rs does, the same
@@ -977,13 +982,14 @@ pub fn python_env() -> Option<PathBuf> {
     Some(python)
 }
 
-/// bench/lk_track.py's device motion per frame on `clip` (its paper parameter set: the same
-/// feature budget as camscroll).
-pub fn lk_track(python: &Path, clip: &Path) -> Option<Vec<(f64, f64)>> {
+/// bench/lk_track.py's figures on `clip` (its paper parameter set: the same feature budget as
+/// camscroll), with its per-axis median (`fit` "median") or a RANSAC similarity fit
+/// ("similarity", which also reports rotation and zoom).
+pub fn lk_track(python: &Path, clip: &Path, fit: &str, t: &Truth) -> Option<Figures> {
     let out = Command::new(python)
         .arg(root().join("bench/lk_track.py"))
         .arg(clip)
-        .args(["--params", "paper"])
+        .args(["--params", "paper", "--fit", fit])
         .output()
         .ok()?;
     if !out.status.success() {
@@ -994,13 +1000,20 @@ pub fn lk_track(python: &Path, clip: &Path) -> Option<Vec<(f64, f64)>> {
         return None;
     }
     let v: Value = serde_json::from_slice(&out.stdout).ok()?;
-    Some(
-        v["motion"]
-            .as_array()?
-            .iter()
-            .map(|m| (m[0].as_f64().unwrap_or(0.0), m[1].as_f64().unwrap_or(0.0)))
-            .collect(),
-    )
+    let motion: Vec<(f64, f64)> = v["motion"]
+        .as_array()?
+        .iter()
+        .map(|m| (m[0].as_f64().unwrap_or(0.0), m[1].as_f64().unwrap_or(0.0)))
+        .collect();
+    let mut f = motion_figures(&motion, t);
+    let per_frame = |key: &str| -> Vec<Option<f64>> {
+        v[key].as_array().map_or_else(
+            || vec![None; motion.len()],
+            |a| a.iter().map(Value::as_f64).collect(),
+        )
+    };
+    turn_figures(&mut f, &per_frame("rotation"), &per_frame("zoom"), t);
+    Some(f)
 }
 
 /// One row of the table.
@@ -1012,6 +1025,9 @@ pub struct Row {
     pub module_target: f64,
     pub camscroll: Figures,
     pub lk_track: Option<Figures>,
+    /// lk_track.py with a RANSAC similarity fit: what a robust 2-D model reaches here.
+    #[serde(default)]
+    pub similarity: Option<Figures>,
 }
 
 /// Makes (or takes from the cache) every clip, measures it, and returns the rows.
@@ -1043,10 +1059,10 @@ pub fn run(sets: &[String], only: Option<&str>) -> Vec<Row> {
                 plain: c.plain,
                 module_target: c.module_target,
                 camscroll: figures(&r, t),
-                lk_track: python
+                lk_track: python.as_ref().and_then(|p| lk_track(p, path, "median", t)),
+                similarity: python
                     .as_ref()
-                    .and_then(|p| lk_track(p, path))
-                    .map(|m| motion_figures(&m, t)),
+                    .and_then(|p| lk_track(p, path, "similarity", t)),
             }
         })
         .collect()
@@ -1071,7 +1087,7 @@ fn cell(v: Option<f64>, shown: String, ok: impl Fn(f64) -> bool) -> String {
 /// The markdown table of `rows`, with `before` (the baseline rows, by key) beside.
 pub fn table(rows: &[Row], before: &[Row]) -> String {
     let mut md = String::from(
-        "| condition | module error (≤ 1 %, rolling shutter ≤ 5 %) | before | lk_track | path scrolled (≥ 97 %) | before | lk_track | moving frames lost (≤ 2, plain 0) | before | scrolls on a 10-frame rest (0) | before | torn frame (< 1 px) | rotation error (≤ 5 %) | zoom error (≤ 2 %) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| condition | module error (≤ 1 %, rolling shutter ≤ 5 %) | before | lk_track | path scrolled (≥ 97 %) | before | lk_track | moving frames lost (≤ 2, plain 0) | before | scrolls on a 10-frame rest (0) | before | torn frame (< 1 px) | rotation error (≤ 5 %) | zoom error (≤ 2 %) | similarity fit: module · path · rotation · zoom |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let b = before.iter().find(|b| b.key == r.key).map(|b| &b.camscroll);
@@ -1103,6 +1119,9 @@ pub fn table(rows: &[Row], before: &[Row]) -> String {
             cell(f.torn_px, px(f.torn_px), |v| v < 1.0),
             cell(f.rotation, pct(f.rotation), |v| v <= 0.05),
             cell(f.zoom, pct(f.zoom), |v| v <= 0.02),
+            r.similarity.as_ref().map_or("n/a".into(), |s| {
+                [s.module, s.path, s.rotation, s.zoom].map(pct).join(" · ")
+            }),
         ];
         md.push_str(&format!("| {} |\n", cells.join(" | ")));
     }

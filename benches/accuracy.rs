@@ -2,8 +2,11 @@
 //! `cargo bench --bench accuracy` (README, "Accuracy benchmark"). Renders the POV-Ray scene at
 //! the paper's five resolutions (cached in target/bench-cache/), runs every estimator through
 //! the production pipeline, and writes accuracy.{md,json} and fig2/3/4.png into
-//! target/bench-cache/accuracy/results/ (or docs/bench/ with `-- --publish`). Needs the Debian
-//! packages povray and fonts-dejavu-core.
+//! target/bench-cache/accuracy/results/ (or docs/bench/ with `-- --publish`), and the stress
+//! table of issue 12 (bench/stress.rs) as stress.{md,json} beside them. Needs the Debian
+//! packages povray and fonts-dejavu-core. `-- --stress` runs only the stress table (written to
+//! target/bench-cache/stress/results/, or docs/bench/ with `--publish`); `cargo test --release
+//! --bench accuracy` (no `--bench` argument) runs the stress generator's checks.
 
 #[path = "../bench/accuracy_cases.rs"]
 mod cases;
@@ -206,6 +209,10 @@ fn main() {
     bar.finish_with_message("done");
 
     write_reports(&out, &rows, &uniform);
+    // The stress table (issue 12), written beside the others: stress.{md,json}.
+    let stress_rows = stress::run(&[], None);
+    let stress_md = stress::table(&stress_rows, &stress::baseline());
+    stress::write_outputs(&out, &stress_rows, &[], &stress_md);
     plot_trajectories(&out.join("fig2.png"), &trajectories);
     plot_sweep(
         &out.join("fig3.png"),
@@ -225,6 +232,7 @@ fn main() {
         "{}",
         std::fs::read_to_string(out.join("accuracy.md")).unwrap()
     );
+    println!("### Stress (issue 12; docs/bench/stress.md)\n\n{stress_md}");
 }
 
 fn find<'a>(rows: &'a [Row], case: &str, est: &str) -> &'a Indexes {

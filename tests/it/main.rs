@@ -17,6 +17,8 @@ mod ondemand;
 mod replay;
 mod service;
 mod socket;
+#[path = "../../bench/stress.rs"]
+mod stress;
 mod support;
 mod systemd;
 mod tidy;
