@@ -518,6 +518,10 @@ pub struct Truth {
     pub steady: Vec<bool>,
     /// The torn frame.
     pub torn: Option<usize>,
+    /// Frame k's own exposure (k ± exposure/2 ± readout/2) contains no start, stop or step of
+    /// the camera's motion: a rest frame counts only when this holds.
+    #[serde(default)]
+    pub exposure_still: Vec<bool>,
 }
 
 /// The truth of `c`'s clip.
@@ -534,6 +538,7 @@ pub fn truth(c: &Condition) -> Truth {
             t.rotation.push(0.0);
             t.zoom.push(0.0);
             t.steady.push(false);
+            t.exposure_still.push(!breaks.iter().any(|&x| x.abs() < margin));
             continue;
         }
         let (a, b) = (c.camera.pose(k as f64 - 1.0), c.camera.pose(k as f64));
@@ -545,6 +550,9 @@ pub fn truth(c: &Condition) -> Truth {
         t.zoom.push(a.scale / b.scale - 1.0);
         let (lo, hi) = (k as f64 - 1.0 - margin, k as f64 + margin);
         t.steady.push(!breaks.iter().any(|&x| x > lo && x < hi));
+        let (lo, hi) = (k as f64 - margin, k as f64 + margin);
+        t.exposure_still
+            .push(!breaks.iter().any(|&x| x > lo && x < hi));
     }
     t
 }
@@ -741,9 +749,10 @@ pub fn clip(c: &Condition) -> (PathBuf, Truth) {
     );
     if y4m.exists()
         && let Ok(text) = std::fs::read_to_string(&json)
-        && let Ok(t) = serde_json::from_str(&text)
+        && serde_json::from_str::<Truth>(&text).is_ok()
     {
-        return (y4m, t);
+        // The truth is computed again (it is cheap): fields added since the clip was cached.
+        return (y4m, truth(c));
     }
     eprintln!("stress: rendering {}", c.key);
     let frames = render(c);
@@ -881,6 +890,28 @@ pub fn motion_figures(motion: &[(f64, f64)], t: &Truth) -> Figures {
     f
 }
 
+/// The share of the true path that the scroll stream scrolled (the bench runs scale 1, no
+/// acceleration, no inertia: page px = camera px): each scroll delta is projected on the
+/// direction of the last moving frame at or before it (the gesture pipeline's smoothing and
+/// a set-aside frame release motion a frame or two late), except on a settled rest, over the
+/// sum of |t|.
+fn scrolled_path(scroll: &[Option<(f64, f64)>], t: &Truth, still: &[usize]) -> Option<f64> {
+    let (mut along, mut length, mut dir) = (0.0, 0.0, None);
+    for (k, &(tx, ty)) in t.motion.iter().enumerate() {
+        let m = tx.hypot(ty);
+        if m > 1e-9 {
+            length += m;
+            dir = Some((tx / m, ty / m));
+        }
+        if let (Some((ux, uy)), Some(Some((dx, dy)))) = (dir, scroll.get(k))
+            && still[k] < REST_SETTLED
+        {
+            along += dx * ux + dy * uy;
+        }
+    }
+    (length > 0.0).then(|| along / length)
+}
+
 /// Every figure of the pipeline's report on one condition.
 pub fn figures(r: &Reported, t: &Truth) -> Figures {
     assert_eq!(r.motion.len(), t.motion.len(), "one motion line per frame");
@@ -898,8 +929,9 @@ pub fn figures(r: &Reported, t: &Truth) -> Figures {
     let still = still_runs(t);
     let mag = |d: Option<(f64, f64)>| d.map_or(0.0, |d| d.0.hypot(d.1));
     let rest: Vec<usize> = (0..still.len())
-        .filter(|&k| still[k] >= REST_SETTLED)
+        .filter(|&k| still[k] >= REST_SETTLED && t.exposure_still.get(k).copied().unwrap_or(true))
         .collect();
+    f.path = scrolled_path(&r.scroll, t, &still);
     f.rest_scrolls = Some(rest.iter().filter(|&&k| r.scroll[k].is_some()).count());
     f.rest_scroll_px = Some(rest.iter().map(|&k| mag(r.scroll[k])).sum());
     f.torn_px = t.torn.map(|k| {

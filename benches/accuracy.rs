@@ -39,8 +39,10 @@ const CHECK_CASES: [(f64, usize, u32, u32); 4] = [
     (1.0, 5, 320, 240),
 ];
 const FRAMES: usize = 100;
-const ESTIMATORS: [(&str, &str); 3] = [
-    ("consensus", "consensus (camscroll default)"),
+const ESTIMATORS: [(&str, &str); 5] = [
+    ("similarity", "similarity (camscroll default)"),
+    ("affine", "affine"),
+    ("consensus", "consensus (before issue 12)"),
     ("median", "median"),
     ("mean", "mean (the paper)"),
 ];
