@@ -425,6 +425,7 @@ pub(crate) mod tests {
             "inlier_ceiling",
             "hypotheses",
             "glitch_jump",
+            "normalise_sigma",
             "scale_x",
             "scale_y",
             "threshold_x",

@@ -12,6 +12,7 @@ mod downscale;
 mod features;
 mod glitch;
 mod lk;
+mod light;
 mod params;
 
 pub use params::TrackerParams;
@@ -21,6 +22,7 @@ use crate::motion::{self, FeatureVector, FrameMotion, Model};
 use downscale::Downscale;
 use features::Features;
 use glitch::Held;
+use light::Light;
 use lk::Lk;
 use opencv::core::{Mat, Point2f, ToInputArray, Vector};
 
@@ -147,6 +149,7 @@ pub struct Tracker {
     /// The previous frame's size; `None` before the first frame of a track.
     size: Option<(u32, u32)>,
     down: Downscale,
+    light: Light,
     /// The last reliable image motion per frame (tracking pixels), for the forward pass's
     /// prediction and the glitch rule.
     last_motion: Option<Model>,
@@ -177,6 +180,7 @@ impl Tracker {
             params,
             size: None,
             down: Downscale::new(),
+            light: Light::new(),
             last_motion: None,
             held: None,
             held_pyr: Vector::new(),
@@ -264,13 +268,18 @@ impl Tracker {
     ) -> Result<((u32, u32), usize), TrackerError> {
         let win = lk::window(&self.params);
         let levels = self.params.pyramid_levels as i32;
+        let sigma = self.params.normalise_sigma;
         let (size, built) = match self.down.apply(image, width, self.params.max_width)? {
-            None => (
-                (width, height),
-                lk::build_pyramid(image, &mut self.cur_pyr, win, levels)?,
-            ),
+            None => {
+                let built = match self.light.apply(image, sigma)? {
+                    None => lk::build_pyramid(image, &mut self.cur_pyr, win, levels)?,
+                    Some(m) => lk::build_pyramid(m, &mut self.cur_pyr, win, levels)?,
+                };
+                ((width, height), built)
+            }
             Some(m) => {
                 let size = downscale::size_of(m);
+                let m = self.light.apply(m, sigma)?.unwrap_or(m);
                 (size, lk::build_pyramid(m, &mut self.cur_pyr, win, levels)?)
             }
         };

@@ -78,6 +78,10 @@ pub struct TrackerParams {
     /// after a tracked frame, is taken for a glitch (a torn frame): it scrolls nothing and the
     /// next frame is tracked against the frame before it. 0 turns the rule off.
     pub glitch_jump: f64,
+    /// The tracking image is divided by its row means, smoothed over this many rows (a
+    /// Gaussian's sigma, tracking pixels): a gain change or flicker bands leave it unchanged.
+    /// 0: not normalised (the default; see src/tracker/light.rs).
+    pub normalise_sigma: f64,
 }
 
 impl Default for TrackerParams {
@@ -108,6 +112,7 @@ impl Default for TrackerParams {
             inlier_ceiling: 1.5,
             hypotheses: 24,
             glitch_jump: 12.0,
+            normalise_sigma: 0.0,
         }
     }
 }
@@ -180,6 +185,7 @@ impl TrackerParams {
         s.range_f32("inlier_factor", self.inlier_factor, 1.0, 20.0)?;
         s.range_f32("inlier_ceiling", self.inlier_ceiling, 1e-3, 100.0)?;
         s.range("hypotheses", f64::from(self.hypotheses), 0.0, 1000.0)?;
-        s.range("glitch_jump", self.glitch_jump, 0.0, 10000.0)
+        s.range("glitch_jump", self.glitch_jump, 0.0, 10000.0)?;
+        s.range("normalise_sigma", self.normalise_sigma, 0.0, 100.0)
     }
 }
