@@ -538,7 +538,8 @@ pub fn truth(c: &Condition) -> Truth {
             t.rotation.push(0.0);
             t.zoom.push(0.0);
             t.steady.push(false);
-            t.exposure_still.push(!breaks.iter().any(|&x| x.abs() < margin));
+            t.exposure_still
+                .push(!breaks.iter().any(|&x| x.abs() < margin));
             continue;
         }
         let (a, b) = (c.camera.pose(k as f64 - 1.0), c.camera.pose(k as f64));

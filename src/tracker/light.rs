@@ -108,7 +108,13 @@ mod tests {
         let mut light = Light::new();
         let norm = |data: &[u8], light: &mut Light| {
             let m = Mat::new_rows_cols_with_data::<u8>(h as i32, w as i32, data).unwrap();
-            light.apply(&m, 2.0).unwrap().unwrap().data_bytes().unwrap().to_vec()
+            light
+                .apply(&m, 2.0)
+                .unwrap()
+                .unwrap()
+                .data_bytes()
+                .unwrap()
+                .to_vec()
         };
         let (a, b) = (norm(&plain, &mut light), norm(&banded, &mut light));
         let diff = |p: &[u8], q: &[u8]| {

@@ -11,8 +11,8 @@
 mod downscale;
 mod features;
 mod glitch;
-mod lk;
 mod light;
+mod lk;
 mod params;
 
 pub use params::TrackerParams;
