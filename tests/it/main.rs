@@ -20,6 +20,8 @@ mod ondemand;
 mod replay;
 mod service;
 mod socket;
+#[path = "../../bench/stress.rs"]
+mod stress;
 mod support;
 mod systemd;
 mod tidy;
