@@ -41,8 +41,11 @@ impl State {
                 self.hub.publish_as(StreamKind::Status, m);
             }
             _ => {
-                if let (ServerMessage::Scroll(d), Some(u)) = (m, &self.uinput) {
-                    u.push(d.dx, d.dy);
+                match (m, &self.uinput) {
+                    (ServerMessage::Scroll(d), Some(u)) => u.push(d.dx, d.dy),
+                    // Dropped by the wheel unless `output.uinput.zoom` made it with Ctrl.
+                    (ServerMessage::Zoom(z), Some(u)) => u.push_zoom(z.factor),
+                    _ => {}
                 }
                 self.hub.publish(m);
             }
@@ -184,11 +187,14 @@ impl State {
     /// Puts `new` into effect: the worker's tracker and scroll settings, the server's limits.
     fn apply(&mut self, new: Settings) {
         if let Some(p) = &self.pipeline
-            && (new.tracker != self.settings.tracker || new.scroll != self.settings.scroll)
+            && (new.tracker != self.settings.tracker
+                || new.scroll != self.settings.scroll
+                || new.zoom != self.settings.zoom)
         {
             p.control(Control::Settings {
                 tracker: Box::new(new.tracker.clone()),
                 scroll: Box::new(new.scroll),
+                zoom: Box::new(new.zoom.clone()),
             });
         }
         self.hub.set_limits(new.limits);

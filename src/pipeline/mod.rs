@@ -21,6 +21,7 @@ use crate::protocol::ServerMessage;
 use crate::record::Recorder;
 use crate::source::{FrameSource, SourceError};
 use crate::tracker::{TrackerError, TrackerParams};
+use crate::zoom::ZoomParams;
 use run::Runner;
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -67,6 +68,7 @@ pub enum Control {
     Settings {
         tracker: Box<TrackerParams>,
         scroll: Box<ScrollParams>,
+        zoom: Box<ZoomParams>,
     },
 }
 
@@ -119,7 +121,11 @@ impl Pipeline {
             cancel: cancel.clone(),
             recorder,
         };
-        let worker = runner.spawn(settings.tracker.clone(), settings.scroll)?;
+        let worker = runner.spawn(
+            settings.tracker.clone(),
+            settings.scroll,
+            settings.zoom.clone(),
+        )?;
         let capture = spawn_capture(source, settings, slot, &stats, &cancel)?;
         Ok((
             Pipeline {

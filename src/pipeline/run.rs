@@ -9,6 +9,7 @@ use crate::gesture::ScrollParams;
 use crate::protocol::{ErrorCode, ServerMessage, State, Status};
 use crate::record::Recorder;
 use crate::tracker::TrackerParams;
+use crate::zoom::ZoomParams;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::thread::JoinHandle;
@@ -48,10 +49,11 @@ impl Runner {
         self,
         tracker: TrackerParams,
         scroll: ScrollParams,
+        zoom: ZoomParams,
     ) -> Result<JoinHandle<Result<(), PipelineError>>, PipelineError> {
         std::thread::Builder::new()
             .name("camscroll-flow".into())
-            .spawn(move || self.run(&tracker, &scroll))
+            .spawn(move || self.run(&tracker, &scroll, &zoom))
             .map_err(|source| PipelineError::Thread {
                 what: "flow",
                 source,
@@ -60,8 +62,13 @@ impl Runner {
 
     /// Runs the worker until it stops or fails; then finishes the recording, tells the
     /// listeners of a failure, and ends capture too.
-    fn run(mut self, tracker: &TrackerParams, scroll: &ScrollParams) -> Result<(), PipelineError> {
-        let mut result = FlowWorker::new(tracker, scroll)
+    fn run(
+        mut self,
+        tracker: &TrackerParams,
+        scroll: &ScrollParams,
+        zoom: &ZoomParams,
+    ) -> Result<(), PipelineError> {
+        let mut result = FlowWorker::new(tracker, scroll, zoom)
             .map_err(PipelineError::from)
             .and_then(|mut worker| self.run_worker(&mut worker));
         if let Some(r) = self.recorder.take()
@@ -183,6 +190,8 @@ impl Runner {
             status,
             motion,
             scroll,
+            zoom,
+            rotate,
             lost,
         } = output;
         self.stats.frames.fetch_add(1, Ordering::Relaxed);
@@ -198,13 +207,22 @@ impl Runner {
         if self.send(ServerMessage::Motion(motion)) == Step::Stop {
             return Step::Stop;
         }
-        match scroll {
-            Some(scroll) => {
-                self.stats.scrolls.fetch_add(1, Ordering::Relaxed);
-                self.send(ServerMessage::Scroll(scroll))
+        if let Some(scroll) = scroll {
+            self.stats.scrolls.fetch_add(1, Ordering::Relaxed);
+            if self.send(ServerMessage::Scroll(scroll)) == Step::Stop {
+                return Step::Stop;
             }
-            None => Step::Go,
         }
+        let rest = [
+            zoom.map(ServerMessage::Zoom),
+            rotate.map(ServerMessage::Rotate),
+        ];
+        for m in rest.into_iter().flatten() {
+            if self.send(m) == Step::Stop {
+                return Step::Stop;
+            }
+        }
+        Step::Go
     }
 
     /// A state change that is not a frame's: into the live figures, and to the listeners.

@@ -6,8 +6,9 @@
 use super::Control;
 use crate::frame::Frame;
 use crate::gesture::{Clutch, ClutchState, GesturePipeline, ScrollParams, Vec2};
-use crate::protocol::{Motion, Scroll, State, Status};
+use crate::protocol::{Motion, Rotate, Scroll, State, Status, Zoom};
 use crate::tracker::{Estimate, LostReason, Tracker, TrackerError, TrackerParams, Verdict};
+use crate::zoom::{ZoomParams, ZoomStage};
 
 /// Why the state is `idle`.
 const IDLE_REASON: &str = "no client consumes motion: the source is closed";
@@ -20,6 +21,10 @@ pub struct FrameOutput {
     pub motion: Motion,
     /// The gesture pipeline's delta, if it scrolls.
     pub scroll: Option<Scroll>,
+    /// The zoom gesture's step, if it zooms (`zoom.enabled`).
+    pub zoom: Option<Zoom>,
+    /// The frame's roll, on a tracked frame that rolled.
+    pub rotate: Option<Rotate>,
     /// The frame was measured `lost` (also while the auto-pause holds, which reports it as
     /// `auto_paused`).
     pub lost: bool,
@@ -29,6 +34,7 @@ pub struct FrameOutput {
 pub struct FlowWorker {
     tracker: Tracker,
     gesture: GesturePipeline,
+    zoom: ZoomStage,
     clutch: Clutch,
     /// The state last announced.
     state: State,
@@ -45,10 +51,15 @@ pub struct FlowWorker {
 }
 
 impl FlowWorker {
-    pub fn new(tracker: &TrackerParams, scroll: &ScrollParams) -> Result<FlowWorker, TrackerError> {
+    pub fn new(
+        tracker: &TrackerParams,
+        scroll: &ScrollParams,
+        zoom: &ZoomParams,
+    ) -> Result<FlowWorker, TrackerError> {
         Ok(FlowWorker {
             tracker: Tracker::new(tracker.clone())?,
             gesture: GesturePipeline::new(scroll),
+            zoom: ZoomStage::new(zoom.clone()),
             clutch: Clutch::new(scroll.auto_pause),
             state: State::Starting,
             paused: false,
@@ -76,6 +87,7 @@ impl FlowWorker {
             Control::Pause if !self.paused => {
                 self.paused = true;
                 self.clutch.reset();
+                self.zoom.reset();
                 return Ok(Some(self.announce(State::Paused, "paused by a client")));
             }
             Control::Resume if self.paused => {
@@ -99,19 +111,25 @@ impl FlowWorker {
                 self.new_track(Some("a consumer came: the source is open again"));
             }
             Control::Idle | Control::Wake => {}
-            Control::Settings { tracker, scroll } => self.configure(*tracker, *scroll)?,
+            Control::Settings {
+                tracker,
+                scroll,
+                zoom,
+            } => self.configure(*tracker, *scroll, *zoom)?,
         }
         Ok(None)
     }
 
-    /// New live settings: a new gesture pipeline; a new auto-pause and a new tracker (and so a
-    /// new track) only if their settings changed.
+    /// New live settings: a new gesture pipeline, new zoom parameters (its state kept); a new
+    /// auto-pause and a new tracker (and so a new track) only if their settings changed.
     fn configure(
         &mut self,
         tracker: TrackerParams,
         scroll: ScrollParams,
+        zoom: ZoomParams,
     ) -> Result<(), TrackerError> {
         self.gesture = GesturePipeline::new(&scroll);
+        self.zoom.set_params(zoom);
         if scroll.auto_pause != self.clutch.params() {
             self.clutch = Clutch::new(scroll.auto_pause);
         }
@@ -128,6 +146,7 @@ impl FlowWorker {
     pub fn new_track(&mut self, why: Option<&'static str>) {
         self.tracker.reset();
         self.gesture.reset();
+        self.zoom.reset();
         self.set_aside = None;
         self.clutch.reset();
         if why.is_some() {
@@ -212,7 +231,10 @@ impl FlowWorker {
             state,
         };
         let tracking = e.reliable() && !held;
-        let scroll = self.gesture_step(e, (vx, vy), tracking, t).map(|d| Scroll {
+        let (zoom, rotate) = self.zoom_and_roll(&motion, tracking);
+        // While zooming, the translation the zoom makes does not scroll.
+        let v = if zoom.is_some() { (0.0, 0.0) } else { (vx, vy) };
+        let scroll = self.gesture_step(e, v, tracking, t).map(|d| Scroll {
             seq,
             t,
             dx: d.x,
@@ -224,8 +246,26 @@ impl FlowWorker {
             status,
             motion,
             scroll,
+            zoom,
+            rotate,
             lost: measured == State::Lost,
         }
+    }
+
+    /// The zoom gesture's step and the roll of a frame whose motion is `m`.
+    fn zoom_and_roll(&mut self, m: &Motion, tracking: bool) -> (Option<Zoom>, Option<Rotate>) {
+        let (seq, t) = (m.seq, m.t);
+        let zoom = self
+            .zoom
+            .push(m.zoom, tracking, t)
+            .map(|factor| Zoom { seq, t, factor });
+        let rolled = tracking && m.state == State::Tracking && m.rotation != 0.0;
+        let rotate = rolled.then_some(Rotate {
+            seq,
+            t,
+            rotation: m.rotation,
+        });
+        (zoom, rotate)
     }
 
     /// The gesture pipeline's delta for this frame's motion `v`. A frame the tracker set aside
@@ -309,7 +349,12 @@ mod tests {
     }
 
     fn worker() -> FlowWorker {
-        FlowWorker::new(&TrackerParams::default(), &ScrollParams::default()).unwrap()
+        FlowWorker::new(
+            &TrackerParams::default(),
+            &ScrollParams::default(),
+            &ZoomParams::default(),
+        )
+        .unwrap()
     }
 
     fn feed(w: &mut FlowWorker, frames: &[Frame]) -> Vec<FrameOutput> {
@@ -538,6 +583,7 @@ mod tests {
         let settings = |tracker: TrackerParams| Control::Settings {
             tracker: Box::new(tracker),
             scroll: Box::new(ScrollParams::default()),
+            zoom: Box::new(ZoomParams::default()),
         };
         assert_eq!(w.apply(settings(TrackerParams::default())).unwrap(), None);
         let out = feed(&mut w, &frames[3..4]);

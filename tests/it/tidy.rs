@@ -24,7 +24,7 @@ const HOMES: [(&str, &[&str]); 6] = [
 ];
 
 /// Modules of pure code: they do no I/O and spawn nothing, so that they are tested on values.
-const PURE: [&str; 7] = [
+const PURE: [&str; 8] = [
     "src/gesture.rs",
     "src/motion.rs",
     "src/motion/fit.rs",
