@@ -125,6 +125,10 @@ pub(super) struct Outbox {
     pub(super) queue: VecDeque<Item>,
     /// Deltas merged while the queue was full; delivered (after a `lagged`) when it drains.
     merged: Option<ScrollSum>,
+    /// Zoom steps merged (factors multiplied) and rolls merged (angles summed) while the
+    /// queue was full; delivered after the merged scroll.
+    zoom_merged: Option<protocol::Zoom>,
+    rotate_merged: Option<protocol::Rotate>,
     motion_dropped: u64,
     status_dropped: u64,
     /// Lines that found the queue full (merged or dropped), since the client connected.
@@ -153,11 +157,18 @@ impl Outbox {
         self.streams[stream_index(s)]
     }
 
-    /// Whether this client consumes motion: subscribed to scroll or motion (in either mode).
-    /// Such a client keeps the camera open.
+    /// Whether this client consumes motion: subscribed to scroll, motion, zoom or rotate (in
+    /// either mode). Such a client keeps the camera open.
     pub(super) fn consumes(&self) -> bool {
         !self.closing
-            && (self.subscribed(StreamKind::Scroll) || self.subscribed(StreamKind::Motion))
+            && [
+                StreamKind::Scroll,
+                StreamKind::Motion,
+                StreamKind::Zoom,
+                StreamKind::Rotate,
+            ]
+            .iter()
+            .any(|s| self.subscribed(*s))
     }
 
     /// Sets the client's subscription. Leaving accumulate mode delivers what was summed, not
@@ -206,7 +217,11 @@ impl Outbox {
     }
 
     fn lagging(&self) -> bool {
-        self.merged.is_some() || self.motion_dropped > 0 || self.status_dropped > 0
+        self.merged.is_some()
+            || self.zoom_merged.is_some()
+            || self.rotate_merged.is_some()
+            || self.motion_dropped > 0
+            || self.status_dropped > 0
     }
 
     /// The `lagged` notice and the merged scroll, if any, taking the counters.
@@ -220,8 +235,12 @@ impl Outbox {
             status_dropped: std::mem::take(&mut self.status_dropped),
             scroll_merged: merged.map_or(0, |m| m.count),
         });
+        let zoom = self.zoom_merged.take().map(ServerMessage::Zoom);
+        let rotate = self.rotate_merged.take().map(ServerMessage::Rotate);
         std::iter::once(notice)
             .chain(merged.map(|m| m.message()))
+            .chain(zoom)
+            .chain(rotate)
             .map(|m| Item::Own(m.to_line()))
             .collect()
     }
@@ -249,6 +268,16 @@ impl Outbox {
         let full = self.queue.len() >= cap;
         let routed = match (stream, msg) {
             (StreamKind::Scroll, ServerMessage::Scroll(s)) => self.route_scroll(s, full),
+            (StreamKind::Zoom, ServerMessage::Zoom(z)) if full || self.zoom_merged.is_some() => {
+                merge_zoom(&mut self.zoom_merged, z);
+                Routed::Merged
+            }
+            (StreamKind::Rotate, ServerMessage::Rotate(r))
+                if full || self.rotate_merged.is_some() =>
+            {
+                merge_rotate(&mut self.rotate_merged, r);
+                Routed::Merged
+            }
             (StreamKind::Status, _) if self.queue.len() >= cap + STATUS_RESERVE => {
                 self.status_dropped += 1;
                 Routed::Dropped
@@ -288,6 +317,24 @@ impl Outbox {
             Routed::Queued
         }
     }
+}
+
+/// Adds zoom step `z` to `sum`: the factors multiply (the latest seq and t are kept).
+fn merge_zoom(sum: &mut Option<protocol::Zoom>, z: &protocol::Zoom) {
+    let factor = sum.as_ref().map_or(1.0, |s| s.factor) * z.factor;
+    *sum = Some(protocol::Zoom {
+        factor,
+        ..z.clone()
+    });
+}
+
+/// Adds roll `r` to `sum`: the angles add up (the latest seq and t are kept).
+fn merge_rotate(sum: &mut Option<protocol::Rotate>, r: &protocol::Rotate) {
+    let rotation = sum.as_ref().map_or(0.0, |s| s.rotation) + r.rotation;
+    *sum = Some(protocol::Rotate {
+        rotation,
+        ..r.clone()
+    });
 }
 
 /// One connected client as the hub sees it: its outbox and the writer's and reader's wake-ups.
@@ -598,6 +645,47 @@ mod tests {
             .iter()
             .map(|i| serde_json::from_slice(i.as_bytes()).unwrap())
             .collect()
+    }
+
+    fn zoom(seq: u64, factor: f64) -> ServerMessage {
+        ServerMessage::Zoom(protocol::Zoom {
+            seq,
+            t: seq as f64 / 30.0,
+            factor,
+        })
+    }
+
+    #[test]
+    fn a_full_queue_merges_zoom_by_multiplying_and_rolls_by_summing() {
+        let mut out = subscribed(&[StreamKind::Zoom, StreamKind::Rotate]);
+        assert!(out.consumes(), "a zoom client keeps the camera open");
+        assert_eq!(route(&mut out, &zoom(1, 1.1), 1), Routed::Queued);
+        assert_eq!(route(&mut out, &zoom(2, 1.2), 1), Routed::Merged);
+        let roll = |seq, rotation| {
+            ServerMessage::Rotate(protocol::Rotate {
+                seq,
+                t: 0.1,
+                rotation,
+            })
+        };
+        assert_eq!(route(&mut out, &roll(2, 0.01), 1), Routed::Merged);
+        // Room again, but the merged factor is older: it keeps merging, in order.
+        assert_eq!(route(&mut out, &zoom(3, 0.5), 8), Routed::Merged);
+        assert_eq!(route(&mut out, &roll(3, -0.03), 8), Routed::Merged);
+        out.flush_lag();
+        let got = lines(&out);
+        assert_eq!(got.len(), 4, "{got:?}");
+        assert_eq!(got[0], zoom(1, 1.1));
+        assert!(matches!(got[1], ServerMessage::Lagged(_)), "{got:?}");
+        let ServerMessage::Zoom(z) = &got[2] else {
+            panic!("{:?}", got[2]);
+        };
+        assert!((z.factor - 1.2 * 0.5).abs() < 1e-12 && z.seq == 3, "{z:?}");
+        let ServerMessage::Rotate(r) = &got[3] else {
+            panic!("{:?}", got[3]);
+        };
+        assert!((r.rotation + 0.02).abs() < 1e-12 && r.seq == 3, "{r:?}");
+        assert!(!subscribed(&[StreamKind::Status]).consumes());
     }
 
     #[test]
