@@ -371,6 +371,45 @@ pub fn write_fixtures(photo_dir: &Path, out_dir: &Path) -> io::Result<()> {
     Ok(())
 }
 
+/// Renders the view of `photo` a camera held above `centre` (photo pixels) sees at `scale`
+/// (content magnification about the frame centre; 1: one photo pixel per output pixel) into
+/// `out` (`width * height` bytes): the frames of a clip approaching the surface.
+pub fn render_scaled(
+    photo: &GrayImage,
+    (width, height): (u32, u32),
+    centre: (f64, f64),
+    scale: f64,
+    out: &mut [u8],
+) {
+    let (cx, cy) = (f64::from(width - 1) / 2.0, f64::from(height - 1) / 2.0);
+    for y in 0..height {
+        for x in 0..width {
+            let (u, v) = ((f64::from(x) - cx) / scale, (f64::from(y) - cy) / scale);
+            let g = photo.sample(centre.0 + u, centre.1 + v);
+            out[(y * width + x) as usize] = g.round().clamp(0.0, 255.0) as u8;
+        }
+    }
+}
+
+/// Writes a mono `.y4m` clip of `photo` seen from `centres` at `scales` (one frame each, see
+/// [`render_scaled`]) at `fps`.
+pub fn write_scaled_clip(
+    photo: &GrayImage,
+    size: (u32, u32),
+    fps: f64,
+    views: &[((f64, f64), f64)],
+    path: &Path,
+) -> io::Result<()> {
+    let file = BufWriter::new(std::fs::File::create(path)?);
+    let mut writer = Y4mWriter::new(file, size.0, size.1, fps, PixelFormat::Gray)?;
+    let mut luma = vec![0u8; size.0 as usize * size.1 as usize];
+    for &(centre, scale) in views {
+        render_scaled(photo, size, centre, scale, &mut luma);
+        writer.write_luma(&luma)?;
+    }
+    writer.finish()?.flush()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -575,6 +575,85 @@ mod tests {
         );
     }
 
+    /// A gravel photo seen from `views` (centre, scale: see `synth::render_scaled`), 320 x 240
+    /// frames 1/30 s apart.
+    fn scaled_frames(views: &[((f64, f64), f64)]) -> Vec<Frame> {
+        use crate::synth::{GrayImage, render_scaled};
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/photos/gravel.pgm");
+        let photo = GrayImage::load_pgm(&path).unwrap().mirror_tiled(900, 700);
+        let (w, h) = (320, 240);
+        (0..)
+            .zip(views)
+            .map(|(k, &(centre, scale))| {
+                let mut luma = vec![0; (w * h) as usize];
+                render_scaled(&photo, (w, h), centre, scale, &mut luma);
+                Frame {
+                    seq: k,
+                    timestamp: Duration::from_secs_f64(k as f64 / 30.0),
+                    width: w,
+                    height: h,
+                    luma,
+                }
+            })
+            .collect()
+    }
+
+    fn zooming_worker(enabled: bool) -> FlowWorker {
+        let zoom = ZoomParams {
+            enabled,
+            ..ZoomParams::default()
+        };
+        FlowWorker::new(&TrackerParams::default(), &ScrollParams::default(), &zoom).unwrap()
+    }
+
+    /// The product of the zoom steps, their number, and the scroll's summed |dx| + |dy|.
+    fn zoomed(out: &[FrameOutput]) -> (f64, usize, f64) {
+        let steps: Vec<f64> = out
+            .iter()
+            .filter_map(|o| o.zoom.as_ref())
+            .map(|z| z.factor)
+            .collect();
+        let scrolled = out.iter().filter_map(|o| o.scroll.as_ref());
+        let px = scrolled.map(|s| s.dx.abs() + s.dy.abs()).sum();
+        (steps.iter().product(), steps.len(), px)
+    }
+
+    #[test]
+    fn an_approach_zooms_by_the_truth_and_does_not_scroll() {
+        // Rest 10 frames, the content grows 25 % over 30 frames, rest 20.
+        let grow = 1.25f64.powf(1.0 / 30.0);
+        let views: Vec<_> = (0..60)
+            .map(|k: i32| ((450.0, 350.0), grow.powi((k - 10).clamp(0, 30))))
+            .collect();
+        let frames = scaled_frames(&views);
+        let out = feed(&mut zooming_worker(true), &frames);
+        let (product, steps, px) = zoomed(&out);
+        eprintln!("approach x1.25: product {product:.4} in {steps} steps, {px:.2} px scrolled");
+        assert!((product / 1.25 - 1.0).abs() < 0.02, "{product}");
+        assert!(steps >= 20, "{steps}");
+        assert!(px < 3.0, "scrolled {px} px while zooming");
+        assert!(out[..11].iter().all(|o| o.zoom.is_none()), "at rest");
+        // The zoom steps are the frames' own, and carry them.
+        let z = out.iter().find_map(|o| o.zoom.as_ref()).unwrap();
+        assert!(z.factor > 1.0 && z.t == z.seq as f64 / 30.0, "{z:?}");
+        // Off (the default): the same clip makes no zoom step.
+        let (_, steps, _) = zoomed(&feed(&mut zooming_worker(false), &frames));
+        assert_eq!(steps, 0);
+    }
+
+    #[test]
+    fn translating_or_resting_never_zooms() {
+        // Rest 10 frames, 2 px a frame right for 40, rest 10.
+        let views: Vec<_> = (0..60)
+            .map(|k: i32| ((450.0 + 2.0 * f64::from((k - 10).clamp(0, 40)), 350.0), 1.0))
+            .collect();
+        let out = feed(&mut zooming_worker(true), &scaled_frames(&views));
+        let (_, steps, px) = zoomed(&out);
+        eprintln!("translating 80 px: {steps} zoom steps, {px:.2} px scrolled");
+        assert_eq!(steps, 0);
+        assert!(px > 40.0, "the translation scrolls: {px} px");
+    }
+
     #[test]
     fn only_new_tracker_settings_start_a_new_track() {
         let frames = clip("rectangle.y4m");
