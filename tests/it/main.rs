@@ -22,3 +22,4 @@ mod support;
 mod systemd;
 mod tidy;
 mod view;
+mod zoom;
