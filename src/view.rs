@@ -57,6 +57,8 @@ pub struct Viewport {
     text: (usize, usize),
     /// Window size in rows and columns.
     window: (usize, usize),
+    /// The page scale: the product of the zoom steps heard (1: as loaded).
+    pub zoom: f64,
 }
 
 impl Viewport {
@@ -67,6 +69,15 @@ impl Viewport {
             cell,
             text,
             window,
+            zoom: 1.0,
+        }
+    }
+
+    /// Applies a zoom step: the page scale is multiplied by `factor` (nonsense is ignored).
+    pub fn zoom_by(&mut self, factor: f64) {
+        let level = self.zoom * factor;
+        if factor > 0.0 && level.is_finite() && level > 0.0 {
+            self.zoom = level;
         }
     }
 
@@ -129,6 +140,7 @@ pub fn load_text(path: &Path) -> Result<Vec<String>, ViewError> {
 
 enum FromDaemon {
     Scroll(f64, f64),
+    Zoom(f64),
     State(State),
     Gone(String),
 }
@@ -148,7 +160,7 @@ pub fn view(file: &Path, socket: &Path, cell: CellSize) -> Result<(), ViewError>
     let lines = load_text(file)?;
     let mut conn = Connection::connect(socket).map_err(daemon_error)?;
     conn.send(&ClientCommand::Subscribe {
-        streams: vec![StreamKind::Scroll, StreamKind::Status],
+        streams: vec![StreamKind::Scroll, StreamKind::Status, StreamKind::Zoom],
         mode: ScrollMode::Stream,
     })
     .and_then(|()| conn.send(&ClientCommand::Status))
@@ -176,6 +188,7 @@ fn read_daemon(mut conn: Connection, tx: &mpsc::Sender<FromDaemon>) {
         let Ok(msg) = msg else { break };
         let msg = match msg {
             ServerMessage::Scroll(s) => FromDaemon::Scroll(s.dx, s.dy),
+            ServerMessage::Zoom(z) => FromDaemon::Zoom(z.factor),
             ServerMessage::Status(s) => FromDaemon::State(s.state),
             ServerMessage::Error(e) => FromDaemon::Gone(format!("{}: {}", e.code, e.message)),
             _ => continue,
@@ -276,6 +289,7 @@ impl<'a> Ui<'a> {
     fn heard(&mut self, m: FromDaemon) {
         match m {
             FromDaemon::Scroll(dx, dy) => self.vp.scroll(dx, dy),
+            FromDaemon::Zoom(factor) => self.vp.zoom_by(factor),
             FromDaemon::State(s) => self.state = s.name().to_string(),
             FromDaemon::Gone(why) => self.state = why,
         }
@@ -330,10 +344,11 @@ fn draw(name: &str, lines: &[String], vp: &Viewport, state: &str) -> std::io::Re
     }
     let last = (top + rows).min(lines.len());
     let status = format!(
-        " {name}  lines {}-{last} of {}  col {}  {state}  (q quits, r recenters)",
+        " {name}  lines {}-{last} of {}  col {}  zoom {:.0}%  {state}  (q quits, r recenters)",
         (top + 1).min(last.max(1)),
         lines.len(),
-        left + 1
+        left + 1,
+        vp.zoom * 100.0
     );
     let status: String = status.chars().take(cols).collect();
     queue!(
@@ -373,6 +388,22 @@ mod tests {
         let mut small = Viewport::new(CELL, (5, 5), (20, 30));
         small.scroll(100.0, 100.0);
         assert_eq!(small.top_left(), (0, 0));
+    }
+
+    #[test]
+    fn the_zoom_level_is_the_product_of_the_steps() {
+        let mut vp = Viewport::new(CELL, (100, 50), (20, 30));
+        assert_eq!(vp.zoom, 1.0);
+        for f in [1.1, 1.2, 0.5] {
+            vp.zoom_by(f);
+        }
+        assert!((vp.zoom - 1.1 * 1.2 * 0.5).abs() < 1e-12, "{}", vp.zoom);
+        for bad in [0.0, -2.0, f64::NAN, f64::INFINITY] {
+            vp.zoom_by(bad);
+        }
+        assert!((vp.zoom - 0.66).abs() < 1e-12, "{}", vp.zoom);
+        // Zooming does not move the window.
+        assert_eq!(vp.top_left(), (0, 0));
     }
 
     #[test]
