@@ -182,7 +182,7 @@ pub fn simulate(
     opts: &SimOptions,
 ) -> Result<SessionResult, TrialError> {
     let s = &session.settings;
-    let mut worker = FlowWorker::new(&s.tracker, &s.scroll)?;
+    let mut worker = FlowWorker::new(&s.tracker, &s.scroll, &s.zoom)?;
     let sign = |invert: bool| if invert { -1.0 } else { 1.0 };
     let gain = Point::new(
         s.scroll.scale_x * sign(s.scroll.invert_x),

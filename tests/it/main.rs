@@ -27,3 +27,4 @@ mod systemd;
 mod tidy;
 mod trial;
 mod view;
+mod zoom;
