@@ -23,6 +23,11 @@ pub const MAX_STREAM_FRAME: usize = 64 << 20;
 /// How long a read at the end of a growing file waits for more before it calls it the end.
 const FOLLOW_WAIT: Duration = Duration::from_secs(2);
 
+/// A file modified less than this long ago is taken to be written still (see
+/// [`Input::being_written`]); a file just generated and then replayed costs at most this at
+/// its end.
+const WRITER_QUIET: Duration = Duration::from_millis(500);
+
 /// How long one poll of a stream waits before it looks at cancellation.
 const POLL_STEP: Duration = Duration::from_millis(50);
 
@@ -224,10 +229,24 @@ fn set_nonblocking(file: &File, on: bool) -> io::Result<()> {
 }
 
 impl Input {
-    /// A read at the end of a file that grew since it was opened (someone is writing it):
-    /// waits up to [`FOLLOW_WAIT`] for more, so that a frame being written is read whole.
+    /// Whether someone seems to be writing the file: it grew since it was opened, or it was
+    /// modified within the last [`WRITER_QUIET`] (a writer between two writes).
+    fn being_written(&self, len_at_open: u64) -> bool {
+        let Ok(meta) = self.file.metadata() else {
+            return false;
+        };
+        let recent = meta
+            .modified()
+            .ok()
+            .and_then(|m| m.elapsed().ok())
+            .is_some_and(|age| age < WRITER_QUIET);
+        recent || meta.len() > len_at_open
+    }
+
+    /// A read at the end of a file that someone is writing ([`Input::being_written`]): waits
+    /// up to [`FOLLOW_WAIT`] for more, so that a frame being written is read whole.
     fn follow(&mut self, buf: &mut [u8], len_at_open: u64) -> io::Result<usize> {
-        if buf.is_empty() || self.current_len().is_none_or(|now| now <= len_at_open) {
+        if buf.is_empty() || !self.being_written(len_at_open) {
             return Ok(0);
         }
         let until = std::time::Instant::now() + FOLLOW_WAIT;
@@ -239,6 +258,9 @@ impl Input {
             let n = self.file.read(buf)?;
             if n > 0 {
                 return Ok(n);
+            }
+            if !self.being_written(len_at_open) {
+                break;
             }
         }
         Ok(0)
