@@ -130,14 +130,6 @@ impl Input {
         self.kind
     }
 
-    /// The file's length now (a growing file's grows); `None` for a stream.
-    pub fn current_len(&self) -> Option<u64> {
-        match self.kind {
-            InputKind::File { .. } => self.file.metadata().ok().map(|m| m.len()),
-            InputKind::Stream { .. } => None,
-        }
-    }
-
     /// Checks that a frame of `frame_size` bytes, the first of which would start at byte
     /// `first`, fits the input: within a file's length, within [`MAX_STREAM_FRAME`] for a
     /// stream. `claimed` names the size in the error (`16384x16384 yuv420p`).
