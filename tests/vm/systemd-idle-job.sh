@@ -31,7 +31,9 @@ mkdir -p /etc/systemd/system/camscroll.service.d
   echo "ExecStart="
   echo "$shipped" | sed 's/server.idle_exit_s=60/server.idle_exit_s=3/; s/$/ --set source.idle_close_s=1/'
 } > /etc/systemd/system/camscroll.service.d/idle.conf
-systemctl daemon-reload
+# Under emulation on a loaded host a reload can outlast systemctl's D-Bus timeout (seen:
+# "Reload daemon failed: Connection timed out"): try again.
+for i in 1 2 3; do systemctl daemon-reload && break; sleep 5; done
 systemctl show camscroll.service -p ExecStart > /mnt/sd-idle-execstart.txt
 systemctl start camscroll.socket
 show camscroll.service -p ActiveState > /mnt/sd-idle-before.txt
