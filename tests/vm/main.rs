@@ -1041,7 +1041,10 @@ fn the_deb_package_under_real_systemd() {
     );
     let completion = file("deb-completion.txt");
     check(
-        completion.contains("complete -F _camscroll")
+        // `complete -p` prints the options first: `complete -o ... -F _camscroll camscroll`.
+        completion
+            .lines()
+            .any(|l| l.starts_with("complete ") && l.contains(" -F _camscroll "))
             && ["run", "watch", "ctl", "calibrate"]
                 .iter()
                 .all(|s| completion.lines().any(|l| l == *s)),
