@@ -178,23 +178,7 @@ fn check_directory(path: &Path) -> Result<(), ServerError> {
 /// A listening socket bound at `path` whose file has mode 0660 from the start.
 fn bind_0660(path: &Path) -> io::Result<std::os::unix::net::UnixListener> {
     use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
-    use std::os::unix::ffi::OsStrExt;
-    // SAFETY: an all-zero sockaddr_un is valid; the path is copied in within its bounds.
-    let mut addr: libc::sockaddr_un = unsafe { std::mem::zeroed() };
-    addr.sun_family = libc::AF_UNIX as libc::sa_family_t;
-    let bytes = path.as_os_str().as_bytes();
-    if bytes.len() >= addr.sun_path.len() || bytes.contains(&0) {
-        return Err(io::Error::new(
-            io::ErrorKind::InvalidInput,
-            format!(
-                "a socket path must be shorter than {} bytes, without NUL",
-                addr.sun_path.len()
-            ),
-        ));
-    }
-    for (d, s) in addr.sun_path.iter_mut().zip(bytes) {
-        *d = *s as libc::c_char;
-    }
+    let (addr, len) = camscroll_protocol::unix_socket_address(path)?;
     let flags = libc::SOCK_STREAM | libc::SOCK_CLOEXEC | libc::SOCK_NONBLOCK;
     // SAFETY: socket has no memory preconditions; a valid result is a new descriptor we own.
     let raw = unsafe { libc::socket(libc::AF_UNIX, flags, 0) };
@@ -207,7 +191,6 @@ fn bind_0660(path: &Path) -> io::Result<std::os::unix::net::UnixListener> {
     if unsafe { libc::fchmod(fd.as_raw_fd(), SOCKET_MODE) } != 0 {
         return Err(io::Error::last_os_error());
     }
-    let len = (std::mem::offset_of!(libc::sockaddr_un, sun_path) + bytes.len() + 1) as u32;
     // The umask must not take bits of 0660 for the bind. It is the process's: tightened to
     // 0077 first, then loosened by the group's and owner's bits alone, for the bind only.
     // SAFETY: umask cannot fail; bind gets a valid address of `len` bytes.

@@ -45,7 +45,7 @@ pub use message::{
 pub use message::{Rotate, Zoom};
 pub use peer::{
     DEFAULT_CONNECT_TIMEOUT, DEFAULT_MAX_REPLY_LINE, DEFAULT_REPLY_TIMEOUT, Limits,
-    peer_credentials,
+    peer_credentials, unix_socket_address,
 };
 pub use source::{PixelFormat, SourceInfo};
 

@@ -101,7 +101,7 @@ pub(crate) fn connect_within(path: &Path, timeout: Option<Duration>) -> io::Resu
         return UnixStream::connect(path);
     };
     let deadline = Instant::now() + timeout;
-    let (addr, len) = sockaddr(path)?;
+    let (addr, len) = unix_socket_address(path)?;
     // SAFETY: plain socket(2); the result is checked before use.
     let fd = unsafe {
         libc::socket(
@@ -150,7 +150,9 @@ fn timed_out(after: Duration) -> io::Error {
     )
 }
 
-fn sockaddr(path: &Path) -> io::Result<(libc::sockaddr_un, libc::socklen_t)> {
+/// The `sockaddr_un` of a socket path and its length, for connect(2) or bind(2); a path too
+/// long for `sun_path`, or with a NUL, is `InvalidInput`. The daemon binds with it too.
+pub fn unix_socket_address(path: &Path) -> io::Result<(libc::sockaddr_un, libc::socklen_t)> {
     // SAFETY: sockaddr_un is plain data; all zeroes is a valid value.
     let mut addr: libc::sockaddr_un = unsafe { std::mem::zeroed() };
     addr.sun_family = libc::AF_UNIX as libc::sa_family_t;
