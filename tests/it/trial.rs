@@ -8,7 +8,6 @@ use camscroll::frame::PixelFormat;
 use camscroll::synth::{ClipSpec, GrayImage, write_clip};
 use camscroll::trial::{Geometry, Point, sessions::PAPER};
 use serde_json::Value;
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 fn trial_json(args: &[&str]) -> Value {
@@ -135,42 +134,6 @@ fn bad_trial_input_is_named_with_exit_2() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("joystick"));
 }
 
-/// A private tmux server for one test, killed on drop.
-struct Tmux(String);
-
-impl Tmux {
-    fn cmd(&self, args: &[&str]) -> std::process::Output {
-        Command::new("tmux")
-            .args(["-L", &self.0])
-            .args(args)
-            .output()
-            .expect("tmux (apt-get install tmux)")
-    }
-    fn pane(&self) -> String {
-        String::from_utf8(self.cmd(&["capture-pane", "-p", "-t", "trial"]).stdout).unwrap()
-    }
-    fn wait_for(&self, what: &str) -> String {
-        let deadline = Instant::now() + WAIT;
-        loop {
-            let pane = self.pane();
-            if pane.contains(what) {
-                return pane;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "no {what:?} in the pane:\n{pane}"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-}
-
-impl Drop for Tmux {
-    fn drop(&mut self) {
-        let _ = self.cmd(&["kill-server"]);
-    }
-}
-
 /// The two numbers after `label` ("view 1200,800") in the status line.
 fn pair_after(pane: &str, label: &str) -> Point {
     let at = pane
@@ -252,7 +215,7 @@ async fn the_interactive_trial_runs_a_camera_then_a_keyboard_session_and_records
         relay.path().display(),
         results.display()
     );
-    let tmux = Tmux(format!("camscroll-trial-{}", std::process::id()));
+    let tmux = Tmux::new(format!("camscroll-trial-{}", std::process::id()), "trial");
     let out = tmux.cmd(&[
         "new-session",
         "-d",

@@ -4,44 +4,7 @@
 use crate::support::*;
 use camscroll::frame::PixelFormat;
 use camscroll::synth::{ClipSpec, GrayImage, path_with_legs, write_clip};
-use std::process::Command;
 use std::time::{Duration, Instant};
-
-/// A private tmux server for one test, killed on drop.
-struct Tmux(String);
-
-impl Tmux {
-    fn cmd(&self, args: &[&str]) -> std::process::Output {
-        Command::new("tmux")
-            .args(["-L", &self.0])
-            .args(args)
-            .output()
-            .expect("tmux (apt-get install tmux)")
-    }
-    fn pane(&self) -> String {
-        String::from_utf8(self.cmd(&["capture-pane", "-p", "-t", "view"]).stdout).unwrap()
-    }
-    fn wait_for(&self, what: &str) -> String {
-        let deadline = Instant::now() + WAIT;
-        loop {
-            let pane = self.pane();
-            if pane.contains(what) {
-                return pane;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "no {what:?} in the pane:\n{pane}"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        }
-    }
-}
-
-impl Drop for Tmux {
-    fn drop(&mut self) {
-        let _ = self.cmd(&["kill-server"]);
-    }
-}
 
 fn text_line(i: usize) -> String {
     // "L0042:" then 400 columns whose digits say where they are (column 10 starts "0010").
@@ -88,7 +51,7 @@ async fn the_viewer_shows_the_text_where_the_scroll_stream_moved_it() {
     )
     .await;
 
-    let tmux = Tmux(format!("camscroll-test-{}", std::process::id()));
+    let tmux = Tmux::new(format!("camscroll-test-{}", std::process::id()), "view");
     // The viewer connects through a relay that sees its subscription acknowledged.
     let relay = Relay::start(&sock, &dir.path().join("relay.sock"));
     let viewer = format!(

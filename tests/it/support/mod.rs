@@ -10,11 +10,13 @@ mod client;
 mod daemon;
 mod relay;
 mod settings;
+mod tmux;
 
 pub use client::{BlockingClient, Client, Received, command, resume, subscribed};
 pub use daemon::{Process, TestDaemon, wait_for};
 pub use relay::Relay;
 pub use settings::TestSettings;
+pub use tmux::Tmux;
 
 use camscroll::frame::Frame;
 use camscroll::source::y4m::Y4mSource;
