@@ -12,17 +12,8 @@ cd "$(dirname "$0")/.."
 packages=(libopencv-dev clang libclang-dev pkg-config build-essential povray fonts-dejavu-core systemd
           qemu-system-x86 busybox-static v4l-utils kmod cpio python3 socat tmux
           lintian man-db bash-completion udev libinput-tools)
-missing=()
-for p in "${packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  sudo=""
-  [ "$(id -u)" -eq 0 ] || sudo="sudo"
-  echo "setup: installing ${missing[*]}" >&2
-  $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
-fi
+source scripts/apt-missing.sh
+apt_install_missing setup "${packages[@]}"
 
 if ! command -v cargo >/dev/null 2>&1; then
   [ -x "$HOME/.cargo/bin/cargo" ] && export PATH="$HOME/.cargo/bin:$PATH"

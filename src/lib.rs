@@ -40,6 +40,7 @@ pub mod pipeline;
 pub(crate) mod pretty;
 pub mod protocol;
 pub(crate) mod record;
+pub(crate) mod screen;
 pub mod server;
 pub mod source;
 pub mod synth;

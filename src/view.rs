@@ -8,10 +8,11 @@
 use crate::protocol::{
     ClientCommand, ClientError, Connection, ScrollMode, Sender, ServerMessage, State, StreamKind,
 };
+use crate::screen::Screen;
 use crossterm::event::{self, Event, KeyCode, KeyEvent, KeyModifiers};
 use crossterm::style::{Attribute, Print, SetAttribute};
 use crossterm::terminal::{self, ClearType};
-use crossterm::{cursor, execute, queue};
+use crossterm::{cursor, queue};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
@@ -179,7 +180,7 @@ pub fn view(file: &Path, socket: &Path, cell: CellSize) -> Result<(), ViewError>
         .map_err(ViewError::Terminal)?;
 
     let result = {
-        let _screen = Screen::enter().map_err(ViewError::Terminal)?;
+        let _screen = Screen::enter(false).map_err(ViewError::Terminal)?;
         Ui::new(file, &lines, cell)
             .and_then(|mut ui| ui.run(&rx, &sender))
             .map_err(ViewError::Terminal)
@@ -204,32 +205,6 @@ fn read_daemon(mut conn: Connection, tx: &mpsc::Sender<FromDaemon>) {
         }
     }
     let _ = tx.send(FromDaemon::Gone("the daemon closed the connection".into()));
-}
-
-/// The alternate screen in raw mode, restored on drop (also when drawing fails).
-struct Screen;
-
-impl Screen {
-    fn enter() -> std::io::Result<Screen> {
-        terminal::enable_raw_mode()?;
-        let mut out = std::io::stdout();
-        if let Err(e) = execute!(out, terminal::EnterAlternateScreen, cursor::Hide) {
-            let _ = terminal::disable_raw_mode();
-            return Err(e);
-        }
-        Ok(Screen)
-    }
-}
-
-impl Drop for Screen {
-    fn drop(&mut self) {
-        let _ = execute!(
-            std::io::stdout(),
-            cursor::Show,
-            terminal::LeaveAlternateScreen
-        );
-        let _ = terminal::disable_raw_mode();
-    }
 }
 
 fn window_size() -> std::io::Result<(usize, usize)> {

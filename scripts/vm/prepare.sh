@@ -11,17 +11,8 @@ mkdir -p "$cache"
 
 # udev and libinput-tools: the libinput job (tests/vm/libinput-job.sh) runs them from the host root.
 packages=(qemu-system-x86 busybox-static v4l-utils kmod cpio udev libinput-tools)
-missing=()
-for p in "${packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  sudo=""
-  [ "$(id -u)" -eq 0 ] || sudo="sudo"
-  echo "vm: installing ${missing[*]}" >&2
-  $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
-fi
+source "$here/../apt-missing.sh"
+apt_install_missing vm "${packages[@]}"
 
 # The kernel Debian currently ships (linux-image-amd64 depends on it).
 pkg=$(apt-cache depends linux-image-amd64 | awk '/Depends: linux-image-[0-9]/ {print $2; exit}')

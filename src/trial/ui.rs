@@ -12,10 +12,11 @@ use super::task::{Geometry, Point, sequence};
 use crate::protocol::{
     ClientCommand, ClientError, Connection, ScrollMode, Sender, ServerMessage, StreamKind,
 };
+use crate::screen::Screen;
 use crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers, MouseEventKind};
 use crossterm::style::{Attribute, Color, Print, SetAttribute, SetForegroundColor};
 use crossterm::terminal::{self, ClearType};
-use crossterm::{cursor, execute, queue};
+use crossterm::{cursor, queue};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -148,7 +149,7 @@ pub fn run(opts: &Options) -> Result<TrialResult, TrialError> {
         None => None,
     };
     let sessions = {
-        let _screen = Screen::enter().map_err(TrialError::Terminal)?;
+        let _screen = Screen::enter(true).map_err(TrialError::Terminal)?;
         let mut ui = Ui::new(opts, g, daemon.as_ref()).map_err(TrialError::Terminal)?;
         ui.run().map_err(TrialError::Terminal)?;
         ui.results
@@ -163,38 +164,6 @@ pub fn run(opts: &Options) -> Result<TrialResult, TrialError> {
         hand: None,
         sessions,
     })
-}
-
-/// The alternate screen in raw mode with mouse reporting, restored on drop.
-struct Screen;
-
-impl Screen {
-    fn enter() -> std::io::Result<Screen> {
-        terminal::enable_raw_mode()?;
-        let mut out = std::io::stdout();
-        if let Err(e) = execute!(
-            out,
-            terminal::EnterAlternateScreen,
-            cursor::Hide,
-            event::EnableMouseCapture
-        ) {
-            let _ = terminal::disable_raw_mode();
-            return Err(e);
-        }
-        Ok(Screen)
-    }
-}
-
-impl Drop for Screen {
-    fn drop(&mut self) {
-        let _ = execute!(
-            std::io::stdout(),
-            event::DisableMouseCapture,
-            cursor::Show,
-            terminal::LeaveAlternateScreen
-        );
-        let _ = terminal::disable_raw_mode();
-    }
 }
 
 /// The session under way.
