@@ -79,6 +79,11 @@ pub struct FeatureVector {
     /// How well the feature's window constrains its motion (the smaller eigenvalue of its
     /// gradient matrix); the consensus estimator weighs features by it. 1 when unknown.
     pub weight: f32,
+    /// What the frames before say of the feature, 0 to 1: 1 when it has moved with the
+    /// background's model (or is new), low when it has lately been an outlier to it (on an
+    /// independently moving object). The model fits weigh it into the sample consensus and
+    /// the reweighting (the tracker keeps it per feature; see `src/tracker/prior.rs`).
+    pub prior: f32,
 }
 
 /// Thresholds that decide whether a frame's estimate is trustworthy.
@@ -125,6 +130,8 @@ pub struct FrameMotion {
     pub inliers: usize,
     /// Median distance of the good vectors from the aggregate (or the model), pixels.
     pub spread: f64,
+    /// The inlier radius used, pixels: a feature farther from the model is an outlier.
+    pub radius: f64,
     /// Whether the estimate passes the quality rules; when false, `mx`/`my` must not be used.
     pub reliable: bool,
 }
@@ -146,6 +153,7 @@ pub fn aggregate(
         tracked,
         inliers: 0,
         spread: 0.0,
+        radius: 0.0,
         reliable: false,
     };
     if tracked == 0 {
@@ -164,7 +172,9 @@ pub fn aggregate(
         tracked,
         inliers: f.inliers,
         spread: f.spread,
-        reliable: model_verdict(tracked, f.inliers, rules),
+        radius: f.radius,
+        // Features known to move on their own (an object) do not count against coherence.
+        reliable: model_verdict(tracked - f.known, f.inliers, rules),
     }
 }
 
@@ -248,6 +258,7 @@ fn translation(
         tracked,
         inliers,
         spread,
+        radius,
     }
 }
 
@@ -371,6 +382,7 @@ mod tests {
             fb_error: None,
             good: true,
             weight: 1.0,
+            prior: 1.0,
         }
     }
 
@@ -456,11 +468,13 @@ mod tests {
         let mut fs: Vec<_> = (0..3)
             .map(|_| FeatureVector {
                 weight: 0.1,
+                prior: 1.0,
                 ..v(1.04, 0.0)
             })
             .collect();
         fs.extend((0..2).map(|_| FeatureVector {
             weight: 10.0,
+            prior: 1.0,
             ..v(1.0, 0.0)
         }));
         let c = aggregate(

@@ -11,6 +11,8 @@
 
 use super::{FeatureVector, QualityRules, median};
 
+/// A feature whose prior is below this is known to move on its own (see [`Fit::known`]).
+pub const KNOWN_PRIOR: f64 = 0.5;
 /// The reweighting steps after the sample consensus.
 const IRLS_STEPS: usize = 4;
 /// Below this mean squared distance of the features from their centroid (pixels²), rotation
@@ -120,8 +122,10 @@ struct Point {
     v: f64,
     dx: f64,
     dy: f64,
-    /// How well the feature's window constrains its motion (its `weight`).
+    /// How well the feature's window constrains its motion (its `weight`) times its `prior`.
     w: f64,
+    /// What the frames before say of it (its `prior`).
+    prior: f64,
 }
 
 /// Buffers of the fit, reused between frames.
@@ -131,6 +135,7 @@ pub struct FitScratch {
     residuals: Vec<f64>,
     sorted: Vec<f64>,
     weights: Vec<f64>,
+    pairs: Vec<(f64, f64)>,
 }
 
 /// What the fit found.
@@ -139,6 +144,9 @@ pub struct Fit {
     pub model: Model,
     /// Features within `radius` of the model.
     pub inliers: usize,
+    /// Outliers that the frames before already knew (prior below [`KNOWN_PRIOR`]): features
+    /// on an independently moving object, which say nothing against the frame's coherence.
+    pub known: usize,
     /// The median distance of the features' vectors from the model, pixels.
     pub spread: f64,
     /// The inlier radius used, pixels.
@@ -161,7 +169,8 @@ pub fn fit(
             v: f64::from(f.y) - centre.1,
             dx: f64::from(f.dx),
             dy: f64::from(f.dy),
-            w: f64::from(f.weight).max(1e-12),
+            w: f64::from(f.weight).max(1e-12) * f64::from(f.prior).clamp(1e-3, 1.0),
+            prior: f64::from(f.prior).clamp(1e-3, 1.0),
         }));
     let n = s.points.len();
     if n < kind.sample_size() {
@@ -181,15 +190,72 @@ pub fn fit(
         }
     }
     residuals(&model, s);
+    if let Some(t) = plainer(&model, kind, radius, s) {
+        model = t;
+        residuals(&model, s);
+    }
     let inliers = s.residuals.iter().filter(|&&r| r <= radius).count();
+    let known = (s.residuals.iter().zip(&s.points))
+        .filter(|(r, p)| **r > radius && p.prior < KNOWN_PRIOR)
+        .count();
     s.sorted.clear();
     s.sorted.extend_from_slice(&s.residuals);
     let spread = median(&mut s.sorted);
     Some(Fit {
         model,
         inliers,
+        known,
         spread,
         radius,
+    })
+}
+
+/// The F statistic above which rotation and scale (or the affine map's linear part) count as
+/// measured: below it, the frame's residuals do not show them apart from its noise.
+/// Measured on the stress clips (low light: 1.44 % module error with the similarity always,
+/// 1.18 % at 6, 1.00 % at 10 and 20; tremor, roll, zoom unchanged).
+const F_CRITICAL: f64 = 10.0;
+
+/// Model selection: the translation that `model`'s own robust weights (from the residuals in
+/// `s.residuals`, radius `radius`) give, if the linear part is not significant for the frame's
+/// noise (an F-test on the weighted residual sums of squares); `None` to keep `model`.
+fn plainer(model: &Model, kind: ModelKind, radius: f64, s: &mut FitScratch) -> Option<Model> {
+    if model.l == [0.0; 4] {
+        return None;
+    }
+    s.weights.clear();
+    let weighted = s.residuals.iter().zip(&s.points);
+    s.weights
+        .extend(weighted.map(|(&r, p)| tukey(r, radius) * p.w));
+    let (mut w, mut sx, mut sy, mut rss, mut n) = (0.0, 0.0, 0.0, 0.0, 0usize);
+    for ((p, &wi), &r) in s.points.iter().zip(&s.weights).zip(&s.residuals) {
+        if wi > 0.0 {
+            (w, sx, sy, rss, n) = (
+                w + wi,
+                sx + wi * p.dx,
+                sy + wi * p.dy,
+                rss + wi * r * r,
+                n + 1,
+            );
+        }
+    }
+    let k = kind.parameters();
+    if w <= 0.0 || 2 * n <= k {
+        return None;
+    }
+    let (tx, ty) = (sx / w, sy / w);
+    let rss_t: f64 = s
+        .points
+        .iter()
+        .zip(&s.weights)
+        .map(|(p, wi)| wi * ((p.dx - tx).powi(2) + (p.dy - ty).powi(2)))
+        .sum();
+    let f = ((rss_t - rss) / (k - 2) as f64) / (rss / (2 * n - k) as f64);
+    (f < F_CRITICAL).then(|| Model {
+        tx,
+        ty,
+        l: [0.0; 4],
+        ..*model
     })
 }
 
@@ -252,12 +318,8 @@ fn sample_consensus(
     s: &mut FitScratch,
 ) -> Model {
     let n = s.points.len();
-    s.sorted.clear();
-    s.sorted.extend(s.points.iter().map(|p| p.dx));
-    let mx = median(&mut s.sorted);
-    s.sorted.clear();
-    s.sorted.extend(s.points.iter().map(|p| p.dy));
-    let my = median(&mut s.sorted);
+    let mx = prior_median(s, |p| p.dx);
+    let my = prior_median(s, |p| p.dy);
     let mut best = Model::translation(centre, mx, my);
     let mut best_score = median_residual(&best, s);
     let mut rng = SplitMix(0x9e37_79b9_7f4a_7c15 ^ n as u64);
@@ -279,10 +341,49 @@ fn sample_consensus(
     best
 }
 
-/// The median residual of `model` over the points (residuals left in `s.residuals`).
+/// The median residual of `model` over the points, each counted by its prior (residuals left
+/// in `s.residuals`).
 fn median_residual(model: &Model, s: &mut FitScratch) -> f64 {
     residuals(model, s);
-    median(&mut s.residuals)
+    let FitScratch {
+        points,
+        residuals,
+        pairs,
+        ..
+    } = s;
+    weighted_median(
+        residuals
+            .iter()
+            .copied()
+            .zip(points.iter().map(|p| p.prior)),
+        pairs,
+    )
+}
+
+/// The median of `value` over the points, each counted by its prior.
+fn prior_median(s: &mut FitScratch, value: fn(&Point) -> f64) -> f64 {
+    let FitScratch { points, pairs, .. } = s;
+    weighted_median(points.iter().map(|p| (value(p), p.prior)), pairs)
+}
+
+/// The weighted median of (value, weight) pairs (`pairs` is reused): the plain median when the
+/// weights are equal (exactly half the weight below: the midpoint with the next value).
+fn weighted_median(values: impl Iterator<Item = (f64, f64)>, pairs: &mut Vec<(f64, f64)>) -> f64 {
+    pairs.clear();
+    pairs.extend(values);
+    pairs.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = pairs.iter().map(|p| p.1).sum();
+    let mut acc = 0.0;
+    for (i, &(x, w)) in pairs.iter().enumerate() {
+        acc += w;
+        if acc >= total / 2.0 * (1.0 - 1e-12) {
+            if (acc - total / 2.0).abs() <= 1e-12 * total && i + 1 < pairs.len() {
+                return (x + pairs[i + 1].0) / 2.0;
+            }
+            return x;
+        }
+    }
+    pairs.last().map_or(0.0, |p| p.0)
 }
 
 /// Weighted least squares of a `kind` model to `points` (positions about the centre):
@@ -430,6 +531,7 @@ mod tests {
                     fb_error: Some(0.0),
                     good: true,
                     weight: 1.0,
+                    prior: 1.0,
                 });
             }
         }

@@ -10,7 +10,7 @@
 //! nothing scrolled for the glitch); otherwise the jump was real (an abrupt start) and its
 //! motion is released to be scrolled with this frame's. Never two frames in a row.
 
-use super::{Tracker, TrackerError};
+use super::{Tracker, TrackerError, prior};
 use crate::motion::{self, FrameMotion, Model};
 use opencv::core::{Point2f, Vector};
 
@@ -21,8 +21,9 @@ pub(super) struct Held {
     pub(super) coherent: bool,
     /// The motion per frame before it, if it was tracked.
     before: Option<Model>,
-    /// The features of the frame before it.
+    /// The features of the frame before it, and their priors.
     pts: Vector<Point2f>,
+    priors: Vec<f32>,
 }
 
 impl Held {
@@ -73,6 +74,7 @@ impl Tracker {
             coherent: m.reliable,
             before,
             pts: self.prev_pts.clone(),
+            priors: self.priors.scores().to_vec(),
         });
         if m.reliable {
             self.last_motion = Some(m.model);
@@ -99,6 +101,7 @@ impl Tracker {
             &self.params,
             &mut self.held_vectors,
         )?;
+        prior::apply(&h.priors, &mut self.held_vectors);
         Ok(motion::aggregate(
             &self.held_vectors,
             self.params.aggregate,

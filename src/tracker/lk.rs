@@ -226,31 +226,31 @@ impl Lk {
                 } else {
                     1.0
                 },
+                prior: 1.0,
             });
         }
         Ok(())
     }
 
     /// The tracked positions of the good features (per `vectors`) that are inside a `w` x `h`
-    /// image, into `out`: the next frame's features.
+    /// image, into `out`: the next frame's features. `kept[i]` says whether feature `i` was.
     pub(super) fn keep_good(
         &self,
         vectors: &[FeatureVector],
         (w, h): (u32, u32),
         out: &mut Vector<Point2f>,
+        kept: &mut Vec<bool>,
     ) {
         out.clear();
+        kept.clear();
         let (w, h) = (w as f32, h as f32);
         for (i, v) in vectors.iter().enumerate() {
-            if !v.good {
-                continue;
-            }
-            if let Ok(q) = self.forward.pts.get(i)
-                && q.x >= 0.0
-                && q.y >= 0.0
-                && q.x <= w - 1.0
-                && q.y <= h - 1.0
-            {
+            let q =
+                self.forward.pts.get(i).ok().filter(|q| {
+                    v.good && q.x >= 0.0 && q.y >= 0.0 && q.x <= w - 1.0 && q.y <= h - 1.0
+                });
+            kept.push(q.is_some());
+            if let Some(q) = q {
                 out.push(q);
             }
         }
@@ -341,10 +341,12 @@ mod tests {
             );
         }
         let mut kept = Vector::new();
-        lk.keep_good(&vectors, (160, 120), &mut kept);
+        lk.keep_good(&vectors, (160, 120), &mut kept, &mut Vec::new());
         assert_eq!(kept.len(), pts.len());
         // Points tracked out of a 100 x 80 image are not kept.
-        lk.keep_good(&vectors, (100, 80), &mut kept);
+        let mut mask = Vec::new();
+        lk.keep_good(&vectors, (100, 80), &mut kept, &mut mask);
+        assert_eq!(mask, [true, true, false, false]);
         let kept: Vec<_> = kept.iter().map(|p| (p.x.round(), p.y.round())).collect();
         assert_eq!(kept, [(38.0, 31.0), (78.0, 61.0)]);
     }

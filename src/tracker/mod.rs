@@ -14,6 +14,7 @@ mod glitch;
 mod light;
 mod lk;
 mod params;
+mod prior;
 
 pub use params::TrackerParams;
 
@@ -25,6 +26,7 @@ use glitch::Held;
 use light::Light;
 use lk::Lk;
 use opencv::core::{Mat, Point2f, ToInputArray, Vector};
+use prior::Priors;
 
 /// Errors of the tracker: OpenCV refused an operation.
 #[derive(Debug, thiserror::Error)]
@@ -165,6 +167,10 @@ pub struct Tracker {
     /// The features to track from the previous frame into the current one.
     prev_pts: Vector<Point2f>,
     vectors: Vec<FeatureVector>,
+    /// Per-feature scores from the frames before (the moving-object prior).
+    priors: Priors,
+    /// Which of the vectors' features go on to the next frame.
+    kept: Vec<bool>,
     scratch: motion::Scratch,
 }
 
@@ -176,6 +182,8 @@ impl Tracker {
             prev_pts: Vector::with_capacity(params.features),
             vectors: Vec::with_capacity(params.features),
             scratch: motion::Scratch::default(),
+            priors: Priors::default(),
+            kept: Vec::with_capacity(params.features),
             held_vectors: Vec::with_capacity(params.features),
             params,
             size: None,
@@ -207,6 +215,7 @@ impl Tracker {
         self.held = None;
         self.prev_pts.clear();
         self.vectors.clear();
+        self.priors.reset();
     }
 
     /// Estimates the device motion between the previous frame and `frame`.
@@ -246,8 +255,10 @@ impl Tracker {
                 .cur_pyr
                 .get(2 * detect_level)
                 .map_err(cv("pyramid level"))?;
+            self.priors.before_select(&self.prev_pts);
             self.features
                 .select(&image, detect_level, &self.params, &mut self.prev_pts)?;
+            self.priors.after_select(&self.prev_pts);
             estimate.redetected = true;
         }
         self.size = Some((w, h));
@@ -337,6 +348,10 @@ impl Tracker {
             estimate.verdict = Verdict::Tracking;
         } else {
             self.last_motion = motion.reliable.then_some(motion.model.times(1.0 / span));
+            if motion.reliable && span == 1.0 && self.params.aggregate.model().is_some() {
+                self.priors
+                    .update(&self.vectors, &motion.model, motion.radius);
+            }
             if motion.reliable {
                 estimate.vx = -motion.mx * scale;
                 estimate.vy = -motion.my * scale;
@@ -347,7 +362,9 @@ impl Tracker {
                 estimate.verdict = Verdict::Lost(LostReason::Inconsistent);
             }
         }
-        self.lk.keep_good(&self.vectors, size, &mut self.prev_pts);
+        let (pts, kept) = (&mut self.prev_pts, &mut self.kept);
+        self.lk.keep_good(&self.vectors, size, pts, kept);
+        self.priors.keep(kept);
         Ok(())
     }
 
@@ -360,6 +377,7 @@ impl Tracker {
         let (pts, params) = (&self.prev_pts, &self.params);
         self.lk
             .track(pyramids, pts, &prediction, params, &mut self.vectors)?;
+        self.priors.apply(&mut self.vectors);
         Ok(motion::aggregate(
             &self.vectors,
             self.params.aggregate,

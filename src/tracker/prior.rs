@@ -1,0 +1,108 @@
+//! Per-feature priors (issue 12, an independently moving object): a textured object in front
+//! of the surface can hold most of the features, and while it moves slowly a frame's fit
+//! alone cannot tell it from the background. The frames before can: every tracked feature
+//! keeps a score, 1 for a feature that has moved with the background's model (and for a new
+//! one), cut to a quarter on every frame it is an outlier to the model (farther than twice the
+//! inlier radius), and recovering slowly
+//! (5 % of the way back per frame it is an inlier). The model fits weigh features by it
+//! ([`FeatureVector::prior`]). Features selected anew inherit the score of the nearest
+//! feature they replace (within [`INHERIT_RADIUS`]): the object is a region, and its new
+//! corners are on it.
+
+use crate::motion::{FeatureVector, Model};
+use opencv::core::{Point2f, Vector};
+
+/// A feature farther than this many inlier radii from the model is an outlier to it (in
+/// noise, a feature just beyond the radius is more likely noise than an object).
+const OUTLIER: f64 = 2.0;
+/// An outlier's score is multiplied by this.
+const DROP: f32 = 0.25;
+/// An inlier's score moves this share of the way back to 1.
+const RISE: f32 = 0.05;
+/// A new feature inherits the score of the nearest old one within this (tracking pixels).
+pub(super) const INHERIT_RADIUS: f32 = 16.0;
+
+/// The scores of the features being tracked (in the order of the tracker's points).
+#[derive(Default)]
+pub(super) struct Priors {
+    scores: Vec<f32>,
+    /// The points and scores before a re-selection, to inherit from.
+    old_pts: Vec<Point2f>,
+    old_scores: Vec<f32>,
+}
+
+impl Priors {
+    /// Sets each vector's prior from its feature's score (1 for one without a score).
+    pub(super) fn apply(&self, vectors: &mut [FeatureVector]) {
+        apply(&self.scores, vectors);
+    }
+
+    /// The scores, in the order of the points.
+    pub(super) fn scores(&self) -> &[f32] {
+        &self.scores
+    }
+
+    /// Updates the scores from a frame's fit: `model`, inlier radius `radius`.
+    pub(super) fn update(&mut self, vectors: &[FeatureVector], model: &Model, radius: f64) {
+        self.scores.resize(vectors.len(), 1.0);
+        for (s, v) in self.scores.iter_mut().zip(vectors) {
+            if !v.good {
+                continue;
+            }
+            let (fx, fy) = model.flow(f64::from(v.x), f64::from(v.y));
+            let r = (f64::from(v.dx) - fx).hypot(f64::from(v.dy) - fy);
+            *s = if r > OUTLIER * radius {
+                *s * DROP
+            } else {
+                *s + RISE * (1.0 - *s)
+            };
+        }
+    }
+
+    /// Keeps the scores of the features kept (`kept[i]`: feature `i` goes on).
+    pub(super) fn keep(&mut self, kept: &[bool]) {
+        self.scores.resize(kept.len(), 1.0);
+        let mut i = 0;
+        self.scores.retain(|_| {
+            i += 1;
+            kept[i - 1]
+        });
+    }
+
+    /// Before features are selected anew: remembers the current ones (`pts`) and their scores.
+    pub(super) fn before_select(&mut self, pts: &Vector<Point2f>) {
+        self.old_pts.clear();
+        self.old_pts.extend(pts.iter());
+        self.old_scores.clear();
+        self.old_scores
+            .extend((0..self.old_pts.len()).map(|i| self.scores.get(i).copied().unwrap_or(1.0)));
+    }
+
+    /// After: each new feature (`pts`) inherits the score of the nearest old one within
+    /// [`INHERIT_RADIUS`], else 1.
+    pub(super) fn after_select(&mut self, pts: &Vector<Point2f>) {
+        self.scores.clear();
+        for p in pts.iter() {
+            let mut best = (INHERIT_RADIUS * INHERIT_RADIUS, 1.0);
+            for (q, &s) in self.old_pts.iter().zip(&self.old_scores) {
+                let d = (p.x - q.x).powi(2) + (p.y - q.y).powi(2);
+                if d <= best.0 {
+                    best = (d, s);
+                }
+            }
+            self.scores.push(best.1);
+        }
+    }
+
+    /// Forgets every score (a new track).
+    pub(super) fn reset(&mut self) {
+        self.scores.clear();
+    }
+}
+
+/// Sets each vector's prior from `scores` (1 past its end).
+pub(super) fn apply(scores: &[f32], vectors: &mut [FeatureVector]) {
+    for (i, v) in vectors.iter_mut().enumerate() {
+        v.prior = scores.get(i).copied().unwrap_or(1.0);
+    }
+}
