@@ -251,7 +251,7 @@ fn plainer(model: &Model, kind: ModelKind, radius: f64, s: &mut FitScratch) -> O
         .map(|(p, wi)| wi * ((p.dx - tx).powi(2) + (p.dy - ty).powi(2)))
         .sum();
     let f = ((rss_t - rss) / (k - 2) as f64) / (rss / (2 * n - k) as f64);
-    (f < F_CRITICAL).then(|| Model {
+    (f < F_CRITICAL).then_some(Model {
         tx,
         ty,
         l: [0.0; 4],
@@ -649,6 +649,62 @@ mod tests {
         .unwrap();
         assert_eq!(f.model.l, [0.0; 4]);
         assert!((f.model.tx - 1.0).abs() < 1e-9 && (f.model.ty - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_turn_below_the_noise_is_a_translation_and_one_above_it_is_kept() {
+        let mut s = FitScratch::default();
+        let c = (159.5, 119.5);
+        // 0.0005 rad (0.08 px at the corners) in 0.3 px of noise: not measurable.
+        let f = fit(
+            &moved(&similarity(0.0005, 0.0, (2.0, 1.0)), 0.3),
+            ModelKind::Similarity,
+            &RULES,
+            c,
+            &mut s,
+        )
+        .unwrap();
+        assert_eq!(f.model.l, [0.0; 4], "{f:?}");
+        assert!(
+            (f.model.tx - 2.0).abs() < 0.1 && (f.model.ty - 1.0).abs() < 0.1,
+            "{f:?}"
+        );
+        // 0.01 rad (1.6 px at the corners) in the same noise: kept.
+        let f = fit(
+            &moved(&similarity(0.01, 0.0, (2.0, 1.0)), 0.3),
+            ModelKind::Similarity,
+            &RULES,
+            c,
+            &mut s,
+        )
+        .unwrap();
+        assert!((f.model.rotation() - 0.01).abs() < 1e-3, "{f:?}");
+    }
+
+    #[test]
+    fn features_known_to_move_on_their_own_do_not_take_the_fit() {
+        let truth = Model::translation((159.5, 119.5), 0.0, 0.0);
+        let mut fs = moved(&truth, 0.02);
+        // Two thirds of the features on an object moving 0.5 px: a majority that one frame
+        // alone would follow; the frames before marked them (low prior).
+        for (i, f) in fs.iter_mut().enumerate() {
+            if i % 3 != 0 {
+                f.dx += 0.5;
+                f.prior = 0.01;
+            }
+        }
+        let mut s = FitScratch::default();
+        let f = fit(&fs, ModelKind::Similarity, &RULES, (159.5, 119.5), &mut s).unwrap();
+        assert!(f.model.tx.abs() < 0.02 && f.model.ty.abs() < 0.02, "{f:?}");
+        assert_eq!(f.inliers, fs.len().div_ceil(3), "{f:?}");
+        assert_eq!(f.known, fs.len() - f.inliers, "{f:?}");
+        // Without the priors the object wins.
+        for f in fs.iter_mut() {
+            f.prior = 1.0;
+        }
+        let f = fit(&fs, ModelKind::Similarity, &RULES, (159.5, 119.5), &mut s).unwrap();
+        assert!((f.model.tx - 0.5).abs() < 0.05, "{f:?}");
+        assert_eq!(f.known, 0);
     }
 
     #[test]

@@ -292,3 +292,53 @@ fn a_noisy_blank_wall_is_lost_for_want_of_texture() {
         assert_eq!((e.vx, e.vy, e.rotation, e.zoom), (0.0, 0.0, 0.0, 0.0));
     }
 }
+
+#[test]
+fn a_textured_object_moving_over_a_still_view_scrolls_nothing() {
+    let coffee = photo("coffee.pgm").mirror_tiled(900, 700);
+    let cat = photo("chelsea.pgm");
+    // The object covers 180 x 130 px (30 % of the frame) and is more textured than the
+    // background, so it holds most of the strongest corners. It moves 4 px a frame, then
+    // slows to a crawl that one frame's fit cannot tell from the still background.
+    let mut x = 40.0;
+    let mut out = Vec::new();
+    let mut t = tracker(Aggregate::Similarity);
+    for k in 0..30u64 {
+        let mut f = render(&coffee, &View::at(450.0, 350.0), k);
+        for y in 0..130usize {
+            for dx in 0..180usize {
+                let g = cat.sample(60.0 + dx as f64 - x, 60.0 + y as f64);
+                f.luma[(60 + y) * SIZE.0 as usize + 50 + dx] = g.round().clamp(0.0, 255.0) as u8;
+            }
+        }
+        x += if k < 12 { 4.0 } else { 0.4 };
+        let e = t.process(&f).unwrap();
+        if k > 0 {
+            out.push(e);
+        }
+    }
+    for e in &out {
+        assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
+        assert!(e.vx.hypot(e.vy) < 0.05, "{e:?}");
+    }
+}
+
+#[test]
+fn heavy_noise_without_a_turn_is_fitted_as_a_translation() {
+    let chelsea = photo("chelsea.pgm").mirror_tiled(900, 700);
+    let views: Vec<View> = (0..8)
+        .map(|k| View {
+            gain: 0.5,
+            noise: 14.0,
+            ..View::at(450.0 + 3.0 * k as f64, 350.0)
+        })
+        .collect();
+    let es = run(&mut tracker(Aggregate::Similarity), &chelsea, &views);
+    // The rotation and scale a similarity would fit to the noise are not significant: the
+    // frames are translations (rotation and zoom exactly 0), and the motion is measured.
+    for e in &es {
+        assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
+        assert_eq!((e.rotation, e.zoom), (0.0, 0.0), "{e:?}");
+        assert!((e.vx - 3.0).abs() < 0.3 && e.vy.abs() < 0.3, "{e:?}");
+    }
+}

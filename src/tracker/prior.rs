@@ -106,3 +106,71 @@ pub(super) fn apply(scores: &[f32], vectors: &mut [FeatureVector]) {
         v.prior = scores.get(i).copied().unwrap_or(1.0);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vector(x: f32, dx: f32) -> FeatureVector {
+        FeatureVector {
+            x,
+            y: 10.0,
+            dx,
+            dy: 0.0,
+            fb_error: Some(0.0),
+            good: true,
+            weight: 1.0,
+            prior: 1.0,
+        }
+    }
+
+    #[test]
+    fn outliers_lose_their_score_fast_and_regain_it_slowly() {
+        let mut p = Priors::default();
+        let still = Model::translation((0.0, 0.0), 0.0, 0.0);
+        let vs = [vector(0.0, 0.0), vector(50.0, 3.0), vector(100.0, 0.15)];
+        p.update(&vs, &still, 0.1);
+        // Within twice the radius (0.15 of 0.2) is not an outlier.
+        assert_eq!(p.scores(), [1.0, 0.25, 1.0]);
+        let inliers = [vector(0.0, 0.0), vector(50.0, 0.0), vector(100.0, 0.0)];
+        for _ in 0..10 {
+            p.update(&inliers, &still, 0.1);
+        }
+        assert!(
+            p.scores()[1] > 0.5 && p.scores()[1] < 0.6,
+            "{:?}",
+            p.scores()
+        );
+        let mut out = vs;
+        p.apply(&mut out);
+        assert_eq!(out.map(|v| v.prior), [1.0, p.scores()[1], 1.0]);
+    }
+
+    #[test]
+    fn kept_features_keep_their_scores_and_new_ones_inherit_from_neighbours() {
+        let mut p = Priors::default();
+        let still = Model::translation((0.0, 0.0), 0.0, 0.0);
+        p.update(
+            &[vector(0.0, 0.0), vector(50.0, 3.0), vector(100.0, 0.0)],
+            &still,
+            0.1,
+        );
+        p.keep(&[false, true, true]);
+        assert_eq!(p.scores(), [0.25, 1.0]);
+        let pts: Vector<Point2f> = [Point2f::new(50.0, 10.0), Point2f::new(100.0, 10.0)]
+            .into_iter()
+            .collect();
+        p.before_select(&pts);
+        let new: Vector<Point2f> = [
+            Point2f::new(60.0, 12.0),
+            Point2f::new(98.0, 10.0),
+            Point2f::new(200.0, 10.0),
+        ]
+        .into_iter()
+        .collect();
+        p.after_select(&new);
+        assert_eq!(p.scores(), [0.25, 1.0, 1.0]);
+        p.reset();
+        assert!(p.scores().is_empty());
+    }
+}
