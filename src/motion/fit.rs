@@ -12,7 +12,7 @@
 use super::{FeatureVector, QualityRules, median};
 
 /// A feature whose prior is below this is known to move on its own (see [`Fit::known`]).
-pub const KNOWN_PRIOR: f64 = 0.5;
+const KNOWN_PRIOR: f64 = 0.5;
 /// The reweighting steps after the sample consensus.
 const IRLS_STEPS: usize = 4;
 /// Below this mean squared distance of the features from their centroid (pixels²), rotation
@@ -144,7 +144,7 @@ pub struct Fit {
     pub model: Model,
     /// Features within `radius` of the model.
     pub inliers: usize,
-    /// Outliers that the frames before already knew (prior below [`KNOWN_PRIOR`]): features
+    /// Outliers that the frames before already knew (prior below 0.5): features
     /// on an independently moving object, which say nothing against the frame's coherence.
     pub known: usize,
     /// The median distance of the features' vectors from the model, pixels.
