@@ -2,13 +2,14 @@
 
 use super::{CliError, SettingsArgs};
 use crate::config::{self, Overrides};
+use crate::source::modes::{self, FrameSizes, Rates};
 use crate::source::{DeviceSpec, SourceSpec, v4l2};
 use std::io::Write;
 use std::process::ExitCode;
 
-/// `camscroll devices`: every capture device with its formats, sizes and rates, and what `run`
-/// would ask of it with this config (source.formats, size, rate). Exit 1 if a device could not
-/// be queried.
+/// `camscroll devices`: every capture device with its formats, sizes and rates, and the mode
+/// `run` would pick with this config (tracker.max_width, source.fps, and source.formats or
+/// source.width/height where set), with the reason. Exit 1 if a device could not be queried.
 pub fn devices(args: SettingsArgs) -> Result<ExitCode, CliError> {
     let o = Overrides {
         set: args.set.clone(),
@@ -65,69 +66,129 @@ fn print_device(
 }
 
 /// One format with its sizes and their frame rates.
-fn print_format(out: &mut impl Write, f: &v4l2::FormatReport) -> std::io::Result<()> {
-    let tag = if f.usable {
+fn print_format(out: &mut impl Write, f: &modes::FormatReport) -> std::io::Result<()> {
+    let tag = if f.format.is_some() {
         ""
     } else {
         " (not usable: camscroll cannot read it)"
     };
     writeln!(out, "  {} {}{}", f.fourcc, f.description, tag)?;
     for s in &f.sizes {
-        let rates: Vec<String> = s
-            .fps
-            .iter()
-            .map(|r| {
-                format!("{r:.4}")
-                    .trim_end_matches('0')
-                    .trim_end_matches('.')
-                    .to_string()
-            })
-            .collect();
-        match &s.range {
-            Some(range) => writeln!(out, "    {range}")?,
-            None if rates.is_empty() => writeln!(out, "    {}x{}", s.width, s.height)?,
-            None => writeln!(
+        let size = match s.size {
+            FrameSizes::Discrete { width, height } => format!("{width}x{height}"),
+            FrameSizes::Range { min, max, step } => format!(
+                "{}x{}..{}x{} step {}x{}",
+                min.0, min.1, max.0, max.1, step.0, step.1
+            ),
+        };
+        match &s.rates {
+            Rates::Unknown => writeln!(out, "    {size}")?,
+            Rates::Listed(rates) => {
+                let rates: Vec<String> = rates.iter().map(|r| modes::rate_text(*r)).collect();
+                writeln!(out, "    {size} @ {} fps", rates.join(", "))?
+            }
+            Rates::Range { min, max } => writeln!(
                 out,
-                "    {}x{} @ {} fps",
-                s.width,
-                s.height,
-                rates.join(", ")
+                "    {size} @ {} to {} fps",
+                modes::rate_text(*min),
+                modes::rate_text(*max)
             )?,
         }
     }
     Ok(())
 }
 
-/// The first of source.formats the device offers, and its offered size nearest the request.
+/// The mode `run` would ask for with this config, why, and why the other formats lost.
 fn print_pick(
     out: &mut impl Write,
     r: &v4l2::DeviceReport,
     want: &DeviceSpec,
 ) -> std::io::Result<()> {
-    let pick = want.formats.iter().find_map(|pf| {
-        let code = v4l2::fourcc_of(*pf)?;
-        let code = String::from_utf8_lossy(&code).into_owned();
-        r.formats.iter().find(|f| f.fourcc == code)
-    });
-    let Some(f) = pick else {
+    let Some(pick) = modes::choose(&r.formats, &want.want()) else {
         return writeln!(
             out,
             "  camscroll cannot use this device: it offers none of source.formats"
         );
     };
-    let area = |w: u32, h: u32| i64::from(w) * i64::from(h);
-    let nearest = f
-        .sizes
-        .iter()
-        .filter(|s| s.range.is_none())
-        .min_by_key(|s| (area(s.width, s.height) - area(want.width, want.height)).abs());
-    let size = nearest.map_or_else(
-        || format!("{}x{}", want.width, want.height),
-        |s| format!("{}x{}", s.width, s.height),
-    );
-    writeln!(
-        out,
-        "  camscroll picks {} (the first of source.formats offered) and asks for {}x{} at {} fps: the driver grants the nearest, {}",
-        f.fourcc, want.width, want.height, want.fps, size
-    )
+    writeln!(out, "  picked {}: {}", pick.summary(), pick.reason)?;
+    for s in &pick.skipped {
+        writeln!(out, "    {s}")?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame::PixelFormat;
+    use crate::source::modes::{FormatReport, SizeReport};
+
+    fn format(code: &str, f: Option<PixelFormat>, sizes: &[(u32, u32, Rates)]) -> FormatReport {
+        FormatReport {
+            fourcc: code.into(),
+            description: format!("{code} frames"),
+            format: f,
+            sizes: sizes
+                .iter()
+                .map(|(width, height, rates)| SizeReport {
+                    size: FrameSizes::Discrete {
+                        width: *width,
+                        height: *height,
+                    },
+                    rates: rates.clone(),
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn each_device_is_printed_with_its_modes_the_pick_and_why() {
+        let listed = |r: &[f64]| Rates::Listed(r.to_vec());
+        let report = v4l2::DeviceReport {
+            path: "/dev/video0".into(),
+            card: "Webcam".into(),
+            driver: "uvcvideo".into(),
+            bus: "usb-1".into(),
+            formats: vec![
+                format(
+                    "YUYV",
+                    Some(PixelFormat::Yuyv),
+                    &[
+                        (640, 480, listed(&[30.0, 15.0])),
+                        (320, 240, listed(&[30.0])),
+                    ],
+                ),
+                format(
+                    "MJPG",
+                    Some(PixelFormat::Mjpeg),
+                    &[(1920, 1080, listed(&[30.0]))],
+                ),
+                format("H264", None, &[(1920, 1080, Rates::Unknown)]),
+            ],
+        };
+        let want = match crate::config::from_str("", "test", &Overrides::default())
+            .unwrap()
+            .source
+        {
+            SourceSpec::Device(d) => d,
+            other => panic!("{other:?}"),
+        };
+        let mut out = Vec::new();
+        print_device(&mut out, &report, &want).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert_eq!(
+            text,
+            "/dev/video0: Webcam (driver uvcvideo, bus usb-1)
+  YUYV YUYV frames
+    640x480 @ 30, 15 fps
+    320x240 @ 30 fps
+  MJPG MJPG frames
+    1920x1080 @ 30 fps
+  H264 H264 frames (not usable: camscroll cannot read it)
+    1920x1080
+  picked YUYV 320x240 @ 30 fps: smallest raw mode ≥ 320 px wide reaching 30 fps
+    MJPG 1920x1080 @ 30 fps skipped: larger than needed
+"
+        );
+    }
 }

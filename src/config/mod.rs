@@ -303,6 +303,9 @@ fn from_table(
     } else {
         format!("{origin} with --set")
     };
+    // A size or format list given (not the defaults) wins over the choice of a mode by cost.
+    let has = |key: &str| table.get("source").and_then(|s| s.get(key)).is_some();
+    let given = (has("width") || has("height"), has("formats"));
     let file: ConfigFile =
         serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
             let key = e.path().to_string();
@@ -319,6 +322,9 @@ fn from_table(
             }
         })?;
     let mut settings = validate::validate(file, &origin_with_sets, overrides)?;
+    if let SourceSpec::Device(d) = &mut settings.source {
+        (d.size_configured, d.formats_configured) = given;
+    }
     settings.origin = Origin {
         file: None,
         overrides: overrides.clone(),
@@ -495,6 +501,20 @@ pub(crate) mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("source.formats"), "{e}");
+    }
+
+    #[test]
+    fn a_size_or_format_list_given_wins_over_the_choice_by_cost() {
+        let flags = |text: &str, sets: &[&str]| match parse(text, sets).unwrap().source {
+            SourceSpec::Device(d) => (d.size_configured, d.formats_configured, d.track_width),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(flags("", &[]), (false, false, 320));
+        assert_eq!(flags("[source]\nwidth = 320\n", &[]), (true, false, 320));
+        assert_eq!(
+            flags("", &["source.formats=[\"mjpeg\"]", "tracker.max_width=160"]),
+            (false, true, 160)
+        );
     }
 
     #[test]

@@ -114,8 +114,12 @@ fn source_spec(file: &ConfigFile, o: &Overrides) -> Result<SourceSpec, SourceErr
                 .unwrap_or_else(|| PathBuf::from("/dev/video0")),
             width: src.width,
             height: src.height,
+            // Set from the table by `from_table`, which sees which keys were given.
+            size_configured: false,
             fps: src.fps,
             formats: src.formats.clone(),
+            formats_configured: false,
+            track_width: file.tracker.max_width,
             buffers: src.buffers,
             timeout: Duration::from_millis(src.timeout_ms),
         }));

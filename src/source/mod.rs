@@ -5,6 +5,7 @@
 
 pub(crate) mod input;
 pub mod mjpeg;
+pub mod modes;
 pub(crate) mod raw;
 pub(crate) mod v4l2;
 pub mod y4m;
@@ -62,14 +63,35 @@ pub struct RawParams {
 #[derive(Debug, Clone, PartialEq)]
 pub struct DeviceSpec {
     pub path: PathBuf,
+    /// The size to ask for when `size_configured`; otherwise only a fallback, as the capture
+    /// mode is chosen by cost ([`modes::choose`]).
     pub width: u32,
     pub height: u32,
+    /// `source.width` or `source.height` was set (in the file or with `--set`): that size wins.
+    pub size_configured: bool,
     pub fps: u32,
-    /// Pixel formats in order of preference; the first one the device offers is used.
+    /// Pixel formats camscroll may use; when `formats_configured`, in order of preference (the
+    /// first one the device offers is used), otherwise raw ones before MJPEG at equal size.
     pub formats: Vec<PixelFormat>,
+    pub formats_configured: bool,
+    /// `tracker.max_width`: modes at least this wide lose nothing (0: full size).
+    pub track_width: u32,
     pub buffers: u32,
     /// How long one wait for a frame may take before the capture thread looks at shutdown.
     pub timeout: Duration,
+}
+
+impl DeviceSpec {
+    /// What the choice of a capture mode aims at.
+    pub fn want(&self) -> modes::Want {
+        modes::Want {
+            track_width: self.track_width,
+            fps: self.fps,
+            size: self.size_configured.then_some((self.width, self.height)),
+            formats: self.formats.clone(),
+            formats_configured: self.formats_configured,
+        }
+    }
 }
 
 /// Which source to open.

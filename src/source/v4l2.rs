@@ -1,11 +1,13 @@
 //! V4L2 capture through the `v4l` crate: the only module that imports `v4l`.
 //!
-//! Format negotiation takes the first format of the configured preference list that the device
-//! offers (formats whose luma plane is read as it is, and MJPEG, decoded to luma only by
-//! [`super::mjpeg`]), asks for the configured size and rate, and then uses whatever the driver
-//! granted. Streaming is mmap with a poll timeout so that the capture thread notices shutdown;
-//! the v4l crate's panicking `Drop` is guarded.
+//! Opening enumerates what the device offers (formats, frame sizes, frame intervals), lets
+//! [`super::modes::choose`] pick the mode by cost (or take the configured size and format
+//! order), logs the pick and its reason, asks for it, and then uses whatever the driver granted
+//! in `VIDIOC_S_FMT`, format included. Formats whose luma plane is read as it is, and MJPEG,
+//! decoded to luma only by [`super::mjpeg`]. Streaming is mmap with a poll timeout so that the
+//! capture thread notices shutdown; the v4l crate's panicking `Drop` is guarded.
 
+use super::modes::{self, FormatReport, FrameSizes, Pick, Rates, SizeReport};
 use super::{DeviceSpec, FrameSource, Read, SourceError};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
 use std::io;
@@ -73,36 +75,24 @@ fn open_capture(
         .then_some((device, caps)))
 }
 
-/// The first of `wanted` that the device offers.
-fn choose_format(
-    device: &Device,
-    path: &Path,
-    wanted: &[PixelFormat],
-) -> Result<PixelFormat, SourceError> {
-    let offered: Vec<FourCC> = device
-        .enum_formats()
-        .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
-        .into_iter()
-        .map(|d| d.fourcc)
-        .collect();
-    wanted
-        .iter()
-        .copied()
-        .find(|f| fourcc_of(*f).is_some_and(|c| offered.contains(&FourCC::new(&c))))
-        .ok_or_else(|| SourceError::NoUsableFormat {
-            path: path.to_path_buf(),
-            offered: offered
-                .iter()
-                .map(|f| f.to_string())
-                .collect::<Vec<_>>()
-                .join(", "),
-            wanted: wanted
-                .iter()
-                .filter_map(|f| fourcc_of(*f))
-                .map(|c| String::from_utf8_lossy(&c).into_owned())
-                .collect::<Vec<_>>()
-                .join(", "),
-        })
+/// The mode to ask for: [`modes::choose`] over what the device enumerates.
+fn choose_mode(device: &Device, path: &Path, spec: &DeviceSpec) -> Result<Pick, SourceError> {
+    let offered = enumerate(device, path)?;
+    modes::choose(&offered, &spec.want()).ok_or_else(|| SourceError::NoUsableFormat {
+        path: path.to_path_buf(),
+        offered: offered
+            .iter()
+            .map(|f| f.fourcc.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        wanted: spec
+            .formats
+            .iter()
+            .filter_map(|f| fourcc_of(*f))
+            .map(|c| String::from_utf8_lossy(&c).into_owned())
+            .collect::<Vec<_>>()
+            .join(", "),
+    })
 }
 
 /// Asks for `fps`; returns the rate the driver granted (`fps` if it reports none).
@@ -117,6 +107,39 @@ fn negotiate_fps(device: &Device, path: &Path, fps: u32) -> f64 {
             fps as f64
         }
     }
+}
+
+/// Asks for the picked mode (VIDIOC_S_FMT). The driver answers with what it grants (vivid, say,
+/// rounds to its own sizes): that, not the request, is what is used, format included.
+fn set_format(
+    device: &Device,
+    path: &Path,
+    pick: &Pick,
+) -> Result<(v4l::Format, PixelFormat), SourceError> {
+    let mut format = device
+        .format()
+        .map_err(device_error(path, "VIDIOC_G_FMT"))?;
+    format.width = pick.width;
+    format.height = pick.height;
+    format.fourcc = FourCC::new(&fourcc_of(pick.format).expect("picked among fourcc_of"));
+    let granted = device
+        .set_format(&format)
+        .map_err(device_error(path, "VIDIOC_S_FMT"))
+        .map_err(|e| busy(path, e))?;
+    let pixel_format = format_of(granted.fourcc).ok_or_else(|| SourceError::NoUsableFormat {
+        path: path.to_path_buf(),
+        offered: fourcc_text(granted.fourcc),
+        wanted: pick.fourcc.clone(),
+    })?;
+    if pixel_format != pick.format || (granted.width, granted.height) != (pick.width, pick.height) {
+        tracing::info!(
+            device = %path.display(),
+            "asked for {} {}x{}, the driver granted {} {}x{}",
+            pick.fourcc, pick.width, pick.height,
+            fourcc_text(granted.fourcc), granted.width, granted.height
+        );
+    }
+    Ok((granted, pixel_format))
 }
 
 /// A camera, negotiated and streaming.
@@ -143,36 +166,21 @@ impl V4l2Source {
         let (device, _) = open_capture(path)?.ok_or_else(|| SourceError::NotCapture {
             path: path.to_path_buf(),
         })?;
-        let chosen = choose_format(&device, path, &spec.formats)?;
-        let mut format = device
-            .format()
-            .map_err(device_error(path, "VIDIOC_G_FMT"))?;
-        format.width = spec.width;
-        format.height = spec.height;
-        format.fourcc = FourCC::new(&fourcc_of(chosen).expect("chosen from fourcc_of"));
-        // The driver answers with what it grants: that, not the request, is what we use.
-        let granted = device
-            .set_format(&format)
-            .map_err(device_error(path, "VIDIOC_S_FMT"))
-            .map_err(|e| busy(path, e))?;
-        let pixel_format =
-            format_of(granted.fourcc).ok_or_else(|| SourceError::NoUsableFormat {
-                path: path.to_path_buf(),
-                offered: granted.fourcc.to_string(),
-                wanted: String::from_utf8_lossy(&fourcc_of(chosen).unwrap_or(*b"????"))
-                    .into_owned(),
-            })?;
+        let pick = choose_mode(&device, path, spec)?;
+        tracing::info!(device = %path.display(), "picked {}: {}", pick.summary(), pick.reason);
+        for s in &pick.skipped {
+            tracing::debug!(device = %path.display(), "{s}");
+        }
+        let (granted, pixel_format) = set_format(&device, path, &pick)?;
         super::check_size(path, granted.width, granted.height)?;
         let min_stride = pixel_format.packed_stride(granted.width);
         let stride = (granted.stride as usize).max(min_stride);
         let fps = negotiate_fps(&device, path, spec.fps);
-        if (granted.width, granted.height) != (spec.width, spec.height) {
-            tracing::info!(
-                device = %path.display(),
-                "asked for {}x{}, the driver granted {}x{}",
-                spec.width, spec.height, granted.width, granted.height
-            );
-        }
+        tracing::info!(
+            device = %path.display(),
+            "the driver granted {}",
+            modes::mode_text(&fourcc_text(granted.fourcc), granted.width, granted.height, Some(fps))
+        );
         // A compressed frame has no fixed size: any buffer with a JPEG header may hold one.
         let frame_bytes = if pixel_format.is_raw() {
             stride * (granted.height as usize - 1) + min_stride
@@ -392,27 +400,6 @@ fn holders(path: &Path) -> Vec<String> {
     out
 }
 
-/// One size a device offers for a format, with its frame rates.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SizeReport {
-    pub width: u32,
-    pub height: u32,
-    /// Frame rates offered; empty when the driver does not enumerate them.
-    pub fps: Vec<f64>,
-    /// Set for stepwise or continuous ranges: "min..max step".
-    pub range: Option<String>,
-}
-
-/// One pixel format a device offers.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FormatReport {
-    pub fourcc: String,
-    pub description: String,
-    /// Whether camscroll can read it (its luma plane directly, or MJPEG decoded to luma).
-    pub usable: bool,
-    pub sizes: Vec<SizeReport>,
-}
-
 /// A capture device as `camscroll devices` shows it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DeviceReport {
@@ -471,63 +458,86 @@ pub fn describe(path: &Path) -> Result<Option<DeviceReport>, SourceError> {
     let Some((device, caps)) = open_capture(path)? else {
         return Ok(None);
     };
-    let mut formats = Vec::new();
-    for desc in device
-        .enum_formats()
-        .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
-    {
-        let mut sizes = Vec::new();
-        for size in device.enum_framesizes(desc.fourcc).unwrap_or_default() {
-            match size.size {
-                FrameSizeEnum::Discrete(d) => {
-                    let fps = device
-                        .enum_frameintervals(desc.fourcc, d.width, d.height)
-                        .unwrap_or_default()
-                        .into_iter()
-                        .filter_map(|i| match i.interval {
-                            FrameIntervalEnum::Discrete(f) if f.numerator > 0 => {
-                                Some(f.denominator as f64 / f.numerator as f64)
-                            }
-                            _ => None,
-                        })
-                        .collect();
-                    sizes.push(SizeReport {
-                        width: d.width,
-                        height: d.height,
-                        fps,
-                        range: None,
-                    });
-                }
-                FrameSizeEnum::Stepwise(s) => sizes.push(SizeReport {
-                    width: s.max_width,
-                    height: s.max_height,
-                    fps: Vec::new(),
-                    range: Some(format!(
-                        "{}x{}..{}x{} step {}x{}",
-                        s.min_width,
-                        s.min_height,
-                        s.max_width,
-                        s.max_height,
-                        s.step_width,
-                        s.step_height
-                    )),
-                }),
-            }
-        }
-        formats.push(FormatReport {
-            fourcc: fourcc_text(desc.fourcc),
-            description: desc.description.clone(),
-            usable: format_of(desc.fourcc).is_some(),
-            sizes,
-        });
-    }
     Ok(Some(DeviceReport {
         path: path.to_path_buf(),
         card: caps.card,
         driver: caps.driver,
         bus: caps.bus,
-        formats,
+        formats: enumerate(&device, path)?,
     }))
+}
+
+/// The formats, sizes and rates a device offers. A driver that does not enumerate sizes or
+/// rates leaves them empty (or [`Rates::Unknown`]).
+fn enumerate(device: &Device, path: &Path) -> Result<Vec<FormatReport>, SourceError> {
+    let mut formats = Vec::new();
+    for desc in device
+        .enum_formats()
+        .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
+    {
+        let sizes = device
+            .enum_framesizes(desc.fourcc)
+            .unwrap_or_default()
+            .into_iter()
+            .map(|size| {
+                let size = match size.size {
+                    FrameSizeEnum::Discrete(d) => FrameSizes::Discrete {
+                        width: d.width,
+                        height: d.height,
+                    },
+                    FrameSizeEnum::Stepwise(s) => FrameSizes::Range {
+                        min: (s.min_width, s.min_height),
+                        max: (s.max_width, s.max_height),
+                        step: (s.step_width, s.step_height),
+                    },
+                };
+                // A range's rates are those at its largest size: the slowest, if they differ.
+                let (w, h) = match size {
+                    FrameSizes::Discrete { width, height } => (width, height),
+                    FrameSizes::Range { max, .. } => max,
+                };
+                SizeReport {
+                    size,
+                    rates: rates(device, desc.fourcc, w, h),
+                }
+            })
+            .collect();
+        formats.push(FormatReport {
+            fourcc: fourcc_text(desc.fourcc),
+            description: desc.description.clone(),
+            format: format_of(desc.fourcc),
+            sizes,
+        });
+    }
+    Ok(formats)
+}
+
+/// The frame rates offered at one size (VIDIOC_ENUM_FRAMEINTERVALS).
+fn rates(device: &Device, fourcc: FourCC, width: u32, height: u32) -> Rates {
+    let fps = |f: v4l::Fraction| {
+        (f.numerator > 0 && f.denominator > 0)
+            .then(|| f64::from(f.denominator) / f64::from(f.numerator))
+    };
+    let mut listed = Vec::new();
+    for i in device
+        .enum_frameintervals(fourcc, width, height)
+        .unwrap_or_default()
+    {
+        match i.interval {
+            FrameIntervalEnum::Discrete(f) => listed.extend(fps(f)),
+            // The shortest interval is the fastest rate.
+            FrameIntervalEnum::Stepwise(s) => {
+                if let (Some(max), Some(min)) = (fps(s.min), fps(s.max)) {
+                    return Rates::Range { min, max };
+                }
+            }
+        }
+    }
+    if listed.is_empty() {
+        Rates::Unknown
+    } else {
+        Rates::Listed(listed)
+    }
 }
 
 /// All video capture devices. Nodes that cannot be opened are reported with their error.

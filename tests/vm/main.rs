@@ -122,9 +122,54 @@ fn camscroll_on_the_kernels_vivid_driver() {
         devices.contains("GREY") && devices.contains("YUYV"),
         devices.clone(),
     );
-    check(devices.contains("camscroll picks GREY"), devices.clone());
+    // vivid's webcam sizes, with fewer (slower) rates the larger they are: the pick is the
+    // smallest raw mode at least tracker.max_width (320) wide reaching 30 fps, and says why.
+    check(
+        devices.contains("320x180 @ ") && devices.contains("1920x1080 @ "),
+        devices.clone(),
+    );
+    check(
+        devices.contains(
+            "picked GREY 320x180 @ 30 fps: smallest raw mode ≥ 320 px wide reaching 30 fps",
+        ),
+        devices.clone(),
+    );
+    check(
+        devices.contains("YUYV 320x180 @ 30 fps skipped: after GREY in source.formats"),
+        devices.clone(),
+    );
     let nv12 = read(&out, "devices-nv12.txt");
-    check(nv12.contains("camscroll picks NV12"), nv12.clone());
+    check(
+        nv12.contains("picked NV12 320x180 @ 30 fps: NV12 is the first of source.formats offered"),
+        nv12.clone(),
+    );
+    check(
+        nv12.contains("GREY 320x180 @ 30 fps skipped: later in source.formats"),
+        nv12.clone(),
+    );
+    let wide = read(&out, "devices-640.txt");
+    check(
+        wide.contains("picked GREY 640x360 @ 30 fps: smallest raw mode ≥ 640 px wide"),
+        wide.clone(),
+    );
+    let hd = read(&out, "devices-720p.txt");
+    check(
+        hd.contains("picked GREY 1280x720") && hd.contains("set to 1280x720, offered as it is"),
+        hd.clone(),
+    );
+    // A size vivid does not list: asked for, and what vivid granted is used (and told).
+    let odd = read(&out, "record-odd.err");
+    check(
+        odd.contains("exit 0")
+            && odd.contains("picked GREY 333x250")
+            && odd.contains("asked for GREY 333x250, the driver granted GREY 320x180"),
+        format!("record-odd.err: {odd}"),
+    );
+    let header = read(&out, "record-odd.header");
+    check(
+        header.contains(" W320 H180 "),
+        format!("record-odd.header: {header}"),
+    );
 
     // Each movement of the test pattern, in three pixel formats. The pattern moving left is
     // what a camera moving right sees: scroll right (dx > 0); moving up: scroll down (dy > 0).
@@ -192,6 +237,25 @@ fn camscroll_on_the_kernels_vivid_driver() {
         check(
             log.contains("daemon exit 0"),
             format!("daemon-{fmt}.log: {log}"),
+        );
+        // The daemon captures in the mode chosen by cost, and logs the choice and the grant.
+        let code = if fmt == "default" {
+            "GREY".to_string()
+        } else {
+            fmt.to_uppercase()
+        };
+        check(
+            log.contains(&format!("picked {code} 320x180 @ 30 fps: "))
+                && log.contains(&format!("the driver granted {code} 320x180 @ 30 fps")),
+            format!("daemon-{fmt}.log: {log}"),
+        );
+        let status: Value = serde_json::from_str(&read(&out, &format!("status-{fmt}.json")))
+            .unwrap_or_else(|e| panic!("status-{fmt}.json: {e}"));
+        check(
+            status["source"]["width"] == 320
+                && status["source"]["height"] == 180
+                && status["source"]["pixel_format"] == expect,
+            format!("status-{fmt}.json: {status}"),
         );
     }
 

@@ -24,15 +24,24 @@ step devices
 echo "devices exit $?" >> /mnt/devices.txt
 # With a config that prefers another format, the pick follows it.
 "$B" devices --set 'source.formats=["nv12","gray"]' > /mnt/devices-nv12.txt 2>&1
+# A wider tracking width picks a larger mode; a configured size is taken as it is.
+"$B" devices --set tracker.max_width=640 --set tracker.detect_level=2 > /mnt/devices-640.txt 2>&1
+"$B" devices --set source.width=1280 --set source.height=720 > /mnt/devices-720p.txt 2>&1
+# A size vivid does not list: it grants its nearest, which is what is used.
+step "odd size"
+"$B" record --device /dev/video0 --set source.width=333 --set source.height=250 \
+  --output /tmp/odd.y4m --frames 3 > /dev/null 2> /mnt/record-odd.err
+echo "exit $?" >> /mnt/record-odd.err
+head -c 60 /tmp/odd.y4m | head -n 1 > /mnt/record-odd.header
 pattern
 
-# Directions, for the format camscroll picks (GREY) and two it is told to take.
+# Directions, for the format camscroll picks (GREY) and two it is told to take, each in the
+# mode chosen by cost (no size given: 320x180, the smallest ≥ tracker.max_width = 320).
 for fmt in default yuyv nv12; do
   step "format $fmt"
   set_fmt=()
   [ "$fmt" = default ] || set_fmt=(--set "source.formats=[\"$fmt\"]")
-  "$B" run --device /dev/video0 --socket /tmp/cs.sock --set source.width=320 --set source.height=180 \
-    "${set_fmt[@]}" 2> "/mnt/daemon-$fmt.log" &
+  "$B" run --device /dev/video0 --socket /tmp/cs.sock "${set_fmt[@]}" 2> "/mnt/daemon-$fmt.log" &
   daemon=$!
   wait_socket /tmp/cs.sock || exit 1
   "$B" ctl --socket /tmp/cs.sock status > "/mnt/status-$fmt.json"
