@@ -77,7 +77,10 @@ fn open_capture(
 
 /// The mode to ask for: [`modes::choose`] over what the device enumerates.
 fn choose_mode(device: &Device, path: &Path, spec: &DeviceSpec) -> Result<Pick, SourceError> {
-    let offered = enumerate(device, path)?;
+    // Sizes and rates of the formats camscroll may use only: each is an ioctl per size and rate.
+    let offered = enumerate(device, path, |f| {
+        f.is_some_and(|f| spec.formats.contains(&f))
+    })?;
     modes::choose(&offered, &spec.want()).ok_or_else(|| SourceError::NoUsableFormat {
         path: path.to_path_buf(),
         offered: offered
@@ -463,18 +466,32 @@ pub fn describe(path: &Path) -> Result<Option<DeviceReport>, SourceError> {
         card: caps.card,
         driver: caps.driver,
         bus: caps.bus,
-        formats: enumerate(&device, path)?,
+        formats: enumerate(&device, path, |_| true)?,
     }))
 }
 
-/// The formats, sizes and rates a device offers. A driver that does not enumerate sizes or
-/// rates leaves them empty (or [`Rates::Unknown`]).
-fn enumerate(device: &Device, path: &Path) -> Result<Vec<FormatReport>, SourceError> {
+/// The formats a device offers, with the sizes and rates of those `detail` accepts. A driver
+/// that does not enumerate sizes or rates leaves them empty (or [`Rates::Unknown`]).
+fn enumerate(
+    device: &Device,
+    path: &Path,
+    detail: impl Fn(Option<PixelFormat>) -> bool,
+) -> Result<Vec<FormatReport>, SourceError> {
     let mut formats = Vec::new();
     for desc in device
         .enum_formats()
         .map_err(device_error(path, "VIDIOC_ENUM_FMT"))?
     {
+        let format = format_of(desc.fourcc);
+        if !detail(format) {
+            formats.push(FormatReport {
+                fourcc: fourcc_text(desc.fourcc),
+                description: desc.description.clone(),
+                format,
+                sizes: Vec::new(),
+            });
+            continue;
+        }
         let sizes = device
             .enum_framesizes(desc.fourcc)
             .unwrap_or_default()
@@ -505,7 +522,7 @@ fn enumerate(device: &Device, path: &Path) -> Result<Vec<FormatReport>, SourceEr
         formats.push(FormatReport {
             fourcc: fourcc_text(desc.fourcc),
             description: desc.description.clone(),
-            format: format_of(desc.fourcc),
+            format,
             sizes,
         });
     }
