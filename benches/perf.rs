@@ -1,8 +1,8 @@
 //! Performance benchmark: `cargo bench --bench perf` (see README, "Performance").
 //!
 //! Prints per-frame compute time of the flow worker, end-to-end replay speed, a side-by-side
-//! run against a Python/OpenCV script doing the same job, daemon-added latency with 1, 10 and
-//! 100 clients, replay speed with and without a client that never reads, SIGTERM-to-exit time
+//! run against a Python/OpenCV script doing the same job, daemon-added latency and CPU with 1
+//! to 2000 clients, replay speed with and without a client that never reads, SIGTERM-to-exit time
 //! with such a client, CPU share and memory of the daemon replaying in real time, and the
 //! camera on demand (CPU of the idle daemon, subscription to first motion). Inputs
 //! are generated deterministically and cached in target/bench-cache/.
@@ -21,11 +21,13 @@ const FRAMES: usize = 200;
 
 #[path = "../bench/accuracy_cases.rs"]
 mod cases;
+#[path = "perf_fanout.rs"]
+mod fanout;
 #[path = "../tests/it/support/mod.rs"]
 mod support;
 use support::{
-    BlockingClient, Client, Process, TestDaemon, TestSettings, long_clip, read_frames, resume,
-    root, subscribed, wait_for,
+    BlockingClient, Process, TestDaemon, TestSettings, long_clip, read_frames, resume, root,
+    subscribed, wait_for,
 };
 
 fn cache() -> PathBuf {
@@ -187,49 +189,6 @@ fn runtime() -> tokio::runtime::Runtime {
         .enable_all()
         .build()
         .unwrap()
-}
-
-/// Daemon-added latency (ms, p50 and p99): from the worker taking a frame to its `motion`
-/// line being read on each of `clients` subscribed sockets.
-fn latency(clip: &Path, clients: usize, seconds: f64) -> (f64, f64, usize) {
-    runtime().block_on(async {
-        let dir = tempfile::tempdir().unwrap();
-        let settings = TestSettings::replay(clip)
-            .socket(&dir.path().join("bench.sock"))
-            .live()
-            .build();
-        let daemon = TestDaemon::start(settings).await;
-        let mut readers = Vec::new();
-        for _ in 0..clients {
-            let mut c = Client::connect(daemon.socket()).await;
-            c.request(r#"{"cmd":"subscribe","streams":["motion"]}"#)
-                .await;
-            let stats = daemon.stats().clone();
-            readers.push(tokio::spawn(async move {
-                let mut lat = Vec::new();
-                let end = tokio::time::Instant::now() + Duration::from_secs_f64(seconds);
-                while let Ok(Some(line)) = tokio::time::timeout_at(end, c.line()).await {
-                    let now = Instant::now();
-                    // {"type":"motion","seq":N,... : read N without a full parse.
-                    let seq = line
-                        .strip_prefix("{\"type\":\"motion\",\"seq\":")
-                        .and_then(|rest| rest.split(',').next())
-                        .and_then(|n| n.parse::<u64>().ok());
-                    if let Some(t) = seq.and_then(|s| stats.handoff_time(s)) {
-                        lat.push(now.duration_since(t).as_secs_f64() * 1e3);
-                    }
-                }
-                lat
-            }));
-        }
-        let mut all = Vec::new();
-        for r in readers {
-            all.extend(r.await.unwrap());
-        }
-        daemon.stop().await;
-        all.sort_by(f64::total_cmp);
-        (percentile(&all, 0.5), percentile(&all, 0.99), all.len())
-    })
 }
 
 /// Frames per second of a full-speed replay of `clip` from resume to `ended`, as one reading
@@ -559,6 +518,11 @@ fn main() {
         .collect();
     let cpu_secs = if quick { 10.0 } else { 60.0 };
     let mut report = json!({});
+    if args.iter().any(|a| a == "--fanout-only") {
+        // cargo bench --bench perf -- --fanout-only [--quick]: the fan-out table alone.
+        fanout::figures(&perf_clip(320, 240).0, quick, &mut report);
+        return;
+    }
     if args.iter().any(|a| a == "--on-demand-only") {
         // cargo bench --bench perf -- --on-demand-only [--quick]: that section alone.
         on_demand_figures(cpu_secs, &mut report);
@@ -664,17 +628,8 @@ fn main() {
         None => println!("(skipped: no Python reference)"),
     }
 
-    println!(
-        "\n### Daemon-added latency: worker takes the frame -> `motion` line read by a client\n"
-    );
-    println!("| clients | p50 ms | p99 ms | samples |");
-    println!("|---|---|---|---|");
     let (clip320, _) = perf_clip(320, 240);
-    for n in [1, 10, 100] {
-        let (p50, p99, count) = latency(&clip320, n, if quick { 2.0 } else { 5.0 });
-        println!("| {n} | {p50:.3} | {p99:.3} | {count} |");
-        report["latency"][n.to_string()] = json!({"p50_ms": p50, "p99_ms": p99, "samples": count});
-    }
+    fanout::figures(&clip320, quick, &mut report);
 
     stuck_client_figures(quick, &mut report);
 

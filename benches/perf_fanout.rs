@@ -1,0 +1,264 @@
+//! Fan-out: the daemon's CPU and its added latency with 1 to 2000 subscribers.
+//!
+//! The daemon serves in process on a runtime of its own (2 workers, as `camscroll run`'s) while
+//! the subscribers are plain sockets read by one epoll thread of the benchmark's, so that the
+//! daemon's CPU time (its runtime's, capture and flow threads' utime + stime, from
+//! /proc/self/task) counts none of the subscribers' work. Latency: from the worker taking a
+//! frame to its `motion` line read on each socket.
+
+use super::support::{TestDaemon, TestSettings};
+use camscroll::pipeline::PipelineStats;
+use serde_json::{Value, json};
+use std::collections::HashMap;
+use std::io::{Read, Write};
+use std::os::fd::AsRawFd;
+use std::os::unix::net::UnixStream;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The name the daemon's runtime threads carry (its capture and flow threads are
+/// `camscroll-*`).
+const DAEMON_THREADS: &str = "bench-daemon";
+
+/// One measurement: `clients` subscribers for a window.
+#[derive(Debug, Clone, Copy)]
+pub struct Run {
+    /// Daemon CPU, % of one core.
+    pub cpu: f64,
+    pub p50_ms: f64,
+    pub p99_ms: f64,
+    pub samples: usize,
+}
+
+/// CPU seconds (utime + stime) of this process's threads whose name starts with one of
+/// `prefixes`.
+fn threads_cpu(prefixes: &[&str]) -> f64 {
+    let tick = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    let mut ticks = 0u64;
+    for task in std::fs::read_dir("/proc/self/task").unwrap().flatten() {
+        let Ok(stat) = std::fs::read_to_string(task.path().join("stat")) else {
+            continue;
+        };
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else {
+            continue;
+        };
+        let name = &stat[open + 1..close];
+        if !prefixes.iter().any(|p| name.starts_with(p)) {
+            continue;
+        }
+        let f: Vec<&str> = stat[close + 2..].split_whitespace().collect();
+        ticks += f[11].parse::<u64>().unwrap_or(0) + f[12].parse::<u64>().unwrap_or(0);
+    }
+    ticks as f64 / tick
+}
+
+fn daemon_cpu() -> f64 {
+    threads_cpu(&[DAEMON_THREADS, "camscroll-"])
+}
+
+/// Lets this process hold the sockets of both ends of every subscriber.
+fn raise_fd_limit() {
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    unsafe {
+        libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim);
+        lim.rlim_cur = lim.rlim_max;
+        libc::setrlimit(libc::RLIMIT_NOFILE, &lim);
+    }
+}
+
+/// `n` subscribed sockets, their `ack` read.
+fn subscribers(sock: &Path, n: usize) -> Vec<UnixStream> {
+    let mut socks: Vec<UnixStream> = (0..n)
+        .map(|_| {
+            let mut s = UnixStream::connect(sock).unwrap();
+            s.write_all(b"{\"cmd\":\"subscribe\",\"streams\":[\"motion\"]}\n")
+                .unwrap();
+            s
+        })
+        .collect();
+    for s in &mut socks {
+        s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        let mut seen = Vec::new();
+        let mut buf = [0u8; 4096];
+        while !seen.windows(12).any(|w| w == b"\"type\":\"ack\"") {
+            let k = s.read(&mut buf).expect("the subscription is acknowledged");
+            assert!(k > 0, "the daemon closed a subscriber");
+            seen.extend_from_slice(&buf[..k]);
+        }
+        s.set_nonblocking(true).unwrap();
+    }
+    socks
+}
+
+/// The seq of a `motion` line, read without a full parse.
+fn motion_seq(line: &[u8]) -> Option<u64> {
+    let rest = line.strip_prefix(b"{\"type\":\"motion\",\"seq\":")?;
+    let end = rest.iter().position(|b| !b.is_ascii_digit())?;
+    std::str::from_utf8(&rest[..end]).ok()?.parse().ok()
+}
+
+/// What the reading thread measured.
+struct Window {
+    cpu: f64,
+    latencies_ms: Vec<f64>,
+}
+
+/// Reads every socket until `warmup + seconds` are over, with epoll; the latency of every
+/// `motion` line read after `warmup`, and the daemon's CPU share over that window.
+fn read_all(
+    socks: Vec<UnixStream>,
+    stats: Arc<PipelineStats>,
+    warmup: f64,
+    seconds: f64,
+) -> Window {
+    let ep = unsafe { libc::epoll_create1(0) };
+    assert!(ep >= 0);
+    for (i, s) in socks.iter().enumerate() {
+        let mut ev = libc::epoll_event {
+            events: libc::EPOLLIN as u32,
+            u64: i as u64,
+        };
+        let r = unsafe { libc::epoll_ctl(ep, libc::EPOLL_CTL_ADD, s.as_raw_fd(), &mut ev) };
+        assert_eq!(r, 0);
+    }
+    let mut partial: Vec<Vec<u8>> = vec![Vec::new(); socks.len()];
+    let mut handoffs: HashMap<u64, Option<Instant>> = HashMap::new();
+    let mut events = vec![libc::epoll_event { events: 0, u64: 0 }; 512];
+    let mut buf = vec![0u8; 1 << 16];
+    let start = Instant::now() + Duration::from_secs_f64(warmup);
+    let end = start + Duration::from_secs_f64(seconds);
+    let mut cpu0 = None;
+    let mut latencies_ms = Vec::new();
+    loop {
+        let now = Instant::now();
+        if now >= end {
+            break;
+        }
+        if cpu0.is_none() && now >= start {
+            cpu0 = Some((daemon_cpu(), now));
+        }
+        let k = unsafe { libc::epoll_wait(ep, events.as_mut_ptr(), events.len() as i32, 20) };
+        for ev in &events[..k.max(0) as usize] {
+            let i = ev.u64 as usize;
+            let Ok(got) = (&socks[i]).read(&mut buf) else {
+                continue;
+            };
+            let at = Instant::now();
+            let line_buf = &mut partial[i];
+            line_buf.extend_from_slice(&buf[..got]);
+            let mut from = 0;
+            while let Some(nl) = line_buf[from..].iter().position(|&b| b == b'\n') {
+                let line = &line_buf[from..from + nl];
+                from += nl + 1;
+                if at < start {
+                    continue;
+                }
+                let Some(seq) = motion_seq(line) else {
+                    continue;
+                };
+                let handoff = *handoffs
+                    .entry(seq)
+                    .or_insert_with(|| stats.handoff_time(seq));
+                if let Some(t) = handoff {
+                    latencies_ms.push(at.duration_since(t).as_secs_f64() * 1e3);
+                }
+            }
+            line_buf.drain(..from);
+        }
+    }
+    unsafe { libc::close(ep) };
+    let (c0, t0) = cpu0.expect("the window started");
+    let cpu = (daemon_cpu() - c0) / t0.elapsed().as_secs_f64() * 100.0;
+    Window { cpu, latencies_ms }
+}
+
+/// The daemon replaying `clip` live (30 fps) to `clients` subscribers of `motion`.
+pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
+    raise_fd_limit();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .thread_name(DAEMON_THREADS)
+        .enable_all()
+        .build()
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("fanout.sock");
+    let max = clients + 8;
+    // All queues together hold at most 262 144 lines (server.client_queue x max_clients).
+    let queue = (262_144 / max).min(256);
+    let settings = TestSettings::replay(clip)
+        .socket(&sock)
+        .live()
+        .set(&[
+            format!("server.max_clients={max}"),
+            format!("server.max_clients_per_uid={max}"),
+            format!("server.client_queue={queue}"),
+        ])
+        .build();
+    let daemon = rt.block_on(TestDaemon::start(settings));
+    let socks = subscribers(&sock, clients);
+    let stats = daemon.stats().clone();
+    let reader = std::thread::Builder::new()
+        .name("bench-clients".into())
+        .spawn(move || read_all(socks, stats, 1.0, seconds))
+        .unwrap();
+    let window = reader.join().unwrap();
+    rt.block_on(daemon.stop());
+    let mut all = window.latencies_ms;
+    all.sort_by(f64::total_cmp);
+    let pct = |p: f64| {
+        if all.is_empty() {
+            f64::NAN
+        } else {
+            all[((all.len() - 1) as f64 * p).round() as usize]
+        }
+    };
+    Run {
+        cpu: window.cpu,
+        p50_ms: pct(0.5),
+        p99_ms: pct(0.99),
+        samples: all.len(),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Prints (and adds to `report`) the fan-out table: medians of `runs` runs per client count.
+pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
+    let seconds = if quick { 2.0 } else { 5.0 };
+    let runs = if quick { 1 } else { 3 };
+    println!(
+        "\n### Fan-out: daemon CPU and added latency (worker takes the frame -> `motion` line read), 320x240 at 30 fps, median of {runs} runs of {seconds:.0} s\n"
+    );
+    println!(
+        "| subscribers | daemon CPU (% of a core) | per subscriber (µs/frame) | p50 ms | p99 ms | samples |"
+    );
+    println!("|---|---|---|---|---|---|");
+    let mut base = None;
+    for n in [1usize, 10, 100, 1000, 2000] {
+        let got: Vec<Run> = (0..runs).map(|_| run(clip, n, seconds)).collect();
+        let cpu = median(got.iter().map(|r| r.cpu).collect());
+        let p50 = median(got.iter().map(|r| r.p50_ms).collect());
+        let p99 = median(got.iter().map(|r| r.p99_ms).collect());
+        let samples = got.iter().map(|r| r.samples).sum::<usize>() / runs;
+        let b = *base.get_or_insert(cpu);
+        // Added CPU per subscriber and frame, against one subscriber (30 frames a second).
+        let per = if n > 1 {
+            format!("{:.1}", (cpu - b) / 100.0 / 30.0 / (n - 1) as f64 * 1e6)
+        } else {
+            "-".into()
+        };
+        println!("| {n} | {cpu:.1} % | {per} | {p50:.3} | {p99:.3} | {samples} |");
+        report["fanout"][n.to_string()] = json!({
+            "cpu_percent": cpu, "p50_ms": p50, "p99_ms": p99, "samples": samples,
+            "runs": got.iter().map(|r| json!({"cpu_percent": r.cpu, "p50_ms": r.p50_ms, "p99_ms": r.p99_ms})).collect::<Vec<_>>(),
+        });
+    }
+}
