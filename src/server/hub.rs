@@ -5,8 +5,10 @@
 //! its scroll deltas are merged into one exact sum (seq range kept), its motion lines are
 //! dropped and counted, and it gets a `lagged` notice before the merged `scroll`. Status lines
 //! have a reserve beyond the queue; when even that is full they are dropped and counted too.
+//! Routing also delivers: the queue is written at once when the socket has room (`deliver`).
 
 use super::access::{self, Peer, Role};
+use super::deliver::{self, WriteSide};
 use super::fairness::Load;
 use crate::config::{Access, Limits};
 use crate::protocol::{self, ClientCommand, ScrollMode, ServerMessage, StreamKind};
@@ -140,6 +142,8 @@ pub(super) struct Outbox {
     /// Replies (and other lines of this client's own) queued since the writer last took the
     /// queue: the reader reads no more requests while they are many.
     pub(super) own: usize,
+    /// Who writes to the socket now (the publisher or the writer), and what is left over.
+    pub(super) write: WriteSide,
 }
 
 fn stream_index(s: StreamKind) -> usize {
@@ -358,6 +362,28 @@ impl ClientSlot {
         drop(out);
         self.ready.notify_one();
     }
+
+    /// Delivers what `out` (this slot's outbox, locked) has queued: written at once without
+    /// waiting when nobody else writes to the socket, else (and whatever the socket has no
+    /// room for) left to the writer, woken.
+    fn deliver(&self, mut out: MutexGuard<'_, Outbox>) {
+        let Some(socket) = out.write.claim() else {
+            drop(out);
+            self.ready.notify_one();
+            return;
+        };
+        let (batch, _) = out.take_batch();
+        drop(out);
+        self.space.notify_one();
+        let left = deliver::write_now(&socket, &batch);
+        drop(socket);
+        let mut out = self.lock();
+        let more = out.write.release(left) || !out.queue.is_empty() || out.closing;
+        drop(out);
+        if more {
+            self.ready.notify_one();
+        }
+    }
 }
 
 /// Locks `m`, a poisoned lock included (every value under the hub's locks stays consistent).
@@ -538,12 +564,13 @@ impl Hub {
         let cap = self.limits().client_queue;
         let mut line: Option<Arc<str>> = None;
         for slot in self.slots() {
-            let routed = slot.lock().route(stream, msg, cap, &mut line);
+            let mut out = slot.lock();
+            let routed = out.route(stream, msg, cap, &mut line);
             if routed.overflowed() {
                 self.overflows.fetch_add(1, Ordering::Relaxed);
             }
             if routed.wakes_writer() {
-                slot.ready.notify_one();
+                slot.deliver(out);
             }
         }
     }

@@ -1,7 +1,8 @@
 //! The Unix-socket server: one tokio task per client, JSON lines both ways.
 //!
 //! Each message from the pipeline is serialised once and routed into every subscribed client's
-//! own bounded queue; a writer per client drains it. Nothing here ever waits for a client:
+//! own bounded queue, and written at once (without waiting) when the client's socket has room;
+//! a writer per client drains what it had no room for. Nothing here ever waits for a client:
 //! when a client falls behind, its scroll deltas are merged into one exact sum (seq range
 //! kept), its motion lines are dropped and counted, and it gets a `lagged` notice before the
 //! merged `scroll`. Commands that concern the daemon (status, pause, settings...) are passed to
@@ -9,6 +10,8 @@
 //!
 //! - `listener`: binding the socket file (or taking systemd's listener), unlinking it.
 //! - `hub`: the clients' queues and routing into them ([`Hub`]).
+//! - `deliver`: writing a client's queue: at once by the publisher when the socket has room,
+//!   else by the client's writer, one write for everything queued.
 //! - `accept`: accepting clients ([`serve`]): credentials, allow-lists, a fair share of the
 //!   slots; failed accepts back off; refusals are logged rate-limited.
 //! - `access`: a peer's credentials and its role (every client reads, control users steer).
@@ -20,6 +23,7 @@
 
 mod accept;
 mod access;
+mod deliver;
 mod error;
 mod fairness;
 mod hub;

@@ -3,15 +3,14 @@
 //! passed to the daemon) and a writer draining the client's queue.
 
 use super::access::{self, Peer, Role};
-use super::hub::{ClientSlot, ControlRequest, Hub, Item};
+use super::hub::{ClientSlot, ControlRequest, Hub};
 use crate::protocol::{
     self, ClientCommand, ErrorCode, RequestError, ScrollMode, ServerMessage, StreamKind,
 };
-use std::collections::VecDeque;
 use std::io;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::net::UnixStream;
 use tokio::net::unix::{OwnedReadHalf, OwnedWriteHalf};
 use tokio::sync::oneshot;
@@ -178,36 +177,60 @@ struct Session<'a> {
 }
 
 impl Session<'_> {
-    /// Writes the client's queue as it fills until it is closing (then shuts the connection
-    /// down) or `kill` fires.
-    async fn write(&self, mut write: OwnedWriteHalf) -> Result<(), SessionError> {
-        let kill = &self.tokens.kill;
+    /// Writes what the publisher left (the socket had no room) and what else is queued, one
+    /// write for all of it, until the client is closing (then shuts the connection down) or
+    /// `kill` fires.
+    async fn write(&self, write: OwnedWriteHalf) -> Result<(), SessionError> {
+        let socket = Arc::new(write);
+        self.slot.lock().write.attach(socket.clone());
+        let result = self.write_queued(&socket).await;
+        // Nobody writes any more; the last reference shuts the connection down.
+        self.slot.lock().write.detach();
+        result
+    }
+
+    async fn write_queued(&self, socket: &OwnedWriteHalf) -> Result<(), SessionError> {
+        let kill = self.tokens.kill.cancelled();
+        tokio::pin!(kill);
+        let mut buf = Vec::new();
         loop {
-            let (batch, closing) = self.take_batch();
-            if batch.is_empty() {
+            if let Some(closing) = self.take_batch(&mut buf) {
+                if !buf.is_empty() {
+                    let written = tokio::select! {
+                        _ = &mut kill => return Ok(()),
+                        r = write_all(socket, &buf) => r.map_err(SessionError::Write),
+                    };
+                    self.slot.lock().write.put_back();
+                    written?;
+                    continue;
+                }
                 if closing {
-                    let _ = write.shutdown().await;
                     return Ok(());
                 }
-                tokio::select! {
-                    _ = kill.cancelled() => return Ok(()),
-                    _ = self.slot.ready.notified() => continue,
-                }
+                self.slot.lock().write.put_back();
             }
-            for item in &batch {
-                tokio::select! {
-                    _ = kill.cancelled() => return Ok(()),
-                    r = write.write_all(item.as_bytes()) => r.map_err(SessionError::Write)?,
-                }
+            tokio::select! {
+                _ = &mut kill => return Ok(()),
+                _ = self.slot.ready.notified() => {}
             }
         }
     }
 
-    /// Takes the queue for the writer, waking a reader that waits for room.
-    fn take_batch(&self) -> (VecDeque<Item>, bool) {
-        let batch = self.slot.lock().take_batch();
+    /// Takes the socket, what is left over and the queue for the writer into `buf`, waking a
+    /// reader that waits for room; whether the client is closing. `None` while the publisher
+    /// writes (it wakes the writer if it leaves something).
+    fn take_batch(&self, buf: &mut Vec<u8>) -> Option<bool> {
+        buf.clear();
+        let mut out = self.slot.lock();
+        let left = out.write.take()?;
+        let (batch, closing) = out.take_batch();
+        drop(out);
         self.slot.space.notify_one();
-        batch
+        buf.extend_from_slice(&left);
+        for item in &batch {
+            buf.extend_from_slice(item.as_bytes());
+        }
+        Some(closing)
     }
 
     /// Answers the client's requests until it closes, sends a line too long, stays idle
@@ -374,6 +397,20 @@ impl Session<'_> {
             }
         })
     }
+}
+
+/// Writes all of `buf`, waiting for room as needed.
+async fn write_all(socket: &OwnedWriteHalf, buf: &[u8]) -> io::Result<()> {
+    let mut at = 0;
+    while at < buf.len() {
+        match socket.try_write(&buf[at..]) {
+            Ok(0) => return Err(io::ErrorKind::WriteZero.into()),
+            Ok(n) => at += n,
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => socket.writable().await?,
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
 }
 
 /// Sleeps until `t`, or forever.

@@ -7,6 +7,7 @@ mod camera;
 mod cases;
 mod errors;
 mod examples;
+mod fanout;
 mod fixtures;
 #[path = "../../fuzz/checks.rs"]
 mod fuzz_checks;
