@@ -26,6 +26,8 @@ const DAEMON_THREADS: &str = "bench-daemon";
 pub struct Run {
     /// Daemon CPU, % of one core.
     pub cpu: f64,
+    /// Daemon CPU per frame processed, as % of a core at 30 fps.
+    pub cpu_at_30: f64,
     pub p50_ms: f64,
     pub p99_ms: f64,
     pub samples: usize,
@@ -101,9 +103,18 @@ fn motion_seq(line: &[u8]) -> Option<u64> {
     std::str::from_utf8(&rest[..end]).ok()?.parse().ok()
 }
 
+/// The last frame the pipeline processed.
+fn frame(stats: &PipelineStats) -> u64 {
+    stats.live().1.unwrap_or(0)
+}
+
 /// What the reading thread measured.
 struct Window {
+    /// Daemon CPU, % of one core over the window.
     cpu: f64,
+    /// The same per frame processed, at 30 frames a second (frames the starved pipeline
+    /// dropped on a loaded machine cost nothing).
+    cpu_at_30: f64,
     latencies_ms: Vec<f64>,
 }
 
@@ -131,7 +142,7 @@ fn read_all(
     let mut buf = vec![0u8; 1 << 16];
     let start = Instant::now() + Duration::from_secs_f64(warmup);
     let end = start + Duration::from_secs_f64(seconds);
-    let mut cpu0 = None;
+    let mut cpu0: Option<(f64, Instant, u64)> = None;
     let mut latencies_ms = Vec::new();
     loop {
         let now = Instant::now();
@@ -139,7 +150,7 @@ fn read_all(
             break;
         }
         if cpu0.is_none() && now >= start {
-            cpu0 = Some((daemon_cpu(), now));
+            cpu0 = Some((daemon_cpu(), now, frame(&stats)));
         }
         let k = unsafe { libc::epoll_wait(ep, events.as_mut_ptr(), events.len() as i32, 20) };
         for ev in &events[..k.max(0) as usize] {
@@ -171,9 +182,15 @@ fn read_all(
         }
     }
     unsafe { libc::close(ep) };
-    let (c0, t0) = cpu0.expect("the window started");
-    let cpu = (daemon_cpu() - c0) / t0.elapsed().as_secs_f64() * 100.0;
-    Window { cpu, latencies_ms }
+    let (c0, t0, f0) = cpu0.expect("the window started");
+    let used = daemon_cpu() - c0;
+    let cpu = used / t0.elapsed().as_secs_f64() * 100.0;
+    let frames = frame(&stats).saturating_sub(f0).max(1);
+    Window {
+        cpu,
+        cpu_at_30: used / frames as f64 * 30.0 * 100.0,
+        latencies_ms,
+    }
 }
 
 /// The daemon replaying `clip` live (30 fps) to `clients` subscribers of `motion`.
@@ -200,15 +217,27 @@ pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
         ])
         .build();
     let daemon = rt.block_on(TestDaemon::start(settings));
-    let socks = subscribers(&sock, clients);
-    let stats = daemon.stats().clone();
-    let reader = std::thread::Builder::new()
-        .name("bench-clients".into())
-        .spawn(move || read_all(socks, stats, 1.0, seconds))
-        .unwrap();
-    let window = reader.join().unwrap();
+    let mut socks = subscribers(&sock, clients);
+    // Two reading threads, so that the subscribers' side keeps up on a loaded machine; the
+    // first also measures the daemon's CPU over the window.
+    let half = socks.split_off(socks.len() / 2);
+    let readers: Vec<_> = [half, socks]
+        .into_iter()
+        .map(|part| {
+            let stats = daemon.stats().clone();
+            std::thread::Builder::new()
+                .name("bench-clients".into())
+                .spawn(move || read_all(part, stats, 1.0, seconds))
+                .unwrap()
+        })
+        .collect();
+    let windows: Vec<Window> = readers.into_iter().map(|r| r.join().unwrap()).collect();
     rt.block_on(daemon.stop());
-    let mut all = window.latencies_ms;
+    let window = &windows[0];
+    let mut all: Vec<f64> = windows
+        .iter()
+        .flat_map(|w| w.latencies_ms.clone())
+        .collect();
     all.sort_by(f64::total_cmp);
     let pct = |p: f64| {
         if all.is_empty() {
@@ -219,6 +248,7 @@ pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
     };
     Run {
         cpu: window.cpu,
+        cpu_at_30: window.cpu_at_30,
         p50_ms: pct(0.5),
         p99_ms: pct(0.99),
         samples: all.len(),
@@ -233,9 +263,14 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// Prints (and adds to `report`) the fan-out table: medians of `runs` runs per client count.
 pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
     let seconds = if quick { 2.0 } else { 5.0 };
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     let runs = if quick { 1 } else { 3 };
     println!(
-        "\n### Fan-out: daemon CPU and added latency (worker takes the frame -> `motion` line read), 320x240 at 30 fps, median of {runs} runs of {seconds:.0} s\n"
+        "\n### Fan-out: daemon CPU and added latency (worker takes the frame -> `motion` line read), 320x240 at 30 fps, median of {runs} runs of {seconds:.0} s, load average {}\n",
+        load.split_whitespace()
+            .take(3)
+            .collect::<Vec<_>>()
+            .join(" ")
     );
     println!(
         "| subscribers | daemon CPU (% of a core) | per subscriber (µs/frame) | p50 ms | p99 ms | samples |"
@@ -245,19 +280,20 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
     for n in [1usize, 10, 100, 1000, 2000] {
         let got: Vec<Run> = (0..runs).map(|_| run(clip, n, seconds)).collect();
         let cpu = median(got.iter().map(|r| r.cpu).collect());
+        let cpu30 = median(got.iter().map(|r| r.cpu_at_30).collect());
         let p50 = median(got.iter().map(|r| r.p50_ms).collect());
         let p99 = median(got.iter().map(|r| r.p99_ms).collect());
         let samples = got.iter().map(|r| r.samples).sum::<usize>() / runs;
-        let b = *base.get_or_insert(cpu);
-        // Added CPU per subscriber and frame, against one subscriber (30 frames a second).
+        let b = *base.get_or_insert(cpu30);
+        // Added CPU per subscriber and frame, against one subscriber.
         let per = if n > 1 {
-            format!("{:.1}", (cpu - b) / 100.0 / 30.0 / (n - 1) as f64 * 1e6)
+            format!("{:.1}", (cpu30 - b) / 100.0 / 30.0 / (n - 1) as f64 * 1e6)
         } else {
             "-".into()
         };
-        println!("| {n} | {cpu:.1} % | {per} | {p50:.3} | {p99:.3} | {samples} |");
+        println!("| {n} | {cpu:.1} % | {cpu30:.1} % | {per} | {p50:.3} | {p99:.3} | {samples} |");
         report["fanout"][n.to_string()] = json!({
-            "cpu_percent": cpu, "p50_ms": p50, "p99_ms": p99, "samples": samples,
+            "cpu_percent": cpu, "cpu_percent_per_frame_at_30fps": cpu30, "p50_ms": p50, "p99_ms": p99, "samples": samples,
             "runs": got.iter().map(|r| json!({"cpu_percent": r.cpu, "p50_ms": r.p50_ms, "p99_ms": r.p99_ms})).collect::<Vec<_>>(),
         });
     }
