@@ -21,7 +21,7 @@ const FRAMES: usize = 200;
 
 #[path = "../bench/accuracy_cases.rs"]
 mod cases;
-#[path = "perf_fanout.rs"]
+#[path = "perf/fanout.rs"]
 mod fanout;
 #[path = "../tests/it/support/mod.rs"]
 mod support;
