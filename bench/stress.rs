@@ -28,6 +28,10 @@ use std::f64::consts::{PI, TAU};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// The zoom gesture's table (issue 16).
+#[path = "stress_zoom.rs"]
+pub mod zoom;
+
 /// Bump when the renderer changes what it makes for the same condition (the cache key also
 /// hashes each condition's definition).
 pub const GENERATOR_VERSION: u32 = 1;
@@ -776,6 +780,8 @@ pub struct Reported {
     pub zoom: Vec<Option<f64>>,
     /// Scroll deltas (page px) per frame (summed when several).
     pub scroll: Vec<Option<(f64, f64)>>,
+    /// The zoom stream's steps: (frame, factor).
+    pub zoom_steps: Vec<(usize, f64)>,
 }
 
 /// Replays `clip` through the production pipeline (as `camscroll replay` does), with the
@@ -797,6 +803,10 @@ pub fn measure(clip: &Path, auto_pause: bool, sets: &[String]) -> Reported {
                 r.zoom.push(v["zoom"].as_f64());
             }
             Some("scroll") => scrolls.push(v),
+            Some("zoom") => r.zoom_steps.push((
+                v["seq"].as_u64().unwrap_or(0) as usize,
+                v["factor"].as_f64().unwrap_or(1.0),
+            )),
             _ => {}
         }
     }
@@ -840,6 +850,9 @@ pub struct Figures {
     /// Mean over approaches (maximal runs of one sign, at least 1 % in all) of
     /// |prod(1 + reported) / prod(1 + true) - 1|.
     pub zoom: Option<f64>,
+    /// Page px scrolled (summed |delta|) over a clip whose centre never moves but whose roll
+    /// or scale changes.
+    pub turn_scroll_px: Option<f64>,
 }
 
 fn still_runs(t: &Truth) -> Vec<usize> {
@@ -941,6 +954,7 @@ pub fn figures(r: &Reported, t: &Truth) -> Figures {
             .sum()
     });
     turn_figures(&mut f, &r.rotation, &r.zoom, t);
+    f.turn_scroll_px = zoom::turn_scroll_px(&r.scroll, t);
     f
 }
 
@@ -1180,13 +1194,24 @@ pub fn baseline() -> Vec<Row> {
 }
 
 /// The table as JSON.
-pub fn to_json(rows: &[Row], sets: &[String]) -> Value {
+pub fn to_json(rows: &[Row], zoom_rows: &[zoom::ZoomRow], sets: &[String]) -> Value {
     json!({
         "generator_version": GENERATOR_VERSION,
         "sets": sets,
-        "targets": {"module": 0.01, "module_rolling_shutter": 0.05, "path": 0.97, "lost": 2, "lost_plain": 0, "rest_scrolls": 0, "torn_px": 1.0, "rotation": 0.05, "zoom": 0.02},
+        "targets": {"module": 0.01, "module_rolling_shutter": 0.05, "path": 0.97, "lost": 2, "lost_plain": 0, "rest_scrolls": 0, "torn_px": 1.0, "rotation": 0.05, "zoom": 0.02, "zoom_stream": 0.02, "zoom_stray_steps": 0, "turn_scroll_px": 3.0},
         "rows": rows,
+        "zoom_rows": zoom_rows,
     })
+}
+
+/// Both tables of `rows` and `zoom_rows` (the main one with `before` beside).
+pub fn tables(rows: &[Row], zoom_rows: &[zoom::ZoomRow], before: &[Row]) -> String {
+    let mut md = table(rows, before);
+    if !zoom_rows.is_empty() {
+        md.push_str("\n### The zoom gesture (issue 16)\n\n");
+        md.push_str(&zoom::table(zoom_rows));
+    }
+    md
 }
 
 /// `cargo bench --bench accuracy -- --stress [--only KEY,KEY] [--set K=V ...] [--baseline]`:
@@ -1211,8 +1236,9 @@ pub fn main_stress(args: &[String], out: &Path) {
         i += 1;
     }
     let rows = run(&sets, only.as_deref());
-    let md = table(&rows, &baseline());
-    write_outputs(out, &rows, &sets, &md);
+    let zoom_rows = zoom::run(&sets, only.as_deref(), &rows);
+    let md = tables(&rows, &zoom_rows, &baseline());
+    write_outputs(out, &rows, &zoom_rows, &sets, &md);
     if args.iter().any(|a| a == "--baseline") {
         // Replaces the rows measured now, keeps the others.
         let mut all = baseline();
@@ -1222,7 +1248,7 @@ pub fn main_stress(args: &[String], out: &Path) {
         all.sort_by_key(|r| order.iter().position(|k| *k == r.key));
         std::fs::write(
             root().join("bench/stress-baseline.json"),
-            serde_json::to_string_pretty(&to_json(&all, &sets)).unwrap() + "\n",
+            serde_json::to_string_pretty(&to_json(&all, &[], &sets)).unwrap() + "\n",
         )
         .unwrap();
     }
@@ -1230,7 +1256,13 @@ pub fn main_stress(args: &[String], out: &Path) {
 }
 
 /// Writes stress.md (the documentation header, then the table) and stress.json into `out`.
-pub fn write_outputs(out: &Path, rows: &[Row], sets: &[String], md: &str) {
+pub fn write_outputs(
+    out: &Path,
+    rows: &[Row],
+    zoom_rows: &[zoom::ZoomRow],
+    sets: &[String],
+    md: &str,
+) {
     std::fs::create_dir_all(out).unwrap();
     let doc = format!(
         "{}\n## The table\n\nGenerator version {GENERATOR_VERSION}; estimator settings: {}.\n\n{md}",
@@ -1244,7 +1276,7 @@ pub fn write_outputs(out: &Path, rows: &[Row], sets: &[String], md: &str) {
     std::fs::write(out.join("stress.md"), doc).unwrap();
     std::fs::write(
         out.join("stress.json"),
-        serde_json::to_string_pretty(&to_json(rows, sets)).unwrap() + "\n",
+        serde_json::to_string_pretty(&to_json(rows, zoom_rows, sets)).unwrap() + "\n",
     )
     .unwrap();
 }

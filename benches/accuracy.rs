@@ -213,8 +213,9 @@ fn main() {
     write_reports(&out, &rows, &uniform);
     // The stress table (issue 12), written beside the others: stress.{md,json}.
     let stress_rows = stress::run(&[], None);
-    let stress_md = stress::table(&stress_rows, &stress::baseline());
-    stress::write_outputs(&out, &stress_rows, &[], &stress_md);
+    let zoom_rows = stress::zoom::run(&[], None, &stress_rows);
+    let stress_md = stress::tables(&stress_rows, &zoom_rows, &stress::baseline());
+    stress::write_outputs(&out, &stress_rows, &zoom_rows, &[], &stress_md);
     plot_trajectories(&out.join("fig2.png"), &trajectories);
     plot_sweep(
         &out.join("fig3.png"),
