@@ -5,7 +5,10 @@
 //! content grew 1 %, the camera moved toward the surface). Per frame, in order:
 //!
 //! 1. To the log of the scale (`ln(1 + zoom)`), where steps add up: the product of the factors
-//!    is `exp` of the sum.
+//!    is `exp` of the sum. A frame whose fit residual (`spread`) jumps far above the track's
+//!    usual (more than [`OUTLIER_RATIO`] times it and [`OUTLIER_FLOOR`] px) counts as no
+//!    scale change: such a frame's zoom is the fit's error, not the camera's (a moving object
+//!    pulling the fit, the skew of a rolling shutter at the start of a fast pan).
 //! 2. Smoothing: an exponential moving average with time constant `smoothing` seconds (0: off).
 //! 3. A dead zone with hysteresis like the scroll axes': zooming starts when the smoothed
 //!    rate exceeds `threshold * (1 + hysteresis)` (log units per frame, about the relative
@@ -63,6 +66,16 @@ impl ZoomParams {
 /// Frame interval assumed for the first frame and for timestamps that do not advance.
 const DEFAULT_DT: f64 = 1.0 / 30.0;
 
+/// A frame whose spread exceeds this many times the track's usual spread, and
+/// [`OUTLIER_FLOOR`], is an outlier: its zoom is not the camera's.
+pub const OUTLIER_RATIO: f64 = 4.0;
+/// Spreads up to this (source px) are never outliers (a still, sharp track's usual spread is a
+/// few hundredths of a pixel: its noise alone must not count).
+pub const OUTLIER_FLOOR: f64 = 0.25;
+/// Time constant (s) of the usual spread's running average; an outlier moves it by at most
+/// twice the usual, so that a lasting change of light or blur is learnt within seconds.
+const SPREAD_TAU: f64 = 1.0;
+
 /// The running zoom gesture.
 #[derive(Debug, Clone)]
 pub struct ZoomStage {
@@ -72,6 +85,8 @@ pub struct ZoomStage {
     /// Inside the dead zone's "on" state.
     active: bool,
     last_t: Option<f64>,
+    /// The track's usual spread (running average), once it has a frame.
+    usual_spread: Option<f64>,
 }
 
 impl ZoomStage {
@@ -81,6 +96,7 @@ impl ZoomStage {
             rate: 0.0,
             active: false,
             last_t: None,
+            usual_spread: None,
         }
     }
 
@@ -94,9 +110,10 @@ impl ZoomStage {
         self.active
     }
 
-    /// One frame: its measured `zoom` (relative scale change; 0.01 = grew 1 %), whether it was
-    /// tracked, its time (seconds). Returns the zoom step's factor (> 1: zoom in), if any.
-    pub fn push(&mut self, zoom: f64, tracking: bool, t: f64) -> Option<f64> {
+    /// One frame: its measured `zoom` (relative scale change; 0.01 = grew 1 %), the fit's
+    /// `spread` (source px), whether it was tracked, its time (seconds). Returns the zoom
+    /// step's factor (> 1: zoom in), if any.
+    pub fn push(&mut self, zoom: f64, spread: f64, tracking: bool, t: f64) -> Option<f64> {
         if !tracking || !zoom.is_finite() || zoom <= -1.0 {
             self.reset();
             return None;
@@ -106,7 +123,11 @@ impl ZoomStage {
             _ => DEFAULT_DT,
         };
         self.last_t = Some(t);
-        let log = (1.0 + zoom).ln();
+        let log = if self.outlier(spread, dt) {
+            0.0
+        } else {
+            (1.0 + zoom).ln()
+        };
         self.rate = if self.params.smoothing > 0.0 {
             let alpha = 1.0 - (-dt / self.params.smoothing).exp();
             self.rate + alpha * (log - self.rate)
@@ -122,17 +143,32 @@ impl ZoomStage {
         (self.active && self.params.enabled).then(|| (self.params.gain * self.rate).exp())
     }
 
+    /// Whether a frame of this `spread` is an outlier of the track; learns the usual spread.
+    fn outlier(&mut self, spread: f64, dt: f64) -> bool {
+        if !spread.is_finite() || spread < 0.0 {
+            return true;
+        }
+        let usual = *self.usual_spread.get_or_insert(spread);
+        let alpha = 1.0 - (-dt / SPREAD_TAU).exp();
+        self.usual_spread = Some(usual + alpha * (spread.min(2.0 * usual) - usual));
+        spread > OUTLIER_FLOOR && spread > OUTLIER_RATIO * usual
+    }
+
     /// Forgets the motion (tracking lost, paused, a new track).
     pub fn reset(&mut self) {
         self.rate = 0.0;
         self.active = false;
         self.last_t = None;
+        self.usual_spread = None;
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A sharp, still track's spread (source px).
+    const SPREAD: f64 = 0.03;
 
     fn on() -> ZoomParams {
         ZoomParams {
@@ -148,7 +184,7 @@ mod tests {
         let steps: Vec<f64> = zooms
             .iter()
             .enumerate()
-            .filter_map(|(i, &z)| s.push(z, true, i as f64 / 30.0))
+            .filter_map(|(i, &z)| s.push(z, SPREAD, true, i as f64 / 30.0))
             .collect();
         (steps.iter().product(), steps.len())
     }
@@ -198,7 +234,7 @@ mod tests {
         let steps: Vec<bool> = [0.0040, 0.0050, 0.0040, 0.0035, 0.0029, 0.0040]
             .iter()
             .enumerate()
-            .map(|(i, &z)| s.push(z, true, i as f64 / 30.0).is_some())
+            .map(|(i, &z)| s.push(z, SPREAD, true, i as f64 / 30.0).is_some())
             .collect();
         assert_eq!(steps, [false, true, true, true, false, false]);
     }
@@ -209,13 +245,59 @@ mod tests {
         assert_eq!(steps, 0);
         let mut s = ZoomStage::new(on());
         for i in 0..10 {
-            s.push(0.02, true, f64::from(i) / 30.0);
+            s.push(0.02, SPREAD, true, f64::from(i) / 30.0);
         }
         assert!(s.zooming());
-        assert_eq!(s.push(0.02, false, 0.4), None);
+        assert_eq!(s.push(0.02, SPREAD, false, 0.4), None);
         assert!(!s.zooming());
-        assert_eq!(s.push(f64::NAN, true, 0.5), None);
-        assert_eq!(s.push(-1.5, true, 0.6), None);
+        assert_eq!(s.push(f64::NAN, SPREAD, true, 0.5), None);
+        assert_eq!(s.push(-1.5, SPREAD, true, 0.6), None);
+    }
+
+    /// The stress bench's moving object over a panning camera (frames 28-35 of object_moving):
+    /// for 8 frames the fit reads 1-2 % a frame of zoom with a spread of 0.8-1.0 px, where the
+    /// track's usual is 0.1: no step. A real zoom with that usual spread still zooms, and so
+    /// does one in low light, whose every frame has a high spread.
+    #[test]
+    fn a_frame_the_fit_got_wrong_does_not_zoom() {
+        let mut s = ZoomStage::new(on());
+        let mut t = 0.0;
+        let mut frame = |s: &mut ZoomStage, zoom: f64, spread: f64| {
+            t += 1.0 / 30.0;
+            s.push(zoom, spread, true, t)
+        };
+        for _ in 0..30 {
+            assert_eq!(frame(&mut s, 0.0005, 0.1), None);
+        }
+        let bad = [0.019, 0.017, 0.016, 0.013, 0.009, 0.011, 0.010, 0.018];
+        let spreads = [1.03, 0.95, 0.79, 0.76, 0.80, 0.90, 0.85, 0.79];
+        for (z, sp) in bad.into_iter().zip(spreads) {
+            assert_eq!(frame(&mut s, z, sp), None, "zoom {z} at spread {sp}");
+        }
+        // Then a real approach, at the usual spread: it zooms by the truth.
+        let per_frame = 1.25f64.powf(1.0 / 30.0) - 1.0;
+        let steps: Vec<f64> = (0..40)
+            .filter_map(|k| frame(&mut s, if k < 30 { per_frame } else { 0.0 }, 0.12))
+            .collect();
+        let total: f64 = steps.iter().product();
+        assert!((total / 1.25 - 1.0).abs() < 0.02, "{total}");
+        // Low light: every frame's spread is 0.4 px, zooms included.
+        let mut dim = ZoomStage::new(on());
+        let steps: Vec<f64> = (0..40)
+            .filter_map(|k| {
+                let z = if (5..35).contains(&k) { per_frame } else { 0.0 };
+                dim.push(z, 0.4, true, f64::from(k) / 30.0)
+            })
+            .collect();
+        let total: f64 = steps.iter().product();
+        assert!((total / 1.25 - 1.0).abs() < 0.02, "{total}");
+        // A single torn frame (the rolling shutter's skew at a pan's start): no step.
+        let mut s = ZoomStage::new(on());
+        for k in 0..20 {
+            s.push(0.0, 0.04, true, f64::from(k) / 30.0);
+        }
+        assert_eq!(s.push(-0.044, 0.73, true, 20.0 / 30.0), None);
+        assert_eq!(s.push(0.0, 0.04, true, 21.0 / 30.0), None);
     }
 
     #[test]

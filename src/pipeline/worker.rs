@@ -257,7 +257,7 @@ impl FlowWorker {
         let (seq, t) = (m.seq, m.t);
         let zoom = self
             .zoom
-            .push(m.zoom, tracking, t)
+            .push(m.zoom, m.spread, tracking, t)
             .map(|factor| Zoom { seq, t, factor });
         let rolled = tracking && m.state == State::Tracking && m.rotation != 0.0;
         let rotate = rolled.then_some(Rotate {
