@@ -144,7 +144,8 @@ doc="$PREFIX/share/doc/camscroll"
 put 0644 README.md "$doc/README.md"
 put 0644 docs/protocol.md "$doc/protocol.md"
 for f in examples/client.py examples/client.rs examples/socat.sh config/camscroll.toml \
-         systemd/70-camscroll-uinput.rules systemd/camscroll-uinput.conf; do
+         systemd/70-camscroll-uinput.rules systemd/70-camscroll-uinput-uaccess.rules \
+         systemd/camscroll-uinput.conf; do
   put 0644 "$f" "$doc/examples/$(basename "$f")"
 done
 made_dir "$(dirname "$manifest_path")"

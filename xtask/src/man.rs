@@ -147,6 +147,10 @@ pub fn installed_paths(text: &str) -> String {
             "/usr/share/doc/camscroll/examples/70-camscroll-uinput.rules",
         ),
         (
+            "systemd/70-camscroll-uinput-uaccess.rules",
+            "/usr/share/doc/camscroll/examples/70-camscroll-uinput-uaccess.rules",
+        ),
+        (
             "systemd/camscroll-uinput.conf",
             "/usr/share/doc/camscroll/examples/camscroll-uinput.conf",
         ),
