@@ -1,13 +1,19 @@
 # The libinput job, run inside the VM (scripts/vm/run.sh) as root, with the host's root
 # read-only at / and the output directory at /mnt. tests/vm/libinput.rs prepends B (the camscroll
 # binary), K, V (the kernel's modules and version), R (the checkout), T (the test binary, whose
-# ignored test libinput::zoom_driver drives a zoom wheel) and C (the clip), then checks what this
-# leaves in /mnt. udev initialises the nodes (libinput refuses a node udev has not seen).
+# ignored test libinput::zoom_driver drives a zoom wheel), C (the clip) and Z (the zoom clip),
+# then checks what this leaves in /mnt. udev initialises the nodes (libinput refuses a node udev has not seen).
 set -u
 step() { echo "== $*"; echo "$*" >> /mnt/steps; }
 wait_for() {  # wait_for SECONDS FILE PATTERN
   for _ in $(seq $(($1 * 10))); do grep -q "$3" "$2" 2>/dev/null && return 0; sleep 0.1; done
   echo "waited $1 s for '$3' in $2"; return 1
+}
+wait_count() {  # wait_count SECONDS FILE PATTERN N: until N lines of FILE match PATTERN
+  for _ in $(seq $(($1 * 10))); do
+    [ "$(grep -c "$3" "$2" 2>/dev/null)" -ge "$4" ] && return 0; sleep 0.1
+  done
+  echo "waited $1 s for $4 lines '$3' in $2"; return 1
 }
 node_of() {  # node_of NAME: the /dev/input/event* node of the input device called NAME
   for ev in /sys/class/input/event*; do
@@ -83,4 +89,33 @@ sleep 1.5
 kill -TERM "$driver"; wait "$driver"; echo "driver exit $?" >> /mnt/zoom-driver.log
 sleep 1
 kill -INT "$zli"; wait "$zli"
+
+# Zoom through the daemon: it replays Z (a zoom recording: in and out, looped) with the zoom
+# gesture and the wheel's Ctrl + wheel on, and is stopped by SIGTERM while zooming in again.
+step daemon-zoom
+"$B" run --uinput --replay "$Z" --realtime --loop --socket /tmp/cz.sock \
+  --set scroll.start_paused=true --set zoom.enabled=true --set output.uinput.zoom=true \
+  2> /mnt/dz-daemon.log &
+dz=$!
+for _ in $(seq 100); do [ -S /tmp/cz.sock ] && break; sleep 0.1; done
+"$B" watch --json --socket /tmp/cz.sock --streams zoom,scroll,status > /mnt/dz-stream.jsonl 2> /mnt/dz-watch.err &
+dzw=$!
+dznode=$(node_of "camscroll wheel")
+echo "node $dznode" > /mnt/dz-node.txt
+[ -n "$dznode" ] || exit 1
+udev_node "$dznode" > /mnt/dz-udev.txt 2>&1
+stdbuf -oL libinput debug-events --show-keycodes --device "$dznode" > /mnt/dz-events.txt 2> /mnt/dz-events.err &
+dzli=$!
+wait_for 60 /mnt/dz-events.txt DEVICE_ADDED
+wait_for 60 /mnt/dz-stream.jsonl '"ack"'
+"$B" ctl --socket /tmp/cz.sock resume > /dev/null
+# Zoomed in and out once; then 3 steps into the next zoom in.
+wait_count 300 /mnt/dz-stream.jsonl '"factor":0\.' 6 || exit 1
+n=$(grep -c '"factor":1\.' /mnt/dz-stream.jsonl)
+wait_count 120 /mnt/dz-stream.jsonl '"factor":1\.' $((n + 3)) || exit 1
+step "zooming in; SIGTERM"
+kill -TERM "$dz"; wait "$dz"; echo "daemon exit $?" >> /mnt/dz-daemon.log
+sleep 1
+kill -INT "$dzw"; wait "$dzw"
+kill -INT "$dzli"; wait "$dzli"
 step done

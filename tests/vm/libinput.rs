@@ -9,12 +9,15 @@
 //! scroll stream said, within one high-resolution unit per axis. Then a zoom wheel (driven by
 //! [`zoom_driver`], run inside the VM from this test binary) sends Ctrl + wheel notches: libinput
 //! sees Ctrl pressed around each zoom notch and around nothing else, and released at the end,
-//! also when the driver is stopped by SIGTERM in the middle of zooming.
+//! also when the driver is stopped by SIGTERM in the middle of zooming. Last, the daemon itself
+//! replays a zoom recording ([`zoom_clip`]) with `zoom.enabled` and `output.uinput.zoom`:
+//! libinput sees Ctrl + wheel notches that add up to the socket's zoom stream, Ctrl around
+//! them only, and Ctrl released after the daemon is stopped by SIGTERM while zooming in.
 
 use super::{Boot, VM, f, lines, logs, of, read, root, run_in_vm_with};
 use camscroll::frame::PixelFormat;
 use camscroll::output::uinput::{Uinput, UinputParams};
-use camscroll::synth::{ClipSpec, GrayImage, write_clip};
+use camscroll::synth::{ClipSpec, GrayImage, write_clip, write_scaled_clip};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -64,6 +67,25 @@ fn clip(path: &Path) {
         fps: 5.0,
     };
     write_clip(&photo, &spec, PixelFormat::Gray, path).unwrap();
+}
+
+/// The zoom clip, 160x120 at 5 frames a second: 1 s of rest, the content grows 40 % over
+/// 14 frames, 1 s of rest, shrinks back over 14 frames, 1 s of rest (ln 1.4 / ln 1.1 = 3.5
+/// notches each way), the centre still.
+fn zoom_clip(path: &Path) {
+    let photo = GrayImage::load_pgm(&root().join("fixtures/photos/coffee.pgm")).unwrap();
+    let n = 14;
+    let up = (1..=n).map(|i| 1.4f64.powf(f64::from(i) / f64::from(n)));
+    let down = (1..=n).map(|i| 1.4f64.powf(1.0 - f64::from(i) / f64::from(n)));
+    let scales: Vec<f64> = std::iter::repeat_n(1.0, 5)
+        .chain(up)
+        .chain(std::iter::repeat_n(1.4, 5))
+        .chain(down)
+        .chain(std::iter::repeat_n(1.0, 5))
+        .collect();
+    let centre = (f64::from(photo.width) / 2.0, f64::from(photo.height) / 2.0);
+    let views: Vec<_> = scales.into_iter().map(|s| (centre, s)).collect();
+    write_scaled_clip(&photo, (160, 120), 5.0, &views, path).unwrap();
 }
 
 /// One `libinput debug-events` scroll line: (vertical, horizontal) v120, positive down and
@@ -126,8 +148,15 @@ fn libinput_reads_the_wheel_as_sent() {
     std::fs::create_dir_all(&tmp).unwrap();
     let clip_path = tmp.join("libinput-clip.y4m");
     clip(&clip_path);
+    let zoom_path = tmp.join("libinput-zoom.y4m");
+    zoom_clip(&zoom_path);
     let test_bin = std::env::current_exe().unwrap();
-    let extra = format!("T={}\nC={}\n", test_bin.display(), clip_path.display());
+    let extra = format!(
+        "T={}\nC={}\nZ={}\n",
+        test_bin.display(),
+        clip_path.display(),
+        zoom_path.display()
+    );
     let out = run_in_vm_with(
         "vm-libinput-out",
         "tests/vm/libinput-job.sh",
@@ -142,6 +171,9 @@ fn libinput_reads_the_wheel_as_sent() {
             "li-udev.txt",
             "zoom-driver.log",
             "zoom-events.err",
+            "dz-daemon.log",
+            "dz-events.err",
+            "dz-watch.err",
         ] {
             if let Ok(t) = std::fs::read_to_string(out.join(name)) {
                 s.push_str(&format!("--- {name}\n{t}\n"));
@@ -216,6 +248,64 @@ fn libinput_reads_the_wheel_as_sent() {
     );
     let log = read(&out, "zoom-driver.log");
     check(log.contains("driver exit 0"), log.clone());
+    daemon_zoom(&out, &check);
+}
+
+/// The daemon's zoom: libinput's Ctrl + wheel notches add up to the socket's zoom stream (the
+/// wheel keeps less than a notch back), with notches both ways; Ctrl around them only, released after the
+/// SIGTERM that stopped the daemon while zooming in; the daemon exits 0.
+fn daemon_zoom(out: &Path, check: &dyn Fn(bool, String)) {
+    let msgs = lines(out, "dz-stream.jsonl");
+    let steps: Vec<f64> = of(&msgs, "zoom").iter().map(|m| f(m, "factor")).collect();
+    let ln_in: f64 = steps.iter().filter(|&&z| z > 1.0).map(|z| z.ln()).sum();
+    let ln_out: f64 = steps.iter().filter(|&&z| z < 1.0).map(|z| z.ln()).sum();
+    let (dx, dy) = of(&msgs, "scroll")
+        .iter()
+        .fold((0.0, 0.0), |(x, y), m| (x + f(m, "dx"), y + f(m, "dy")));
+    let text = read(out, "dz-events.txt");
+    let z = zoom_events(&text);
+    // Zoom in is up (negative v120), each notch its own event.
+    let (mut zin, mut zout) = (0.0, 0.0);
+    let mut held = false;
+    for line in text.lines() {
+        if line.contains("KEY_LEFTCTRL") {
+            held = line.contains("pressed");
+        } else if let Some((v, _)) = v120(line).filter(|_| held) {
+            if v < 0.0 {
+                zin -= v / 120.0
+            } else {
+                zout += v / 120.0
+            }
+        }
+    }
+    let notch = 1.1f64.ln();
+    let what = format!(
+        "socket: {} zoom steps, ln in {ln_in:.3} out {ln_out:.3} = {:.2} / {:.2} notches, scroll dx {dx:.2} dy {dy:.2}; libinput: {zin} notches in, {zout} out, {z:?}",
+        steps.len(),
+        ln_in / notch,
+        -ln_out / notch
+    );
+    eprintln!("daemon zoom: {what}");
+    // 3.5 notches each way a loop, less a frame or two the emulated VM drops or loses; the
+    // wheel sends whole notches and carries the rest.
+    check(zout >= 2.0 && zin >= 2.0, what.clone());
+    // The net: the wheel keeps less than a notch back (and a step may be in flight at SIGTERM).
+    check(
+        ((zin - zout) - (ln_in + ln_out) / notch).abs() < 1.25,
+        what.clone(),
+    );
+    check(
+        z.pressed >= 3 && z.pressed == z.released && !z.held,
+        format!("Ctrl around each notch, released at the end: {what}"),
+    );
+    check(z.odd == 0 && z.zoom.1 == 0.0, what.clone());
+    check(
+        (z.scroll.0 - dy * UNITS_PER_PX).abs() <= ONE_UNIT
+            && (z.scroll.1 - dx * UNITS_PER_PX).abs() <= ONE_UNIT,
+        format!("scroll without Ctrl: {what}"),
+    );
+    let log = read(out, "dz-daemon.log");
+    check(log.contains("daemon exit 0"), log.clone());
 }
 
 static TERM: AtomicBool = AtomicBool::new(false);
