@@ -1365,7 +1365,8 @@ pub mod checks {
         translation_is_a_shifted_window();
         roll_and_zoom_leave_the_centre();
         positive_rotation_turns_the_content_counter_clockwise();
-        3
+        super::zoom::zoom_steps_are_set_against_the_truth();
+        4
     }
 }
 
@@ -1384,5 +1385,10 @@ mod tests {
     #[test]
     fn positive_rotation_turns_the_content_counter_clockwise() {
         super::checks::positive_rotation_turns_the_content_counter_clockwise();
+    }
+
+    #[test]
+    fn zoom_steps_are_set_against_the_truth() {
+        super::zoom::zoom_steps_are_set_against_the_truth();
     }
 }

@@ -160,3 +160,37 @@ pub fn table(rows: &[ZoomRow]) -> String {
     }
     md
 }
+
+/// The zoom table's own check: steps are set against the approach of their sign (late ones
+/// included), over the clip, and counted as stray only where the scale has rested.
+pub fn zoom_steps_are_set_against_the_truth() {
+    // 30 frames: rest 5, grow 1 % a frame for 10, rest 15.
+    let mut t = Truth {
+        zoom: vec![0.0; 30],
+        motion: vec![(0.0, 0.0); 30],
+        rotation: vec![0.0; 30],
+        ..Truth::default()
+    };
+    t.zoom[5..15].iter_mut().for_each(|z| *z = 0.01);
+    let truth = 1.01f64.powi(10);
+    // The steps come two frames late; one stray step at rest, long after.
+    let mut steps: Vec<(usize, f64)> = (7..17).map(|k| (k, 1.01)).collect();
+    let z = zoom_figures(&steps, &t);
+    assert_eq!(z.steps, 10);
+    assert!(
+        z.approach.unwrap() < 1e-12 && z.clip.unwrap() < 1e-12,
+        "{z:?}"
+    );
+    assert_eq!(z.stray_steps, Some(0));
+    steps.push((27, 1.02));
+    let z = zoom_figures(&steps, &t);
+    assert_eq!(z.stray_steps, Some(1));
+    assert!(z.approach.unwrap() < 1e-12, "outside the approach: {z:?}");
+    assert!((z.clip.unwrap() - 0.02).abs() < 1e-9, "{z:?}");
+    assert!((z.clip_truth.unwrap() - truth).abs() < 1e-12);
+    // Only translating: the scroll over a still centre is not measured there.
+    let scroll = vec![Some((1.0, 0.0)); 30];
+    assert_eq!(turn_scroll_px(&scroll, &t), Some(30.0));
+    t.motion[3] = (1.0, 0.0);
+    assert_eq!(turn_scroll_px(&scroll, &t), None);
+}
