@@ -116,6 +116,6 @@ wait_count 120 /mnt/dz-stream.jsonl '"factor":1\.' $((n + 3)) || exit 1
 step "zooming in; SIGTERM"
 kill -TERM "$dz"; wait "$dz"; echo "daemon exit $?" >> /mnt/dz-daemon.log
 sleep 1
-kill -INT "$dzw"; wait "$dzw"
+kill -INT "$dzw" 2>/dev/null; wait "$dzw"  # it may have ended with the daemon's socket
 kill -INT "$dzli"; wait "$dzli"
 step done
