@@ -7,6 +7,7 @@
 //! measured noise. The scroll is the model's translation of the content at the frame centre.
 //! The translation-only aggregates of before (`consensus`, `median`, `mean`) remain as options.
 
+mod consensus;
 mod fit;
 
 pub use fit::{Fit, FitScratch, Model, ModelKind, fb_limit, fit};
@@ -210,17 +211,13 @@ fn translation(
         Aggregate::Consensus | Aggregate::Similarity | Aggregate::Affine => {
             let near = |a: &FeatureVector, b: &FeatureVector| {
                 let r = rules.radius(f64::from(a.dx).hypot(f64::from(a.dy)));
-                f64::from(a.dx - b.dx).hypot(f64::from(a.dy - b.dy)) <= r
+                consensus::near((a.dx, a.dy), (b.dx, b.dy), r)
             };
             // The feature with the most neighbours; the first one on ties (deterministic).
-            let mut best: Option<(&FeatureVector, usize)> = None;
-            for a in good() {
-                let n = good().filter(|b| near(a, b)).count();
-                if best.is_none_or(|(_, m)| n > m) {
-                    best = Some((a, n));
-                }
-            }
-            let centre = best.expect("tracked > 0").0;
+            let best = consensus::best_centre(features, |len| rules.radius(len), &mut scratch.tree);
+            let centre = good()
+                .nth(best.expect("tracked > 0"))
+                .expect("a good feature");
             let pairs = &mut scratch.pairs;
             let (mx, my) = weighted_median_2d(good().filter(|b| near(centre, b)), pairs);
             // Re-centre once: the group around its own median, not around one noisy member.
@@ -256,6 +253,7 @@ fn translation(
 pub struct Scratch {
     values: Vec<f64>,
     pairs: Vec<(f64, f64)>,
+    tree: consensus::TreeScratch,
     fit: FitScratch,
 }
 
