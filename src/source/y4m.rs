@@ -16,6 +16,8 @@ const MAGIC: &[u8] = b"YUV4MPEG2";
 /// Frame rates accepted in a header, frames per second.
 const MIN_FPS: f64 = 0.01;
 const MAX_FPS: f64 = 100_000.0;
+/// Most bytes read at once when chroma is read and thrown away (from a stream).
+const DISCARD_CHUNK: usize = 1 << 16;
 
 /// A parsed stream header.
 #[derive(Debug, Clone, PartialEq)]
@@ -209,8 +211,13 @@ pub struct Y4mSource {
     data_start: u64,
     frame_index: u64,
     line: Vec<u8>,
-    /// The planes after luma, read so that a truncated frame is noticed; reused.
-    chroma: Vec<u8>,
+    /// Bytes of the planes after luma, which are skipped: sought over in a file, read and
+    /// thrown away (through `discard`) from a stream or beyond a file's length at open.
+    chroma_len: usize,
+    /// At most [`DISCARD_CHUNK`] bytes, reused.
+    discard: Vec<u8>,
+    /// Where the reader is in the input, bytes from its start.
+    pos: u64,
     /// A file (rewound by seeking) or a stream (never rewound).
     kind: InputKind,
     /// What a stream's reads look at, when opened from a path.
@@ -305,7 +312,7 @@ impl Y4mSource {
             fps: header.fps,
             pixel_format: header.pixel_format,
         };
-        let chroma = vec![0; header.frame_size() - header.width as usize * header.height as usize];
+        let chroma_len = header.frame_size() - header.width as usize * header.height as usize;
         let mut source = Y4mSource {
             path: path.to_path_buf(),
             reader,
@@ -314,7 +321,9 @@ impl Y4mSource {
             data_start: consumed as u64,
             frame_index: 0,
             line,
-            chroma,
+            chroma_len,
+            discard: vec![0; chroma_len.min(DISCARD_CHUNK)],
+            pos: consumed as u64,
             kind,
             interrupt: None,
         };
@@ -327,6 +336,29 @@ impl Y4mSource {
             });
         }
         Ok(source)
+    }
+
+    /// Skips the planes after luma: seeks over them in a file when its length at open holds
+    /// them (a growing file's new end, a FIFO, a pipe cannot seek: there they are read and
+    /// thrown away, in chunks). Returns how many bytes were skipped: fewer on a truncated frame.
+    fn skip_chroma(&mut self) -> io::Result<usize> {
+        let n = self.chroma_len;
+        if let InputKind::File { len } = self.kind
+            && self.pos + n as u64 <= len
+        {
+            self.reader.seek_relative(n as i64)?;
+            return Ok(n);
+        }
+        let mut skipped = 0;
+        while skipped < n {
+            let take = (n - skipped).min(self.discard.len());
+            let got = read_full(&mut self.reader, &mut self.discard[..take])?;
+            skipped += got;
+            if got < take {
+                break;
+            }
+        }
+        Ok(skipped)
     }
 
     fn read_error(&self, source: io::Error) -> SourceError {
@@ -349,6 +381,7 @@ impl FrameSource for Y4mSource {
         if consumed == 0 {
             return Ok(Read::End);
         }
+        self.pos += consumed as u64;
         let frame_error = |reason: String| SourceError::FrameHeader {
             path: self.path.clone(),
             frame: self.frame_index,
@@ -376,11 +409,13 @@ impl FrameSource for Y4mSource {
         frame.reshape(w, h);
         let luma_len = frame.luma.len();
         let got = read_full(&mut self.reader, &mut frame.luma).map_err(|e| self.read_error(e))?;
+        self.pos += got as u64;
         let got_chroma = if got == luma_len {
-            read_full(&mut self.reader, &mut self.chroma).map_err(|e| self.read_error(e))?
+            self.skip_chroma().map_err(|e| self.read_error(e))?
         } else {
             0
         };
+        self.pos += got_chroma as u64;
         if got + got_chroma != self.header.frame_size() {
             return Err(SourceError::Truncated {
                 path: self.path.clone(),
@@ -399,6 +434,7 @@ impl FrameSource for Y4mSource {
         self.reader
             .seek(SeekFrom::Start(self.data_start))
             .map_err(|e| self.read_error(e))?;
+        self.pos = self.data_start;
         self.frame_index = 0;
         Ok(())
     }
@@ -542,5 +578,88 @@ mod tests {
         assert!(msg("YUV4MPEG2 W99999 H240").contains("at most"));
         assert!(msg("YUV4MPEG2 W320 H240 Q1").contains("unknown tag 'Q1'"));
         assert!(msg("RIFF W320 H240").contains("not a YUV4MPEG2 file"));
+    }
+
+    /// A 4:2:0 stream of `n` frames, frame i's luma all i, chroma planes 200 + i (and a frame
+    /// header with a parameter on frame 1).
+    fn clip_420(w: u32, h: u32, n: u8) -> Vec<u8> {
+        let mut out = format!("YUV4MPEG2 W{w} H{h} F30:1 C420jpeg\n").into_bytes();
+        let (luma, chroma) = (
+            (w * h) as usize,
+            2 * (w.div_ceil(2) * h.div_ceil(2)) as usize,
+        );
+        for i in 0..n {
+            out.extend_from_slice(if i == 1 { b"FRAME Ixyz\n" } else { b"FRAME\n" });
+            out.extend(std::iter::repeat_n(i, luma));
+            out.extend(std::iter::repeat_n(200 + i, chroma));
+        }
+        out
+    }
+
+    /// Every frame's luma (its first byte, checked uniform) until the end, or the error.
+    fn lumas(source: &mut Y4mSource) -> Result<Vec<u8>, SourceError> {
+        let mut frame = Frame::default();
+        let mut got = Vec::new();
+        while let Read::Frame = source.read_frame(&mut frame)? {
+            assert!(frame.luma.iter().all(|&b| b == frame.luma[0]));
+            got.push(frame.luma[0]);
+        }
+        Ok(got)
+    }
+
+    #[test]
+    fn chroma_is_skipped_in_a_file_and_a_frame_cut_in_its_chroma_is_truncated() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.y4m");
+        let bytes = clip_420(331, 241, 4);
+        std::fs::write(&path, &bytes).unwrap();
+        let mut source = Y4mSource::open(&path).unwrap();
+        assert_eq!(lumas(&mut source).unwrap(), [0, 1, 2, 3]);
+        source.rewind().unwrap();
+        assert_eq!(lumas(&mut source).unwrap(), [0, 1, 2, 3]);
+        // Cut 10 bytes before the end: the last frame's chroma is short.
+        std::fs::write(&path, &bytes[..bytes.len() - 10]).unwrap();
+        let mut source = Y4mSource::open(&path).unwrap();
+        let e = lumas(&mut source).unwrap_err();
+        let frame_size = 331 * 241 + 2 * 166 * 121;
+        match e {
+            SourceError::Truncated {
+                frame,
+                expected,
+                found,
+                ..
+            } => assert_eq!((frame, expected, found), (3, frame_size, frame_size - 10)),
+            other => panic!("{other}"),
+        }
+    }
+
+    #[test]
+    fn chroma_is_read_and_thrown_away_from_a_fifo() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.fifo");
+        let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).unwrap();
+        // SAFETY: a valid C string.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        // 640x480: 150 kB of chroma per frame, more than one discard chunk.
+        let mut bytes = clip_420(640, 480, 5);
+        let writer = |path: std::path::PathBuf, bytes: Vec<u8>| {
+            std::thread::spawn(move || {
+                let mut w = std::fs::OpenOptions::new().write(true).open(path).unwrap();
+                w.write_all(&bytes).unwrap();
+            })
+        };
+        let t = writer(path.clone(), bytes.clone());
+        let mut source = Y4mSource::open(&path).unwrap();
+        assert!(source.cannot_rewind().is_some());
+        assert!(source.discard.len() <= DISCARD_CHUNK);
+        assert_eq!(lumas(&mut source).unwrap(), [0, 1, 2, 3, 4]);
+        t.join().unwrap();
+        // A writer that stops within a frame's chroma: that frame is truncated.
+        bytes.truncate(bytes.len() - 100_000);
+        let t = writer(path.clone(), bytes);
+        let mut source = Y4mSource::open(&path).unwrap();
+        let e = lumas(&mut source).unwrap_err();
+        assert!(matches!(e, SourceError::Truncated { frame: 4, .. }), "{e}");
+        t.join().unwrap();
     }
 }
