@@ -1,17 +1,30 @@
-//! Reduced-resolution tracking: a frame wider than `max_width` is halved (pyrDown) until it
-//! fits, and tracked at that size; motion is scaled back to source pixels.
+//! Reduced-resolution tracking: a frame wider than `max_width` is halved until it fits, and
+//! tracked at that size; motion is scaled back to source pixels.
+//!
+//! One halving is a pyrDown. More are an area average (INTER_AREA, an integer factor: each
+//! output pixel the mean of a block) by all but the last factor of two, then that pyrDown: the
+//! image tracked has the Gaussian smoothing of the pyrDown chain's last step, at a fraction of
+//! its cost (at 1920x1080 a chain of three pyrDowns read the whole frame twice over; the area
+//! average reads it once, in a fast path, and the pyrDown works on a sixteenth of it). A
+//! frame whose size the area factor does not divide loses the remainder's columns and rows
+//! on its right and bottom edges (under a factor, at most 3 px at 1280 px). The area
+//! average's block centres sit (factor - 1) / 2 source pixels right of and below the pyrDown
+//! chain's: a constant offset that a translation does not see.
 
 use super::{TrackerError, cv};
-use opencv::core::{Mat, ToInputArray};
+use opencv::core::{_InputArrayTraitConst, Mat, Size, ToInputArray};
 use opencv::imgproc;
 use opencv::prelude::MatTraitConst;
 
 /// Narrower frames are never halved (their pyramid would have nothing left to track).
 const MIN_HALVED_WIDTH: u32 = 64;
 
-/// The halved copies of the current frame, reused from frame to frame.
+/// The reduced copies of the current frame, reused from frame to frame.
 pub(super) struct Downscale {
-    halves: Vec<Mat>,
+    /// The area average (more than one halving).
+    area: Mat,
+    /// The image to track at.
+    half: Mat,
     /// Source pixels per tracking pixel (a power of two).
     scale: f64,
 }
@@ -31,7 +44,8 @@ pub(super) fn halvings(max_width: u32, width: u32) -> usize {
 impl Downscale {
     pub(super) fn new() -> Downscale {
         Downscale {
-            halves: Vec::new(),
+            area: Mat::default(),
+            half: Mat::default(),
             scale: 1.0,
         }
     }
@@ -51,20 +65,24 @@ impl Downscale {
         max_width: u32,
     ) -> Result<Option<&Mat>, TrackerError> {
         let n = halvings(max_width, width);
-        if self.halves.len() < n {
-            self.halves.resize_with(n, Mat::default);
-        }
-        for i in 0..n {
-            let (done, rest) = self.halves.split_at_mut(i);
-            let dst = &mut rest[0];
-            let result = match done.last() {
-                None => imgproc::pyr_down_def(image, dst),
-                Some(src) => imgproc::pyr_down_def(src, dst),
-            };
-            result.map_err(cv("pyrDown"))?;
-        }
         self.scale = f64::from(1u32 << n);
-        Ok(n.checked_sub(1).map(|last| &self.halves[last]))
+        if n == 0 {
+            return Ok(None);
+        }
+        let factor = 1i32 << (n - 1);
+        if factor > 1 {
+            let size = image
+                .input_array()
+                .and_then(|a| a.size(-1))
+                .map_err(cv("image size"))?;
+            let dsize = Size::new((size.width / factor).max(1), (size.height / factor).max(1));
+            imgproc::resize(image, &mut self.area, dsize, 0.0, 0.0, imgproc::INTER_AREA)
+                .map_err(cv("resize"))?;
+            imgproc::pyr_down_def(&self.area, &mut self.half).map_err(cv("pyrDown"))?;
+        } else {
+            imgproc::pyr_down_def(image, &mut self.half).map_err(cv("pyrDown"))?;
+        }
+        Ok(Some(&self.half))
     }
 }
 
@@ -93,15 +111,30 @@ mod tests {
     }
 
     #[test]
-    fn halving_gives_the_pyr_down_size_and_scale() {
+    fn halving_gives_the_tracking_size_and_scale() {
         let (w, h) = (1283u32, 721u32);
         let data: Vec<u8> = (0..w * h).map(|i| (i % 251) as u8).collect();
         let image = Mat::new_rows_cols_with_data::<u8>(h as i32, w as i32, &data).unwrap();
         let mut down = Downscale::new();
         let m = down.apply(&image, w, 320).unwrap().unwrap();
-        // pyrDown rounds up: 1283 -> 642 -> 321 -> 161.
-        assert_eq!(size_of(m), (161, 91));
+        // The area average by 4 drops the remainder (1283 -> 320), pyrDown rounds up (160).
+        assert_eq!(size_of(m), (160, 90));
         assert_eq!(down.scale(), 8.0);
+        // 1920x1080: the mean of 4x4 blocks, then pyrDown's smoothing; a flat image stays flat.
+        let flat = Mat::new_rows_cols_with_default(
+            1080,
+            1920,
+            opencv::core::CV_8UC1,
+            opencv::core::Scalar::all(77.0),
+        )
+        .unwrap();
+        let m = down.apply(&flat, 1920, 320).unwrap().unwrap();
+        assert_eq!(size_of(m), (240, 135));
+        assert_eq!(*m.at_2d::<u8>(70, 120).unwrap(), 77);
+        // One halving: a pyrDown (rounds up).
+        let m = down.apply(&image, w, 700).unwrap().unwrap();
+        assert_eq!(size_of(m), (642, 361));
+        assert_eq!(down.scale(), 2.0);
         assert!(down.apply(&image, w, 0).unwrap().is_none());
         assert_eq!(down.scale(), 1.0);
     }
