@@ -5,8 +5,12 @@
 //! 320 features, more than all of Lucas-Kanade. Here the vectors go into a 2-D tree whose
 //! nodes know their bounding box and size; a count adds a whole node when its box lies inside
 //! the disc, skips it when the box lies outside, and looks into it only when the disc's edge
-//! crosses it. Building is O(n log n); a query costs O(log n) plus the features near its
-//! disc's edge (features agree, so few are), O(√n) for any layout. The counts are exactly
+//! crosses it. Nodes split their box's wider side at its middle (so that a coherent group of
+//! vectors soon has a node of its own, whose tight box lies inside the disc of each of its
+//! members), or at the median below [`MIDDLE_SPLITS`] levels, which bounds the depth. A
+//! count then costs O(log n) plus the vectors near its disc's edge (features that agree are
+//! well inside each other's discs, so few are); the pairwise comparison's O(n) is the worst
+//! case, for vectors spread evenly over a disc's width. The counts are exactly
 //! those of the pairwise comparison: the box tests use the same arithmetic on the box's
 //! corners (f32 differences, then `hypot` in f64, both monotonic), with a margin of 1e-12 so
 //! that a vector on the disc's edge is always compared itself.
@@ -17,6 +21,8 @@ use super::FeatureVector;
 const LEAF: usize = 8;
 /// Relative margin of the box tests (see the module documentation).
 const MARGIN: f64 = 1e-12;
+/// Deeper nodes split at the median: the tree is at most this plus log2(n) deep.
+const MIDDLE_SPLITS: usize = 40;
 
 /// Reused buffers of [`best_centre`].
 #[derive(Debug, Default)]
@@ -26,6 +32,8 @@ pub struct TreeScratch {
     nodes: Vec<Node>,
     /// The good features' vectors in order.
     order: Vec<(f32, f32)>,
+    /// The nodes a count has still to look at.
+    stack: Vec<usize>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -67,10 +75,14 @@ pub fn best_centre(
     scratch.nodes.clear();
     if !scratch.points.is_empty() {
         let n = scratch.points.len();
-        build(&mut scratch.points, &mut scratch.nodes, 0, n);
+        build(&mut scratch.points, &mut scratch.nodes, (0, n), 0);
     }
-    let (points, nodes) = (&scratch.points, &scratch.nodes);
-    first_max(order.iter().map(|a| count(points, nodes, *a, r_of(*a))))
+    let (points, nodes, stack) = (&scratch.points, &scratch.nodes, &mut scratch.stack);
+    first_max(
+        order
+            .iter()
+            .map(|a| count(points, nodes, stack, *a, r_of(*a))),
+    )
 }
 
 /// The index of the first largest of `counts`.
@@ -84,8 +96,14 @@ fn first_max(counts: impl Iterator<Item = usize>) -> Option<usize> {
     best.map(|(i, _)| i)
 }
 
-/// Builds the node of `points[start..end]` (and its subtree); returns its index.
-fn build(points: &mut [(f32, f32)], nodes: &mut Vec<Node>, start: usize, end: usize) -> usize {
+/// Builds the node of `points[start..end]` (and its subtree), `depth` levels down; returns its
+/// index.
+fn build(
+    points: &mut [(f32, f32)],
+    nodes: &mut Vec<Node>,
+    (start, end): (usize, usize),
+    depth: usize,
+) -> usize {
     let slice = &points[start..end];
     let (mut lo, mut hi) = (slice[0], slice[0]);
     for p in slice {
@@ -100,30 +118,56 @@ fn build(points: &mut [(f32, f32)], nodes: &mut Vec<Node>, start: usize, end: us
         end,
         children: None,
     });
-    if end - start > LEAF {
-        // Split the wider side at its median.
-        let mid = (start + end) / 2;
-        let slice = &mut points[start..end];
-        if hi.0 - lo.0 >= hi.1 - lo.1 {
-            slice.select_nth_unstable_by(mid - start, |a, b| a.0.total_cmp(&b.0));
-        } else {
-            slice.select_nth_unstable_by(mid - start, |a, b| a.1.total_cmp(&b.1));
-        }
-        let left = build(points, nodes, start, mid);
-        let right = build(points, nodes, mid, end);
+    if end - start > LEAF && lo != hi {
+        let mid = split(&mut points[start..end], lo, hi, depth) + start;
+        let left = build(points, nodes, (start, mid), depth + 1);
+        let right = build(points, nodes, (mid, end), depth + 1);
         nodes[index].children = Some((left, right));
     }
     index
 }
 
+/// Reorders `slice` (its box from `lo` to `hi`, not a point) into two non-empty parts along
+/// the box's wider side: below its middle and the rest, or (deeper than [`MIDDLE_SPLITS`], or
+/// when that leaves a part empty) the halves about the median. Returns the first part's length.
+fn split(slice: &mut [(f32, f32)], lo: (f32, f32), hi: (f32, f32), depth: usize) -> usize {
+    let along_x = hi.0 - lo.0 >= hi.1 - lo.1;
+    let key = |p: &(f32, f32)| if along_x { p.0 } else { p.1 };
+    if depth < MIDDLE_SPLITS {
+        let middle = if along_x {
+            lo.0 + (hi.0 - lo.0) / 2.0
+        } else {
+            lo.1 + (hi.1 - lo.1) / 2.0
+        };
+        let mut below = 0;
+        for j in 0..slice.len() {
+            if key(&slice[j]) < middle {
+                slice.swap(below, j);
+                below += 1;
+            }
+        }
+        if below > 0 && below < slice.len() {
+            return below;
+        }
+    }
+    let mid = slice.len() / 2;
+    slice.select_nth_unstable_by(mid, |a, b| key(a).total_cmp(&key(b)));
+    mid
+}
+
 /// How many of the points are near `a` (within `r`).
-fn count(points: &[(f32, f32)], nodes: &[Node], a: (f32, f32), r: f64) -> usize {
+fn count(
+    points: &[(f32, f32)],
+    nodes: &[Node],
+    stack: &mut Vec<usize>,
+    a: (f32, f32),
+    r: f64,
+) -> usize {
     let mut total = 0;
-    let mut stack = [0usize; 64];
-    let mut depth = 1;
-    while depth > 0 {
-        depth -= 1;
-        let node = nodes[stack[depth]];
+    stack.clear();
+    stack.push(0);
+    while let Some(i) = stack.pop() {
+        let node = nodes[i];
         // Per axis, the largest and the smallest |a - b| over the box, in the rule's arithmetic.
         let far = |a: f32, lo: f32, hi: f32| f64::from((a - lo).abs().max((a - hi).abs()));
         let close = |a: f32, lo: f32, hi: f32| f64::from((a - a.clamp(lo, hi)).abs());
@@ -137,11 +181,7 @@ fn count(points: &[(f32, f32)], nodes: &[Node], a: (f32, f32), r: f64) -> usize 
             continue;
         }
         match node.children {
-            Some((left, right)) => {
-                stack[depth] = left;
-                stack[depth + 1] = right;
-                depth += 2;
-            }
+            Some((left, right)) => stack.extend([left, right]),
             None => {
                 let leaf = &points[node.start..node.end];
                 total += leaf.iter().filter(|b| near(a, **b, r)).count();
