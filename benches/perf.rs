@@ -34,9 +34,20 @@ fn cache() -> PathBuf {
     dir
 }
 
-/// A closed path over a mirror-tiled photograph, at about width/100 pixels per frame.
+/// A closed path over a mirror-tiled photograph, at about width/100 pixels per frame (luma
+/// only).
 fn perf_clip(width: u32, height: u32) -> (PathBuf, Vec<(f64, f64)>) {
-    let path = cache().join(format!("perf-{width}x{height}.y4m"));
+    clip_in(width, height, PixelFormat::Gray)
+}
+
+/// [`perf_clip`] in `format` (4:2:0, as cameras give, for the replays that read chroma).
+fn clip_in(width: u32, height: u32, format: PixelFormat) -> (PathBuf, Vec<(f64, f64)>) {
+    let suffix = if format == PixelFormat::Gray {
+        ""
+    } else {
+        "-420"
+    };
+    let path = cache().join(format!("perf-{width}x{height}{suffix}.y4m"));
     let speed = f64::from(width) / 100.0;
     let side = (FRAMES as i32 - 8) / 4;
     let spec = ClipSpec {
@@ -63,7 +74,7 @@ fn perf_clip(width: u32, height: u32) -> (PathBuf, Vec<(f64, f64)>) {
             height + 2 * side as u32 * speed as u32 + 64,
         );
         let tmp = path.with_extension("tmp");
-        synth::write_clip(&big, &spec, PixelFormat::Gray, &tmp).unwrap();
+        synth::write_clip(&big, &spec, format, &tmp).unwrap();
         std::fs::rename(&tmp, &path).unwrap();
     }
     (path, truth)
@@ -85,8 +96,20 @@ fn accuracy(motion: &[(f64, f64)], truth: &[(f64, f64)]) -> (f64, f64, f64) {
     (ix.module, ix.direction, ix.abs_error)
 }
 
-/// Per-frame compute time of the tracker (ms): median and p99 over three passes, plus the
-/// motion of the first pass.
+/// CPU time of the calling thread, seconds (CLOCK_THREAD_CPUTIME_ID: other load on the machine
+/// does not count, only this thread's own work).
+fn thread_cpu() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a valid timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// Per-frame compute of the tracker (ms of this thread's CPU time): median and p99 over three
+/// passes, plus the motion of the first pass.
 fn tracker_times(frames: &[Frame], sets: &[String], file: &Path) -> (f64, f64, Vec<(f64, f64)>) {
     let params = TestSettings::replay(file).set(sets).build().tracker;
     let mut times = Vec::new();
@@ -94,9 +117,9 @@ fn tracker_times(frames: &[Frame], sets: &[String], file: &Path) -> (f64, f64, V
     for pass in 0..3 {
         let mut tracker = Tracker::new(params.clone()).unwrap();
         for f in frames {
-            let t = Instant::now();
+            let t = thread_cpu();
             let e = std::hint::black_box(tracker.process(f).unwrap());
-            times.push(t.elapsed().as_secs_f64() * 1e3);
+            times.push((thread_cpu() - t) * 1e3);
             if pass == 0 {
                 motion.push((e.vx, e.vy));
             }
@@ -333,8 +356,105 @@ fn cpu_seconds(pid: u32) -> f64 {
     ticks as f64 / unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64
 }
 
-/// CPU share of one core and memory of the daemon replaying `clip` in real time.
-fn cpu_and_rss(clip: &Path, seconds: f64) -> (f64, u64, u64) {
+/// Each thread of `pid`: (thread id, name, nanoseconds on a CPU), from its schedstat.
+fn task_times(pid: u32) -> Vec<(u32, String, u64)> {
+    let Ok(dir) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return Vec::new();
+    };
+    dir.filter_map(|t| {
+        let path = t.ok()?.path();
+        let tid = path.file_name()?.to_str()?.parse().ok()?;
+        let name = std::fs::read_to_string(path.join("comm")).ok()?;
+        let ns = std::fs::read_to_string(path.join("schedstat")).ok()?;
+        let ns = ns.split_whitespace().next()?.parse().ok()?;
+        Some((tid, name.trim().to_string(), ns))
+    })
+    .collect()
+}
+
+/// CPU seconds between two [`task_times`] snapshots: the whole process (threads alive at
+/// both) and by thread name (threads of one name, as tokio's workers, summed), largest first.
+fn cpu_between(
+    before: &[(u32, String, u64)],
+    after: &[(u32, String, u64)],
+) -> (f64, Vec<(String, f64)>) {
+    let mut by_name: Vec<(String, f64)> = Vec::new();
+    let mut total = 0.0;
+    for (tid, name, ns) in after {
+        let Some((_, _, ns0)) = before.iter().find(|b| b.0 == *tid) else {
+            continue;
+        };
+        let s = ns.saturating_sub(*ns0) as f64 * 1e-9;
+        total += s;
+        match by_name.iter_mut().find(|(n, _)| n == name) {
+            Some((_, t)) => *t += s,
+            None => by_name.push((name.clone(), s)),
+        }
+    }
+    by_name.sort_by(|a, b| b.1.total_cmp(&a.1));
+    (total, by_name)
+}
+
+/// The per-thread figures as `name a.aa, name b.bb` (`scale` applied, at most four names).
+fn threads_text(threads: &[(String, f64)], scale: f64, digits: usize) -> String {
+    let shown: Vec<String> = threads
+        .iter()
+        .take(4)
+        .map(|(n, t)| format!("{n} {:.digits$}", t * scale))
+        .collect();
+    shown.join(", ")
+}
+
+/// `camscroll replay --loop CLIP` at full speed, its stdout read here: CPU per frame (ms) of
+/// the whole process and of its threads, over `frames` frames after the first `warm`.
+fn replay_cpu(clip: &Path, extra: &[String], warm: u64, frames: u64) -> (f64, Vec<(String, f64)>) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_camscroll"))
+        .args(["replay", "--loop"])
+        .arg(clip)
+        .args(extra.iter().flat_map(|e| ["--set", e.as_str()]))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let (mut count, mut before) = (0u64, Vec::new());
+    let mut result = (0.0, Vec::new());
+    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+        if !line.unwrap().starts_with("{\"type\":\"motion\"") {
+            continue;
+        }
+        count += 1;
+        if count == warm {
+            before = task_times(pid);
+        }
+        if count == warm + frames {
+            let (total, threads) = cpu_between(&before, &task_times(pid));
+            let per = |s: f64| s / frames as f64 * 1e3;
+            result = (
+                per(total),
+                threads.into_iter().map(|(n, s)| (n, per(s))).collect(),
+            );
+            break;
+        }
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    result
+}
+
+/// What the daemon replaying a clip in real time with one client used.
+struct Live {
+    /// CPU of the whole process (its threads' schedstat), % of one core.
+    cpu: f64,
+    /// By thread name, % of one core.
+    threads: Vec<(String, f64)>,
+    rss: u64,
+    hwm: u64,
+}
+
+/// The daemon replaying `clip` in real time at 30 fps with one client subscribed to `motion`
+/// and reading every line: its CPU over `seconds`, by thread, and its memory.
+fn live_cpu(clip: &Path, seconds: f64) -> Live {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cpu.sock");
     let mut child = Command::new(env!("CARGO_BIN_EXE_camscroll"))
@@ -342,25 +462,92 @@ fn cpu_and_rss(clip: &Path, seconds: f64) -> (f64, u64, u64) {
         .arg(clip)
         .arg("--socket")
         .arg(&sock)
-        // No client consumes: kept open, as before the camera on demand (see on_demand).
-        .args(["--set", "source.idle_close_s=0"])
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
     let pid = child.id();
+    wait_for(&sock);
+    let mut client = BlockingClient::connect(&sock);
+    client.request(r#"{"cmd":"subscribe","streams":["motion"]}"#);
+    let reader = std::thread::spawn(move || while client.next().is_some() {});
     std::thread::sleep(Duration::from_secs(2));
-    let (c0, t0) = (cpu_seconds(pid), Instant::now());
+    let (c0, t0) = (task_times(pid), Instant::now());
     std::thread::sleep(Duration::from_secs_f64(seconds));
-    let (c1, t1) = (cpu_seconds(pid), Instant::now());
+    let (c1, t1) = (task_times(pid), Instant::now());
     let rss = proc_field(pid, "status", "VmRSS:").unwrap_or(0);
     let hwm = proc_field(pid, "status", "VmHWM:").unwrap_or(0);
     unsafe { libc::kill(pid as i32, libc::SIGTERM) };
     let _ = child.wait();
-    (
-        (c1 - c0) / t1.duration_since(t0).as_secs_f64() * 100.0,
+    let _ = reader.join();
+    let wall = t1.duration_since(t0).as_secs_f64();
+    let (total, threads) = cpu_between(&c0, &c1);
+    Live {
+        cpu: total / wall * 100.0,
+        threads: threads
+            .into_iter()
+            .map(|(n, s)| (n, s / wall * 100.0))
+            .collect(),
         rss,
         hwm,
-    )
+    }
+}
+
+/// Thread CPU (µs) of one `motion::aggregate` call on `n` synthetic vectors (a coherent
+/// motion with noise over a 320x240 grid, one in eight an outlier), median of batches.
+fn aggregate_us(agg: &str, n: usize) -> f64 {
+    use camscroll::motion::{self, Aggregate, FeatureVector};
+    let method: Aggregate = serde_json::from_value(json!(agg)).unwrap();
+    let rules = camscroll::tracker::TrackerParams::default().rules();
+    let mut state = 12345u64;
+    let mut rand = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 40) as f32 / (1u64 << 24) as f32 - 0.5
+    };
+    let side = (n as f32).sqrt().ceil() as usize;
+    let features: Vec<FeatureVector> = (0..n)
+        .map(|i| {
+            let (x, y) = ((i % side) as f32, (i / side) as f32);
+            let outlier = i % 8 == 7;
+            FeatureVector {
+                x: 10.0 + x * 300.0 / side as f32,
+                y: 10.0 + y * 220.0 / side as f32,
+                dx: if outlier {
+                    8.0 * rand()
+                } else {
+                    2.0 + 0.05 * rand()
+                },
+                dy: if outlier {
+                    8.0 * rand()
+                } else {
+                    -1.0 + 0.05 * rand()
+                },
+                fb_error: Some(0.01),
+                good: true,
+                weight: 1.0,
+            }
+        })
+        .collect();
+    let mut scratch = motion::Scratch::default();
+    let reps = (20_000 / n).max(20);
+    let mut batches: Vec<f64> = (0..9)
+        .map(|_| {
+            let t = thread_cpu();
+            for _ in 0..reps {
+                std::hint::black_box(motion::aggregate(
+                    std::hint::black_box(&features),
+                    method,
+                    &rules,
+                    (160.0, 120.0),
+                    &mut scratch,
+                ));
+            }
+            (thread_cpu() - t) / reps as f64 * 1e6
+        })
+        .collect();
+    batches.sort_by(f64::total_cmp);
+    batches[batches.len() / 2]
 }
 
 /// Whether a file descriptor of process `pid` points at `path`.
@@ -548,6 +735,100 @@ fn stuck_client_figures(quick: bool, report: &mut Value) {
     report["sigterm_to_exit_ms"] = json!(exit_ms);
 }
 
+/// Prints (and adds to `report`) the tracker's CPU per frame by feature count, and one
+/// aggregate call's on synthetic vectors.
+fn feature_figures(extra: &[String], report: &mut Value) {
+    println!(
+        "\n### CPU by feature count (640x480; tracker.process, median thread CPU per frame; one aggregate call on synthetic vectors)\n"
+    );
+    println!(
+        "| features | similarity: tracker ms | aggregate µs | consensus: tracker ms | aggregate µs |"
+    );
+    println!("|---|---|---|---|---|");
+    let (path, _) = perf_clip(640, 480);
+    let frames = read_frames(&path);
+    let mut at = std::collections::HashMap::new();
+    // tracker.features is at most 200; the aggregate alone goes on to 320.
+    for n in [20, 40, 80, 160, 200, 320] {
+        let mut row = format!("| {n} |");
+        for agg in ["similarity", "consensus"] {
+            let us = aggregate_us(agg, n);
+            report["features"][agg][n.to_string()]["aggregate_us"] = json!(us);
+            at.insert((agg, n, "aggregate"), us);
+            if n > 200 {
+                row += &format!(" – | {us:.1} |");
+                continue;
+            }
+            let mut sets = vec![
+                format!("tracker.aggregate={agg}"),
+                format!("tracker.features={n}"),
+            ];
+            sets.extend(extra.iter().cloned());
+            let (p50, _, _) = tracker_times(&frames, &sets, &path);
+            row += &format!(" {p50:.3} | {us:.1} |");
+            report["features"][agg][n.to_string()]["tracker_ms"] = json!(p50);
+            at.insert((agg, n, "tracker"), p50);
+        }
+        println!("{row}");
+    }
+    for agg in ["similarity", "consensus"] {
+        let tracker = at[&(agg, 200, "tracker")] / at[&(agg, 40, "tracker")];
+        let alone = at[&(agg, 320, "aggregate")] / at[&(agg, 40, "aggregate")];
+        println!(
+            "\n{agg}: the tracker at 200 features costs {tracker:.2}x its CPU at 40; the aggregate at 320, {alone:.2}x at 40"
+        );
+        report["features"][agg]["tracker_200_over_40"] = json!(tracker);
+        report["features"][agg]["aggregate_320_over_40"] = json!(alone);
+    }
+}
+
+/// Prints (and adds to `report`) whole-process and per-thread CPU per frame of `camscroll
+/// replay` on 4:2:0 clips up to 1920x1080.
+fn replay_cpu_figures(extra: &[String], report: &mut Value) {
+    println!(
+        "\n### CPU per frame of `camscroll replay --loop` (4:2:0 clips, full speed; frames 100-500; the threads' schedstat)\n"
+    );
+    println!("| clip | process ms/frame | vs 640x480 | by thread (ms/frame) |");
+    println!("|---|---|---|---|");
+    let mut base = None;
+    for (w, h) in [(320, 240), (640, 480), (1280, 720), (1920, 1080)] {
+        let (path, _) = clip_in(w, h, PixelFormat::Yuv420p);
+        let (total, threads) = replay_cpu(&path, extra, 100, 400);
+        if w == 640 {
+            base = Some(total);
+        }
+        let vs = base.map_or("".into(), |b| format!("{:.2}x", total / b));
+        println!(
+            "| {w}x{h} | {total:.3} | {vs} | {} |",
+            threads_text(&threads, 1.0, 3)
+        );
+        report["replay_cpu"][format!("{w}x{h}")] =
+            json!({"ms_per_frame": total, "threads": threads});
+    }
+}
+
+/// Prints (and adds to `report`) the CPU and memory of the daemon replaying in real time with
+/// one client.
+fn live_figures(cpu_secs: f64, report: &mut Value) {
+    println!(
+        "\n### The daemon replaying in real time at 30 fps, one client reading `motion` ({cpu_secs:.0} s; the threads' schedstat)\n"
+    );
+    println!("| clip | CPU (% of one core) | by thread (%) | RSS | peak RSS |");
+    println!("|---|---|---|---|---|");
+    for (w, h) in [(640, 480), (1280, 720), (1920, 1080)] {
+        let (clip, _) = clip_in(w, h, PixelFormat::Yuv420p);
+        let live = live_cpu(&clip, cpu_secs);
+        println!(
+            "| {w}x{h} | {:.2} % | {} | {:.1} MB | {:.1} MB |",
+            live.cpu,
+            threads_text(&live.threads, 1.0, 2),
+            live.rss as f64 / 1024.0,
+            live.hwm as f64 / 1024.0
+        );
+        report["realtime"][format!("{w}x{h}")] = json!({"cpu_percent": live.cpu, "threads": live.threads, "rss_kb": live.rss, "peak_rss_kb": live.hwm, "seconds": cpu_secs});
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
@@ -559,6 +840,16 @@ fn main() {
         .collect();
     let cpu_secs = if quick { 10.0 } else { 60.0 };
     let mut report = json!({});
+    if args.iter().any(|a| a == "--cost-only") {
+        // cargo bench --bench perf -- --cost-only [--quick] [--no-features]: features, replay
+        // CPU, live CPU.
+        if !args.iter().any(|a| a == "--no-features") {
+            feature_figures(&extra, &mut report);
+        }
+        replay_cpu_figures(&extra, &mut report);
+        live_figures(cpu_secs, &mut report);
+        return;
+    }
     if args.iter().any(|a| a == "--on-demand-only") {
         // cargo bench --bench perf -- --on-demand-only [--quick]: that section alone.
         on_demand_figures(cpu_secs, &mut report);
@@ -608,6 +899,8 @@ fn main() {
     if args.iter().any(|a| a == "--compute-only") {
         return;
     }
+    feature_figures(&extra, &mut report);
+    replay_cpu_figures(&extra, &mut report);
     println!(
         "\n### End to end: `camscroll replay CLIP > /dev/null` (the binary, JSON lines written)\n"
     );
@@ -678,18 +971,7 @@ fn main() {
 
     stuck_client_figures(quick, &mut report);
 
-    println!("\n### The daemon replaying 640x480 in real time at 30 fps ({cpu_secs:.0} s)\n");
-    let (clip640, _) = perf_clip(640, 480);
-    let (cpu, rss, hwm) = cpu_and_rss(&clip640, cpu_secs);
-    println!("| CPU (% of one core) | RSS | peak RSS |");
-    println!("|---|---|---|");
-    println!(
-        "| {cpu:.2} % | {:.1} MB | {:.1} MB |",
-        rss as f64 / 1024.0,
-        hwm as f64 / 1024.0
-    );
-    report["realtime_640x480"] =
-        json!({"cpu_percent": cpu, "rss_kb": rss, "peak_rss_kb": hwm, "seconds": cpu_secs});
+    live_figures(cpu_secs, &mut report);
 
     on_demand_figures(cpu_secs, &mut report);
 
