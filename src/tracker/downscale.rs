@@ -1,15 +1,15 @@
 //! Reduced-resolution tracking: a frame wider than `max_width` is halved until it fits, and
 //! tracked at that size; motion is scaled back to source pixels.
 //!
-//! One halving is a pyrDown. More are an area average (INTER_AREA, an integer factor: each
-//! output pixel the mean of a block) by all but the last factor of two, then that pyrDown: the
+//! One halving is a pyrDown. More are area averages (INTER_AREA by 2: each output pixel the
+//! mean of a 2x2 block) for all but the last factor of two, then that pyrDown: the
 //! image tracked has the Gaussian smoothing of the pyrDown chain's last step, at a fraction of
 //! its cost (at 1920x1080 a chain of three pyrDowns read the whole frame twice over; the area
 //! average reads it once, in a fast path, and the pyrDown works on a sixteenth of it). A
-//! frame whose size the area factor does not divide loses the remainder's columns and rows
-//! on its right and bottom edges (under a factor, at most 3 px at 1280 px). The area
-//! average's block centres sit (factor - 1) / 2 source pixels right of and below the pyrDown
-//! chain's: a constant offset that a translation does not see.
+//! frame of an odd size loses its last column or row at each area halving. The area
+//! averages' block centres sit (factor - 1) / 2 source pixels right of and below the pyrDown
+//! chain's (factor: the product of the area halvings): a constant offset that a translation
+//! does not see.
 
 use super::{TrackerError, cv};
 use opencv::core::{_InputArrayTraitConst, Mat, Size, ToInputArray};
@@ -21,7 +21,7 @@ const MIN_HALVED_WIDTH: u32 = 64;
 
 /// The reduced copies of the current frame, reused from frame to frame.
 pub(super) struct Downscale {
-    /// The area average (more than one halving).
+    /// The area averages (more than one halving).
     area: Mat,
     /// The image to track at.
     half: Mat,
@@ -69,15 +69,32 @@ impl Downscale {
         if n == 0 {
             return Ok(None);
         }
-        let factor = 1i32 << (n - 1);
-        if factor > 1 {
-            let size = image
-                .input_array()
-                .and_then(|a| a.size(-1))
-                .map_err(cv("image size"))?;
-            let dsize = Size::new((size.width / factor).max(1), (size.height / factor).max(1));
-            imgproc::resize(image, &mut self.area, dsize, 0.0, 0.0, imgproc::INTER_AREA)
-                .map_err(cv("resize"))?;
+        // All but the last halving: 2x2 block means (INTER_AREA by 2 has a SIMD fast path; by
+        // 4 or more OpenCV runs a scalar loop slower than the pyrDown chain).
+        for i in 1..n {
+            let size = if i == 1 {
+                image.input_array().and_then(|a| a.size(-1))
+            } else {
+                self.area.size()
+            }
+            .map_err(cv("image size"))?;
+            let dsize = Size::new((size.width / 2).max(1), (size.height / 2).max(1));
+            let result = if i == 1 {
+                imgproc::resize(image, &mut self.half, dsize, 0.0, 0.0, imgproc::INTER_AREA)
+            } else {
+                imgproc::resize(
+                    &self.area,
+                    &mut self.half,
+                    dsize,
+                    0.0,
+                    0.0,
+                    imgproc::INTER_AREA,
+                )
+            };
+            result.map_err(cv("resize"))?;
+            std::mem::swap(&mut self.area, &mut self.half);
+        }
+        if n > 1 {
             imgproc::pyr_down_def(&self.area, &mut self.half).map_err(cv("pyrDown"))?;
         } else {
             imgproc::pyr_down_def(image, &mut self.half).map_err(cv("pyrDown"))?;
@@ -117,7 +134,7 @@ mod tests {
         let image = Mat::new_rows_cols_with_data::<u8>(h as i32, w as i32, &data).unwrap();
         let mut down = Downscale::new();
         let m = down.apply(&image, w, 320).unwrap().unwrap();
-        // The area average by 4 drops the remainder (1283 -> 320), pyrDown rounds up (160).
+        // The area halvings drop an odd column (1283 -> 641 -> 320), pyrDown rounds up (160).
         assert_eq!(size_of(m), (160, 90));
         assert_eq!(down.scale(), 8.0);
         // 1920x1080: the mean of 4x4 blocks, then pyrDown's smoothing; a flat image stays flat.
