@@ -2,9 +2,12 @@
 //! scale) or an affine map (adding the shear a rolling shutter makes) fitted to the features'
 //! vectors. Pure code: the tracker measures, this fits.
 //!
-//! The fit, on `n` good features, is O(n) per step: least-median-of-squares over a fixed
-//! number of minimal samples (two features for a similarity, three for an affine map, drawn
-//! by a deterministic generator, plus the per-axis median translation), then a few
+//! The fit, on `n` good features, is O(n) per step: a sample consensus over a fixed number of
+//! minimal samples (two features for a similarity, three for an affine map, drawn by a
+//! deterministic generator, plus the per-axis median translation), each candidate's residual
+//! scale its least quantile of squares and the winner the candidate of least truncated cost
+//! (MSAC) at the radius the smallest scale implies, so that 30 % coherent inliers among
+//! scattered outliers still win; then a few
 //! iteratively reweighted least-squares steps with Tukey's biweight, whose radius follows the
 //! measured residual scale (the median residual times `inlier_factor`, between a floor and a
 //! ceiling). Inliers are the features within that radius of the model.
@@ -136,6 +139,8 @@ pub struct FitScratch {
     sorted: Vec<f64>,
     weights: Vec<f64>,
     pairs: Vec<(f64, f64)>,
+    /// The candidate models of the sample consensus.
+    candidates: Vec<Model>,
 }
 
 /// What the fit found.
@@ -176,7 +181,7 @@ pub fn fit(
     if n < kind.sample_size() {
         return None;
     }
-    let mut model = sample_consensus(kind, centre, rules.hypotheses, s);
+    let mut model = sample_consensus(kind, centre, rules, s);
     let mut radius = 0.0;
     for _ in 0..IRLS_STEPS {
         radius = inlier_radius(&model, kind, rules, s);
@@ -275,20 +280,8 @@ fn tukey(r: f64, c: f64) -> f64 {
 /// `inlier_factor`, no less than the floor and no more than the ceiling. A low quantile keeps a
 /// large independent object (or parallax) from inflating the scale.
 fn inlier_radius(model: &Model, kind: ModelKind, rules: &QualityRules, s: &mut FitScratch) -> f64 {
-    residuals(model, s);
-    s.sorted.clear();
-    s.sorted.extend_from_slice(&s.residuals);
-    let n = s.sorted.len();
-    let correction = 1.0 + 5.0 / (n.saturating_sub(kind.parameters()).max(1)) as f64;
-    let at = ((n as f64 * SCALE_QUANTILE) as usize).min(n - 1);
-    let (_, q, _) = s.sorted.select_nth_unstable_by(at, f64::total_cmp);
-    // The Rayleigh distribution's median over its SCALE_QUANTILE quantile.
-    let to_median =
-        (2.0 * std::f64::consts::LN_2).sqrt() / (-2.0 * (1.0 - SCALE_QUANTILE).ln()).sqrt();
-    let scale = *q * to_median * correction;
-    let floor = rules.radius(model.tx.hypot(model.ty));
-    let ceiling = f64::from(rules.inlier_ceiling).max(floor);
-    (f64::from(rules.inlier_factor) * scale).clamp(floor, ceiling)
+    let scale = quantile_scale(model, kind, s);
+    radius_for(model, scale, rules)
 }
 
 /// The quantile of the residuals that gives their scale: the smallest share of features
@@ -309,55 +302,58 @@ fn residuals(model: &Model, s: &mut FitScratch) {
     }));
 }
 
-/// Least median of squares over `hypotheses` minimal samples and the per-axis median
-/// translation: the candidate whose median residual is smallest.
+/// The robust start of the fit, over the per-axis median translation and `hypotheses` minimal
+/// samples. Each candidate's residual scale is its residual at the [`SCALE_QUANTILE`] (a least
+/// quantile of squares: it survives 70 % of outliers where a median breaks down at 50 %); the
+/// smallest scale gives this frame's noise, hence one inlier radius (as [`inlier_radius`]
+/// makes it, about that tightest candidate); the candidate with the least truncated squared residual
+/// (MSAC: every feature costs its squared residual, at most the radius squared) wins, so the
+/// largest coherent group does, not merely the tightest.
 fn sample_consensus(
     kind: ModelKind,
     centre: (f64, f64),
-    hypotheses: u32,
+    rules: &QualityRules,
     s: &mut FitScratch,
 ) -> Model {
     let n = s.points.len();
     let mx = prior_median(s, |p| p.dx);
     let my = prior_median(s, |p| p.dy);
-    let mut best = Model::translation(centre, mx, my);
-    let mut best_score = median_residual(&best, s);
+    let start = Model::translation(centre, mx, my);
+    s.candidates.clear();
+    s.candidates.push(start);
     let mut rng = SplitMix(0x9e37_79b9_7f4a_7c15 ^ n as u64);
-    for _ in 0..hypotheses {
+    for _ in 0..rules.hypotheses {
         s.weights.clear();
         s.weights.resize(n, 0.0);
         for _ in 0..kind.sample_size() {
             s.weights[(rng.next() % n as u64) as usize] = 1.0;
         }
-        let Some((tx, ty, l)) = solve(kind, &s.points, &s.weights) else {
-            continue;
-        };
-        let candidate = Model { tx, ty, l, ..best };
-        let score = median_residual(&candidate, s);
-        if score < best_score {
-            (best, best_score) = (candidate, score);
+        if let Some((tx, ty, l)) = solve(kind, &s.points, &s.weights) {
+            s.candidates.push(Model { tx, ty, l, ..start });
         }
     }
-    best
-}
-
-/// The median residual of `model` over the points, each counted by its prior (residuals left
-/// in `s.residuals`).
-fn median_residual(model: &Model, s: &mut FitScratch) -> f64 {
-    residuals(model, s);
-    let FitScratch {
-        points,
-        residuals,
-        pairs,
-        ..
-    } = s;
-    weighted_median(
-        residuals
-            .iter()
-            .copied()
-            .zip(points.iter().map(|p| p.prior)),
-        pairs,
-    )
+    // The tightest candidate gives the noise and the radius every candidate is judged at (a
+    // radius of each candidate's own would favour the slow ones, whose floor is smaller).
+    let mut tightest = (start, f64::INFINITY);
+    for i in 0..s.candidates.len() {
+        let c = s.candidates[i];
+        let scale = quantile_scale(&c, kind, s);
+        if scale < tightest.1 {
+            tightest = (c, scale);
+        }
+    }
+    let r = radius_for(&tightest.0, tightest.1, rules);
+    let mut best = (start, f64::INFINITY);
+    for i in 0..s.candidates.len() {
+        let c = s.candidates[i];
+        residuals(&c, s);
+        let weighted = s.residuals.iter().zip(&s.points);
+        let cost: f64 = weighted.map(|(&e, p)| p.prior * e.min(r).powi(2)).sum();
+        if cost < best.1 {
+            best = (c, cost);
+        }
+    }
+    best.0
 }
 
 /// The median of `value` over the points, each counted by its prior.
@@ -384,6 +380,31 @@ fn weighted_median(values: impl Iterator<Item = (f64, f64)>, pairs: &mut Vec<(f6
         }
     }
     pairs.last().map_or(0.0, |p| p.0)
+}
+
+/// The residual scale of `model` (its residuals left in `s.residuals`): the residual at the
+/// [`SCALE_QUANTILE`], as the median it would be for a Gaussian 2-D noise, with the
+/// small-sample correction of least median of squares.
+fn quantile_scale(model: &Model, kind: ModelKind, s: &mut FitScratch) -> f64 {
+    residuals(model, s);
+    s.sorted.clear();
+    s.sorted.extend_from_slice(&s.residuals);
+    let n = s.sorted.len();
+    let correction = 1.0 + 5.0 / (n.saturating_sub(kind.parameters()).max(1)) as f64;
+    let at = ((n as f64 * SCALE_QUANTILE) as usize).min(n - 1);
+    let (_, q, _) = s.sorted.select_nth_unstable_by(at, f64::total_cmp);
+    // The Rayleigh distribution's median over its SCALE_QUANTILE quantile.
+    let to_median =
+        (2.0 * std::f64::consts::LN_2).sqrt() / (-2.0 * (1.0 - SCALE_QUANTILE).ln()).sqrt();
+    *q * to_median * correction
+}
+
+/// The inlier radius about `model` for a residual scale `scale`: `inlier_factor` times it, no
+/// less than the floor (which grows with the speed) and no more than the ceiling.
+fn radius_for(model: &Model, scale: f64, rules: &QualityRules) -> f64 {
+    let floor = rules.radius(model.tx.hypot(model.ty));
+    let ceiling = f64::from(rules.inlier_ceiling).max(floor);
+    (f64::from(rules.inlier_factor) * scale).clamp(floor, ceiling)
 }
 
 /// Weighted least squares of a `kind` model to `points` (positions about the centre):
@@ -609,6 +630,37 @@ mod tests {
         assert!((f.model.ty - 1.0).abs() < 0.02, "{f:?}");
         assert!((f.model.rotation() + 0.01).abs() < 2e-4, "{f:?}");
         assert_eq!(f.inliers, fs.len() - fs.len().div_ceil(3), "{f:?}");
+    }
+
+    #[test]
+    fn a_coherent_minority_among_scattered_outliers_wins() {
+        // 40 % of the features follow the camera; the rest were lost by LK (parallax, an
+        // occlusion, a failed prediction) and point anywhere within 10 px. A least median of
+        // squares breaks down here (its median residual lies among the outliers).
+        let truth = similarity(0.0, 0.0, (6.0, 0.0));
+        let mut fs = moved(&truth, 0.02);
+        let mut rng = SplitMix(11);
+        for (i, f) in fs.iter_mut().enumerate() {
+            if i % 5 >= 2 {
+                f.dx = ((rng.next() % 2001) as f64 / 100.0 - 10.0) as f32;
+                f.dy = ((rng.next() % 2001) as f64 / 100.0 - 10.0) as f32;
+            }
+        }
+        let f = fit(
+            &fs,
+            ModelKind::Similarity,
+            &RULES,
+            (159.5, 119.5),
+            &mut FitScratch::default(),
+        )
+        .unwrap();
+        assert!((f.model.tx - 6.0).abs() < 0.05, "{f:?}");
+        assert!(f.model.ty.abs() < 0.05, "{f:?}");
+        let coherent = fs.len().div_ceil(5) * 2;
+        assert!(
+            f.inliers >= coherent - 1 && f.inliers <= coherent + 2,
+            "{f:?}"
+        );
     }
 
     #[test]

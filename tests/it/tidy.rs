@@ -20,7 +20,10 @@ const HOMES: [(&str, &[&str]); 6] = [
     ("zune_jpeg", &["src/source/mjpeg.rs"]),
     ("zune_core", &["src/source/mjpeg.rs"]),
     ("evdev", &["src/output/uinput.rs"]),
-    ("crossterm", &["src/view.rs", "src/trial/ui.rs", "src/screen.rs"]),
+    (
+        "crossterm",
+        &["src/view.rs", "src/trial/ui.rs", "src/screen.rs"],
+    ),
 ];
 
 /// Modules of pure code: they do no I/O and spawn nothing, so that they are tested on values.
