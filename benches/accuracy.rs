@@ -246,10 +246,10 @@ fn find<'a>(rows: &'a [Row], case: &str, est: &str) -> &'a Indexes {
         .ix
 }
 
-/// One case's indexes for the three estimators: consensus, median, mean.
+/// One case's indexes for the three estimators: the default (similarity), median, mean.
 fn by_estimator<'a>(rows: &'a [Row], case: &str) -> (&'a Indexes, &'a Indexes, &'a Indexes) {
     (
-        find(rows, case, "consensus"),
+        find(rows, case, "similarity"),
         find(rows, case, "median"),
         find(rows, case, "mean"),
     )
@@ -259,7 +259,7 @@ fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
     let mut md = String::new();
     let pct = |v: f64| format!("{:.2} %", v * 100.0);
     md.push_str("### The rendered scene, by resolution (s = 1)\n\n");
-    md.push_str("| r | size | paper (mean): module | paper (mean): direction | consensus (default): module | direction | median: module | direction | mean here: module | direction | steps used / left out |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| r | size | paper (mean): module | paper (mean): direction | similarity (default): module | direction | median: module | direction | mean here: module | direction | steps used / left out |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (r, w, h) in RESOLUTIONS {
         let case = format!("scene r={r}");
         let (a, m, b) = by_estimator(rows, &case);
@@ -269,7 +269,7 @@ fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
         ));
     }
     md.push_str("\n### The rendered scene, by speed (r = 1, 320x240)\n\n");
-    md.push_str("| s | frames | consensus (default): module | direction | abs error (px/frame) | median: module | direction | mean here: module | direction | steps used / left out |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| s | frames | similarity (default): module | direction | abs error (px/frame) | median: module | direction | mean here: module | direction | steps used / left out |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for s in SPEEDS {
         let case = format!("scene s={s}");
         let (a, m, b) = by_estimator(rows, &case);
@@ -291,7 +291,7 @@ fn write_reports(out: &Path, rows: &[Row], uniform: &[serde_json::Value]) {
     md.push_str(
         "\n### The check scene (other photographs, objects moved; not used for tuning)\n\n",
     );
-    md.push_str("| r | s | consensus (default): module | direction | median: module | direction | mean here: module | direction |\n|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| r | s | similarity (default): module | direction | median: module | direction | mean here: module | direction |\n|---|---|---|---|---|---|---|---|\n");
     for (r, s, _, _) in CHECK_CASES {
         let case = format!("check r={r} s={s}");
         let (a, m, b) = by_estimator(rows, &case);
