@@ -71,9 +71,11 @@ pub struct Input {
     interrupt: Interrupt,
 }
 
-/// The error a cancelled read returns (the capture thread reports cancellation, not it).
+/// The error a cancelled read returns (the capture thread reports cancellation, not it). Not
+/// of kind `Interrupted`: readers retry that kind (as `read_exact` does), and a cancelled
+/// read retried would never end.
 pub fn cancelled_error() -> io::Error {
-    io::Error::new(io::ErrorKind::Interrupted, "cancelled")
+    io::Error::other("cancelled")
 }
 
 impl Input {
@@ -318,7 +320,8 @@ mod tests {
             c.cancel();
         });
         let e = input.read(&mut [0; 16]).unwrap_err();
-        assert_eq!(e.kind(), io::ErrorKind::Interrupted);
+        assert_eq!(e.to_string(), "cancelled");
+        assert_ne!(e.kind(), io::ErrorKind::Interrupted);
         t.join().unwrap();
         assert!(input.seek(SeekFrom::Start(0)).is_err());
         let _ = std::fs::remove_file(&path);

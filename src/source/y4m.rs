@@ -662,4 +662,40 @@ mod tests {
         assert!(matches!(e, SourceError::Truncated { frame: 4, .. }), "{e}");
         t.join().unwrap();
     }
+
+    #[test]
+    fn a_read_from_a_fifo_stalled_within_a_frame_ends_when_cancelled() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("stall.fifo");
+        let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).unwrap();
+        // SAFETY: a valid C string.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let mut bytes = clip_420(64, 48, 2);
+        bytes.truncate(bytes.len() - 1000); // the second frame's chroma never comes
+        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+        let p = path.clone();
+        let writer = std::thread::spawn(move || {
+            let mut w = std::fs::OpenOptions::new().write(true).open(p).unwrap();
+            w.write_all(&bytes).unwrap();
+            // The writer stays, silent, until the test is over.
+            let _ = done_rx.recv_timeout(std::time::Duration::from_secs(20));
+        });
+        let cancel = tokio_util::sync::CancellationToken::new();
+        let mut source = Y4mSource::open_input(&path, Interrupt::new(&cancel)).unwrap();
+        let mut frame = Frame::default();
+        assert!(matches!(source.read_frame(&mut frame), Ok(Read::Frame)));
+        let (tx, rx) = std::sync::mpsc::channel();
+        let reader = std::thread::spawn(move || {
+            let r = source.read_frame(&mut frame).map(|_| ());
+            let _ = tx.send(r.map_err(|e| e.to_string()));
+        });
+        std::thread::sleep(std::time::Duration::from_millis(200));
+        cancel.cancel();
+        // A hang guard, not a timing: a retried cancellation would never return.
+        let got = rx.recv_timeout(std::time::Duration::from_secs(10));
+        let _ = done_tx.send(());
+        assert!(got.expect("the cancelled read did not return").is_err());
+        reader.join().unwrap();
+        writer.join().unwrap();
+    }
 }
