@@ -485,6 +485,7 @@ fn aggregate_us(agg: &str, n: usize) -> f64 {
                 fb_error: Some(0.01),
                 good: true,
                 weight: 1.0,
+                prior: 1.0,
             }
         })
         .collect();

@@ -205,6 +205,7 @@ mod tests {
                 fb_error: None,
                 good: true,
                 weight: 1.0,
+                prior: 1.0,
             })
             .collect()
     }
