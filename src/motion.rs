@@ -371,7 +371,8 @@ mod tests {
         hypotheses: 32,
     };
 
-    fn v(dx: f32, dy: f32) -> FeatureVector {
+    /// A good feature at the origin moving by (`dx`, `dy`).
+    pub(super) fn v(dx: f32, dy: f32) -> FeatureVector {
         FeatureVector {
             x: 0.0,
             y: 0.0,

@@ -197,16 +197,7 @@ mod tests {
 
     fn features(vs: &[(f32, f32)]) -> Vec<FeatureVector> {
         vs.iter()
-            .map(|&(dx, dy)| FeatureVector {
-                x: 0.0,
-                y: 0.0,
-                dx,
-                dy,
-                fb_error: None,
-                good: true,
-                weight: 1.0,
-                prior: 1.0,
-            })
+            .map(|&(dx, dy)| crate::motion::tests::v(dx, dy))
             .collect()
     }
 

@@ -633,13 +633,19 @@ mod tests {
         }
     }
 
-    #[test]
-    fn chroma_is_read_and_thrown_away_from_a_fifo() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("c.fifo");
+    /// A FIFO named `name` in `dir`.
+    fn fifo(dir: &Path, name: &str) -> PathBuf {
+        let path = dir.join(name);
         let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).unwrap();
         // SAFETY: a valid C string.
         assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        path
+    }
+
+    #[test]
+    fn chroma_is_read_and_thrown_away_from_a_fifo() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = fifo(dir.path(), "c.fifo");
         // 640x480: 150 kB of chroma per frame, more than one discard chunk.
         let mut bytes = clip_420(640, 480, 5);
         let writer = |path: std::path::PathBuf, bytes: Vec<u8>| {
@@ -666,10 +672,7 @@ mod tests {
     #[test]
     fn a_read_from_a_fifo_stalled_within_a_frame_ends_when_cancelled() {
         let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("stall.fifo");
-        let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).unwrap();
-        // SAFETY: a valid C string.
-        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let path = fifo(dir.path(), "stall.fifo");
         let mut bytes = clip_420(64, 48, 2);
         bytes.truncate(bytes.len() - 1000); // the second frame's chroma never comes
         let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
