@@ -393,10 +393,13 @@ fn the_shipped_units_under_real_systemd() {
             && show.contains("StatusText=tracking"),
         show.clone(),
     );
+    // Motion arrives (its direction is the vivid test's to check: vivid's 16x16 checkers alias
+    // when a starved VM drops frames, and at the 320x180 the mode choice now picks a dropped
+    // frame moves them far enough to read backwards).
     let watch = lines(&out, "sd-watch.jsonl");
     let dx: f64 = of(&watch, "scroll").iter().map(|s| f(s, "dx")).sum();
     check(
-        of(&watch, "hello").len() == 1 && of(&watch, "scroll").len() >= 20 && dx > 40.0,
+        of(&watch, "hello").len() == 1 && of(&watch, "scroll").len() >= 20 && dx.abs() > 40.0,
         format!("{} scrolls, dx sum {dx}", of(&watch, "scroll").len()),
     );
     let status: Value = serde_json::from_str(&read(&out, "sd-ctl-status.json")).unwrap();
