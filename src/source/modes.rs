@@ -93,6 +93,20 @@ pub struct Pick {
 }
 
 impl Pick {
+    /// A size the device does not list for `format`, asked for as it is: the driver grants the
+    /// nearest, at a rate not known beforehand.
+    fn asked(report: &FormatReport, format: PixelFormat, size: (u32, u32), reason: String) -> Pick {
+        Pick {
+            format,
+            fourcc: report.fourcc.clone(),
+            width: size.0,
+            height: size.1,
+            fps: None,
+            reason,
+            skipped: Vec::new(),
+        }
+    }
+
     /// "YUYV 320x240 @ 30 fps".
     pub fn summary(&self) -> String {
         mode_text(&self.fourcc, self.width, self.height, self.fps)
@@ -277,7 +291,7 @@ pub fn choose(formats: &[FormatReport], want: &Want) -> Option<Pick> {
     let mut all = candidates(formats, want, track_width);
     all.sort_by_key(|c| c.key(want, track_width));
     if let Some((w, h)) = want.size {
-        return Some(configured_size(formats, &all, want, (w, h)));
+        return configured_size(formats, &all, want, (w, h));
     }
     let Some(best) = all.first() else {
         return no_sizes(formats, want, track_width);
@@ -380,13 +394,14 @@ fn lost_because(c: &Candidate, best: &Candidate, want: &Want, track_width: u32) 
 }
 
 /// A configured size: among the modes of exactly that size the best format (and rate);
-/// otherwise the best format offered, asked for that size (the driver grants the nearest).
+/// otherwise the best format offered, asked for that size (the driver grants the nearest);
+/// `None` when no format is usable.
 fn configured_size(
     formats: &[FormatReport],
     sorted: &[Candidate],
     want: &Want,
     (w, h): (u32, u32),
-) -> Pick {
+) -> Option<Pick> {
     let exact = sorted
         .iter()
         .filter(|c| (c.width, c.height) == (w, h))
@@ -399,7 +414,7 @@ fn configured_size(
             )
         });
     if let Some(c) = exact {
-        return Pick {
+        return Some(Pick {
             format: c.format,
             fourcc: c.report.fourcc.clone(),
             width: w,
@@ -407,21 +422,14 @@ fn configured_size(
             fps: c.fps(want.fps),
             reason: format!("source.width x source.height set to {w}x{h}, offered as it is"),
             skipped: Vec::new(),
-        };
+        });
     }
-    let (report, format) = first_format(formats, want).expect("candidates imply a format");
-    Pick {
-        format,
-        fourcc: report.fourcc.clone(),
-        width: w,
-        height: h,
-        fps: None,
-        reason: format!(
-            "source.width x source.height set to {w}x{h}, which {} does not list: the driver grants the nearest",
-            report.fourcc
-        ),
-        skipped: Vec::new(),
-    }
+    let (report, format) = first_format(formats, want)?;
+    let reason = format!(
+        "source.width x source.height set to {w}x{h}, which {} does not list: the driver grants the nearest",
+        report.fourcc
+    );
+    Some(Pick::asked(report, format, (w, h), reason))
 }
 
 impl Candidate<'_> {
@@ -456,18 +464,11 @@ fn first_format<'a>(
 fn no_sizes(formats: &[FormatReport], want: &Want, track_width: u32) -> Option<Pick> {
     let (report, format) = first_format(formats, want)?;
     let (w, h) = (track_width, (track_width * 3 / 4) & !1);
-    Some(Pick {
-        format,
-        fourcc: report.fourcc.clone(),
-        width: w,
-        height: h,
-        fps: None,
-        reason: format!(
-            "the driver lists no frame sizes for {}: asking for {w}x{h} (the tracking width, 4:3), it grants the nearest",
-            report.fourcc
-        ),
-        skipped: Vec::new(),
-    })
+    let reason = format!(
+        "the driver lists no frame sizes for {}: asking for {w}x{h} (the tracking width, 4:3), it grants the nearest",
+        report.fourcc
+    );
+    Some(Pick::asked(report, format, (w, h), reason))
 }
 
 #[cfg(test)]

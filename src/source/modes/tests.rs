@@ -448,6 +448,13 @@ fn unreadable_formats_are_ignored() {
     assert_eq!(pick(&formats, &want()).format, Yuyv);
     assert_eq!(choose(&formats[..1], &want()), None);
     assert_eq!(choose(&[], &want()), None);
+    // Also with a configured size: nothing usable is nothing to ask for.
+    let sized = Want {
+        size: Some((320, 240)),
+        ..want()
+    };
+    assert_eq!(choose(&formats[..1], &sized), None);
+    assert_eq!(choose(&[], &sized), None);
 }
 
 #[test]
