@@ -28,6 +28,15 @@ udev_node() {  # udev_node NODE: wait until udev has initialised it (udevd saw i
   done
   udevadm info --query=property "$1"
 }
+ready_node() {  # ready_node NAME PREFIX: NAME's node, once udev has initialised it; recorded in
+  # /mnt/PREFIX-node.txt and /mnt/PREFIX-udev.txt
+  local n
+  n=$(node_of "$1")
+  echo "node $n" > "/mnt/$2-node.txt"
+  [ -n "$n" ] || return 1
+  udev_node "$n" > "/mnt/$2-udev.txt" 2>&1
+  echo "$n"
+}
 
 step modules
 modprobe -d "$K" -S "$V" uinput || exit 1
@@ -47,10 +56,7 @@ daemon=$!
 for _ in $(seq 100); do [ -S /tmp/cs.sock ] && break; sleep 0.1; done
 "$B" watch --json --socket /tmp/cs.sock --streams scroll,status > /mnt/li-scroll.jsonl 2> /mnt/li-watch.err &
 watcher=$!
-node=$(node_of "camscroll wheel")
-echo "node $node" > /mnt/li-node.txt
-[ -n "$node" ] || exit 1
-udev_node "$node" > /mnt/li-udev.txt 2>&1
+node=$(ready_node "camscroll wheel" li) || exit 1
 timeout 300 /usr/bin/python3 "$R/tests/vm/wheel_events.py" "$node" /tmp/raw-ready > /mnt/li-raw.json 2> /mnt/li-raw.err &
 reader=$!
 stdbuf -oL libinput debug-events --device "$node" > /mnt/li-events.txt 2> /mnt/li-events.err &
@@ -76,10 +82,7 @@ CAMSCROLL_VM_ZOOM=/mnt "$T" --ignored --exact libinput::zoom_driver --nocapture 
   > /mnt/zoom-driver.log 2>&1 &
 driver=$!
 wait_for 60 /mnt/zoom-driver.log "node ready" || exit 1
-znode=$(node_of "camscroll zoom")
-echo "node $znode" > /mnt/zoom-node.txt
-[ -n "$znode" ] || exit 1
-udev_node "$znode" > /mnt/zoom-udev.txt 2>&1
+znode=$(ready_node "camscroll zoom" zoom) || exit 1
 stdbuf -oL libinput debug-events --show-keycodes --device "$znode" > /mnt/zoom-events.txt 2> /mnt/zoom-events.err &
 zli=$!
 wait_for 60 /mnt/zoom-events.txt DEVICE_ADDED
@@ -100,10 +103,7 @@ dz=$!
 for _ in $(seq 100); do [ -S /tmp/cz.sock ] && break; sleep 0.1; done
 "$B" watch --json --socket /tmp/cz.sock --streams zoom,scroll,status > /mnt/dz-stream.jsonl 2> /mnt/dz-watch.err &
 dzw=$!
-dznode=$(node_of "camscroll wheel")
-echo "node $dznode" > /mnt/dz-node.txt
-[ -n "$dznode" ] || exit 1
-udev_node "$dznode" > /mnt/dz-udev.txt 2>&1
+dznode=$(ready_node "camscroll wheel" dz) || exit 1
 stdbuf -oL libinput debug-events --show-keycodes --device "$dznode" > /mnt/dz-events.txt 2> /mnt/dz-events.err &
 dzli=$!
 wait_for 60 /mnt/dz-events.txt DEVICE_ADDED
