@@ -536,6 +536,19 @@ mod tests {
 
     /// Features on a grid over a 320 x 240 frame moved by `model` (centre 159.5, 119.5), with
     /// deterministic noise of amplitude `noise`.
+    /// The similarity fit of `fs` about the centre of a 320x240 frame.
+    fn fit_similarity(fs: &[FeatureVector]) -> Fit {
+        let centre = (159.5, 119.5);
+        fit(
+            fs,
+            ModelKind::Similarity,
+            &RULES,
+            centre,
+            &mut FitScratch::default(),
+        )
+        .unwrap()
+    }
+
     fn moved(model: &Model, noise: f64) -> Vec<FeatureVector> {
         let mut out = Vec::new();
         let mut rng = SplitMix(7);
@@ -593,14 +606,7 @@ mod tests {
     fn a_similarity_is_recovered_with_its_rotation_zoom_and_centre_translation() {
         let truth = similarity(0.03, -0.02, (2.5, -1.25));
         let fs = moved(&truth, 0.05);
-        let f = fit(
-            &fs,
-            ModelKind::Similarity,
-            &RULES,
-            (159.5, 119.5),
-            &mut FitScratch::default(),
-        )
-        .unwrap();
+        let f = fit_similarity(&fs);
         assert!((f.model.tx - 2.5).abs() < 0.02, "{f:?}");
         assert!((f.model.ty + 1.25).abs() < 0.02, "{f:?}");
         assert!((f.model.rotation() - 0.03).abs() < 2e-4, "{f:?}");
@@ -618,14 +624,7 @@ mod tests {
             f.dx += 6.0;
             f.dy -= 4.0;
         }
-        let f = fit(
-            &fs,
-            ModelKind::Similarity,
-            &RULES,
-            (159.5, 119.5),
-            &mut FitScratch::default(),
-        )
-        .unwrap();
+        let f = fit_similarity(&fs);
         assert!((f.model.tx + 3.0).abs() < 0.02, "{f:?}");
         assert!((f.model.ty - 1.0).abs() < 0.02, "{f:?}");
         assert!((f.model.rotation() + 0.01).abs() < 2e-4, "{f:?}");
@@ -646,14 +645,7 @@ mod tests {
                 f.dy = ((rng.next() % 2001) as f64 / 100.0 - 10.0) as f32;
             }
         }
-        let f = fit(
-            &fs,
-            ModelKind::Similarity,
-            &RULES,
-            (159.5, 119.5),
-            &mut FitScratch::default(),
-        )
-        .unwrap();
+        let f = fit_similarity(&fs);
         assert!((f.model.tx - 6.0).abs() < 0.05, "{f:?}");
         assert!(f.model.ty.abs() < 0.05, "{f:?}");
         let coherent = fs.len().div_ceil(5) * 2;
