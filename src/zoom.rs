@@ -73,7 +73,8 @@ pub const OUTLIER_RATIO: f64 = 4.0;
 /// few hundredths of a pixel: its noise alone must not count).
 pub const OUTLIER_FLOOR: f64 = 0.25;
 /// Time constant (s) of the usual spread's running average; an outlier moves it by at most
-/// twice the usual, so that a lasting change of light or blur is learnt within seconds.
+/// twice the usual (or [`OUTLIER_FLOOR`], if more), so that a lasting change of light or blur
+/// is learnt within seconds.
 const SPREAD_TAU: f64 = 1.0;
 
 /// The running zoom gesture.
@@ -150,7 +151,10 @@ impl ZoomStage {
         }
         let usual = *self.usual_spread.get_or_insert(spread);
         let alpha = 1.0 - (-dt / SPREAD_TAU).exp();
-        self.usual_spread = Some(usual + alpha * (spread.min(2.0 * usual) - usual));
+        // An outlier teaches at most twice the usual, and at least the floor: a track whose
+        // first spreads were exactly zero (a synthetic or saturated image) still learns.
+        let taught = spread.min((2.0 * usual).max(OUTLIER_FLOOR));
+        self.usual_spread = Some(usual + alpha * (taught - usual));
         spread > OUTLIER_FLOOR && spread > OUTLIER_RATIO * usual
     }
 
@@ -298,6 +302,32 @@ mod tests {
         }
         assert_eq!(s.push(-0.044, 0.73, true, 20.0 / 30.0), None);
         assert_eq!(s.push(0.0, 0.04, true, 21.0 / 30.0), None);
+    }
+
+    /// A track that starts with a spread of exactly zero (a flat synthetic image, a saturated
+    /// frame) and then goes dim: its usual spread learns the new level (it was stuck at zero,
+    /// so every later frame above the floor was an outlier and nothing ever zoomed).
+    #[test]
+    fn a_track_that_starts_at_zero_spread_still_learns() {
+        let mut s = ZoomStage::new(on());
+        for k in 0..10 {
+            assert_eq!(s.push(0.0, 0.0, true, f64::from(k) / 30.0), None);
+        }
+        // Three seconds at the dim level, still: the usual spread follows it.
+        for k in 10..100 {
+            assert_eq!(s.push(0.0, 0.4, true, f64::from(k) / 30.0), None);
+        }
+        let usual = s.usual_spread.expect("learnt");
+        assert!(usual > 0.3 && usual <= 0.4, "usual spread {usual}");
+        // Then an approach at that level zooms by the truth.
+        let per_frame = 1.25f64.powf(1.0 / 30.0) - 1.0;
+        let total: f64 = (100..140)
+            .filter_map(|k| {
+                let z = if k < 130 { per_frame } else { 0.0 };
+                s.push(z, 0.4, true, f64::from(k) / 30.0)
+            })
+            .product();
+        assert!((total / 1.25 - 1.0).abs() < 0.02, "{total}");
     }
 
     #[test]
