@@ -16,6 +16,22 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio_util::sync::CancellationToken;
 
+/// Fills `buf` from `r` as far as the input goes (a short count: its end); returns how many
+/// bytes were read. A read interrupted by a signal is retried (a cancelled [`Input`] read is
+/// an error, not an interruption, so this never spins on a shutdown).
+pub fn read_full<R: io::Read>(r: &mut R, buf: &mut [u8]) -> io::Result<usize> {
+    let mut filled = 0;
+    while filled < buf.len() {
+        match r.read(&mut buf[filled..]) {
+            Ok(0) => break,
+            Ok(n) => filled += n,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(filled)
+}
+
 /// Largest frame accepted from a stream (a FIFO, a device), whose length cannot vouch for
 /// what its header claims: 64 MiB (an 8K 4:2:0 frame is 50 MB).
 pub const MAX_STREAM_FRAME: usize = 64 << 20;

@@ -1,6 +1,6 @@
 //! Raw `.yuv` replay: headerless frames of a size, pixel format and rate given by the user.
 
-use super::input::{Input, InputKind, Interrupt};
+use super::input::{Input, InputKind, Interrupt, read_full};
 use super::{FrameSource, RawParams, Read, SourceError, check_size, file_timestamp};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
 use std::io::{self, BufReader, Seek, SeekFrom};
@@ -85,15 +85,8 @@ impl FrameSource for RawSource {
     }
 
     fn read_frame(&mut self, frame: &mut Frame) -> Result<Read, SourceError> {
-        let mut filled = 0;
-        while filled < self.frame_size {
-            match io::Read::read(&mut self.reader, &mut self.packed[filled..]) {
-                Ok(0) => break,
-                Ok(n) => filled += n,
-                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-                Err(e) => return Err(self.read_error(e)),
-            }
-        }
+        let filled = read_full(&mut self.reader, &mut self.packed[..self.frame_size])
+            .map_err(|e| self.read_error(e))?;
         if filled == 0 && self.frame_index == 0 && self.cannot_rewind().is_some() {
             // A FIFO whose writer left without a frame (a file is checked at open).
             return Err(SourceError::Empty {

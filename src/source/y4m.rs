@@ -3,7 +3,7 @@
 //! The reader is strict where it matters for replay: a truncated last frame is an error naming
 //! the frame (not a silent end), and an unsupported colour space is named in the error.
 
-use super::input::{Input, InputKind, Interrupt, check_frame_fits};
+use super::input::{Input, InputKind, Interrupt, check_frame_fits, read_full};
 use super::{FrameSource, Read, SourceError, check_size, file_timestamp};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
 use crate::pretty::clip;
@@ -182,20 +182,6 @@ fn read_header_line<R: BufRead>(r: &mut R, buf: &mut Vec<u8>) -> io::Result<(usi
             return Ok((consumed, false));
         }
     }
-}
-
-/// Fills `buf` from `r` as far as the file goes; returns how many bytes were read.
-fn read_full<R: io::Read>(r: &mut R, buf: &mut [u8]) -> io::Result<usize> {
-    let mut filled = 0;
-    while filled < buf.len() {
-        match r.read(&mut buf[filled..]) {
-            Ok(0) => break,
-            Ok(n) => filled += n,
-            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(filled)
 }
 
 /// What a [`Y4mSource`] reads from: a file, or bytes in memory.
