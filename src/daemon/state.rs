@@ -60,7 +60,7 @@ impl State {
             ClientCommand::Resume => self.pause(false),
             ClientCommand::Toggle => self.pause(!self.demand.paused()),
             ClientCommand::Recenter => self.control(Control::Recenter, "recenter"),
-            ClientCommand::Get => self.settings.message(None, None),
+            ClientCommand::Get => self.settings_message(None, None),
             ClientCommand::Set { settings: changes } => {
                 let changes: Vec<(String, serde_json::Value)> = changes.into_iter().collect();
                 self.set(&changes)
@@ -135,6 +135,25 @@ impl State {
         }
     }
 
+    /// The `settings` message, with `source.width` and `source.height` the size the camera
+    /// runs at when none was configured (the mode was chosen by cost: the keys' values are then
+    /// only a fallback, never asked for, and `get source.width` would mislead).
+    fn settings_message(
+        &self,
+        changed: Option<Vec<String>>,
+        reason: Option<&str>,
+    ) -> ServerMessage {
+        let mut msg = self.settings.message(changed, reason);
+        let chosen = matches!(&self.settings.source, crate::source::SourceSpec::Device(d) if !d.size_configured);
+        if let (true, ServerMessage::Settings(m)) = (chosen, &mut msg)
+            && let Some(source) = m.settings.get_mut("source").and_then(|v| v.as_object_mut())
+        {
+            source.insert("width".into(), self.info.width.into());
+            source.insert("height".into(), self.info.height.into());
+        }
+        msg
+    }
+
     /// `set`: the changes pass the file's validation, take effect, and status subscribers
     /// hear of them.
     fn set(&mut self, changes: &[(String, serde_json::Value)]) -> ServerMessage {
@@ -143,7 +162,7 @@ impl State {
                 let changed = self.settings.changed_keys(&new);
                 tracing::info!(keys = ?changed, "settings changed by a client");
                 self.apply(new);
-                let msg = self.settings.message(Some(changed), Some("set"));
+                let msg = self.settings_message(Some(changed), Some("set"));
                 self.hub.publish_as(StreamKind::Status, &msg);
                 msg
             }
@@ -169,7 +188,7 @@ impl State {
                 self.apply(new);
                 self.hub.publish_as(
                     StreamKind::Status,
-                    &self.settings.message(Some(changed), Some("reload")),
+                    &self.settings_message(Some(changed), Some("reload")),
                 );
             }
             Err(e) => {

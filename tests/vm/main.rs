@@ -257,6 +257,13 @@ fn camscroll_on_the_kernels_vivid_driver() {
                 && status["source"]["pixel_format"] == expect,
             format!("status-{fmt}.json: {status}"),
         );
+        // `get` reports the size the camera runs at (none was configured), not the fallback.
+        let got: Value = serde_json::from_str(&read(&out, &format!("get-source-{fmt}.json")))
+            .unwrap_or_else(|e| panic!("get-source-{fmt}.json: {e}"));
+        check(
+            got["width"] == 320 && got["height"] == 180,
+            format!("get-source-{fmt}.json: {got}"),
+        );
     }
 
     // Unbinding the driver mid-stream: source_lost, then the camera is back and tracked again,

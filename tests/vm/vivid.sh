@@ -45,6 +45,7 @@ for fmt in default yuyv nv12; do
   daemon=$!
   wait_socket /tmp/cs.sock || exit 1
   "$B" ctl --socket /tmp/cs.sock status > "/mnt/status-$fmt.json"
+  "$B" ctl --socket /tmp/cs.sock get source > "/mnt/get-source-$fmt.json"
   for phase in none:3:3 left:1:3 right:5:3 up:3:1 down:3:5; do
     IFS=: read -r name h v <<< "$phase"
     ctl -c horizontal_movement="$h" -c vertical_movement="$v"
