@@ -141,6 +141,11 @@ pub struct FitScratch {
     pairs: Vec<(f64, f64)>,
     /// The candidate models of the sample consensus.
     candidates: Vec<Model>,
+    /// Their residuals, candidate after candidate (`points.len()` each).
+    candidate_residuals: Vec<f64>,
+    /// A minimal sample: its points' indices (ascending, distinct) and the points.
+    sample: Vec<usize>,
+    sample_points: Vec<Point>,
 }
 
 /// What the fit found.
@@ -323,37 +328,53 @@ fn sample_consensus(
     s.candidates.push(start);
     let mut rng = SplitMix(0x9e37_79b9_7f4a_7c15 ^ n as u64);
     for _ in 0..rules.hypotheses {
-        s.weights.clear();
-        s.weights.resize(n, 0.0);
-        for _ in 0..kind.sample_size() {
-            s.weights[(rng.next() % n as u64) as usize] = 1.0;
-        }
-        if let Some((tx, ty, l)) = solve(kind, &s.points, &s.weights) {
+        if let Some((tx, ty, l)) = solve_sample(kind, &mut rng, s) {
             s.candidates.push(Model { tx, ty, l, ..start });
         }
     }
     // The tightest candidate gives the noise and the radius every candidate is judged at (a
     // radius of each candidate's own would favour the slow ones, whose floor is smaller).
     let mut tightest = (start, f64::INFINITY);
+    s.candidate_residuals.clear();
     for i in 0..s.candidates.len() {
         let c = s.candidates[i];
         let scale = quantile_scale(&c, kind, s);
+        s.candidate_residuals.extend_from_slice(&s.residuals);
         if scale < tightest.1 {
             tightest = (c, scale);
         }
     }
     let r = radius_for(&tightest.0, tightest.1, rules);
     let mut best = (start, f64::INFINITY);
-    for i in 0..s.candidates.len() {
-        let c = s.candidates[i];
-        residuals(&c, s);
-        let weighted = s.residuals.iter().zip(&s.points);
+    for (c, residuals) in s.candidates.iter().zip(s.candidate_residuals.chunks(n)) {
+        let weighted = residuals.iter().zip(&s.points);
         let cost: f64 = weighted.map(|(&e, p)| p.prior * e.min(r).powi(2)).sum();
         if cost < best.1 {
-            best = (c, cost);
+            best = (*c, cost);
         }
     }
     best.0
+}
+
+/// The least-squares fit of one minimal sample of `kind` drawn by `rng` from `s.points`: the
+/// points drawn (a point drawn twice counts once), with weight 1, in the order of the points,
+/// so that the fit is the one of all the points with the others at weight 0, in O(1).
+fn solve_sample(
+    kind: ModelKind,
+    rng: &mut SplitMix,
+    s: &mut FitScratch,
+) -> Option<(f64, f64, [f64; 4])> {
+    let n = s.points.len() as u64;
+    s.sample.clear();
+    s.sample
+        .extend((0..kind.sample_size()).map(|_| (rng.next() % n) as usize));
+    s.sample.sort_unstable();
+    s.sample.dedup();
+    s.sample_points.clear();
+    s.sample_points
+        .extend(s.sample.iter().map(|&i| s.points[i]));
+    const ONES: [f64; 3] = [1.0; 3];
+    solve(kind, &s.sample_points, &ONES[..s.sample_points.len()])
 }
 
 /// The median of `value` over the points, each counted by its prior.
@@ -584,6 +605,35 @@ mod tests {
             tx: t.0,
             ty: t.1,
             l: [k * c - 1.0, -k * s, k * s, k * c - 1.0],
+        }
+    }
+
+    #[test]
+    fn a_minimal_sample_fits_as_all_the_points_with_the_others_at_weight_zero() {
+        for kind in [ModelKind::Similarity, ModelKind::Affine] {
+            let mut s = FitScratch::default();
+            let centre = (159.5, 119.5);
+            for n in [2, 3, 5, 48] {
+                let fs = moved(&similarity(0.01, 0.02, (2.0, -1.0)), 0.3);
+                s.points.clear();
+                s.points.extend(fs.iter().take(n).map(|f| Point {
+                    u: f64::from(f.x) - centre.0,
+                    v: f64::from(f.y) - centre.1,
+                    dx: f64::from(f.dx),
+                    dy: f64::from(f.dy),
+                    w: 1.0,
+                    prior: 1.0,
+                }));
+                let (mut fast, mut slow) = (SplitMix(n as u64), SplitMix(n as u64));
+                for _ in 0..200 {
+                    let got = solve_sample(kind, &mut fast, &mut s);
+                    let mut weights = vec![0.0; n];
+                    for _ in 0..kind.sample_size() {
+                        weights[(slow.next() % n as u64) as usize] = 1.0;
+                    }
+                    assert_eq!(got, solve(kind, &s.points, &weights), "{kind:?}, {n}");
+                }
+            }
         }
     }
 

@@ -29,6 +29,8 @@ pub(super) struct Priors {
     /// The points and scores before a re-selection, to inherit from.
     old_pts: Vec<Point2f>,
     old_scores: Vec<f32>,
+    /// The old points' indices in order of their x.
+    by_x: Vec<usize>,
 }
 
 impl Priors {
@@ -79,18 +81,19 @@ impl Priors {
     }
 
     /// After: each new feature (`pts`) inherits the score of the nearest old one within
-    /// [`INHERIT_RADIUS`], else 1.
+    /// [`INHERIT_RADIUS`] (of equally near ones, the last), else 1.
     pub(super) fn after_select(&mut self, pts: &Vector<Point2f>) {
+        self.by_x.clear();
+        let old = &self.old_pts;
+        // A point whose x is not finite is never within the radius.
+        self.by_x
+            .extend((0..old.len()).filter(|&i| old[i].x.is_finite()));
+        self.by_x
+            .sort_unstable_by(|&a, &b| old[a].x.total_cmp(&old[b].x));
         self.scores.clear();
         for p in pts.iter() {
-            let mut best = (INHERIT_RADIUS * INHERIT_RADIUS, 1.0);
-            for (q, &s) in self.old_pts.iter().zip(&self.old_scores) {
-                let d = (p.x - q.x).powi(2) + (p.y - q.y).powi(2);
-                if d <= best.0 {
-                    best = (d, s);
-                }
-            }
-            self.scores.push(best.1);
+            let score = inherit(p, old, &self.old_scores, &self.by_x);
+            self.scores.push(score);
         }
     }
 
@@ -98,6 +101,27 @@ impl Priors {
     pub(super) fn reset(&mut self) {
         self.scores.clear();
     }
+}
+
+/// The score `p` inherits: that of the nearest of `old` within [`INHERIT_RADIUS`] (of equally
+/// near ones, the last), else 1. `by_x`: the indices of `old` in order of their x; only those
+/// within the radius in x are looked at (the whole re-selection is O(n log n), not O(n²)).
+fn inherit(p: Point2f, old: &[Point2f], scores: &[f32], by_x: &[usize]) -> f32 {
+    // A margin keeps every point the distance test could accept (the squares round).
+    let reach = INHERIT_RADIUS + 1.0;
+    let start = by_x.partition_point(|&i| old[i].x < p.x - reach);
+    let mut best = (INHERIT_RADIUS * INHERIT_RADIUS, usize::MAX);
+    for &i in by_x[start..]
+        .iter()
+        .take_while(|&&i| old[i].x <= p.x + reach)
+    {
+        let q = old[i];
+        let d = (p.x - q.x).powi(2) + (p.y - q.y).powi(2);
+        if d < best.0 || (d == best.0 && (best.1 == usize::MAX || i > best.1)) {
+            best = (d, i);
+        }
+    }
+    scores.get(best.1).copied().unwrap_or(1.0)
 }
 
 /// Sets each vector's prior from `scores` (1 past its end).
@@ -172,5 +196,54 @@ mod tests {
         assert_eq!(p.scores(), [0.25, 1.0, 1.0]);
         p.reset();
         assert!(p.scores().is_empty());
+    }
+
+    /// The search over every old point, as it was written first.
+    fn inherit_pairwise(p: Point2f, old: &[Point2f], scores: &[f32]) -> f32 {
+        let mut best = (INHERIT_RADIUS * INHERIT_RADIUS, 1.0);
+        for (q, &s) in old.iter().zip(scores) {
+            let d = (p.x - q.x).powi(2) + (p.y - q.y).powi(2);
+            if d <= best.0 {
+                best = (d, s);
+            }
+        }
+        best.1
+    }
+
+    #[test]
+    fn the_windowed_search_inherits_as_the_pairwise_one() {
+        let mut state = 99u64;
+        let mut rand = move |k: u64| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) % k
+        };
+        for round in 0..300 {
+            // Coarse lattices make exact ties and points at exactly the radius (16 = 4 x 4).
+            let step = [0.25f32, 1.0, 4.0, 0.37][round % 4];
+            let mut point = || {
+                let x = rand(80) as f32 * step;
+                let y = rand(60) as f32 * step;
+                Point2f::new(x, y)
+            };
+            let old: Vec<Point2f> = (0..rand(120)).map(|_| point()).collect();
+            let new: Vec<Point2f> = (0..rand(120)).map(|_| point()).collect();
+            let mut odd = old.clone();
+            if round % 5 == 0 && !odd.is_empty() {
+                odd[0] = Point2f::new(f32::NAN, 3.0);
+                let last = odd.len() - 1;
+                odd[last] = Point2f::new(f32::INFINITY, f32::NAN);
+            }
+            let mut p = Priors::default();
+            p.scores = (0..odd.len()).map(|i| i as f32 / 1000.0).collect();
+            p.before_select(&odd.iter().copied().collect());
+            p.after_select(&new.iter().copied().collect());
+            let want: Vec<f32> = new
+                .iter()
+                .map(|&q| inherit_pairwise(q, &odd, &p.old_scores))
+                .collect();
+            assert_eq!(p.scores(), want, "round {round}");
+        }
     }
 }
