@@ -10,6 +10,16 @@ use opencv::video;
 
 /// Pyramid levels of the backward (consistency) pass, which starts at the answer.
 const BACKWARD_LEVELS: u32 = 0;
+/// Pyramid levels of the first forward pass, which starts at the prediction: each coarser
+/// level costs about as much as the finest (the window is the same size), and from a
+/// prediction they add little. A frame on which fewer than `redetect_below` of the features
+/// come back from it within [`PREDICTED_REACH`] of the prediction (a motion the prediction did
+/// not foresee) is tracked again on every level (noise, where nothing comes back, pays for
+/// both: `examples/frame_cost.rs`).
+const PREDICTED_LEVELS: u32 = 1;
+/// How far (tracking pixels) from the prediction a feature of the first pass may end up and
+/// still count as found by it: a quarter of what two levels of a 13-pixel window can follow.
+const PREDICTED_REACH: f32 = 3.0;
 
 /// Builds the LK pyramid (images and derivatives per level) of `image` into `pyramid`;
 /// returns the number of levels built.
@@ -95,17 +105,59 @@ impl Lk {
         // The consensus and the model fits weigh features by their minimum eigenvalue, which LK
         // reports instead of its patch error on request.
         let weigh = params.aggregate == Aggregate::Consensus || params.aggregate.model().is_some();
-        self.forward_pass((prev, cur), pts, prediction, params, weigh)?;
         let check_fb = params.aggregate != Aggregate::Mean;
-        if check_fb {
-            self.backward_pass((cur, prev), pts, params)?;
-        }
-        let limit = if check_fb {
-            self.fb_limit(pts, params)?
+        let mut limit = f32::INFINITY;
+        let all = params.pyramid_levels;
+        // The plain mean checks nothing, so it cannot tell a failed first pass: every level.
+        let first = if check_fb {
+            PREDICTED_LEVELS.min(all)
         } else {
-            f32::INFINITY
+            all
         };
+        for levels in [first, all] {
+            self.forward_pass((prev, cur), pts, (prediction, levels), params, weigh)?;
+            if check_fb {
+                self.backward_pass((cur, prev), pts, params)?;
+                limit = self.fb_limit(pts, params)?;
+            }
+            if levels == all {
+                break;
+            }
+            let back = self.found(pts, check_fb, limit, prediction)?;
+            if back as f64 >= params.redetect_below * pts.len() as f64 {
+                break;
+            }
+        }
         self.vectors(pts, check_fb, weigh, limit, vectors)
+    }
+
+    /// How many of `pts` the passes found within [`PREDICTED_REACH`] of where `prediction`
+    /// puts them (and, if `check_fb`, found again within `limit`).
+    fn found(
+        &self,
+        pts: &Vector<Point2f>,
+        check_fb: bool,
+        limit: f32,
+        prediction: &Model,
+    ) -> Result<usize, TrackerError> {
+        let (fwd, back) = (&self.forward, &self.backward);
+        let mut n = 0;
+        for i in 0..pts.len() {
+            let (p, q) = (
+                pts.get(i).map_err(cv("points"))?,
+                fwd.pts.get(i).map_err(cv("points"))?,
+            );
+            let (px, py) = prediction.flow(f64::from(p.x), f64::from(p.y));
+            let off = (q.x - p.x - px as f32).hypot(q.y - p.y - py as f32);
+            let mut ok = fwd.status.get(i).map_err(cv("status"))? == 1 && off <= PREDICTED_REACH;
+            if ok && check_fb {
+                let b = back.pts.get(i).map_err(cv("points"))?;
+                ok = back.status.get(i).map_err(cv("status"))? == 1
+                    && (b.x - p.x).hypot(b.y - p.y) <= limit;
+            }
+            n += usize::from(ok);
+        }
+        Ok(n)
     }
 
     /// The forward-backward threshold of this frame: `fb_threshold`, or for the model fits
@@ -138,13 +190,13 @@ impl Lk {
         Ok(motion::fb_limit(&mut self.errors, floor, factor, ceiling) as f32)
     }
 
-    /// The forward pass of `pts` on all pyramid levels, reporting minimum eigenvalues if
-    /// `eigen`.
+    /// The forward pass of `pts` from `prediction` on `levels` pyramid levels, reporting
+    /// minimum eigenvalues if `eigen`.
     fn forward_pass(
         &mut self,
         pyramids: (&Vector<Mat>, &Vector<Mat>),
         pts: &Vector<Point2f>,
-        prediction: &Model,
+        (prediction, levels): (&Model, u32),
         params: &TrackerParams,
         eigen: bool,
     ) -> Result<(), TrackerError> {
@@ -165,7 +217,7 @@ impl Lk {
         let how = (
             self.criteria,
             video::OPTFLOW_USE_INITIAL_FLOW | eigen_flag,
-            params.pyramid_levels,
+            levels,
         );
         lk(pyramids, pts, &mut self.forward, params, how)
     }
@@ -349,5 +401,27 @@ mod tests {
         assert_eq!(mask, [true, true, false, false]);
         let kept: Vec<_> = kept.iter().map(|p| (p.x.round(), p.y.round())).collect();
         assert_eq!(kept, [(38.0, 31.0), (78.0, 61.0)]);
+    }
+
+    #[test]
+    fn a_motion_beyond_the_predicted_levels_reach_is_tracked_on_every_level() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/photos/gravel.pgm");
+        let gravel = GrayImage::load_pgm(&path).unwrap();
+        // 24 px left, unpredicted: beyond what the finest two levels can follow.
+        let (prev, cur) = (pyramid(&gravel, (50, 50)), pyramid(&gravel, (74, 50)));
+        let pts: Vector<Point2f> = [(80.0, 60.0), (120.0, 90.0), (100.0, 40.0), (60.0, 100.0)]
+            .into_iter()
+            .map(|(x, y)| Point2f::new(x, y))
+            .collect();
+        let params = TrackerParams::default();
+        let mut lk = Lk::new(&params).unwrap();
+        let mut vectors = Vec::new();
+        let still = Model::translation((80.0, 60.0), 0.0, 0.0);
+        lk.track((&prev, &cur), &pts, &still, &params, &mut vectors)
+            .unwrap();
+        for v in &vectors {
+            assert!(v.good, "{v:?}");
+            assert!((v.dx + 24.0).abs() < 0.05 && v.dy.abs() < 0.05, "{v:?}");
+        }
     }
 }
