@@ -110,25 +110,58 @@ fn thread_cpu() -> f64 {
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
-/// Per-frame compute of the tracker (ms of this thread's CPU time): median and p99 over three
-/// passes, plus the motion of the first pass.
-fn tracker_times(frames: &[Frame], sets: &[String], file: &Path) -> (f64, f64, Vec<(f64, f64)>) {
+/// What [`tracker_times`] measured.
+struct Times {
+    p50: f64,
+    p99: f64,
+    /// The motion of the first pass.
+    motion: Vec<(f64, f64)>,
+    /// The frames that selected features anew: how many (of the three passes), their median.
+    reselect: (usize, f64),
+    /// The median of the other frames.
+    others_p50: f64,
+}
+
+/// Per-frame compute of the tracker (ms of this thread's CPU time) over three passes.
+fn tracker_times(frames: &[Frame], sets: &[String], file: &Path) -> Times {
     let params = TestSettings::replay(file).set(sets).build().tracker;
     let mut times = Vec::new();
+    let (mut reselect, mut others) = (Vec::new(), Vec::new());
     let mut motion = Vec::new();
     for pass in 0..3 {
         let mut tracker = Tracker::new(params.clone()).unwrap();
         for f in frames {
             let t = thread_cpu();
             let e = std::hint::black_box(tracker.process(f).unwrap());
-            times.push((thread_cpu() - t) * 1e3);
+            let ms = (thread_cpu() - t) * 1e3;
+            times.push(ms);
+            if e.redetected {
+                &mut reselect
+            } else {
+                &mut others
+            }
+            .push(ms);
             if pass == 0 {
                 motion.push((e.vx, e.vy));
             }
         }
     }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        if v.is_empty() {
+            0.0
+        } else {
+            percentile(v, 0.5)
+        }
+    };
     times.sort_by(f64::total_cmp);
-    (percentile(&times, 0.5), percentile(&times, 0.99), motion)
+    Times {
+        p50: percentile(&times, 0.5),
+        p99: percentile(&times, 0.99),
+        motion,
+        reselect: (reselect.len(), median(&mut reselect)),
+        others_p50: median(&mut others),
+    }
 }
 
 /// Creates (once) the venv with the Python reference's requirements; returns its python.
@@ -708,36 +741,49 @@ fn feature_figures(extra: &[String], report: &mut Value) {
     let (path, _) = perf_clip(640, 480);
     let frames = read_frames(&path);
     let mut at = std::collections::HashMap::new();
-    // tracker.features is at most 200; the aggregate alone goes on to 320.
-    for n in [20, 40, 80, 160, 200, 320] {
+    let mut refused = Vec::new();
+    for n in [20, 40, 80, 160, 320] {
         let mut row = format!("| {n} |");
         for agg in ["similarity", "consensus"] {
             let us = aggregate_us(agg, n);
             report["features"][agg][n.to_string()]["aggregate_us"] = json!(us);
             at.insert((agg, n, "aggregate"), us);
-            if n > 200 {
-                row += &format!(" – | {us:.1} |");
-                continue;
-            }
             let mut sets = vec![
                 format!("tracker.aggregate={agg}"),
                 format!("tracker.features={n}"),
             ];
             sets.extend(extra.iter().cloned());
-            let (p50, _, _) = tracker_times(&frames, &sets, &path);
+            // Settings the validation refuses (with --set, or a tighter bound) are a row's
+            // note, not a panic.
+            let overrides = camscroll::config::Overrides {
+                set: sets.clone(),
+                ..Default::default()
+            };
+            if let Err(e) = camscroll::config::from_str("", "perf --set", &overrides) {
+                row += &format!(" refused | {us:.1} |");
+                refused.push(format!("{n} features, {agg}: {e}"));
+                continue;
+            }
+            let p50 = tracker_times(&frames, &sets, &path).p50;
             row += &format!(" {p50:.3} | {us:.1} |");
             report["features"][agg][n.to_string()]["tracker_ms"] = json!(p50);
             at.insert((agg, n, "tracker"), p50);
         }
         println!("{row}");
     }
+    for why in &refused {
+        println!("\nrefused: {why}");
+    }
     for agg in ["similarity", "consensus"] {
-        let tracker = at[&(agg, 200, "tracker")] / at[&(agg, 40, "tracker")];
         let alone = at[&(agg, 320, "aggregate")] / at[&(agg, 40, "aggregate")];
+        let tracker = at
+            .get(&(agg, 320, "tracker"))
+            .map(|t| t / at[&(agg, 40, "tracker")]);
+        let text = tracker.map_or("–".to_string(), |t| format!("{t:.2}x"));
         println!(
-            "\n{agg}: the tracker at 200 features costs {tracker:.2}x its CPU at 40; the aggregate at 320, {alone:.2}x at 40"
+            "\n{agg}: the tracker at 320 features costs {text} its CPU at 40 (issue 18: at most 4x); the aggregate at 320, {alone:.2}x at 40"
         );
-        report["features"][agg]["tracker_200_over_40"] = json!(tracker);
+        report["features"][agg]["tracker_320_over_40"] = json!(tracker);
         report["features"][agg]["aggregate_320_over_40"] = json!(alone);
     }
 }
@@ -825,18 +871,29 @@ fn main() {
     println!("| clip | estimator | median ms | p99 ms | module error | direction error (rad) |");
     println!("|---|---|---|---|---|---|");
     let mut ours = std::collections::HashMap::new();
+    let mut reselections = Vec::new();
     for (w, h) in [(320, 240), (640, 480), (1280, 720)] {
         let (path, truth) = perf_clip(w, h);
         let frames = read_frames(&path);
         let measure = |set: &[String]| {
             let mut sets = set.to_vec();
             sets.extend(extra.iter().cloned());
-            let (p50, p99, motion) = tracker_times(&frames, &sets, &path);
-            let (m, d, e) = accuracy(&motion, &truth);
-            (p50, p99, m, d, e)
+            let t = tracker_times(&frames, &sets, &path);
+            let (m, d, e) = accuracy(&t.motion, &truth);
+            (t, m, d, e)
         };
         for agg in ["similarity", "consensus", "mean"] {
-            let (p50, p99, m, d, e) = measure(&[format!("tracker.aggregate={agg}")]);
+            let (t, m, d, e) = measure(&[format!("tracker.aggregate={agg}")]);
+            let (p50, p99) = (t.p50, t.p99);
+            if agg == "similarity" {
+                reselections.push(format!(
+                    "| {w}x{h} | {} of {} | {:.3} | {:.3} |",
+                    t.reselect.0,
+                    3 * frames.len(),
+                    t.reselect.1,
+                    t.others_p50
+                ));
+            }
             println!(
                 "| {w}x{h} | {agg} | {p50:.3} | {p99:.3} | {:.2} % | {d:.5} |",
                 m * 100.0
@@ -848,10 +905,11 @@ fn main() {
         if w > 320 {
             // What reduced-resolution tracking costs in accuracy: the same clip at the widest
             // tracking size the cost bounds allow (640: full size at 640x480).
-            let (p50, p99, m, d, _) = measure(&[
+            let (t, m, d, _) = measure(&[
                 "tracker.max_width=640".to_string(),
                 "tracker.detect_level=2".to_string(),
             ]);
+            let (p50, p99) = (t.p50, t.p99);
             println!(
                 "| {w}x{h} | consensus, tracked 640 wide | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
                 m * 100.0
@@ -859,6 +917,15 @@ fn main() {
             report["compute"][format!("{w}x{h}")]["consensus_full_resolution"] =
                 json!({"p50_ms": p50, "p99_ms": p99, "module_error": m, "direction_error": d});
         }
+    }
+
+    println!(
+        "\nThe frames that select features anew (similarity; goodFeaturesToTrack and what follows):\n"
+    );
+    println!("| clip | frames | their median ms | the others' median ms |");
+    println!("|---|---|---|---|");
+    for row in &reselections {
+        println!("{row}");
     }
 
     if args.iter().any(|a| a == "--compute-only") {

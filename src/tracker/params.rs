@@ -137,8 +137,9 @@ impl TrackerParams {
     /// frame size: frames are halved to at most `MAX_WIDTH` pixels wide, features are
     /// selected on an image at most `MAX_DETECT_WIDTH` wide, and the Lucas-Kanade work
     /// ([`TrackerParams::lk_work`]) is at most `LK_WORK_BUDGET`. Measured with
-    /// `examples/frame_cost.rs`: the worst allowed combination stays near 30 ms a frame at
-    /// 640x480 and 1920x1080 (config/camscroll.toml gives each range's reason).
+    /// `examples/frame_cost.rs` (CPU time, noise, the worst input): at the budget a frame of
+    /// noise and one of texture cost 21-31 ms together at 640x480, about one frame period at
+    /// 30 fps (config/camscroll.toml gives each range's reason).
     pub fn validate(&self) -> Result<(), KeyError> {
         let s = Section("tracker");
         s.range("features", self.features as f64, 4.0, MAX_FEATURES as f64)?;
@@ -245,7 +246,7 @@ impl TrackerParams {
 }
 
 /// The most features per frame.
-pub const MAX_FEATURES: usize = 200;
+pub const MAX_FEATURES: usize = 320;
 /// The largest LK window side, pixels.
 pub const MAX_WINDOW: u32 = 31;
 /// The most pyramid levels above full resolution.
@@ -258,5 +259,50 @@ pub const MIN_EPSILON: f64 = 1e-4;
 pub const MAX_WIDTH: u32 = 640;
 /// The widest image features are selected on (`max_width` halved `detect_level` times).
 pub const MAX_DETECT_WIDTH: u32 = 160;
-/// The most LK work per frame ([`TrackerParams::lk_work`]); the defaults use 1 118 400.
-pub const LK_WORK_BUDGET: u64 = 2_500_000;
+/// The most LK work per frame ([`TrackerParams::lk_work`]); the defaults use 1 118 400, and
+/// [`MAX_FEATURES`] with the other defaults 8 947 200 (issue 18: 320 features). What a frame at
+/// it costs is measured (see [`TrackerParams::validate`]).
+pub const LK_WORK_BUDGET: u64 = 9_000_000;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(change: impl FnOnce(&mut TrackerParams)) -> TrackerParams {
+        let mut p = TrackerParams::default();
+        change(&mut p);
+        p
+    }
+
+    #[test]
+    fn the_most_features_fit_the_lk_budget_with_the_other_defaults() {
+        let most = with(|p| p.features = MAX_FEATURES);
+        assert_eq!(most.lk_work(), 8_947_200);
+        assert!(most.validate().is_ok(), "{:?}", most.validate());
+        let e = with(|p| p.features = MAX_FEATURES + 1)
+            .validate()
+            .unwrap_err();
+        assert!(e.to_string().contains("features"), "{e}");
+        assert_eq!(TrackerParams::default().lk_work(), 1_118_400);
+    }
+
+    #[test]
+    fn lk_work_past_the_budget_is_refused_naming_the_product() {
+        // 320 x 6 x 52 x (25 + 64) = 8 885 760: allowed; one iteration more is not.
+        let edge = with(|p| {
+            (p.features, p.window, p.pyramid_levels) = (MAX_FEATURES, 5, 5);
+            p.max_iterations = 52;
+        });
+        assert!(edge.lk_work() <= LK_WORK_BUDGET && edge.validate().is_ok());
+        let over = TrackerParams {
+            max_iterations: 53,
+            ..edge
+        };
+        assert!(over.lk_work() > LK_WORK_BUDGET);
+        let e = over.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("tracker.max_iterations") && e.contains("320 x 6 x 53 x 89 = 9061440"),
+            "{e}"
+        );
+    }
+}

@@ -162,9 +162,9 @@ fn vga_clip() -> &'static Path {
 /// The costliest settings the ranges allow, one combination per line (each at the edge of the
 /// budget).
 pub const COSTLIEST: [&str; 3] = [
-    r#"{"tracker.features":200,"tracker.window":5,"tracker.pyramid_levels":5,"tracker.max_iterations":23,"tracker.epsilon":0.0001,"tracker.max_width":640,"tracker.detect_level":2,"tracker.redetect_below":1.0,"tracker.quality":0.000001,"tracker.min_distance":0.0,"tracker.spread_grid":16}"#,
-    r#"{"tracker.features":100,"tracker.window":31,"tracker.pyramid_levels":5,"tracker.max_iterations":4,"tracker.max_width":640,"tracker.detect_level":2,"tracker.redetect_below":1.0}"#,
-    r#"{"tracker.features":40,"tracker.window":13,"tracker.pyramid_levels":5,"tracker.max_iterations":44,"tracker.epsilon":0.0001,"tracker.max_width":640,"tracker.detect_level":2}"#,
+    r#"{"tracker.features":320,"tracker.window":5,"tracker.pyramid_levels":5,"tracker.max_iterations":52,"tracker.epsilon":0.0001,"tracker.max_width":640,"tracker.detect_level":2,"tracker.redetect_below":1.0,"tracker.quality":0.000001,"tracker.min_distance":0.0,"tracker.spread_grid":16}"#,
+    r#"{"tracker.features":200,"tracker.window":31,"tracker.pyramid_levels":5,"tracker.max_iterations":7,"tracker.max_width":640,"tracker.detect_level":2,"tracker.redetect_below":1.0}"#,
+    r#"{"tracker.features":64,"tracker.window":13,"tracker.pyramid_levels":5,"tracker.max_iterations":100,"tracker.epsilon":0.0001,"tracker.max_width":640,"tracker.detect_level":2}"#,
 ];
 
 /// Finding 3: the settings the issue used are refused, and after the costliest allowed ones
