@@ -164,6 +164,28 @@ fn tracker_times(frames: &[Frame], sets: &[String], file: &Path) -> Times {
     }
 }
 
+/// The median per-frame CPU (ms) of two trackers, with `sets.0` and with `sets.1`, run frame by
+/// frame in turn over three passes: the machine's load changes both alike.
+fn paired_p50(frames: &[Frame], sets: (&[String], &[String]), file: &Path) -> (f64, f64) {
+    let params = |s: &[String]| TestSettings::replay(file).set(s).build().tracker;
+    let (pa, pb) = (params(sets.0), params(sets.1));
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for _ in 0..3 {
+        let mut ta = Tracker::new(pa.clone()).unwrap();
+        let mut tb = Tracker::new(pb.clone()).unwrap();
+        for f in frames {
+            for (tracker, times) in [(&mut ta, &mut a), (&mut tb, &mut b)] {
+                let t = thread_cpu();
+                std::hint::black_box(tracker.process(f).unwrap());
+                times.push((thread_cpu() - t) * 1e3);
+            }
+        }
+    }
+    a.sort_by(f64::total_cmp);
+    b.sort_by(f64::total_cmp);
+    (percentile(&a, 0.5), percentile(&b, 0.5))
+}
+
 /// Creates (once) the venv with the Python reference's requirements; returns its python.
 fn python_env() -> Option<PathBuf> {
     let venv = root().join("target/bench-venv");
@@ -732,12 +754,12 @@ fn stuck_client_figures(quick: bool, report: &mut Value) {
 /// aggregate call's on synthetic vectors.
 fn feature_figures(extra: &[String], report: &mut Value) {
     println!(
-        "\n### CPU by feature count (640x480; tracker.process, median thread CPU per frame; one aggregate call on synthetic vectors)\n"
+        "\n### CPU by feature count (640x480; tracker.process, median thread CPU per frame; '÷ 40 features': over a tracker at 40 features run frame by frame beside it, so that both see the same load; one aggregate call on synthetic vectors)\n"
     );
     println!(
-        "| features | similarity: tracker ms | aggregate µs | consensus: tracker ms | aggregate µs |"
+        "| features | similarity: tracker ms | ÷ 40 features | aggregate µs | consensus: tracker ms | ÷ 40 features | aggregate µs |"
     );
-    println!("|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|");
     let (path, _) = perf_clip(640, 480);
     let frames = read_frames(&path);
     let mut at = std::collections::HashMap::new();
@@ -760,14 +782,18 @@ fn feature_figures(extra: &[String], report: &mut Value) {
                 ..Default::default()
             };
             if let Err(e) = camscroll::config::from_str("", "perf --set", &overrides) {
-                row += &format!(" refused | {us:.1} |");
+                row += &format!(" refused | – | {us:.1} |");
                 refused.push(format!("{n} features, {agg}: {e}"));
                 continue;
             }
-            let p50 = tracker_times(&frames, &sets, &path).p50;
-            row += &format!(" {p50:.3} | {us:.1} |");
+            let mut forty = sets.clone();
+            forty[1] = "tracker.features=40".to_string();
+            let (p50, p50_40) = paired_p50(&frames, (&sets, &forty), &path);
+            let ratio = p50 / p50_40;
+            row += &format!(" {p50:.3} | {ratio:.2}x | {us:.1} |");
             report["features"][agg][n.to_string()]["tracker_ms"] = json!(p50);
-            at.insert((agg, n, "tracker"), p50);
+            report["features"][agg][n.to_string()]["tracker_over_40"] = json!(ratio);
+            at.insert((agg, n, "tracker"), ratio);
         }
         println!("{row}");
     }
@@ -776,9 +802,7 @@ fn feature_figures(extra: &[String], report: &mut Value) {
     }
     for agg in ["similarity", "consensus"] {
         let alone = at[&(agg, 320, "aggregate")] / at[&(agg, 40, "aggregate")];
-        let tracker = at
-            .get(&(agg, 320, "tracker"))
-            .map(|t| t / at[&(agg, 40, "tracker")]);
+        let tracker = at.get(&(agg, 320, "tracker")).copied();
         let text = tracker.map_or("–".to_string(), |t| format!("{t:.2}x"));
         println!(
             "\n{agg}: the tracker at 320 features costs {text} its CPU at 40 (issue 18: at most 4x); the aggregate at 320, {alone:.2}x at 40"

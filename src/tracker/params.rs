@@ -301,7 +301,7 @@ mod tests {
         assert!(over.lk_work() > LK_WORK_BUDGET);
         let e = over.validate().unwrap_err().to_string();
         assert!(
-            e.contains("tracker.max_iterations") && e.contains("320 x 6 x 53 x 89 = 9061440"),
+            e.contains("tracker.max_iterations") && e.contains("320 x 6 x 53 x 89 = 9056640"),
             "{e}"
         );
     }

@@ -222,13 +222,14 @@ mod tests {
         for round in 0..300 {
             // Coarse lattices make exact ties and points at exactly the radius (16 = 4 x 4).
             let step = [0.25f32, 1.0, 4.0, 0.37][round % 4];
+            let (n_old, n_new) = (rand(120), rand(120));
             let mut point = || {
                 let x = rand(80) as f32 * step;
                 let y = rand(60) as f32 * step;
                 Point2f::new(x, y)
             };
-            let old: Vec<Point2f> = (0..rand(120)).map(|_| point()).collect();
-            let new: Vec<Point2f> = (0..rand(120)).map(|_| point()).collect();
+            let old: Vec<Point2f> = (0..n_old).map(|_| point()).collect();
+            let new: Vec<Point2f> = (0..n_new).map(|_| point()).collect();
             let mut odd = old.clone();
             if round % 5 == 0 && !odd.is_empty() {
                 odd[0] = Point2f::new(f32::NAN, 3.0);
