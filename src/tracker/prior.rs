@@ -236,8 +236,10 @@ mod tests {
                 let last = odd.len() - 1;
                 odd[last] = Point2f::new(f32::INFINITY, f32::NAN);
             }
-            let mut p = Priors::default();
-            p.scores = (0..odd.len()).map(|i| i as f32 / 1000.0).collect();
+            let mut p = Priors {
+                scores: (0..odd.len()).map(|i| i as f32 / 1000.0).collect(),
+                ..Priors::default()
+            };
             p.before_select(&odd.iter().copied().collect());
             p.after_select(&new.iter().copied().collect());
             let want: Vec<f32> = new
