@@ -3,8 +3,13 @@
 //! The daemon serves in process on a runtime of its own (2 workers, as `camscroll run`'s) while
 //! the subscribers are plain sockets read by one epoll thread of the benchmark's, so that the
 //! daemon's CPU time (its runtime's, capture and flow threads' utime + stime, from
-//! /proc/self/task) counts none of the subscribers' work. Latency: from the worker taking a
-//! frame to its `motion` line read on each socket.
+//! /proc/self/task) counts none of the subscribers' work. Latency, two figures for every
+//! `motion` line read on each socket: added by the fan-out (from the daemon beginning to
+//! publish the line to its reading), the target; and in full (from the worker taking the frame,
+//! so the tracking included, to the line's reading).
+//!
+//! `-- --fanout-only --clients 1000[,2000] [--seconds 30] [--runs 1]` measures only those
+//! subscriber counts (for a profile of the steady state).
 
 use super::support::{TestDaemon, TestSettings};
 use camscroll::pipeline::PipelineStats;
@@ -28,9 +33,35 @@ pub struct Run {
     pub cpu: f64,
     /// Daemon CPU per frame processed, as % of a core at 30 fps.
     pub cpu_at_30: f64,
+    /// Added by the fan-out: publish -> read.
+    pub added: Latency,
+    /// In full: frame taken -> read.
+    pub full: Latency,
+    pub samples: usize,
+}
+
+/// Percentiles of one latency, ms.
+#[derive(Debug, Clone, Copy)]
+pub struct Latency {
     pub p50_ms: f64,
     pub p99_ms: f64,
-    pub samples: usize,
+}
+
+impl Latency {
+    fn of(mut ms: Vec<f64>) -> Latency {
+        ms.sort_by(f64::total_cmp);
+        let pct = |p: f64| {
+            if ms.is_empty() {
+                f64::NAN
+            } else {
+                ms[((ms.len() - 1) as f64 * p).round() as usize]
+            }
+        };
+        Latency {
+            p50_ms: pct(0.5),
+            p99_ms: pct(0.99),
+        }
+    }
 }
 
 /// CPU seconds (utime + stime) of this process's threads whose name starts with one of
@@ -115,7 +146,10 @@ struct Window {
     /// The same per frame processed, at 30 frames a second (frames the starved pipeline
     /// dropped on a loaded machine cost nothing).
     cpu_at_30: f64,
-    latencies_ms: Vec<f64>,
+    /// Publish -> read, ms.
+    added_ms: Vec<f64>,
+    /// Frame taken -> read, ms.
+    full_ms: Vec<f64>,
 }
 
 /// Reads every socket until `warmup + seconds` are over, with epoll; the latency of every
@@ -137,13 +171,15 @@ fn read_all(
         assert_eq!(r, 0);
     }
     let mut partial: Vec<Vec<u8>> = vec![Vec::new(); socks.len()];
-    let mut handoffs: HashMap<u64, Option<Instant>> = HashMap::new();
+    // Per seq: when the worker took the frame, when the daemon began publishing its line.
+    let mut times: HashMap<u64, (Option<Instant>, Option<Instant>)> = HashMap::new();
     let mut events = vec![libc::epoll_event { events: 0, u64: 0 }; 512];
     let mut buf = vec![0u8; 1 << 16];
     let start = Instant::now() + Duration::from_secs_f64(warmup);
     let end = start + Duration::from_secs_f64(seconds);
     let mut cpu0: Option<(f64, Instant, u64)> = None;
-    let mut latencies_ms = Vec::new();
+    let (mut added_ms, mut full_ms) = (Vec::new(), Vec::new());
+    let ms = |at: Instant, t: Instant| at.duration_since(t).as_secs_f64() * 1e3;
     loop {
         let now = Instant::now();
         if now >= end {
@@ -171,11 +207,12 @@ fn read_all(
                 let Some(seq) = motion_seq(line) else {
                     continue;
                 };
-                let handoff = *handoffs
+                let (handoff, publish) = *times
                     .entry(seq)
-                    .or_insert_with(|| stats.handoff_time(seq));
-                if let Some(t) = handoff {
-                    latencies_ms.push(at.duration_since(t).as_secs_f64() * 1e3);
+                    .or_insert_with(|| (stats.handoff_time(seq), stats.publish_time(seq)));
+                if let (Some(h), Some(p)) = (handoff, publish) {
+                    full_ms.push(ms(at, h));
+                    added_ms.push(ms(at, p));
                 }
             }
             line_buf.drain(..from);
@@ -189,7 +226,8 @@ fn read_all(
     Window {
         cpu,
         cpu_at_30: used / frames as f64 * 30.0 * 100.0,
-        latencies_ms,
+        added_ms,
+        full_ms,
     }
 }
 
@@ -234,24 +272,16 @@ pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
     let windows: Vec<Window> = readers.into_iter().map(|r| r.join().unwrap()).collect();
     rt.block_on(daemon.stop());
     let window = &windows[0];
-    let mut all: Vec<f64> = windows
-        .iter()
-        .flat_map(|w| w.latencies_ms.clone())
-        .collect();
-    all.sort_by(f64::total_cmp);
-    let pct = |p: f64| {
-        if all.is_empty() {
-            f64::NAN
-        } else {
-            all[((all.len() - 1) as f64 * p).round() as usize]
-        }
+    let all = |f: fn(&Window) -> &Vec<f64>| -> Vec<f64> {
+        windows.iter().flat_map(|w| f(w).iter().copied()).collect()
     };
+    let full = all(|w| &w.full_ms);
     Run {
         cpu: window.cpu,
         cpu_at_30: window.cpu_at_30,
-        p50_ms: pct(0.5),
-        p99_ms: pct(0.99),
-        samples: all.len(),
+        added: Latency::of(all(|w| &w.added_ms)),
+        samples: full.len(),
+        full: Latency::of(full),
     }
 }
 
@@ -260,41 +290,86 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Prints (and adds to `report`) the fan-out table: medians of `runs` runs per client count.
+/// The value after `--name` among the benchmark's arguments, parsed.
+fn option<T: std::str::FromStr>(name: &str) -> Option<T> {
+    let args: Vec<String> = std::env::args().collect();
+    let at = args.iter().position(|a| a == name)?;
+    let value = args
+        .get(at + 1)
+        .unwrap_or_else(|| panic!("{name} wants a value"));
+    Some(
+        value
+            .parse()
+            .unwrap_or_else(|_| panic!("{name}: cannot read '{value}'")),
+    )
+}
+
+/// Prints (and adds to `report`) the fan-out table: medians of `runs` runs per client count
+/// (`--clients 1,1000` for some counts only, `--seconds`, `--runs`).
 pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
-    let seconds = if quick { 2.0 } else { 5.0 };
+    let seconds = option("--seconds").unwrap_or(if quick { 2.0 } else { 5.0 });
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    let runs = if quick { 1 } else { 3 };
+    let runs = option("--runs").unwrap_or(if quick { 1 } else { 3 });
+    let counts: Vec<usize> =
+        option::<String>("--clients").map_or(vec![1, 10, 100, 1000, 2000], |l| {
+            l.split(',')
+                .map(|n| n.trim().parse().expect("--clients: a list of numbers"))
+                .collect()
+        });
     println!(
-        "\n### Fan-out: daemon CPU and added latency (worker takes the frame -> `motion` line read), 320x240 at 30 fps, median of {runs} runs of {seconds:.0} s, load average {}\n",
+        "\n### Fan-out: daemon CPU and latency, 320x240 at 30 fps, median of {runs} runs of {seconds:.0} s, load average {}\n",
         load.split_whitespace()
             .take(3)
             .collect::<Vec<_>>()
             .join(" ")
     );
     println!(
-        "| subscribers | daemon CPU (% of a core) | per subscriber (µs/frame) | p50 ms | p99 ms | samples |"
+        "Latency added by the fan-out: from the daemon beginning to publish the `motion` line to its reading by a subscriber (the target). In full: from the worker taking the frame (tracking included) to the same reading. Per subscriber: CPU per frame above one subscriber's.\n"
     );
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| subscribers | daemon CPU (% of a core) | per frame at 30 fps (% of a core) | per subscriber (µs/frame) | added p50 ms | added p99 ms | full p50 ms | full p99 ms | samples |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
     let mut base = None;
-    for n in [1usize, 10, 100, 1000, 2000] {
+    for n in counts {
         let got: Vec<Run> = (0..runs).map(|_| run(clip, n, seconds)).collect();
-        let cpu = median(got.iter().map(|r| r.cpu).collect());
-        let cpu30 = median(got.iter().map(|r| r.cpu_at_30).collect());
-        let p50 = median(got.iter().map(|r| r.p50_ms).collect());
-        let p99 = median(got.iter().map(|r| r.p99_ms).collect());
+        let med = |f: fn(&Run) -> f64| median(got.iter().map(f).collect());
+        let cpu = med(|r| r.cpu);
+        let cpu30 = med(|r| r.cpu_at_30);
+        let added = Latency {
+            p50_ms: med(|r| r.added.p50_ms),
+            p99_ms: med(|r| r.added.p99_ms),
+        };
+        let full = Latency {
+            p50_ms: med(|r| r.full.p50_ms),
+            p99_ms: med(|r| r.full.p99_ms),
+        };
         let samples = got.iter().map(|r| r.samples).sum::<usize>() / runs;
-        let b = *base.get_or_insert(cpu30);
-        // Added CPU per subscriber and frame, against one subscriber.
-        let per = if n > 1 {
-            format!("{:.1}", (cpu30 - b) / 100.0 / 30.0 / (n - 1) as f64 * 1e6)
+        // Added CPU per subscriber and frame, against the first count measured.
+        let b = *base.get_or_insert((n, cpu30));
+        let per = if n > b.0 {
+            format!(
+                "{:.1}",
+                (cpu30 - b.1) / 100.0 / 30.0 / (n - b.0) as f64 * 1e6
+            )
         } else {
             "-".into()
         };
-        println!("| {n} | {cpu:.1} % | {cpu30:.1} % | {per} | {p50:.3} | {p99:.3} | {samples} |");
+        println!(
+            "| {n} | {cpu:.1} % | {cpu30:.1} % | {per} | {:.3} | {:.3} | {:.3} | {:.3} | {samples} |",
+            added.p50_ms, added.p99_ms, full.p50_ms, full.p99_ms
+        );
+        let runs_json: Vec<Value> = got
+            .iter()
+            .map(|r| {
+                json!({"cpu_percent": r.cpu, "added_p50_ms": r.added.p50_ms, "added_p99_ms": r.added.p99_ms,
+                    "p50_ms": r.full.p50_ms, "p99_ms": r.full.p99_ms})
+            })
+            .collect();
         report["fanout"][n.to_string()] = json!({
-            "cpu_percent": cpu, "cpu_percent_per_frame_at_30fps": cpu30, "p50_ms": p50, "p99_ms": p99, "samples": samples,
-            "runs": got.iter().map(|r| json!({"cpu_percent": r.cpu, "p50_ms": r.p50_ms, "p99_ms": r.p99_ms})).collect::<Vec<_>>(),
+            "cpu_percent": cpu, "cpu_percent_per_frame_at_30fps": cpu30,
+            "added_p50_ms": added.p50_ms, "added_p99_ms": added.p99_ms,
+            "p50_ms": full.p50_ms, "p99_ms": full.p99_ms, "samples": samples, "runs": runs_json,
         });
     }
 }

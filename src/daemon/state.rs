@@ -47,6 +47,9 @@ impl State {
                     (ServerMessage::Zoom(z), Some(u)) => u.push_zoom(z.factor),
                     _ => {}
                 }
+                if let ServerMessage::Motion(motion) = m {
+                    self.stats.note_publish(motion.seq);
+                }
                 self.hub.publish(m);
             }
         }

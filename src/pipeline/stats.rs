@@ -8,8 +8,27 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// Frames whose hand-off instant is remembered.
+/// Frames whose hand-off (and publish) instant is remembered.
 const HANDOFF_LOG: usize = 512;
+
+/// The instants of the last frames' events (seq, instant), for latency measurement.
+#[derive(Default)]
+struct TimeLog(Mutex<VecDeque<(u64, Instant)>>);
+
+impl TimeLog {
+    fn find(&self, seq: u64) -> Option<Instant> {
+        let log = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        log.iter().rev().find(|(s, _)| *s == seq).map(|(_, t)| *t)
+    }
+
+    fn note(&self, seq: u64) {
+        let mut log = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        if log.len() == HANDOFF_LOG {
+            log.pop_front();
+        }
+        log.push_back((seq, Instant::now()));
+    }
+}
 
 /// Live figures of a running pipeline, for `status`.
 pub struct PipelineStats {
@@ -24,8 +43,10 @@ pub struct PipelineStats {
     pub gate: Arc<SourceGate>,
     slot: Arc<FrameSlot>,
     live: Mutex<Live>,
-    /// When the worker took each of the last frames (seq, instant), for latency measurement.
-    handoffs: Mutex<VecDeque<(u64, Instant)>>,
+    /// When the worker took each of the last frames, for latency measurement.
+    handoffs: TimeLog,
+    /// When the daemon began publishing each of the last frames' `motion` line to the clients.
+    publishes: TimeLog,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -56,7 +77,8 @@ impl PipelineStats {
                 window_start: None,
                 window_frames: 0,
             }),
-            handoffs: Mutex::new(VecDeque::with_capacity(HANDOFF_LOG)),
+            handoffs: TimeLog::default(),
+            publishes: TimeLog::default(),
         }
     }
 
@@ -96,17 +118,23 @@ impl PipelineStats {
 
     /// When the worker took frame `seq` from the capture thread (the last 512 frames only).
     pub fn handoff_time(&self, seq: u64) -> Option<Instant> {
-        let log = self.handoffs.lock().unwrap_or_else(|e| e.into_inner());
-        log.iter().rev().find(|(s, _)| *s == seq).map(|(_, t)| *t)
+        self.handoffs.find(seq)
     }
 
     /// The worker took frame `seq` now.
     pub(super) fn note_handoff(&self, seq: u64) {
-        let mut log = self.handoffs.lock().unwrap_or_else(|e| e.into_inner());
-        if log.len() == HANDOFF_LOG {
-            log.pop_front();
-        }
-        log.push_back((seq, Instant::now()));
+        self.handoffs.note(seq);
+    }
+
+    /// When the daemon began publishing frame `seq`'s `motion` line to the clients (the last
+    /// 512 frames only): what the fan-out adds is measured from there.
+    pub fn publish_time(&self, seq: u64) -> Option<Instant> {
+        self.publishes.find(seq)
+    }
+
+    /// The daemon begins publishing frame `seq`'s `motion` line now.
+    pub(crate) fn note_publish(&self, seq: u64) {
+        self.publishes.note(seq);
     }
 
     /// A state change that is not a frame's (paused, source lost, ended).
