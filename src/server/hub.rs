@@ -144,6 +144,8 @@ pub(super) struct Outbox {
     pub(super) own: usize,
     /// Who writes to the socket now (the publisher or the writer), and what is left over.
     pub(super) write: WriteSide,
+    /// Counted among the hub's consumers (see [`Hub::refresh_presence`]).
+    counted: bool,
 }
 
 fn stream_index(s: StreamKind) -> usize {
@@ -363,25 +365,26 @@ impl ClientSlot {
         self.ready.notify_one();
     }
 
-    /// Delivers what `out` (this slot's outbox, locked) has queued: written at once without
-    /// waiting when nobody else writes to the socket, else (and whatever the socket has no
-    /// room for) left to the writer, woken.
-    fn deliver(&self, mut out: MutexGuard<'_, Outbox>) {
-        let Some(socket) = out.write.claim() else {
-            drop(out);
+    /// Delivers what `out` (this slot's outbox, locked; `cap` its queue's size) has queued:
+    /// written at once without waiting when the writer is not writing, else (and whatever the
+    /// socket has no room for) left to the writer, woken. A reader that may wait for room is
+    /// woken when the queue empties.
+    fn deliver(&self, out: &mut Outbox, cap: usize) {
+        if !out.write.is_free() {
             self.ready.notify_one();
             return;
-        };
-        let (batch, _) = out.take_batch();
-        drop(out);
-        self.space.notify_one();
-        let left = deliver::write_now(&socket, &batch);
-        drop(socket);
-        let mut out = self.lock();
-        let more = out.write.release(left) || !out.queue.is_empty() || out.closing;
-        drop(out);
-        if more {
+        }
+        // The reader waits for room only with its own lines queued or a full queue.
+        let reader_may_wait = out.own > 0 || out.queue.len() >= cap;
+        out.flush_lag();
+        let left = deliver::write_now(&mut out.write, &mut out.queue);
+        if left || out.closing {
             self.ready.notify_one();
+        } else {
+            out.own = 0;
+            if reader_may_wait {
+                self.space.notify_one();
+            }
         }
     }
 }
@@ -391,9 +394,18 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// The connected clients, and the list the publisher goes through (made again after a change).
+#[derive(Default)]
+struct Clients {
+    by_id: HashMap<u64, Arc<ClientSlot>>,
+    list: Option<Arc<[Arc<ClientSlot>]>>,
+}
+
 /// What client tasks share: the clients' queues, the hello line, limits and counters.
 pub struct Hub {
-    clients: Mutex<HashMap<u64, Arc<ClientSlot>>>,
+    clients: Mutex<Clients>,
+    /// Clients that consume motion (kept as they change, not counted again).
+    consumers: Mutex<u64>,
     next_id: AtomicU64,
     connected: AtomicU64,
     /// Connections held by each uid.
@@ -428,7 +440,8 @@ impl Hub {
         control: mpsc::Sender<ControlRequest>,
     ) -> Arc<Hub> {
         Arc::new(Hub {
-            clients: Mutex::new(HashMap::new()),
+            clients: Mutex::new(Clients::default()),
+            consumers: Mutex::new(0),
             next_id: AtomicU64::new(1),
             connected: AtomicU64::new(0),
             per_uid: Mutex::new(HashMap::new()),
@@ -447,12 +460,28 @@ impl Hub {
         self.presence.subscribe()
     }
 
-    /// Counts clients and consumers again after a connection, a subscription or a departure.
-    pub(super) fn refresh_presence(&self) {
-        let consumers = self.slots().iter().filter(|s| s.lock().consumes()).count() as u64;
+    /// Counts `slot` in or out of the consumers after its connection, a change of its
+    /// subscription or its closing, and tells who is there now.
+    pub(super) fn refresh_presence(&self, slot: &ClientSlot) {
+        let consumes = slot.lock().consumes();
+        self.count_consumer(slot, consumes);
+    }
+
+    fn count_consumer(&self, slot: &ClientSlot, consumes: bool) {
+        let mut consumers = lock(&self.consumers);
+        let mut out = slot.lock();
+        if out.counted != consumes {
+            out.counted = consumes;
+            if consumes {
+                *consumers += 1;
+            } else {
+                *consumers -= 1;
+            }
+        }
+        drop(out);
         let now = Presence {
             clients: self.clients(),
-            consumers,
+            consumers: *consumers,
         };
         self.presence
             .send_if_modified(|p| std::mem::replace(p, now) != now);
@@ -519,17 +548,23 @@ impl Hub {
         slot.lock()
             .queue
             .push_back(Item::Shared(self.hello.as_str().into()));
-        lock(&self.clients).insert(id, slot.clone());
+        let mut clients = lock(&self.clients);
+        clients.by_id.insert(id, slot.clone());
+        clients.list = None;
+        drop(clients);
         if stop.is_cancelled() {
             slot.lock().closing = true;
         }
-        self.refresh_presence();
+        self.refresh_presence(&slot);
         slot
     }
 
     /// Connection `id` of `uid` is gone.
     pub(super) fn detach(&self, id: u64, uid: u32) {
-        lock(&self.clients).remove(&id);
+        let mut clients = lock(&self.clients);
+        let slot = clients.by_id.remove(&id);
+        clients.list = None;
+        drop(clients);
         self.connected.fetch_sub(1, Ordering::Relaxed);
         let mut per_uid = lock(&self.per_uid);
         if let Some(n) = per_uid.get_mut(&uid) {
@@ -539,11 +574,19 @@ impl Hub {
             }
         }
         drop(per_uid);
-        self.refresh_presence();
+        if let Some(slot) = slot {
+            self.count_consumer(&slot, false);
+        }
     }
 
-    fn slots(&self) -> Vec<Arc<ClientSlot>> {
-        lock(&self.clients).values().cloned().collect()
+    /// The connected clients' slots (one list shared until a client comes or goes).
+    fn slots(&self) -> Arc<[Arc<ClientSlot>]> {
+        let mut clients = lock(&self.clients);
+        let clients = &mut *clients;
+        clients
+            .list
+            .get_or_insert_with(|| clients.by_id.values().cloned().collect())
+            .clone()
     }
 
     /// Routes a pipeline message to every subscribed client. Never waits for a client.
@@ -563,28 +606,28 @@ impl Hub {
         }
         let cap = self.limits().client_queue;
         let mut line: Option<Arc<str>> = None;
-        for slot in self.slots() {
+        for slot in self.slots().iter() {
             let mut out = slot.lock();
             let routed = out.route(stream, msg, cap, &mut line);
             if routed.overflowed() {
                 self.overflows.fetch_add(1, Ordering::Relaxed);
             }
             if routed.wakes_writer() {
-                slot.deliver(out);
+                slot.deliver(&mut out, cap);
             }
         }
     }
 
     /// Queues `msg` for every connected client, subscribed or not (the goodbye).
     pub fn tell_everyone(&self, msg: &ServerMessage) {
-        for slot in self.slots() {
+        for slot in self.slots().iter() {
             slot.push_own(msg);
         }
     }
 
     /// Asks every client's writer to deliver what is queued and close.
     pub fn close_all(&self) {
-        for slot in self.slots() {
+        for slot in self.slots().iter() {
             slot.lock().closing = true;
             slot.ready.notify_one();
         }
@@ -610,6 +653,7 @@ impl Hub {
     /// accepted, counting refused connections out).
     pub fn client_overflows(&self) -> BTreeMap<u64, u64> {
         lock(&self.clients)
+            .by_id
             .iter()
             .map(|(id, slot)| (*id, slot.lock().overflows))
             .collect()

@@ -17,6 +17,8 @@
 //! - `access`: a peer's credentials and its role (every client reads, control users steer).
 //! - `fairness`: who gets a slot (per-uid cap, slots kept for control users).
 //! - `session`: each client's reader (idle timeout, role check) and writer.
+//! - `socket`: a client's socket: registered for reading only, written with plain
+//!   non-blocking sends, write readiness asked for only while it is full.
 //! - `tally`: rate-limited log lines (a count per interval).
 //!
 //! The other end (`watch`, `ctl`, `view`, client apps) is the protocol crate's `Connection`.
@@ -29,6 +31,7 @@ mod fairness;
 mod hub;
 mod listener;
 mod session;
+mod socket;
 mod tally;
 
 pub use accept::serve;

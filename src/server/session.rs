@@ -4,15 +4,16 @@
 
 use super::access::{self, Peer, Role};
 use super::hub::{ClientSlot, ControlRequest, Hub};
+use super::socket::{self, Reader, Socket};
 use crate::protocol::{
     self, ClientCommand, ErrorCode, RequestError, ScrollMode, ServerMessage, StreamKind,
 };
 use std::io;
+use std::net::Shutdown;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::io::{AsyncBufReadExt, BufReader};
 use tokio::net::UnixStream;
-use tokio::net::unix::{OwnedReadHalf, OwnedWriteHalf};
 use tokio::sync::oneshot;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
@@ -141,7 +142,7 @@ async fn client(
     slot: &ClientSlot,
     tokens: &ClientTokens,
 ) -> Result<(), SessionError> {
-    let (read, write) = stream.into_split();
+    let (write, read) = socket::split(stream).map_err(SessionError::Read)?;
     let session = Session {
         peer,
         hub,
@@ -160,6 +161,7 @@ async fn client(
         // Whatever ended the reader, the writer delivers what is queued and closes.
         slot.lock().closing = true;
         slot.ready.notify_one();
+        hub.refresh_presence(slot);
         result
     };
     let (w, r) = tokio::join!(writer, reader);
@@ -180,16 +182,16 @@ impl Session<'_> {
     /// Writes what the publisher left (the socket had no room) and what else is queued, one
     /// write for all of it, until the client is closing (then shuts the connection down) or
     /// `kill` fires.
-    async fn write(&self, write: OwnedWriteHalf) -> Result<(), SessionError> {
-        let socket = Arc::new(write);
+    async fn write(&self, socket: Socket) -> Result<(), SessionError> {
         self.slot.lock().write.attach(socket.clone());
         let result = self.write_queued(&socket).await;
-        // Nobody writes any more; the last reference shuts the connection down.
+        // Nobody writes any more (publishers write under the lock): the client sees the end.
         self.slot.lock().write.detach();
+        let _ = socket.shutdown(Shutdown::Write);
         result
     }
 
-    async fn write_queued(&self, socket: &OwnedWriteHalf) -> Result<(), SessionError> {
+    async fn write_queued(&self, socket: &Socket) -> Result<(), SessionError> {
         let kill = self.tokens.kill.cancelled();
         tokio::pin!(kill);
         let mut buf = Vec::new();
@@ -198,7 +200,7 @@ impl Session<'_> {
                 if !buf.is_empty() {
                     let written = tokio::select! {
                         _ = &mut kill => return Ok(()),
-                        r = write_all(socket, &buf) => r.map_err(SessionError::Write),
+                        r = socket::write_all(socket, &buf) => r.map_err(SessionError::Write),
                     };
                     self.slot.lock().write.put_back();
                     written?;
@@ -235,7 +237,7 @@ impl Session<'_> {
 
     /// Answers the client's requests until it closes, sends a line too long, stays idle
     /// without a subscription, the daemon stops or the writer ends.
-    async fn read(&self, read: OwnedReadHalf) -> Result<(), SessionError> {
+    async fn read(&self, read: Reader) -> Result<(), SessionError> {
         let mut reader = BufReader::new(read);
         let mut line = Vec::with_capacity(256);
         let mut rate = RateLimit::new(self.hub.limits().max_requests_per_second);
@@ -292,7 +294,7 @@ impl Session<'_> {
     /// The next request line, once the client has room for its reply. Cancel-safe.
     async fn next_line(
         &self,
-        reader: &mut BufReader<OwnedReadHalf>,
+        reader: &mut BufReader<Reader>,
         line: &mut Vec<u8>,
         max_line: usize,
     ) -> io::Result<LineRead> {
@@ -323,7 +325,7 @@ impl Session<'_> {
             Ok(ClientCommand::Subscribe { streams, mode }) => self.subscribe(&streams, mode),
             Ok(ClientCommand::Unsubscribe) => {
                 self.slot.lock().unsubscribe();
-                self.hub.refresh_presence();
+                self.hub.refresh_presence(self.slot);
                 ServerMessage::Ack(protocol::Ack {
                     cmd: "unsubscribe".into(),
                     streams: Some(Vec::new()),
@@ -345,7 +347,7 @@ impl Session<'_> {
             out.subscribe(streams, mode);
             out.subscriptions()
         };
-        self.hub.refresh_presence();
+        self.hub.refresh_presence(self.slot);
         ServerMessage::Ack(protocol::Ack {
             cmd: "subscribe".into(),
             streams: Some(subscribed),
@@ -397,20 +399,6 @@ impl Session<'_> {
             }
         })
     }
-}
-
-/// Writes all of `buf`, waiting for room as needed.
-async fn write_all(socket: &OwnedWriteHalf, buf: &[u8]) -> io::Result<()> {
-    let mut at = 0;
-    while at < buf.len() {
-        match socket.try_write(&buf[at..]) {
-            Ok(0) => return Err(io::ErrorKind::WriteZero.into()),
-            Ok(n) => at += n,
-            Err(e) if e.kind() == io::ErrorKind::WouldBlock => socket.writable().await?,
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(())
 }
 
 /// Sleeps until `t`, or forever.
