@@ -19,7 +19,8 @@ use std::io::{Read, Write};
 use std::os::fd::AsRawFd;
 use std::os::unix::net::UnixStream;
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The name the daemon's runtime threads carry (its capture and flow threads are
@@ -134,9 +135,26 @@ fn motion_seq(line: &[u8]) -> Option<u64> {
     std::str::from_utf8(&rest[..end]).ok()?.parse().ok()
 }
 
-/// The last frame the pipeline processed.
-fn frame(stats: &PipelineStats) -> u64 {
-    stats.live().1.unwrap_or(0)
+/// What the reading threads measure against: when the frame of each line was taken and when
+/// its line was published, the sender's CPU seconds so far and the frames it has sent.
+trait Sender: Send + Sync {
+    fn times(&self, seq: u64) -> (Option<Instant>, Option<Instant>);
+    fn cpu(&self) -> f64;
+    fn frames(&self) -> u64;
+}
+
+impl Sender for PipelineStats {
+    fn times(&self, seq: u64) -> (Option<Instant>, Option<Instant>) {
+        (self.handoff_time(seq), self.publish_time(seq))
+    }
+
+    fn cpu(&self) -> f64 {
+        daemon_cpu()
+    }
+
+    fn frames(&self) -> u64 {
+        self.live().1.unwrap_or(0)
+    }
 }
 
 /// What the reading thread measured.
@@ -154,12 +172,7 @@ struct Window {
 
 /// Reads every socket until `warmup + seconds` are over, with epoll; the latency of every
 /// `motion` line read after `warmup`, and the daemon's CPU share over that window.
-fn read_all(
-    socks: Vec<UnixStream>,
-    stats: Arc<PipelineStats>,
-    warmup: f64,
-    seconds: f64,
-) -> Window {
+fn read_all(socks: Vec<UnixStream>, sender: Arc<dyn Sender>, warmup: f64, seconds: f64) -> Window {
     let ep = unsafe { libc::epoll_create1(0) };
     assert!(ep >= 0);
     for (i, s) in socks.iter().enumerate() {
@@ -186,7 +199,7 @@ fn read_all(
             break;
         }
         if cpu0.is_none() && now >= start {
-            cpu0 = Some((daemon_cpu(), now, frame(&stats)));
+            cpu0 = Some((sender.cpu(), now, sender.frames()));
         }
         let k = unsafe { libc::epoll_wait(ep, events.as_mut_ptr(), events.len() as i32, 20) };
         for ev in &events[..k.max(0) as usize] {
@@ -207,9 +220,7 @@ fn read_all(
                 let Some(seq) = motion_seq(line) else {
                     continue;
                 };
-                let (handoff, publish) = *times
-                    .entry(seq)
-                    .or_insert_with(|| (stats.handoff_time(seq), stats.publish_time(seq)));
+                let (handoff, publish) = *times.entry(seq).or_insert_with(|| sender.times(seq));
                 if let (Some(h), Some(p)) = (handoff, publish) {
                     full_ms.push(ms(at, h));
                     added_ms.push(ms(at, p));
@@ -220,9 +231,9 @@ fn read_all(
     }
     unsafe { libc::close(ep) };
     let (c0, t0, f0) = cpu0.expect("the window started");
-    let used = daemon_cpu() - c0;
+    let used = sender.cpu() - c0;
     let cpu = used / t0.elapsed().as_secs_f64() * 100.0;
-    let frames = frame(&stats).saturating_sub(f0).max(1);
+    let frames = sender.frames().saturating_sub(f0).max(1);
     Window {
         cpu,
         cpu_at_30: used / frames as f64 * 30.0 * 100.0,
@@ -255,22 +266,30 @@ pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
         ])
         .build();
     let daemon = rt.block_on(TestDaemon::start(settings));
-    let mut socks = subscribers(&sock, clients);
-    // Two reading threads, so that the subscribers' side keeps up on a loaded machine; the
-    // first also measures the daemon's CPU over the window.
+    let socks = subscribers(&sock, clients);
+    let windows = read_in_two(socks, daemon.stats().clone(), seconds);
+    rt.block_on(daemon.stop());
+    summarise(&windows)
+}
+
+/// Two reading threads, so that the subscribers' side keeps up on a loaded machine; the
+/// first also measures the sender's CPU over the window.
+fn read_in_two(mut socks: Vec<UnixStream>, sender: Arc<dyn Sender>, seconds: f64) -> Vec<Window> {
     let half = socks.split_off(socks.len() / 2);
     let readers: Vec<_> = [half, socks]
         .into_iter()
         .map(|part| {
-            let stats = daemon.stats().clone();
+            let sender = sender.clone();
             std::thread::Builder::new()
                 .name("bench-clients".into())
-                .spawn(move || read_all(part, stats, 1.0, seconds))
+                .spawn(move || read_all(part, sender, 1.0, seconds))
                 .unwrap()
         })
         .collect();
-    let windows: Vec<Window> = readers.into_iter().map(|r| r.join().unwrap()).collect();
-    rt.block_on(daemon.stop());
+    readers.into_iter().map(|r| r.join().unwrap()).collect()
+}
+
+fn summarise(windows: &[Window]) -> Run {
     let window = &windows[0];
     let all = |f: fn(&Window) -> &Vec<f64>| -> Vec<f64> {
         windows.iter().flat_map(|w| f(w).iter().copied()).collect()
@@ -282,6 +301,112 @@ pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
         added: Latency::of(all(|w| &w.added_ms)),
         samples: full.len(),
         full: Latency::of(full),
+    }
+}
+
+/// The floor on this machine: one thread sending a line of a `motion` line's size to each
+/// subscriber per frame at 30 fps with plain non-blocking sends, and nothing else.
+#[derive(Default)]
+struct Floor {
+    sent: Mutex<HashMap<u64, Instant>>,
+    /// The sending thread's CPU time, ns.
+    cpu_ns: AtomicU64,
+    frames: AtomicU64,
+    done: AtomicBool,
+}
+
+impl Sender for Floor {
+    fn times(&self, seq: u64) -> (Option<Instant>, Option<Instant>) {
+        let t = self.sent.lock().unwrap().get(&seq).copied();
+        (t, t)
+    }
+
+    fn cpu(&self) -> f64 {
+        self.cpu_ns.load(Ordering::Relaxed) as f64 * 1e-9
+    }
+
+    fn frames(&self) -> u64 {
+        self.frames.load(Ordering::Relaxed)
+    }
+}
+
+/// This thread's CPU time, ns.
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+impl Floor {
+    /// Sends frame after frame to `socks` until done.
+    fn send(&self, socks: &[UnixStream]) {
+        let start = Instant::now();
+        for seq in 1.. {
+            std::thread::sleep(
+                (start + Duration::from_secs_f64(seq as f64 / 30.0))
+                    .saturating_duration_since(Instant::now()),
+            );
+            if self.done.load(Ordering::Relaxed) {
+                return;
+            }
+            // As long as a daemon's `motion` line (160 bytes).
+            let mut line = format!("{{\"type\":\"motion\",\"seq\":{seq},\"pad\":\"");
+            line.push_str(&"0".repeat(157 - line.len()));
+            line.push_str("\"}\n");
+            self.sent.lock().unwrap().insert(seq, Instant::now());
+            for s in socks {
+                let flags = libc::MSG_NOSIGNAL | libc::MSG_DONTWAIT;
+                unsafe { libc::send(s.as_raw_fd(), line.as_ptr().cast(), line.len(), flags) };
+            }
+            self.cpu_ns.store(thread_cpu_ns(), Ordering::Relaxed);
+            self.frames.store(seq, Ordering::Relaxed);
+        }
+    }
+}
+
+/// The floor with `clients` subscribers: the sender's CPU and the latency from the start of a
+/// frame's sends to each reading, by the same reading threads as the daemon's figures.
+fn floor(clients: usize, seconds: f64) -> Run {
+    let (ours, theirs): (Vec<UnixStream>, Vec<UnixStream>) =
+        (0..clients).map(|_| UnixStream::pair().unwrap()).unzip();
+    for s in &theirs {
+        s.set_nonblocking(true).unwrap();
+    }
+    let floor = Arc::new(Floor::default());
+    let sender = {
+        let floor = floor.clone();
+        std::thread::Builder::new()
+            .name("bench-floor".into())
+            .spawn(move || floor.send(&ours))
+            .unwrap()
+    };
+    let windows = read_in_two(theirs, floor.clone(), seconds);
+    floor.done.store(true, Ordering::Relaxed);
+    sender.join().unwrap();
+    summarise(&windows)
+}
+
+/// Prints the floor's table for `counts`.
+fn floor_figures(counts: &[usize], seconds: f64, report: &mut Value) {
+    println!(
+        "\nThe floor on this machine: one thread sending a 160-byte line to each subscriber per frame at 30 fps with plain non-blocking sends, and nothing else, read by the same two threads (latency from the start of the frame's sends):\n"
+    );
+    println!("| subscribers | sender CPU (% of a core) | per send (µs) | p50 ms | p99 ms |");
+    println!("|---|---|---|---|---|");
+    for &n in counts {
+        let r = floor(n, seconds);
+        let per = r.cpu_at_30 / 100.0 / 30.0 / n as f64 * 1e6;
+        println!(
+            "| {n} | {:.1} % | {per:.2} | {:.3} | {:.3} |",
+            r.cpu_at_30, r.added.p50_ms, r.added.p99_ms
+        );
+        report["fanout_floor"][n.to_string()] = json!({
+            "cpu_percent_per_frame_at_30fps": r.cpu_at_30, "us_per_send": per,
+            "p50_ms": r.added.p50_ms, "p99_ms": r.added.p99_ms,
+        });
     }
 }
 
@@ -331,7 +456,7 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
     );
     println!("|---|---|---|---|---|---|---|---|---|");
     let mut base = None;
-    for n in counts {
+    for &n in &counts {
         let got: Vec<Run> = (0..runs).map(|_| run(clip, n, seconds)).collect();
         let med = |f: fn(&Run) -> f64| median(got.iter().map(f).collect());
         let cpu = med(|r| r.cpu);
@@ -372,4 +497,5 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
             "p50_ms": full.p50_ms, "p99_ms": full.p99_ms, "samples": samples, "runs": runs_json,
         });
     }
+    floor_figures(&counts, seconds, report);
 }

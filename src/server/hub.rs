@@ -365,6 +365,14 @@ impl ClientSlot {
         self.ready.notify_one();
     }
 
+    /// Delivers what this slot has queued or merged, if anything (see [`ClientSlot::deliver`]).
+    fn deliver_pending(&self, cap: usize) {
+        let mut out = self.lock();
+        if !out.queue.is_empty() || out.lagging() {
+            self.deliver(&mut out, cap);
+        }
+    }
+
     /// Delivers what `out` (this slot's outbox, locked; `cap` its queue's size) has queued:
     /// written at once without waiting when the writer is not writing, else (and whatever the
     /// socket has no room for) left to the writer, woken. A reader that may wait for room is
@@ -385,6 +393,25 @@ impl ClientSlot {
             if reader_may_wait {
                 self.space.notify_one();
             }
+        }
+    }
+}
+
+/// Clients from which a publish writes half of the sockets on a second thread (the runtime's
+/// blocking pool): a large fan-out takes both cores, and its last client waits half as long.
+const SPLIT_FROM: usize = 128;
+
+/// Asks the CPU to load the outbox of `slots[i]` (if any) while the current client's socket
+/// is written: going through a thousand clients, the first touch of each outbox was a
+/// third of the publisher's own time.
+fn prefetch_slot(slots: &[Arc<ClientSlot>], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(slot) = slots.get(i) {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let at = std::ptr::from_ref(&slot.out).cast::<i8>();
+        for line in (0..size_of::<Mutex<Outbox>>()).step_by(64) {
+            // SAFETY: SSE is part of x86_64; a prefetch never faults, whatever the address.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(at.wrapping_add(line)) };
         }
     }
 }
@@ -606,13 +633,46 @@ impl Hub {
         }
         let cap = self.limits().client_queue;
         let mut line: Option<Arc<str>> = None;
-        for slot in self.slots().iter() {
+        let slots = self.slots();
+        let helper = (slots.len() >= SPLIT_FROM)
+            .then(tokio::runtime::Handle::try_current)
+            .and_then(Result::ok);
+        let Some(helper) = helper else {
+            self.route_all(&slots, stream, msg, cap, &mut line, true);
+            return;
+        };
+        // Routed into every queue by this thread alone (so in order); the second half's
+        // sockets are written by the helper meanwhile, the first half's here.
+        let half = slots.len() / 2;
+        self.route_all(&slots[half..], stream, msg, cap, &mut line, false);
+        let theirs = slots.clone();
+        helper.spawn_blocking(move || {
+            for (i, slot) in theirs[half..].iter().enumerate() {
+                prefetch_slot(&theirs[half..], i + 1);
+                slot.deliver_pending(cap);
+            }
+        });
+        self.route_all(&slots[..half], stream, msg, cap, &mut line, true);
+    }
+
+    /// Routes `msg` into the queues of `slots`, and delivers them if `deliver`.
+    fn route_all(
+        &self,
+        slots: &[Arc<ClientSlot>],
+        stream: StreamKind,
+        msg: &ServerMessage,
+        cap: usize,
+        line: &mut Option<Arc<str>>,
+        deliver: bool,
+    ) {
+        for (i, slot) in slots.iter().enumerate() {
+            prefetch_slot(slots, i + 1);
             let mut out = slot.lock();
-            let routed = out.route(stream, msg, cap, &mut line);
+            let routed = out.route(stream, msg, cap, line);
             if routed.overflowed() {
                 self.overflows.fetch_add(1, Ordering::Relaxed);
             }
-            if routed.wakes_writer() {
+            if deliver && routed.wakes_writer() {
                 slot.deliver(&mut out, cap);
             }
         }
