@@ -1,12 +1,16 @@
 //! Fan-out: the daemon's CPU and its added latency with 1 to 2000 subscribers.
 //!
 //! The daemon serves in process on a runtime of its own (2 workers, as `camscroll run`'s) while
-//! the subscribers are plain sockets read by one epoll thread of the benchmark's, so that the
+//! the subscribers are plain sockets read by two epoll threads of the benchmark's, so that the
 //! daemon's CPU time (its runtime's, capture and flow threads' utime + stime, from
 //! /proc/self/task) counts none of the subscribers' work. Latency, two figures for every
 //! `motion` line read on each socket: added by the fan-out (from the daemon beginning to
 //! publish the line to its reading), the target; and in full (from the worker taking the frame,
 //! so the tracking included, to the line's reading).
+//!
+//! A second table gives the floor on the machine: one thread sending a line of the same size
+//! to each subscriber per frame with plain non-blocking sends, and nothing else, read by the
+//! same threads (its CPU per send and its latency from the start of a frame's sends).
 //!
 //! `-- --fanout-only --clients 1000[,2000] [--seconds 30] [--runs 1]` measures only those
 //! subscriber counts (for a profile of the steady state).
