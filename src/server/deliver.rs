@@ -76,14 +76,19 @@ pub(super) fn write_now(side: &mut WriteSide, queue: &mut VecDeque<Item>) -> boo
         return true;
     };
     let mut off = 0;
-    while !queue.is_empty() {
-        let mut slices = [IoSlice::new(&[]); MAX_SLICES];
-        let k = queue.len().min(MAX_SLICES);
-        for (slice, item) in slices.iter_mut().zip(queue.iter()) {
-            *slice = IoSlice::new(item.as_bytes());
-        }
-        slices[0] = IoSlice::new(&queue[0].as_bytes()[off..]);
-        let Ok(mut n) = socket::send(socket, &slices[..k]) else {
+    while let Some(front) = queue.front() {
+        let first = IoSlice::new(&front.as_bytes()[off..]);
+        let sent = if queue.len() == 1 {
+            socket::send(socket, &[first])
+        } else {
+            let mut slices = [IoSlice::new(&[]); MAX_SLICES];
+            for (slice, item) in slices.iter_mut().zip(queue.iter()) {
+                *slice = IoSlice::new(item.as_bytes());
+            }
+            slices[0] = first;
+            socket::send(socket, &slices[..queue.len().min(MAX_SLICES)])
+        };
+        let Ok(mut n) = sent else {
             break;
         };
         if n == 0 {
