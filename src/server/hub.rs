@@ -401,6 +401,24 @@ impl ClientSlot {
 /// blocking pool): a large fan-out takes both cores, and its last client waits half as long.
 const SPLIT_FROM: usize = 128;
 
+/// The second half of a large fan-out's sockets, written by the helper thread when it drops
+/// it: a task the runtime drops without running it (shutting down) writes them too.
+struct SecondHalf {
+    slots: Arc<[Arc<ClientSlot>]>,
+    from: usize,
+    cap: usize,
+}
+
+impl Drop for SecondHalf {
+    fn drop(&mut self) {
+        let slots = &self.slots[self.from..];
+        for (i, slot) in slots.iter().enumerate() {
+            prefetch_slot(slots, i + 1);
+            slot.deliver_pending(self.cap);
+        }
+    }
+}
+
 /// Asks the CPU to load the outbox of `slots[i]` (if any) while the current client's socket
 /// is written: going through a thousand clients, the first touch of each outbox was a
 /// third of the publisher's own time.
@@ -645,13 +663,12 @@ impl Hub {
         // sockets are written by the helper meanwhile, the first half's here.
         let half = slots.len() / 2;
         self.route_all(&slots[half..], stream, msg, cap, &mut line, false);
-        let theirs = slots.clone();
-        helper.spawn_blocking(move || {
-            for (i, slot) in theirs[half..].iter().enumerate() {
-                prefetch_slot(&theirs[half..], i + 1);
-                slot.deliver_pending(cap);
-            }
-        });
+        let theirs = SecondHalf {
+            slots: slots.clone(),
+            from: half,
+            cap,
+        };
+        helper.spawn_blocking(move || drop(theirs));
         self.route_all(&slots[..half], stream, msg, cap, &mut line, true);
     }
 
