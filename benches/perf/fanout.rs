@@ -1,10 +1,19 @@
 //! Fan-out: the daemon's CPU and its added latency with 1 to 2000 subscribers.
 //!
 //! The daemon serves in process on a runtime of its own (2 workers, as `camscroll run`'s) while
-//! the subscribers are plain sockets read by one epoll thread of the benchmark's, so that the
+//! the subscribers are plain sockets read by two epoll threads of the benchmark's, so that the
 //! daemon's CPU time (its runtime's, capture and flow threads' utime + stime, from
-//! /proc/self/task) counts none of the subscribers' work. Latency: from the worker taking a
-//! frame to its `motion` line read on each socket.
+//! /proc/self/task) counts none of the subscribers' work. Latency, two figures for every
+//! `motion` line read on each socket: added by the fan-out (from the daemon beginning to
+//! publish the line to its reading), the target; and in full (from the worker taking the frame,
+//! so the tracking included, to the line's reading).
+//!
+//! A second table gives the floor on the machine: one thread sending a line of the same size
+//! to each subscriber per frame with plain non-blocking sends, and nothing else, read by the
+//! same threads (its CPU per send and its latency from the start of a frame's sends).
+//!
+//! `-- --fanout-only --clients 1000[,2000] [--seconds 30] [--runs 1]` measures only those
+//! subscriber counts (for a profile of the steady state).
 
 use super::support::{TestDaemon, TestSettings};
 use camscroll::pipeline::PipelineStats;
@@ -14,7 +23,8 @@ use std::io::{Read, Write};
 use std::os::fd::AsRawFd;
 use std::os::unix::net::UnixStream;
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The name the daemon's runtime threads carry (its capture and flow threads are
@@ -28,9 +38,35 @@ pub struct Run {
     pub cpu: f64,
     /// Daemon CPU per frame processed, as % of a core at 30 fps.
     pub cpu_at_30: f64,
+    /// Added by the fan-out: publish -> read.
+    pub added: Latency,
+    /// In full: frame taken -> read.
+    pub full: Latency,
+    pub samples: usize,
+}
+
+/// Percentiles of one latency, ms.
+#[derive(Debug, Clone, Copy)]
+pub struct Latency {
     pub p50_ms: f64,
     pub p99_ms: f64,
-    pub samples: usize,
+}
+
+impl Latency {
+    fn of(mut ms: Vec<f64>) -> Latency {
+        ms.sort_by(f64::total_cmp);
+        let pct = |p: f64| {
+            if ms.is_empty() {
+                f64::NAN
+            } else {
+                ms[((ms.len() - 1) as f64 * p).round() as usize]
+            }
+        };
+        Latency {
+            p50_ms: pct(0.5),
+            p99_ms: pct(0.99),
+        }
+    }
 }
 
 /// CPU seconds (utime + stime) of this process's threads whose name starts with one of
@@ -103,9 +139,26 @@ fn motion_seq(line: &[u8]) -> Option<u64> {
     std::str::from_utf8(&rest[..end]).ok()?.parse().ok()
 }
 
-/// The last frame the pipeline processed.
-fn frame(stats: &PipelineStats) -> u64 {
-    stats.live().1.unwrap_or(0)
+/// What the reading threads measure against: when the frame of each line was taken and when
+/// its line was published, the sender's CPU seconds so far and the frames it has sent.
+trait Sender: Send + Sync {
+    fn times(&self, seq: u64) -> (Option<Instant>, Option<Instant>);
+    fn cpu(&self) -> f64;
+    fn frames(&self) -> u64;
+}
+
+impl Sender for PipelineStats {
+    fn times(&self, seq: u64) -> (Option<Instant>, Option<Instant>) {
+        (self.handoff_time(seq), self.publish_time(seq))
+    }
+
+    fn cpu(&self) -> f64 {
+        daemon_cpu()
+    }
+
+    fn frames(&self) -> u64 {
+        self.live().1.unwrap_or(0)
+    }
 }
 
 /// What the reading thread measured.
@@ -115,17 +168,15 @@ struct Window {
     /// The same per frame processed, at 30 frames a second (frames the starved pipeline
     /// dropped on a loaded machine cost nothing).
     cpu_at_30: f64,
-    latencies_ms: Vec<f64>,
+    /// Publish -> read, ms.
+    added_ms: Vec<f64>,
+    /// Frame taken -> read, ms.
+    full_ms: Vec<f64>,
 }
 
 /// Reads every socket until `warmup + seconds` are over, with epoll; the latency of every
 /// `motion` line read after `warmup`, and the daemon's CPU share over that window.
-fn read_all(
-    socks: Vec<UnixStream>,
-    stats: Arc<PipelineStats>,
-    warmup: f64,
-    seconds: f64,
-) -> Window {
+fn read_all(socks: Vec<UnixStream>, sender: Arc<dyn Sender>, warmup: f64, seconds: f64) -> Window {
     let ep = unsafe { libc::epoll_create1(0) };
     assert!(ep >= 0);
     for (i, s) in socks.iter().enumerate() {
@@ -137,20 +188,22 @@ fn read_all(
         assert_eq!(r, 0);
     }
     let mut partial: Vec<Vec<u8>> = vec![Vec::new(); socks.len()];
-    let mut handoffs: HashMap<u64, Option<Instant>> = HashMap::new();
+    // Per seq: when the worker took the frame, when the daemon began publishing its line.
+    let mut times: HashMap<u64, (Option<Instant>, Option<Instant>)> = HashMap::new();
     let mut events = vec![libc::epoll_event { events: 0, u64: 0 }; 512];
     let mut buf = vec![0u8; 1 << 16];
     let start = Instant::now() + Duration::from_secs_f64(warmup);
     let end = start + Duration::from_secs_f64(seconds);
     let mut cpu0: Option<(f64, Instant, u64)> = None;
-    let mut latencies_ms = Vec::new();
+    let (mut added_ms, mut full_ms) = (Vec::new(), Vec::new());
+    let ms = |at: Instant, t: Instant| at.duration_since(t).as_secs_f64() * 1e3;
     loop {
         let now = Instant::now();
         if now >= end {
             break;
         }
         if cpu0.is_none() && now >= start {
-            cpu0 = Some((daemon_cpu(), now, frame(&stats)));
+            cpu0 = Some((sender.cpu(), now, sender.frames()));
         }
         let k = unsafe { libc::epoll_wait(ep, events.as_mut_ptr(), events.len() as i32, 20) };
         for ev in &events[..k.max(0) as usize] {
@@ -171,11 +224,10 @@ fn read_all(
                 let Some(seq) = motion_seq(line) else {
                     continue;
                 };
-                let handoff = *handoffs
-                    .entry(seq)
-                    .or_insert_with(|| stats.handoff_time(seq));
-                if let Some(t) = handoff {
-                    latencies_ms.push(at.duration_since(t).as_secs_f64() * 1e3);
+                let (handoff, publish) = *times.entry(seq).or_insert_with(|| sender.times(seq));
+                if let (Some(h), Some(p)) = (handoff, publish) {
+                    full_ms.push(ms(at, h));
+                    added_ms.push(ms(at, p));
                 }
             }
             line_buf.drain(..from);
@@ -183,13 +235,14 @@ fn read_all(
     }
     unsafe { libc::close(ep) };
     let (c0, t0, f0) = cpu0.expect("the window started");
-    let used = daemon_cpu() - c0;
+    let used = sender.cpu() - c0;
     let cpu = used / t0.elapsed().as_secs_f64() * 100.0;
-    let frames = frame(&stats).saturating_sub(f0).max(1);
+    let frames = sender.frames().saturating_sub(f0).max(1);
     Window {
         cpu,
         cpu_at_30: used / frames as f64 * 30.0 * 100.0,
-        latencies_ms,
+        added_ms,
+        full_ms,
     }
 }
 
@@ -217,41 +270,147 @@ pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
         ])
         .build();
     let daemon = rt.block_on(TestDaemon::start(settings));
-    let mut socks = subscribers(&sock, clients);
-    // Two reading threads, so that the subscribers' side keeps up on a loaded machine; the
-    // first also measures the daemon's CPU over the window.
+    let socks = subscribers(&sock, clients);
+    let windows = read_in_two(socks, daemon.stats().clone(), seconds);
+    rt.block_on(daemon.stop());
+    summarise(&windows)
+}
+
+/// Two reading threads, so that the subscribers' side keeps up on a loaded machine; the
+/// first also measures the sender's CPU over the window.
+fn read_in_two(mut socks: Vec<UnixStream>, sender: Arc<dyn Sender>, seconds: f64) -> Vec<Window> {
     let half = socks.split_off(socks.len() / 2);
     let readers: Vec<_> = [half, socks]
         .into_iter()
         .map(|part| {
-            let stats = daemon.stats().clone();
+            let sender = sender.clone();
             std::thread::Builder::new()
                 .name("bench-clients".into())
-                .spawn(move || read_all(part, stats, 1.0, seconds))
+                .spawn(move || read_all(part, sender, 1.0, seconds))
                 .unwrap()
         })
         .collect();
-    let windows: Vec<Window> = readers.into_iter().map(|r| r.join().unwrap()).collect();
-    rt.block_on(daemon.stop());
+    readers.into_iter().map(|r| r.join().unwrap()).collect()
+}
+
+fn summarise(windows: &[Window]) -> Run {
     let window = &windows[0];
-    let mut all: Vec<f64> = windows
-        .iter()
-        .flat_map(|w| w.latencies_ms.clone())
-        .collect();
-    all.sort_by(f64::total_cmp);
-    let pct = |p: f64| {
-        if all.is_empty() {
-            f64::NAN
-        } else {
-            all[((all.len() - 1) as f64 * p).round() as usize]
-        }
+    let all = |f: fn(&Window) -> &Vec<f64>| -> Vec<f64> {
+        windows.iter().flat_map(|w| f(w).iter().copied()).collect()
     };
+    let full = all(|w| &w.full_ms);
     Run {
         cpu: window.cpu,
         cpu_at_30: window.cpu_at_30,
-        p50_ms: pct(0.5),
-        p99_ms: pct(0.99),
-        samples: all.len(),
+        added: Latency::of(all(|w| &w.added_ms)),
+        samples: full.len(),
+        full: Latency::of(full),
+    }
+}
+
+/// The floor on this machine: one thread sending a line of a `motion` line's size to each
+/// subscriber per frame at 30 fps with plain non-blocking sends, and nothing else.
+#[derive(Default)]
+struct Floor {
+    sent: Mutex<HashMap<u64, Instant>>,
+    /// The sending thread's CPU time, ns.
+    cpu_ns: AtomicU64,
+    frames: AtomicU64,
+    done: AtomicBool,
+}
+
+impl Sender for Floor {
+    fn times(&self, seq: u64) -> (Option<Instant>, Option<Instant>) {
+        let t = self.sent.lock().unwrap().get(&seq).copied();
+        (t, t)
+    }
+
+    fn cpu(&self) -> f64 {
+        self.cpu_ns.load(Ordering::Relaxed) as f64 * 1e-9
+    }
+
+    fn frames(&self) -> u64 {
+        self.frames.load(Ordering::Relaxed)
+    }
+}
+
+/// This thread's CPU time, ns.
+fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+impl Floor {
+    /// Sends frame after frame to `socks` until done.
+    fn send(&self, socks: &[UnixStream]) {
+        let start = Instant::now();
+        for seq in 1.. {
+            std::thread::sleep(
+                (start + Duration::from_secs_f64(seq as f64 / 30.0))
+                    .saturating_duration_since(Instant::now()),
+            );
+            if self.done.load(Ordering::Relaxed) {
+                return;
+            }
+            // As long as a daemon's `motion` line (160 bytes).
+            let mut line = format!("{{\"type\":\"motion\",\"seq\":{seq},\"pad\":\"");
+            line.push_str(&"0".repeat(157 - line.len()));
+            line.push_str("\"}\n");
+            self.sent.lock().unwrap().insert(seq, Instant::now());
+            for s in socks {
+                let flags = libc::MSG_NOSIGNAL | libc::MSG_DONTWAIT;
+                unsafe { libc::send(s.as_raw_fd(), line.as_ptr().cast(), line.len(), flags) };
+            }
+            self.cpu_ns.store(thread_cpu_ns(), Ordering::Relaxed);
+            self.frames.store(seq, Ordering::Relaxed);
+        }
+    }
+}
+
+/// The floor with `clients` subscribers: the sender's CPU and the latency from the start of a
+/// frame's sends to each reading, by the same reading threads as the daemon's figures.
+fn floor(clients: usize, seconds: f64) -> Run {
+    let (ours, theirs): (Vec<UnixStream>, Vec<UnixStream>) =
+        (0..clients).map(|_| UnixStream::pair().unwrap()).unzip();
+    for s in &theirs {
+        s.set_nonblocking(true).unwrap();
+    }
+    let floor = Arc::new(Floor::default());
+    let sender = {
+        let floor = floor.clone();
+        std::thread::Builder::new()
+            .name("bench-floor".into())
+            .spawn(move || floor.send(&ours))
+            .unwrap()
+    };
+    let windows = read_in_two(theirs, floor.clone(), seconds);
+    floor.done.store(true, Ordering::Relaxed);
+    sender.join().unwrap();
+    summarise(&windows)
+}
+
+/// Prints the floor's table for `counts`.
+fn floor_figures(counts: &[usize], seconds: f64, report: &mut Value) {
+    println!(
+        "\nThe floor on this machine: one thread sending a 160-byte line to each subscriber per frame at 30 fps with plain non-blocking sends, and nothing else, read by the same two threads (latency from the start of the frame's sends):\n"
+    );
+    println!("| subscribers | sender CPU (% of a core) | per send (µs) | p50 ms | p99 ms |");
+    println!("|---|---|---|---|---|");
+    for &n in counts {
+        let r = floor(n, seconds);
+        let per = r.cpu_at_30 / 100.0 / 30.0 / n as f64 * 1e6;
+        println!(
+            "| {n} | {:.1} % | {per:.2} | {:.3} | {:.3} |",
+            r.cpu_at_30, r.added.p50_ms, r.added.p99_ms
+        );
+        report["fanout_floor"][n.to_string()] = json!({
+            "cpu_percent_per_frame_at_30fps": r.cpu_at_30, "us_per_send": per,
+            "p50_ms": r.added.p50_ms, "p99_ms": r.added.p99_ms,
+        });
     }
 }
 
@@ -260,41 +419,87 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Prints (and adds to `report`) the fan-out table: medians of `runs` runs per client count.
+/// The value after `--name` among the benchmark's arguments, parsed.
+fn option<T: std::str::FromStr>(name: &str) -> Option<T> {
+    let args: Vec<String> = std::env::args().collect();
+    let at = args.iter().position(|a| a == name)?;
+    let value = args
+        .get(at + 1)
+        .unwrap_or_else(|| panic!("{name} wants a value"));
+    Some(
+        value
+            .parse()
+            .unwrap_or_else(|_| panic!("{name}: cannot read '{value}'")),
+    )
+}
+
+/// Prints (and adds to `report`) the fan-out table: medians of `runs` runs per client count
+/// (`--clients 1,1000` for some counts only, `--seconds`, `--runs`).
 pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
-    let seconds = if quick { 2.0 } else { 5.0 };
+    let seconds = option("--seconds").unwrap_or(if quick { 2.0 } else { 5.0 });
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    let runs = if quick { 1 } else { 3 };
+    let runs = option("--runs").unwrap_or(if quick { 1 } else { 3 });
+    let counts: Vec<usize> =
+        option::<String>("--clients").map_or(vec![1, 10, 100, 1000, 2000], |l| {
+            l.split(',')
+                .map(|n| n.trim().parse().expect("--clients: a list of numbers"))
+                .collect()
+        });
     println!(
-        "\n### Fan-out: daemon CPU and added latency (worker takes the frame -> `motion` line read), 320x240 at 30 fps, median of {runs} runs of {seconds:.0} s, load average {}\n",
+        "\n### Fan-out: daemon CPU and latency, 320x240 at 30 fps, median of {runs} runs of {seconds:.0} s, load average {}\n",
         load.split_whitespace()
             .take(3)
             .collect::<Vec<_>>()
             .join(" ")
     );
     println!(
-        "| subscribers | daemon CPU (% of a core) | per subscriber (µs/frame) | p50 ms | p99 ms | samples |"
+        "Latency added by the fan-out: from the daemon beginning to publish the `motion` line to its reading by a subscriber (the target). In full: from the worker taking the frame (tracking included) to the same reading. Per subscriber: CPU per frame above one subscriber's.\n"
     );
-    println!("|---|---|---|---|---|---|");
+    println!(
+        "| subscribers | daemon CPU (% of a core) | per frame at 30 fps (% of a core) | per subscriber (µs/frame) | added p50 ms | added p99 ms | full p50 ms | full p99 ms | samples |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
     let mut base = None;
-    for n in [1usize, 10, 100, 1000, 2000] {
+    for &n in &counts {
         let got: Vec<Run> = (0..runs).map(|_| run(clip, n, seconds)).collect();
-        let cpu = median(got.iter().map(|r| r.cpu).collect());
-        let cpu30 = median(got.iter().map(|r| r.cpu_at_30).collect());
-        let p50 = median(got.iter().map(|r| r.p50_ms).collect());
-        let p99 = median(got.iter().map(|r| r.p99_ms).collect());
+        let med = |f: fn(&Run) -> f64| median(got.iter().map(f).collect());
+        let cpu = med(|r| r.cpu);
+        let cpu30 = med(|r| r.cpu_at_30);
+        let added = Latency {
+            p50_ms: med(|r| r.added.p50_ms),
+            p99_ms: med(|r| r.added.p99_ms),
+        };
+        let full = Latency {
+            p50_ms: med(|r| r.full.p50_ms),
+            p99_ms: med(|r| r.full.p99_ms),
+        };
         let samples = got.iter().map(|r| r.samples).sum::<usize>() / runs;
-        let b = *base.get_or_insert(cpu30);
-        // Added CPU per subscriber and frame, against one subscriber.
-        let per = if n > 1 {
-            format!("{:.1}", (cpu30 - b) / 100.0 / 30.0 / (n - 1) as f64 * 1e6)
+        // Added CPU per subscriber and frame, against the first count measured.
+        let b = *base.get_or_insert((n, cpu30));
+        let per = if n > b.0 {
+            format!(
+                "{:.1}",
+                (cpu30 - b.1) / 100.0 / 30.0 / (n - b.0) as f64 * 1e6
+            )
         } else {
             "-".into()
         };
-        println!("| {n} | {cpu:.1} % | {cpu30:.1} % | {per} | {p50:.3} | {p99:.3} | {samples} |");
+        println!(
+            "| {n} | {cpu:.1} % | {cpu30:.1} % | {per} | {:.3} | {:.3} | {:.3} | {:.3} | {samples} |",
+            added.p50_ms, added.p99_ms, full.p50_ms, full.p99_ms
+        );
+        let runs_json: Vec<Value> = got
+            .iter()
+            .map(|r| {
+                json!({"cpu_percent": r.cpu, "added_p50_ms": r.added.p50_ms, "added_p99_ms": r.added.p99_ms,
+                    "p50_ms": r.full.p50_ms, "p99_ms": r.full.p99_ms})
+            })
+            .collect();
         report["fanout"][n.to_string()] = json!({
-            "cpu_percent": cpu, "cpu_percent_per_frame_at_30fps": cpu30, "p50_ms": p50, "p99_ms": p99, "samples": samples,
-            "runs": got.iter().map(|r| json!({"cpu_percent": r.cpu, "p50_ms": r.p50_ms, "p99_ms": r.p99_ms})).collect::<Vec<_>>(),
+            "cpu_percent": cpu, "cpu_percent_per_frame_at_30fps": cpu30,
+            "added_p50_ms": added.p50_ms, "added_p99_ms": added.p99_ms,
+            "p50_ms": full.p50_ms, "p99_ms": full.p99_ms, "samples": samples, "runs": runs_json,
         });
     }
+    floor_figures(&counts, seconds, report);
 }
