@@ -443,6 +443,7 @@ pub(crate) mod tests {
             "hypotheses",
             "glitch_jump",
             "normalise_sigma",
+            "deband",
             "scale_x",
             "scale_y",
             "threshold_x",

@@ -25,7 +25,8 @@ use features::Features;
 use glitch::Held;
 use light::Light;
 use lk::Lk;
-use opencv::core::{Mat, Point2f, ToInputArray, Vector};
+use opencv::core::{Mat, Point2f, Size, ToInputArray, Vector};
+use opencv::prelude::MatTraitConst;
 use prior::Priors;
 
 /// Errors of the tracker: OpenCV refused an operation.
@@ -216,6 +217,7 @@ impl Tracker {
         self.prev_pts.clear();
         self.vectors.clear();
         self.priors.reset();
+        self.light.reset();
     }
 
     /// Estimates the device motion between the previous frame and `frame`.
@@ -274,24 +276,26 @@ impl Tracker {
     /// first; returns the tracking size and the pyramid level on which to select features.
     fn build(
         &mut self,
-        image: &impl ToInputArray,
+        image: &(impl MatTraitConst + ToInputArray),
         (width, height): (u32, u32),
     ) -> Result<((u32, u32), usize), TrackerError> {
         let win = lk::window(&self.params);
         let levels = self.params.pyramid_levels as i32;
-        let sigma = self.params.normalise_sigma;
+        let light_params = (self.params.normalise_sigma, self.params.deband);
+        // The content's predicted vertical motion since the previous frame, tracking pixels.
+        let dy = self.last_motion.map_or(0.0, |m| m.ty);
+        let (light, pyr) = (&mut self.light, &mut self.cur_pyr);
         let (size, built) = match self.down.apply(image, width, self.params.max_width)? {
-            None => {
-                let built = match self.light.apply(image, sigma)? {
-                    None => lk::build_pyramid(image, &mut self.cur_pyr, win, levels)?,
-                    Some(m) => lk::build_pyramid(m, &mut self.cur_pyr, win, levels)?,
-                };
-                ((width, height), built)
-            }
+            None => (
+                (width, height),
+                prepare(light, image, (light_params, dy), pyr, win, levels)?,
+            ),
             Some(m) => {
                 let size = downscale::size_of(m);
-                let m = self.light.apply(m, sigma)?.unwrap_or(m);
-                (size, lk::build_pyramid(m, &mut self.cur_pyr, win, levels)?)
+                (
+                    size,
+                    prepare(light, m, (light_params, dy), pyr, win, levels)?,
+                )
             }
         };
         let detect_level = (self.params.detect_level as usize).min(built.max(0) as usize);
@@ -388,6 +392,22 @@ impl Tracker {
     }
 }
 
+/// Builds the LK pyramid of `image` after the light handling (`normalise_sigma` and
+/// `deband`, the content's predicted vertical motion `dy`; see [`light`]).
+fn prepare(
+    light: &mut Light,
+    image: &(impl MatTraitConst + ToInputArray),
+    (params, dy): ((f64, f64), f64),
+    pyramid: &mut Vector<Mat>,
+    win: Size,
+    levels: i32,
+) -> Result<i32, TrackerError> {
+    match light.apply(image, params, dy)? {
+        Some(m) => lk::build_pyramid(m, pyramid, win, levels),
+        None => lk::build_pyramid(image, pyramid, win, levels),
+    }
+}
+
 #[cfg(test)]
 mod model_tests;
 
@@ -473,6 +493,43 @@ mod tests {
         assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
         assert!((e.vx + 6.0).abs() < 0.1, "{e:?}");
         assert!((e.vy - 4.0).abs() < 0.1, "{e:?}");
+    }
+
+    /// Mean |error| of the vertical motion over frames 3-11 of a window of the coffee photo
+    /// panned 2 rows a frame under rolling flicker bands (±23 %), with `deband` (with it, every
+    /// frame must be tracking).
+    fn banded_pan_error(deband: f64) -> f64 {
+        let params = TrackerParams {
+            deband,
+            ..TrackerParams::default()
+        };
+        let mut tracker = Tracker::new(params).unwrap();
+        let mut errors = Vec::new();
+        for k in 0..12 {
+            let frame = Frame {
+                seq: k as u64,
+                timestamp: Default::default(),
+                width: 160,
+                height: 120,
+                luma: light::tests::banded_frame(k, 2, 0.23),
+            };
+            let e = tracker.process(&frame).unwrap();
+            if k >= 3 {
+                // The window moves down the photo: the camera moved down. A frame not
+                // tracking reports zero motion (its error is the whole 2 px).
+                assert!(deband == 0.0 || e.reliable(), "frame {k}: {e:?}");
+                errors.push((e.vy - 2.0).abs());
+            }
+        }
+        errors.iter().sum::<f64>() / errors.len() as f64
+    }
+
+    #[test]
+    fn debanding_takes_the_flicker_bias_out_of_a_vertical_pan() {
+        let (off, on) = (banded_pan_error(0.0), banded_pan_error(0.1));
+        eprintln!("banded pan: mean |vy error| {off:.4} px without debanding, {on:.4} px with");
+        // Measured: every frame lost without (2 px), 0.017 px with.
+        assert!(on < 0.1 && on < 0.1 * off, "{off} -> {on}");
     }
 
     #[test]

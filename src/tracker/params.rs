@@ -82,6 +82,10 @@ pub struct TrackerParams {
     /// Gaussian's sigma, tracking pixels): a gain change or flicker bands leave it unchanged.
     /// 0: not normalised (the default; see src/tracker/light.rs).
     pub normalise_sigma: f64,
+    /// Rolling flicker bands are taken out of the tracking image when the row gain between
+    /// two frames varies by at least this much (RMS over the rows, relative) on two frames in
+    /// a row (see src/tracker/light.rs). 0: off (the default; 0.1 is the measured setting).
+    pub deband: f64,
 }
 
 impl Default for TrackerParams {
@@ -113,6 +117,7 @@ impl Default for TrackerParams {
             hypotheses: 24,
             glitch_jump: 12.0,
             normalise_sigma: 0.0,
+            deband: 0.0,
         }
     }
 }
@@ -241,7 +246,8 @@ impl TrackerParams {
         s.range_f32("inlier_ceiling", self.inlier_ceiling, 1e-3, 100.0)?;
         s.range("hypotheses", f64::from(self.hypotheses), 0.0, 1000.0)?;
         s.range("glitch_jump", self.glitch_jump, 0.0, 10000.0)?;
-        s.range("normalise_sigma", self.normalise_sigma, 0.0, 100.0)
+        s.range("normalise_sigma", self.normalise_sigma, 0.0, 100.0)?;
+        s.range("deband", self.deband, 0.0, 1.0)
     }
 }
 
