@@ -528,7 +528,7 @@ mod tests {
     fn debanding_takes_the_flicker_bias_out_of_a_vertical_pan() {
         let (off, on) = (banded_pan_error(0.0), banded_pan_error(0.1));
         eprintln!("banded pan: mean |vy error| {off:.4} px without debanding, {on:.4} px with");
-        // Measured: every frame lost without (2 px), 0.017 px with.
+        // Measured: every frame lost without (2 px), about 0.02 px with.
         assert!(on < 0.1 && on < 0.1 * off, "{off} -> {on}");
     }
 
