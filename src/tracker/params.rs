@@ -84,7 +84,7 @@ pub struct TrackerParams {
     pub normalise_sigma: f64,
     /// Rolling flicker bands are taken out of the tracking image when the row gain between
     /// two frames varies by at least this much (RMS over the rows, relative) on two frames in
-    /// a row (see src/tracker/light.rs). 0: off (the default; 0.1 is the measured setting).
+    /// a row (see src/tracker/light.rs). 0: off; 0.1, the default, is the measured setting.
     pub deband: f64,
 }
 
@@ -117,7 +117,7 @@ impl Default for TrackerParams {
             hypotheses: 24,
             glitch_jump: 12.0,
             normalise_sigma: 0.0,
-            deband: 0.0,
+            deband: 0.1,
         }
     }
 }
