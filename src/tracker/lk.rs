@@ -140,24 +140,37 @@ impl Lk {
         limit: f32,
         prediction: &Model,
     ) -> Result<usize, TrackerError> {
-        let (fwd, back) = (&self.forward, &self.backward);
         let mut n = 0;
         for i in 0..pts.len() {
-            let (p, q) = (
-                pts.get(i).map_err(cv("points"))?,
-                fwd.pts.get(i).map_err(cv("points"))?,
-            );
+            let (p, q, _, good) = self.outcome(pts, i, check_fb, limit)?;
             let (px, py) = prediction.flow(f64::from(p.x), f64::from(p.y));
             let off = (q.x - p.x - px as f32).hypot(q.y - p.y - py as f32);
-            let mut ok = fwd.status.get(i).map_err(cv("status"))? == 1 && off <= PREDICTED_REACH;
-            if ok && check_fb {
-                let b = back.pts.get(i).map_err(cv("points"))?;
-                ok = back.status.get(i).map_err(cv("status"))? == 1
-                    && (b.x - p.x).hypot(b.y - p.y) <= limit;
-            }
-            n += usize::from(ok);
+            n += usize::from(good && off <= PREDICTED_REACH);
         }
         Ok(n)
+    }
+
+    /// Feature `i` of `pts` after the passes: where it was, where the forward pass put it, its
+    /// forward-backward error (if `check_fb`), and whether the passes found it (and found it
+    /// again within `fb_threshold`).
+    fn outcome(
+        &self,
+        pts: &Vector<Point2f>,
+        i: usize,
+        check_fb: bool,
+        fb_threshold: f32,
+    ) -> Result<(Point2f, Point2f, Option<f32>, bool), TrackerError> {
+        let (fwd, back) = (&self.forward, &self.backward);
+        let p = pts.get(i).map_err(cv("points"))?;
+        let q = fwd.pts.get(i).map_err(cv("points"))?;
+        let found = fwd.status.get(i).map_err(cv("status"))? == 1;
+        if !check_fb {
+            return Ok((p, q, None, found));
+        }
+        let b = back.pts.get(i).map_err(cv("points"))?;
+        let back_ok = back.status.get(i).map_err(cv("status"))? == 1;
+        let e = (b.x - p.x).hypot(b.y - p.y);
+        Ok((p, q, Some(e), found && back_ok && e <= fb_threshold))
     }
 
     /// The forward-backward threshold of this frame: `fb_threshold`, or for the model fits
@@ -253,19 +266,8 @@ impl Lk {
         fb_threshold: f32,
         vectors: &mut Vec<FeatureVector>,
     ) -> Result<(), TrackerError> {
-        let (fwd, back) = (&self.forward, &self.backward);
         for i in 0..pts.len() {
-            let p = pts.get(i).map_err(cv("points"))?;
-            let q = fwd.pts.get(i).map_err(cv("points"))?;
-            let found = fwd.status.get(i).map_err(cv("status"))? == 1;
-            let (fb_error, good) = if check_fb {
-                let b = back.pts.get(i).map_err(cv("points"))?;
-                let back_ok = back.status.get(i).map_err(cv("status"))? == 1;
-                let e = (b.x - p.x).hypot(b.y - p.y);
-                (Some(e), found && back_ok && e <= fb_threshold)
-            } else {
-                (None, found)
-            };
+            let (p, q, fb_error, good) = self.outcome(pts, i, check_fb, fb_threshold)?;
             vectors.push(FeatureVector {
                 x: p.x,
                 y: p.y,
@@ -274,7 +276,7 @@ impl Lk {
                 fb_error,
                 good: good && q.x.is_finite() && q.y.is_finite(),
                 weight: if weigh {
-                    fwd.err.get(i).map_err(cv("min eigenvalues"))?
+                    self.forward.err.get(i).map_err(cv("min eigenvalues"))?
                 } else {
                     1.0
                 },
