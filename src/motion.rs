@@ -9,8 +9,10 @@
 
 mod consensus;
 mod fit;
+mod readout;
 
-pub use fit::{Fit, FitScratch, Model, ModelKind, fb_limit, fit};
+pub use fit::{Fit, FitScratch, Model, ModelKind, Stretch, fb_limit, fit};
+pub use readout::{Corrected, Readout, ReadoutSetting};
 
 use serde::{Deserialize, Serialize};
 
@@ -135,6 +137,8 @@ pub struct FrameMotion {
     pub radius: f64,
     /// Whether the estimate passes the quality rules; when false, `mx`/`my` must not be used.
     pub reliable: bool,
+    /// The anisotropic terms a rolling readout makes (model fits; zero otherwise).
+    pub stretch: Stretch,
 }
 
 /// Aggregates the good vectors in `features` of a frame whose centre is `centre`. `scratch` is
@@ -156,6 +160,7 @@ pub fn aggregate(
         spread: 0.0,
         radius: 0.0,
         reliable: false,
+        stretch: Stretch::default(),
     };
     if tracked == 0 {
         return nothing;
@@ -174,6 +179,7 @@ pub fn aggregate(
         inliers: f.inliers,
         spread: f.spread,
         radius: f.radius,
+        stretch: f.stretch,
         // Features known to move on their own (an object) do not count against coherence.
         reliable: model_verdict(tracked - f.known, f.inliers, rules),
     }
@@ -256,6 +262,7 @@ fn translation(
         inliers,
         spread,
         radius,
+        stretch: Stretch::default(),
     }
 }
 

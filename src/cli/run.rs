@@ -82,6 +82,13 @@ pub fn replay(args: ReplayArgs) -> Result<ExitCode, CliError> {
         s.lost_frames,
         s.dropped
     );
+    if let Some(r) = s.readout {
+        let _ = writeln!(
+            std::io::stderr(),
+            "camscroll replay: {}",
+            describe_readout(&r)
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -143,4 +150,25 @@ pub fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
         summary.lost_frames
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The rolling readout in words, for the replay's summary.
+fn describe_readout(r: &crate::protocol::ReadoutInfo) -> String {
+    let ms = r.ms.map_or(String::new(), |ms| format!(" ({ms:.1} ms)"));
+    match (r.mode, r.in_use) {
+        (crate::protocol::ReadoutMode::Set, _) => {
+            format!(
+                "rolling readout set: {:.3} of the frame period{ms}",
+                r.fraction
+            )
+        }
+        (_, true) => format!(
+            "rolling readout estimated: {:.3} of the frame period{ms}, from {} starts and stops",
+            r.fraction, r.events
+        ),
+        (_, false) => format!(
+            "rolling readout: none measured ({} starts and stops seen)",
+            r.events
+        ),
+    }
 }

@@ -73,6 +73,8 @@ pub struct RunSummary {
     pub lost_frames: u64,
     pub dropped: u64,
     pub elapsed: Duration,
+    /// The rolling readout the tracker corrected for at the end.
+    pub readout: Option<crate::protocol::ReadoutInfo>,
 }
 
 impl RunSummary {
@@ -83,6 +85,7 @@ impl RunSummary {
             lost_frames: stats.lost_frames.load(Ordering::Relaxed),
             dropped: stats.dropped(),
             elapsed: started.elapsed(),
+            readout: stats.readout(),
         }
     }
 }

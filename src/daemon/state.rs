@@ -252,6 +252,7 @@ impl State {
                 consumers: self.demand.consumers(),
                 config: (self.settings.origin.file.as_ref()).map(|p| p.display().to_string()),
                 settings: self.settings.status_view(),
+                readout: stats.readout(),
             })),
         })
     }

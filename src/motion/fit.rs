@@ -161,6 +161,29 @@ pub struct Fit {
     pub spread: f64,
     /// The inlier radius used, pixels.
     pub radius: f64,
+    /// The frame's anisotropic terms, which a rolling readout makes (see [`Stretch`]).
+    pub stretch: Stretch,
+}
+
+/// The anisotropic part of a frame's motion, which the similarity cannot hold and a rolling
+/// readout makes (issue 12): with rows read one after the other, a change of velocity `Δu`
+/// (pixels per frame) between two frames adds `ρ Δu_x / H` to the affine map's `b` and
+/// `ρ Δu_y / H` to its `d` (`L = [[a, b], [c, d]]`, `dx = a x + b y`, `dy = c x + d y`; `ρ`
+/// the readout over the frame period, `H` the rows), while a rotation (`b = -c`) and a zoom
+/// (`a = d`) cancel in `b + c` and `d - a`. Measured by least squares (not robustly: on a
+/// frame whose readout spans a change of velocity the rows move by a kinked profile, and
+/// only its mean slope adds up over frames to `ρ` times the change) over the features not
+/// known to move on their own, gross outliers left out.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Stretch {
+    /// `H (b + c)` and `H (d - a)` of the least-squares affine map, pixels: `ρ Δu` for a
+    /// rolling readout. Zero when not measured.
+    pub skew: [f64; 2],
+    /// The share of a row shift (`b`) and a vertical stretch (`d`) that the similarity fit took
+    /// as its rotation and zoom (`Σ v² / Σ (u² + v²)` of its weighted features), 0 to 1.
+    pub share: f64,
+    /// Whether the features spread enough over the rows to measure it.
+    pub measured: bool,
 }
 
 /// Fits a `kind` model about `centre` to the good features, robustly (see the module docs).
@@ -172,6 +195,8 @@ pub fn fit(
     centre: (f64, f64),
     s: &mut FitScratch,
 ) -> Option<Fit> {
+    // The frame's rows (the centre is at (rows - 1) / 2).
+    let rows = 2.0 * centre.1 + 1.0;
     s.points.clear();
     s.points
         .extend(features.iter().filter(|f| f.good).map(|f| Point {
@@ -211,13 +236,57 @@ pub fn fit(
     s.sorted.clear();
     s.sorted.extend_from_slice(&s.residuals);
     let spread = median(&mut s.sorted);
+    let stretch = stretch(&model, radius, rows, s);
     Some(Fit {
         model,
         inliers,
         known,
         spread,
         radius,
+        stretch,
     })
+}
+
+/// A feature farther than this many inlier radii from the model (and [`STRETCH_GATE_PX`]
+/// plus half its translation) is a gross outlier for [`Stretch`].
+const STRETCH_GATE_FACTOR: f64 = 8.0;
+/// See [`STRETCH_GATE_FACTOR`], pixels.
+const STRETCH_GATE_PX: f64 = 3.0;
+
+/// The frame's [`Stretch`] about `model` (its residuals in `s.residuals`, its inlier radius
+/// `radius`), for a frame of `rows` rows.
+fn stretch(model: &Model, radius: f64, rows: f64, s: &mut FitScratch) -> Stretch {
+    let gate = (STRETCH_GATE_FACTOR * radius).max(STRETCH_GATE_PX + 0.5 * model.tx.hypot(model.ty));
+    s.weights.clear();
+    let weighted = s.residuals.iter().zip(&s.points);
+    s.weights.extend(weighted.map(|(&r, p)| {
+        if r <= gate && p.prior >= KNOWN_PRIOR {
+            p.w
+        } else {
+            0.0
+        }
+    }));
+    let Some(m) = Moments::of(&s.points, &s.weights) else {
+        return Stretch::default();
+    };
+    let det = m.uu * m.vv - m.uv * m.uv;
+    if (m.uu + m.vv) / m.w < MIN_SPREAD_SQ || det < 0.05 * (m.uu * m.vv) || det <= 0.0 {
+        return Stretch::default();
+    }
+    let inv = |p: f64, q: f64| ((m.vv * p - m.uv * q) / det, (m.uu * q - m.uv * p) / det);
+    let (a, b) = inv(m.ux, m.vx);
+    let (c, d) = inv(m.uy, m.vy);
+    // The similarity's own weights give the share it absorbed.
+    s.weights.clear();
+    let weighted = s.residuals.iter().zip(&s.points);
+    s.weights
+        .extend(weighted.map(|(&r, p)| tukey(r, radius) * p.w));
+    let share = Moments::of(&s.points, &s.weights).map_or(0.0, |m| m.vv / (m.uu + m.vv));
+    Stretch {
+        skew: [rows * (b + c), rows * (d - a)],
+        share: if share.is_finite() { share } else { 0.0 },
+        measured: true,
+    }
 }
 
 /// The F statistic above which rotation and scale (or the affine map's linear part) count as

@@ -193,7 +193,9 @@ impl Runner {
             zoom,
             rotate,
             lost,
+            readout,
         } = output;
+        self.stats.set_readout(readout);
         self.stats.frames.fetch_add(1, Ordering::Relaxed);
         if lost {
             self.stats.lost_frames.fetch_add(1, Ordering::Relaxed);

@@ -2,7 +2,7 @@
 //! and the daemon (which reads them for `status`).
 
 use crate::capture::{CaptureStats, FrameSlot, SourceGate};
-use crate::protocol::State;
+use crate::protocol::{ReadoutInfo, State};
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -47,6 +47,8 @@ pub struct PipelineStats {
     handoffs: TimeLog,
     /// When the daemon began publishing each of the last frames' `motion` line to the clients.
     publishes: TimeLog,
+    /// The rolling readout the tracker corrects for, after the last frame.
+    readout: Mutex<Option<ReadoutInfo>>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -79,7 +81,18 @@ impl PipelineStats {
             }),
             handoffs: TimeLog::default(),
             publishes: TimeLog::default(),
+            readout: Mutex::new(None),
         }
+    }
+
+    /// The rolling readout the tracker corrects for, once a frame was processed.
+    pub fn readout(&self) -> Option<ReadoutInfo> {
+        *self.readout.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The readout after the last frame.
+    pub(super) fn set_readout(&self, r: ReadoutInfo) {
+        *self.readout.lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
     }
 
     /// Frames the capture thread replaced before the worker took them.

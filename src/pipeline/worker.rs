@@ -6,7 +6,7 @@
 use super::Control;
 use crate::frame::Frame;
 use crate::gesture::{Clutch, ClutchState, GesturePipeline, ScrollParams, Vec2};
-use crate::protocol::{Motion, Rotate, Scroll, State, Status, Zoom};
+use crate::protocol::{Motion, ReadoutInfo, ReadoutMode, Rotate, Scroll, State, Status, Zoom};
 use crate::tracker::{Estimate, LostReason, Tracker, TrackerError, TrackerParams, Verdict};
 use crate::zoom::{ZoomParams, ZoomStage};
 
@@ -28,6 +28,8 @@ pub struct FrameOutput {
     /// The frame was measured `lost` (also while the auto-pause holds, which reports it as
     /// `auto_paused`).
     pub lost: bool,
+    /// The rolling readout the tracker corrects for, after this frame.
+    pub readout: ReadoutInfo,
 }
 
 /// The flow worker's state.
@@ -249,6 +251,23 @@ impl FlowWorker {
             zoom,
             rotate,
             lost: measured == State::Lost,
+            readout: self.readout(),
+        }
+    }
+
+    /// The rolling readout the tracker corrects for (`status` reports it).
+    pub fn readout(&self) -> ReadoutInfo {
+        let r = self.tracker.readout();
+        ReadoutInfo {
+            mode: if r.auto() {
+                ReadoutMode::Auto
+            } else {
+                ReadoutMode::Set
+            },
+            fraction: r.rho(),
+            ms: r.millis(),
+            events: r.evidence().1 as u32,
+            in_use: r.in_use(),
         }
     }
 

@@ -11,13 +11,15 @@
 //! motion is released to be scrolled with this frame's. Never two frames in a row.
 
 use super::{Tracker, TrackerError, prior};
-use crate::motion::{self, FrameMotion, Model};
+use crate::motion::{self, FrameMotion, Model, Stretch};
 use opencv::core::{Point2f, Vector};
 
 /// A frame set aside.
 pub(super) struct Held {
     /// Its image motion (tracking pixels), if it was coherent.
     pub(super) jump: Model,
+    /// Its fit's stretch (for the rolling readout, if its jump was real).
+    pub(super) stretch: Stretch,
     pub(super) coherent: bool,
     /// The motion per frame before it, if it was tracked.
     before: Option<Model>,
@@ -71,6 +73,7 @@ impl Tracker {
             } else {
                 Model::translation(centre, 0.0, 0.0)
             },
+            stretch: m.stretch,
             coherent: m.reliable,
             before,
             pts: self.prev_pts.clone(),

@@ -19,7 +19,7 @@ mod prior;
 pub use params::TrackerParams;
 
 use crate::frame::Frame;
-use crate::motion::{self, FeatureVector, FrameMotion, Model};
+use crate::motion::{self, FeatureVector, FrameMotion, Model, Readout};
 use downscale::Downscale;
 use features::Features;
 use glitch::Held;
@@ -173,6 +173,8 @@ pub struct Tracker {
     /// Which of the vectors' features go on to the next frame.
     kept: Vec<bool>,
     scratch: motion::Scratch,
+    /// The rolling readout: its estimate and correction (see [`motion::Readout`]).
+    readout: Readout,
 }
 
 impl Tracker {
@@ -186,6 +188,7 @@ impl Tracker {
             priors: Priors::default(),
             kept: Vec::with_capacity(params.features),
             held_vectors: Vec::with_capacity(params.features),
+            readout: Readout::new(params.readout_ms),
             params,
             size: None,
             down: Downscale::new(),
@@ -218,11 +221,18 @@ impl Tracker {
         self.vectors.clear();
         self.priors.reset();
         self.light.reset();
+        self.readout.reset();
+    }
+
+    /// The rolling readout's estimate (see [`motion::Readout`]).
+    pub fn readout(&self) -> &Readout {
+        &self.readout
     }
 
     /// Estimates the device motion between the previous frame and `frame`.
     pub fn process(&mut self, frame: &Frame) -> Result<Estimate, TrackerError> {
         let (w, h) = (frame.width, frame.height);
+        self.readout.frame_time(frame.timestamp.as_secs_f64());
         let image = Mat::new_rows_cols_with_data::<u8>(h as i32, w as i32, &frame.luma)
             .map_err(cv("Mat from frame"))?;
         let (size, detect_level) = self.build(&image, (w, h))?;
@@ -334,12 +344,15 @@ impl Tracker {
         };
         let mut motion = self.track(centre)?;
         let mut span = 1.0;
+        let rows = 2.0 * centre.1 + 1.0;
         if let (Some(h), Some(d)) = (&held, check) {
             if h.was_glitch(&d, centre) {
                 // This frame, measured from the frame before the glitch: two frames' motion.
                 (motion, span) = (d, 2.0);
+                self.readout.break_chain();
             } else if h.coherent {
-                estimate.released = (-h.jump.tx * scale, -h.jump.ty * scale);
+                let c = self.readout.correct(&h.jump, &h.stretch, rows, 1.0, true);
+                estimate.released = (-c.tx * scale, -c.ty * scale);
             }
         } else if self.is_suspect(&motion) {
             self.hold(&motion, centre);
@@ -356,11 +369,13 @@ impl Tracker {
                 self.priors
                     .update(&self.vectors, &motion.model, motion.radius);
             }
+            let learn = motion.reliable && span == 1.0;
+            let c = (self.readout).correct(&motion.model, &motion.stretch, rows, span, learn);
             if motion.reliable {
-                estimate.vx = -motion.mx * scale;
-                estimate.vy = -motion.my * scale;
-                estimate.rotation = motion.model.rotation();
-                estimate.zoom = motion.model.zoom();
+                estimate.vx = -c.tx * scale;
+                estimate.vy = -c.ty * scale;
+                estimate.rotation = c.rotation;
+                estimate.zoom = c.zoom;
                 estimate.verdict = Verdict::Tracking;
             } else if motion.tracked >= self.params.min_tracked {
                 estimate.verdict = Verdict::Lost(LostReason::Inconsistent);

@@ -1,7 +1,7 @@
 //! The tracker's settings: also the `[tracker]` config section.
 
 use crate::config::{KeyError, Section};
-use crate::motion::{Aggregate, QualityRules};
+use crate::motion::{Aggregate, QualityRules, ReadoutSetting};
 use serde::{Deserialize, Serialize};
 
 /// Tracker settings: also the `[tracker]` config section (config/camscroll.toml).
@@ -86,6 +86,10 @@ pub struct TrackerParams {
     /// two frames varies by at least this much (RMS over the rows, relative) on two frames in
     /// a row (see src/tracker/light.rs). 0: off; 0.1, the default, is the measured setting.
     pub deband: f64,
+    /// The rolling readout (a rolling shutter's time from the first row to the last),
+    /// milliseconds, or "auto" (estimated from the frames, the default): the motion of a
+    /// frame is corrected for it (see src/motion/readout.rs). 0: a global shutter.
+    pub readout_ms: ReadoutSetting,
 }
 
 impl Default for TrackerParams {
@@ -118,6 +122,7 @@ impl Default for TrackerParams {
             glitch_jump: 12.0,
             normalise_sigma: 0.0,
             deband: 0.1,
+            readout_ms: ReadoutSetting::Auto,
         }
     }
 }
@@ -247,7 +252,11 @@ impl TrackerParams {
         s.range("hypotheses", f64::from(self.hypotheses), 0.0, 1000.0)?;
         s.range("glitch_jump", self.glitch_jump, 0.0, 10000.0)?;
         s.range("normalise_sigma", self.normalise_sigma, 0.0, 100.0)?;
-        s.range("deband", self.deband, 0.0, 1.0)
+        s.range("deband", self.deband, 0.0, 1.0)?;
+        match self.readout_ms {
+            ReadoutSetting::Auto => Ok(()),
+            ReadoutSetting::Millis(ms) => s.range("readout_ms", ms, -1000.0, 1000.0),
+        }
     }
 }
 

@@ -39,8 +39,8 @@ pub use async_connection::AsyncConnection;
 pub use command::{ClientCommand, RequestError, parse_command};
 pub use connection::{ClientError, Connection, Lines, Messages, Sender};
 pub use message::{
-    Ack, ErrorCode, ErrorMessage, Hello, Lagged, Motion, Scroll, ScrollMode, ServerMessage,
-    SettingsMessage, SettingsView, Snapshot, State, Status, StreamKind,
+    Ack, ErrorCode, ErrorMessage, Hello, Lagged, Motion, ReadoutInfo, ReadoutMode, Scroll,
+    ScrollMode, ServerMessage, SettingsMessage, SettingsView, Snapshot, State, Status, StreamKind,
 };
 pub use message::{Rotate, Zoom};
 pub use peer::{
@@ -96,6 +96,19 @@ mod documented {
                 serde_json::from_str(line).unwrap_or_else(|e| panic!("{line}: {e}"));
             assert_eq!(value(msg.to_line().trim_end()), value(line), "{line}");
         }
+    }
+
+    /// The readout's documented example parses and serializes back to the same JSON.
+    #[test]
+    fn readout_example_parses() {
+        let lines = examples("{\"mode\"");
+        assert_eq!(lines.len(), 1, "{lines:?}");
+        let r: ReadoutInfo = serde_json::from_str(lines[0]).unwrap();
+        assert_eq!(
+            (r.mode, r.fraction, r.ms),
+            (ReadoutMode::Auto, 0.9, Some(30.0))
+        );
+        assert_eq!(value(&serde_json::to_string(&r).unwrap()), value(lines[0]));
     }
 
     /// Every command line in the docs is accepted by the daemon's parser and serializes back

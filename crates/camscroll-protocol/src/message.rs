@@ -248,7 +248,7 @@ pub struct SettingsMessage {
 ///
 /// No consumer left: `{"type":"status","state":"idle","seq":140,"t":4.6,"reason":"no client consumes motion: the source is closed"}`
 ///
-/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"driver_dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"source_open":true,"source_since":3.1,"consumers":1,"config":"/etc/camscroll/camscroll.toml","settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40}}`
+/// Snapshot: `{"type":"status","state":"tracking","seq":88,"t":2.9,"source":{"kind":"y4m","path":"fixtures/rectangle.y4m","width":160,"height":120,"fps":30.0,"pixel_format":"gray"},"fps":29.9,"frames":89,"dropped":0,"driver_dropped":0,"clients":2,"lost_frames":0,"scrolls":61,"uptime":3.1,"source_open":true,"source_since":3.1,"consumers":1,"config":"/etc/camscroll/camscroll.toml","settings":{"scale_x":1.0,"scale_y":1.0,"threshold_x":0.25,"threshold_y":0.25,"invert_x":false,"invert_y":false,"aggregate":"consensus","features":40},"readout":{"mode":"auto","fraction":0.9,"ms":30.0,"events":4,"in_use":true}}`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Status {
     pub state: State,
@@ -302,6 +302,40 @@ pub struct Snapshot {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub config: Option<String>,
     pub settings: SettingsView,
+    /// The rolling readout the tracker corrects for (`tracker.readout_ms`); absent before the
+    /// worker's first frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub readout: Option<ReadoutInfo>,
+}
+
+/// How the rolling readout is known.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReadoutMode {
+    /// Estimated from the frames (`tracker.readout_ms = "auto"`).
+    Auto,
+    /// Given in milliseconds (`tracker.readout_ms`).
+    Set,
+}
+
+/// The rolling readout (a rolling shutter's time from the first row to the last) the tracker
+/// corrects each frame's motion for, as `status` reports it.
+///
+/// `{"mode":"auto","fraction":0.9,"ms":30.0,"events":4,"in_use":true}`
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ReadoutInfo {
+    /// `auto` (estimated from the frames) or `set` (`tracker.readout_ms` milliseconds).
+    pub mode: ReadoutMode,
+    /// The readout over the frame period in use, -1 to 1 (0: a global shutter, or an estimate
+    /// that has not yet the evidence; negative: rows read bottom to top).
+    pub fraction: f64,
+    /// The same in milliseconds (`fraction` times the frame period), once the period is known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ms: Option<f64>,
+    /// `auto`: the changes of velocity (starts, stops, turns) the estimate is made of.
+    pub events: u32,
+    /// Whether the correction is applied (`auto`: once the events are evidence enough).
+    pub in_use: bool,
 }
 
 /// The live settings as reported in `status`.
