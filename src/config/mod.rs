@@ -494,6 +494,25 @@ pub(crate) mod tests {
             e.contains("tracker.aggregate") && e.contains("average"),
             "{e}"
         );
+        let e = parse("[tracker]\nreadout_ms = \"fast\"\n", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("tracker.readout_ms") && e.contains("\"fast\" is not a readout"),
+            "{e}"
+        );
+        let e = parse("", &["tracker.readout_ms=2000"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("tracker.readout_ms") && e.contains("out of range"),
+            "{e}"
+        );
+        let ok = parse("", &["tracker.readout_ms=12.5"]).unwrap();
+        assert_eq!(
+            ok.tracker.readout_ms,
+            crate::motion::ReadoutSetting::Millis(12.5)
+        );
         let e = parse("[scroll\n", &[]).unwrap_err().to_string();
         assert!(e.contains("test.toml"), "{e}");
         let e = parse("", &["novalue"]).unwrap_err().to_string();

@@ -523,7 +523,7 @@ mod tests {
         // 30 fps: 0.9 of the frame period.
         assert!((r.millis().unwrap() - 30.0).abs() < 2.0, "{r:?}");
         assert!(worst < 0.002, "corrected motion off by {worst}");
-        // Uncorrected, a 5 px/frame vertical pan is 1.9 % short.
+        // Uncorrected, a 5 px/frame vertical pan is off by about 1.9 %.
         let mut global = Readout::new(ReadoutSetting::Millis(0.0));
         let worst = run(&mut global, &path, 0.9, |_, _| {});
         assert!(worst > 0.015, "{worst}");
@@ -599,8 +599,8 @@ mod tests {
         }
         assert!((r.rho() - 0.9).abs() < 1e-9, "{r:?}");
         assert!(r.in_use() && !r.auto());
-        // A 5 px/frame pan down reads 5 / (1 - 0.9 * 5 / 240) rows of image motion (its lower
-        // rows are read later), and as much more across.
+        // Content moving down 5 rows a frame (the camera moving up) reads 5 / (1 - 0.9 * 5 /
+        // 240) rows of image motion (its lower rows are read later), and as much more across.
         let k = 1.0 / (1.0 - 0.9 * 5.0 / ROWS);
         let m = Model::translation((159.5, 119.5), 2.0 * k, 5.0 * k);
         let c = r.correct(&m, &Stretch::default(), ROWS, 1.0, true);

@@ -427,6 +427,9 @@ fn prepare(
 mod model_tests;
 
 #[cfg(test)]
+mod readout_tests;
+
+#[cfg(test)]
 mod tests {
     use super::*;
     use crate::motion::Aggregate;
