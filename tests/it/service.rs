@@ -313,6 +313,15 @@ async fn pause_resume_recenter_and_live_settings() {
     ] {
         assert!(status[field].is_number(), "{field} in {status}");
     }
+    // The rolling readout in use (a plain clip: estimated, none measured, nothing corrected).
+    let readout = &status["readout"];
+    assert_eq!(
+        (readout["mode"].as_str(), readout["in_use"].as_bool()),
+        (Some("auto"), Some(false)),
+        "{status}"
+    );
+    assert_eq!(readout["fraction"], 0.0, "{status}");
+    assert_eq!(got["settings"]["tracker"]["readout_ms"], "auto");
 
     // A bad set changes nothing and names the key.
     for (req, key) in [
