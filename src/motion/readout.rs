@@ -228,10 +228,13 @@ impl Readout {
                     self.intervals.remove(0);
                 }
                 self.intervals.push(dt);
-                let mut sorted = self.intervals.clone();
-                sorted.sort_by(f64::total_cmp);
+                // Sorted on the stack: nothing is allocated per frame.
+                let n = self.intervals.len();
+                let mut sorted = [0.0; INTERVALS];
+                sorted[..n].copy_from_slice(&self.intervals);
+                sorted[..n].sort_by(f64::total_cmp);
                 // The smaller median: a dropped frame doubles an interval, it never halves one.
-                self.period = Some(sorted[(sorted.len() - 1) / 2]);
+                self.period = Some(sorted[(n - 1) / 2]);
             }
         }
     }
