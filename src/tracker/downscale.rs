@@ -8,7 +8,8 @@
 //! frame of an odd size loses its last column or row at each area halving. The area
 //! averages' block centres sit (factor - 1) / 2 source pixels right of and below the pyrDown
 //! chain's (factor: the product of the area halvings): a constant offset that a translation
-//! does not see.
+//! does not see, but a rotation or a zoom about the frame centre would (by the rotation times
+//! the offset), so [`Downscale::to_tracking`] maps source coordinates with it.
 
 use super::{TrackerError, cv};
 use opencv::core::{_InputArrayTraitConst, Mat, Size, ToInputArray};
@@ -53,6 +54,14 @@ impl Downscale {
     /// `max_width`.
     pub(super) fn scale(&self) -> f64 {
         self.scale
+    }
+
+    /// The tracking-image coordinate of source pixel coordinate `x` (pixel centres) in the
+    /// last frame: pyrDown's output pixel i is centred on its input's pixel 2i, an area
+    /// average by `f` on the mean of its input's pixels f i .. f i + f - 1.
+    pub(super) fn to_tracking(&self, x: f64) -> f64 {
+        let area = (self.scale / 2.0).max(1.0);
+        (x - (area - 1.0) / 2.0) / self.scale
     }
 
     /// Halves `image` (`width` pixels wide) while it is wider than `max_width`; returns the
@@ -153,5 +162,56 @@ mod tests {
         assert_eq!(down.scale(), 2.0);
         assert!(down.apply(&image, w, 0).unwrap().is_none());
         assert_eq!(down.scale(), 1.0);
+    }
+
+    /// The intensity-weighted centroid of `m` (one channel, u8), pixel-centre coordinates.
+    fn centroid(m: &Mat) -> (f64, f64) {
+        let (mut sx, mut sy, mut s) = (0.0, 0.0, 0.0);
+        for y in 0..m.rows() {
+            for x in 0..m.cols() {
+                let v = f64::from(*m.at_2d::<u8>(y, x).unwrap());
+                (sx, sy, s) = (sx + v * f64::from(x), sy + v * f64::from(y), s + v);
+            }
+        }
+        (sx / s, sy / s)
+    }
+
+    #[test]
+    fn source_coordinates_map_onto_the_halved_image_at_every_factor() {
+        // A smooth blob centred on a source point that is not a multiple of any factor: after
+        // 1, 2 and 3 halvings its centroid sits where `to_tracking` says (within 0.02 tracking
+        // px), and the old mapping x / scale misses by (factor - 1) / 2 / scale.
+        for (w, h, max_width) in [
+            (640u32, 480u32, 320u32),
+            (1280, 720, 320),
+            (1920, 1080, 320),
+        ] {
+            let (cx, cy) = (f64::from(w) * 0.43 + 0.3, f64::from(h) * 0.57 + 0.1);
+            let sigma = 24.0;
+            let data: Vec<u8> = (0..w * h)
+                .map(|i| {
+                    let (x, y) = (f64::from(i % w) - cx, f64::from(i / w) - cy);
+                    (250.0 * (-(x * x + y * y) / (2.0 * sigma * sigma)).exp()).round() as u8
+                })
+                .collect();
+            let image = Mat::new_rows_cols_with_data::<u8>(h as i32, w as i32, &data).unwrap();
+            let mut down = Downscale::new();
+            let m = down.apply(&image, w, max_width).unwrap().unwrap().clone();
+            let (gx, gy) = centroid(&m);
+            let (tx, ty) = (down.to_tracking(cx), down.to_tracking(cy));
+            let missed = (gx - tx).abs().max((gy - ty).abs());
+            assert!(
+                missed < 0.02,
+                "{w}x{h}: blob at ({gx:.3}, {gy:.3}), mapped ({tx:.3}, {ty:.3})"
+            );
+            let area = down.scale() / 2.0;
+            if area > 1.0 {
+                let old = (gx - cx / down.scale()).abs();
+                assert!(
+                    old > 0.8 * (area - 1.0) / 2.0 / down.scale(),
+                    "{w}x{h}: {old:.3}"
+                );
+            }
+        }
     }
 }

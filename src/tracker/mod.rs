@@ -322,10 +322,10 @@ impl Tracker {
     /// set aside is resolved here (see [`glitch`]).
     fn measure(&mut self, estimate: &mut Estimate, size: (u32, u32)) -> Result<(), TrackerError> {
         let scale = self.down.scale();
-        // The source frame's centre, in tracking pixels (a halving maps source x to x / 2);
+        // The source frame's centre, in tracking pixels (see `Downscale::to_tracking`);
         // `self.size` is the track's source size (the previous frame's, and so this one's).
         let (w, h) = self.size.unwrap_or(size);
-        let half = |n: u32| (f64::from(n) - 1.0) / 2.0 / scale;
+        let half = |n: u32| self.down.to_tracking((f64::from(n) - 1.0) / 2.0);
         let centre = (half(w), half(h));
         let held = self.held.take();
         let check = match &held {

@@ -81,6 +81,16 @@ fn pick(formats: &[FormatReport], w: &Want) -> Pick {
     choose(formats, w).expect("a pick")
 }
 
+/// `p`'s reason says `part` (the whole reason in the failure).
+#[track_caller]
+fn assert_reason(p: &Pick, part: &str) {
+    assert!(
+        p.reason.contains(part),
+        "reason {:?} lacks {part:?}",
+        p.reason
+    );
+}
+
 #[test]
 fn the_smallest_raw_mode_wide_enough_and_fast_enough_is_picked() {
     let p = pick(&webcam(), &want());
@@ -111,11 +121,7 @@ fn a_larger_tracking_width_picks_a_larger_mode() {
     // YUYV 1280x720 reaches 10 fps only: MJPEG at the same size does 30.
     let p = pick(&webcam(), &w);
     assert_eq!((p.format, p.width, p.height), (Mjpeg, 1280, 720));
-    assert!(
-        p.reason.contains("no raw mode as small reaches it"),
-        "{}",
-        p.reason
-    );
+    assert_reason(&p, "no raw mode as small reaches it");
     assert_eq!(
         p.skipped,
         ["YUYV 1280x720 @ 10 fps skipped: 10 fps at most, below 30"]
@@ -131,11 +137,7 @@ fn a_higher_rate_than_any_mode_gives_the_fastest_wide_enough() {
         (p.format, p.width, p.height, p.fps),
         (Yuyv, 320, 240, Some(30.0))
     );
-    assert!(
-        p.reason.contains("no mode ≥ 320 px wide reaches 60 fps"),
-        "{}",
-        p.reason
-    );
+    assert_reason(&p, "no mode ≥ 320 px wide reaches 60 fps");
 }
 
 #[test]
@@ -284,7 +286,7 @@ fn continuous_sizes_take_the_tracking_width_exactly() {
     let p = pick(&formats, &want());
     assert_eq!((p.width, p.height, p.fps), (320, 240, None));
     assert_eq!(p.summary(), "GREY 320x240");
-    assert!(p.reason.contains("reports no frame rates"), "{}", p.reason);
+    assert_reason(&p, "reports no frame rates");
 }
 
 #[test]
@@ -329,7 +331,7 @@ fn no_sizes_listed_asks_for_the_tracking_width() {
     let formats = vec![discrete(Mjpeg, &[]), discrete(Yuyv, &[])];
     let p = pick(&formats, &want());
     assert_eq!((p.format, p.width, p.height), (Yuyv, 320, 240));
-    assert!(p.reason.contains("lists no frame sizes"), "{}", p.reason);
+    assert_reason(&p, "lists no frame sizes");
 }
 
 #[test]
@@ -344,7 +346,7 @@ fn a_configured_size_wins() {
         (p.format, p.width, p.height, p.fps),
         (Mjpeg, 1280, 720, Some(30.0))
     );
-    assert!(p.reason.contains("set to 1280x720"), "{}", p.reason);
+    assert_reason(&p, "set to 1280x720");
     // Offered by MJPEG only.
     let w = Want {
         size: Some((1920, 1080)),
@@ -358,11 +360,7 @@ fn a_configured_size_wins() {
     };
     let p = pick(&webcam(), &w);
     assert_eq!((p.format, p.width, p.height, p.fps), (Yuyv, 800, 600, None));
-    assert!(
-        p.reason.contains("driver grants the nearest"),
-        "{}",
-        p.reason
-    );
+    assert_reason(&p, "driver grants the nearest");
 }
 
 #[test]
@@ -384,12 +382,12 @@ fn a_configured_size_within_a_range_is_rounded_to_its_steps() {
     };
     let p = pick(&formats, &w);
     assert_eq!((p.width, p.height), (333, 250));
-    assert!(p.reason.contains("does not list"), "{}", p.reason);
+    assert_reason(&p, "does not list");
     let w = Want {
         size: Some((336, 248)),
         ..want()
     };
-    assert!(pick(&formats, &w).reason.contains("offered as it is"));
+    assert_reason(&pick(&formats, &w), "offered as it is");
 }
 
 #[test]
