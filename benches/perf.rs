@@ -110,37 +110,49 @@ fn thread_cpu() -> f64 {
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
-/// What [`tracker_times`] measured.
+/// What [`tracker_times`] measured: per frame, the work until the estimate is handed on
+/// (`Tracker::process`: the motion line waits for it) and the whole work of the frame (also
+/// `Tracker::prepare_next`, the features selected anew for the next frame, which the flow
+/// worker does after sending the frame's messages).
 struct Times {
+    /// To the estimate: median and p99, ms.
     p50: f64,
     p99: f64,
+    /// The whole frame: median and p99, ms.
+    whole_p50: f64,
+    whole_p99: f64,
     /// The motion of the first pass.
     motion: Vec<(f64, f64)>,
-    /// The frames that selected features anew: how many (of the three passes), their median.
-    reselect: (usize, f64),
-    /// The median of the other frames.
+    /// The frames that select features anew: how many (of the three passes), their median to
+    /// the estimate and whole.
+    reselect: (usize, f64, f64),
+    /// The median of the other frames (the same both ways).
     others_p50: f64,
 }
 
 /// Per-frame compute of the tracker (ms of this thread's CPU time) over three passes.
 fn tracker_times(frames: &[Frame], sets: &[String], file: &Path) -> Times {
     let params = TestSettings::replay(file).set(sets).build().tracker;
-    let mut times = Vec::new();
-    let (mut reselect, mut others) = (Vec::new(), Vec::new());
+    let (mut times, mut whole) = (Vec::new(), Vec::new());
+    let (mut reselect, mut reselect_whole, mut others) = (Vec::new(), Vec::new(), Vec::new());
     let mut motion = Vec::new();
     for pass in 0..3 {
         let mut tracker = Tracker::new(params.clone()).unwrap();
         for f in frames {
             let t = thread_cpu();
             let e = std::hint::black_box(tracker.process(f).unwrap());
-            let ms = (thread_cpu() - t) * 1e3;
+            let handed = thread_cpu();
+            tracker.prepare_next().unwrap();
+            let done = thread_cpu();
+            let (ms, all) = ((handed - t) * 1e3, (done - t) * 1e3);
             times.push(ms);
+            whole.push(all);
             if e.redetected {
-                &mut reselect
+                reselect.push(ms);
+                reselect_whole.push(all);
             } else {
-                &mut others
+                others.push(all);
             }
-            .push(ms);
             if pass == 0 {
                 motion.push((e.vx, e.vy));
             }
@@ -155,16 +167,23 @@ fn tracker_times(frames: &[Frame], sets: &[String], file: &Path) -> Times {
         }
     };
     times.sort_by(f64::total_cmp);
+    whole.sort_by(f64::total_cmp);
     Times {
         p50: percentile(&times, 0.5),
         p99: percentile(&times, 0.99),
+        whole_p50: percentile(&whole, 0.5),
+        whole_p99: percentile(&whole, 0.99),
         motion,
-        reselect: (reselect.len(), median(&mut reselect)),
+        reselect: (
+            reselect.len(),
+            median(&mut reselect),
+            median(&mut reselect_whole),
+        ),
         others_p50: median(&mut others),
     }
 }
 
-/// The median per-frame CPU (ms) of two trackers, with `sets.0` and with `sets.1`, run frame by
+/// The median per-frame CPU (ms, the whole frame: `process` and `prepare_next`) of two trackers, with `sets.0` and with `sets.1`, run frame by
 /// frame in turn over three passes: the machine's load changes both alike.
 fn paired_p50(frames: &[Frame], sets: (&[String], &[String]), file: &Path) -> (f64, f64) {
     let params = |s: &[String]| TestSettings::replay(file).set(s).build().tracker;
@@ -177,6 +196,7 @@ fn paired_p50(frames: &[Frame], sets: (&[String], &[String]), file: &Path) -> (f
             for (tracker, times) in [(&mut ta, &mut a), (&mut tb, &mut b)] {
                 let t = thread_cpu();
                 std::hint::black_box(tracker.process(f).unwrap());
+                tracker.prepare_next().unwrap();
                 times.push((thread_cpu() - t) * 1e3);
             }
         }
@@ -859,6 +879,116 @@ fn live_figures(cpu_secs: f64, report: &mut Value) {
     }
 }
 
+/// Issue 12's per-frame budget of the flow worker's compute: (clip width, median ms), and
+/// the p99 for all.
+const BUDGET: [(u32, f64); 2] = [(320, 1.0), (640, 1.4)];
+const BUDGET_P99: f64 = 2.0;
+
+/// The compute table: each clip and estimator, to the estimate and the whole frame; the frames
+/// that select features anew; the budget. Returns (width, estimator) -> (whole median, module
+/// error, direction error, vector error).
+fn compute_figures(
+    extra: &[String],
+    report: &mut Value,
+) -> std::collections::HashMap<(u32, &'static str), (f64, f64, f64, f64)> {
+    println!("### Flow worker compute per frame (tracker.process, 3 passes over 200 frames)\n");
+    println!(
+        "Thread CPU per frame, ms. *To the estimate*: `Tracker::process`, what the frame's \
+         motion line waits for. *Whole frame*: also `Tracker::prepare_next`, the features \
+         selected anew for the next frame, which the flow worker does after sending the \
+         frame's messages (the CPU a frame costs).\n"
+    );
+    println!(
+        "| clip | estimator | to the estimate: median ms | p99 ms | whole frame: median ms | p99 ms | module error | direction error (rad) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let mut ours = std::collections::HashMap::new();
+    let (mut reselections, mut budget) = (Vec::new(), Vec::new());
+    for (w, h) in [(320, 240), (640, 480), (1280, 720)] {
+        let (path, truth) = perf_clip(w, h);
+        let frames = read_frames(&path);
+        let measure = |set: &[String]| {
+            let mut sets = set.to_vec();
+            sets.extend(extra.iter().cloned());
+            let t = tracker_times(&frames, &sets, &path);
+            let (m, d, e) = accuracy(&t.motion, &truth);
+            (t, m, d, e)
+        };
+        let mut rows = vec![];
+        for agg in ["similarity", "consensus", "mean"] {
+            let (t, m, d, e) = measure(&[format!("tracker.aggregate={agg}")]);
+            if agg == "similarity" {
+                reselections.push(format!(
+                    "| {w}x{h} | {} of {} | {:.3} | {:.3} | {:.3} |",
+                    t.reselect.0,
+                    3 * frames.len(),
+                    t.reselect.1,
+                    t.reselect.2,
+                    t.others_p50
+                ));
+                if let Some(&(_, median)) = BUDGET.iter().find(|b| b.0 == w) {
+                    budget.push(budget_row(w, h, median, &t));
+                }
+            }
+            ours.insert((w, agg), (t.whole_p50, m, d, e));
+            rows.push((agg.to_string(), agg.to_string(), t, m, d));
+        }
+        if w > 320 {
+            // What reduced-resolution tracking costs in accuracy: the same clip at the widest
+            // tracking size the cost bounds allow (640: full size at 640x480).
+            let (t, m, d, _) = measure(&[
+                "tracker.max_width=640".to_string(),
+                "tracker.detect_level=2".to_string(),
+            ]);
+            let label = "consensus, tracked 640 wide".to_string();
+            rows.push((label, "consensus_full_resolution".to_string(), t, m, d));
+        }
+        for (label, key, t, m, d) in rows {
+            println!(
+                "| {w}x{h} | {label} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} % | {d:.5} |",
+                t.p50,
+                t.p99,
+                t.whole_p50,
+                t.whole_p99,
+                m * 100.0
+            );
+            report["compute"][format!("{w}x{h}")][key] = json!({"p50_ms": t.p50, "p99_ms": t.p99,
+                "whole_p50_ms": t.whole_p50, "whole_p99_ms": t.whole_p99,
+                "module_error": m, "direction_error": d});
+        }
+    }
+    println!("\nThe frames that select features anew (similarity; thread CPU, ms):\n");
+    println!(
+        "| clip | frames | their median to the estimate | their median whole | the others' median |"
+    );
+    println!("|---|---|---|---|---|");
+    for row in &reselections {
+        println!("{row}");
+    }
+    println!(
+        "\nIssue 12's budget (similarity), read as the time from a frame to its motion line \
+         (to the estimate) and, beside it, as the CPU of the whole frame:\n"
+    );
+    println!("| clip | budget | to the estimate | whole frame |");
+    println!("|---|---|---|---|");
+    for row in &budget {
+        println!("{row}");
+    }
+    ours
+}
+
+/// The budget's rows for a `w` x `h` clip whose median budget is `median`.
+fn budget_row(w: u32, h: u32, median: f64, t: &Times) -> String {
+    let mark = |v: f64, limit: f64| format!("{v:.3} {}", if v <= limit { "✓" } else { "✗" });
+    format!(
+        "| {w}x{h} | median ≤ {median} ms | {} | {} |\n| {w}x{h} | p99 ≤ {BUDGET_P99} ms | {} | {} |",
+        mark(t.p50, median),
+        mark(t.whole_p50, median),
+        mark(t.p99, BUDGET_P99),
+        mark(t.whole_p99, BUDGET_P99)
+    )
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
@@ -891,66 +1021,7 @@ fn main() {
         return;
     }
 
-    println!("### Flow worker compute per frame (tracker.process, 3 passes over 200 frames)\n");
-    println!("| clip | estimator | median ms | p99 ms | module error | direction error (rad) |");
-    println!("|---|---|---|---|---|---|");
-    let mut ours = std::collections::HashMap::new();
-    let mut reselections = Vec::new();
-    for (w, h) in [(320, 240), (640, 480), (1280, 720)] {
-        let (path, truth) = perf_clip(w, h);
-        let frames = read_frames(&path);
-        let measure = |set: &[String]| {
-            let mut sets = set.to_vec();
-            sets.extend(extra.iter().cloned());
-            let t = tracker_times(&frames, &sets, &path);
-            let (m, d, e) = accuracy(&t.motion, &truth);
-            (t, m, d, e)
-        };
-        for agg in ["similarity", "consensus", "mean"] {
-            let (t, m, d, e) = measure(&[format!("tracker.aggregate={agg}")]);
-            let (p50, p99) = (t.p50, t.p99);
-            if agg == "similarity" {
-                reselections.push(format!(
-                    "| {w}x{h} | {} of {} | {:.3} | {:.3} |",
-                    t.reselect.0,
-                    3 * frames.len(),
-                    t.reselect.1,
-                    t.others_p50
-                ));
-            }
-            println!(
-                "| {w}x{h} | {agg} | {p50:.3} | {p99:.3} | {:.2} % | {d:.5} |",
-                m * 100.0
-            );
-            report["compute"][format!("{w}x{h}")][agg] =
-                json!({"p50_ms": p50, "p99_ms": p99, "module_error": m, "direction_error": d});
-            ours.insert((w, agg), (p50, m, d, e));
-        }
-        if w > 320 {
-            // What reduced-resolution tracking costs in accuracy: the same clip at the widest
-            // tracking size the cost bounds allow (640: full size at 640x480).
-            let (t, m, d, _) = measure(&[
-                "tracker.max_width=640".to_string(),
-                "tracker.detect_level=2".to_string(),
-            ]);
-            let (p50, p99) = (t.p50, t.p99);
-            println!(
-                "| {w}x{h} | consensus, tracked 640 wide | {p50:.3} | {p99:.3} | {:.2} % | {d:.4} |",
-                m * 100.0
-            );
-            report["compute"][format!("{w}x{h}")]["consensus_full_resolution"] =
-                json!({"p50_ms": p50, "p99_ms": p99, "module_error": m, "direction_error": d});
-        }
-    }
-
-    println!(
-        "\nThe frames that select features anew (similarity; goodFeaturesToTrack and what follows):\n"
-    );
-    println!("| clip | frames | their median ms | the others' median ms |");
-    println!("|---|---|---|---|");
-    for row in &reselections {
-        println!("{row}");
-    }
+    let ours = compute_figures(&extra, &mut report);
 
     if args.iter().any(|a| a == "--compute-only") {
         return;

@@ -165,10 +165,13 @@ impl Runner {
         }
         let output = worker.on_frame(&frame);
         self.slot.recycle(frame);
-        Ok(match output? {
+        let step = match output? {
             Some(output) => self.emit(output),
             None => Step::Go,
-        })
+        };
+        // The features for the next frame, once this frame's messages are out.
+        worker.prepare_next()?;
+        Ok(step)
     }
 
     /// No frame came in time: a camera that went away is announced (once).

@@ -190,6 +190,12 @@ impl FlowWorker {
         Ok(Some(self.output(&estimate, seq, t)))
     }
 
+    /// After a frame's messages are sent: the tracker's work for the next frame that the
+    /// motion did not wait for (features selected anew; see [`Tracker::prepare_next`]).
+    pub fn prepare_next(&mut self) -> Result<(), TrackerError> {
+        self.tracker.prepare_next()
+    }
+
     /// The messages of frame `seq` at `t`, whose motion is `e`.
     fn output(&mut self, e: &Estimate, seq: u64, t: f64) -> FrameOutput {
         let measured = match e.verdict {

@@ -4,9 +4,10 @@
 //! Per frame: the frame is halved while wider than `max_width` (`downscale`); one image
 //! pyramid (with derivatives) is built and serves the forward LK pass from the previous frame,
 //! the backward pass of the consistency check, and the next frame's forward pass (`lk`).
-//! Features come from `goodFeaturesToTrack` (`features`) and are tracked from frame to
-//! frame; they are re-selected when too few survive. Deciding what the vectors mean is
-//! [`crate::motion`]'s job. All OpenCV state stays on the thread that owns the tracker.
+//! Features come from `goodFeaturesToTrack`'s corners (`features`) and are tracked from frame
+//! to frame; they are re-selected when too few survive, after the frame's estimate is handed
+//! on ([`Tracker::prepare_next`]: the motion does not wait for them). Deciding what the
+//! vectors mean is [`crate::motion`]'s job. All OpenCV state stays on the thread that owns the tracker.
 
 mod downscale;
 mod features;
@@ -167,6 +168,9 @@ pub struct Tracker {
     cur_pyr: Vector<Mat>,
     /// The features to track from the previous frame into the current one.
     prev_pts: Vector<Point2f>,
+    /// The previous frame called for features selected anew, on this level of its pyramid
+    /// (`prev_pyr`), not yet done ([`Tracker::prepare_next`]).
+    select_due: Option<usize>,
     vectors: Vec<FeatureVector>,
     /// Per-feature scores from the frames before (the moving-object prior).
     priors: Priors,
@@ -181,6 +185,7 @@ impl Tracker {
         Ok(Tracker {
             lk: Lk::new(&params)?,
             prev_pts: Vector::with_capacity(params.features),
+            select_due: None,
             vectors: Vec::with_capacity(params.features),
             scratch: motion::Scratch::default(),
             priors: Priors::default(),
@@ -214,14 +219,19 @@ impl Tracker {
         self.size = None;
         self.last_motion = None;
         self.held = None;
+        self.select_due = None;
         self.prev_pts.clear();
         self.vectors.clear();
         self.priors.reset();
         self.light.reset();
     }
 
-    /// Estimates the device motion between the previous frame and `frame`.
+    /// Estimates the device motion between the previous frame and `frame`. Features to track
+    /// into the next frame that this frame calls for ([`Estimate::redetected`]) are selected by
+    /// [`Tracker::prepare_next`]: call it once the estimate is handed on (the motion does not
+    /// wait for them); else the next call selects them first.
     pub fn process(&mut self, frame: &Frame) -> Result<Estimate, TrackerError> {
+        self.prepare_next()?;
         let (w, h) = (frame.width, frame.height);
         let image = Mat::new_rows_cols_with_data::<u8>(h as i32, w as i32, &frame.luma)
             .map_err(cv("Mat from frame"))?;
@@ -253,14 +263,8 @@ impl Tracker {
         if estimate.verdict != Verdict::Tracking
             || survivors < self.params.redetect_below * estimate.requested as f64
         {
-            let image = self
-                .cur_pyr
-                .get(2 * detect_level)
-                .map_err(cv("pyramid level"))?;
-            self.priors.before_select(&self.prev_pts);
-            self.features
-                .select(&image, detect_level, &self.params, &mut self.prev_pts)?;
-            self.priors.after_select(&self.prev_pts);
+            // Selected on this frame's pyramid for the next frame, by `prepare_next`.
+            self.select_due = Some(detect_level);
             estimate.redetected = true;
         }
         self.size = Some((w, h));
@@ -270,6 +274,21 @@ impl Tracker {
         }
         std::mem::swap(&mut self.prev_pyr, &mut self.cur_pyr);
         Ok(estimate)
+    }
+
+    /// Selects features anew on the last frame (its pyramid level `detect_level`) if it called
+    /// for it; nothing otherwise. The features are the same whenever it runs before the next
+    /// [`Tracker::process`] (which runs it itself if it was not).
+    pub fn prepare_next(&mut self) -> Result<(), TrackerError> {
+        let Some(level) = self.select_due.take() else {
+            return Ok(());
+        };
+        let image = self.prev_pyr.get(2 * level).map_err(cv("pyramid level"))?;
+        self.priors.before_select(&self.prev_pts);
+        self.features
+            .select(&image, level, &self.params, &mut self.prev_pts)?;
+        self.priors.after_select(&self.prev_pts);
+        Ok(())
     }
 
     /// Builds the current pyramid of `image` (`width` x `height`), halved to `max_width`
@@ -530,6 +549,40 @@ mod tests {
         eprintln!("banded pan: mean |vy error| {off:.4} px without debanding, {on:.4} px with");
         // Measured: every frame lost without (2 px), about 0.02 px with.
         assert!(on < 0.1 && on < 0.1 * off, "{off} -> {on}");
+    }
+
+    #[test]
+    fn selecting_after_the_estimate_changes_nothing() {
+        // A pan over the photo with a jump the features cannot follow (so features are
+        // selected anew on several frames), tracked with the selection right after each
+        // estimate and left to the next frame's start.
+        let coffee = photo("coffee.pgm");
+        let at = |k: usize| {
+            if k == 9 {
+                (150, 90)
+            } else {
+                (20 + 3 * k, 10 + k)
+            }
+        };
+        let frames: Vec<Frame> = (0..16)
+            .map(|k| window(&coffee, at(k), (160, 120), k as u64))
+            .collect();
+        let run = |after: bool| {
+            let mut tracker = Tracker::new(TrackerParams::default()).unwrap();
+            let mut out = Vec::new();
+            for f in &frames {
+                let e = tracker.process(f).unwrap();
+                if after {
+                    tracker.prepare_next().unwrap();
+                }
+                out.push((e, tracker.vectors().to_vec()));
+            }
+            out
+        };
+        let (now, lazily) = (run(true), run(false));
+        let selected = now.iter().filter(|(e, _)| e.redetected).count();
+        assert!(selected >= 3, "{selected} selections");
+        assert_eq!(now, lazily);
     }
 
     #[test]
