@@ -10,10 +10,13 @@
 //!
 //! A second table gives the floor on the machine: one thread sending a line of the same size
 //! to each subscriber per frame with plain non-blocking sends, and nothing else, read by the
-//! same threads (its CPU per send and its latency from the start of a frame's sends).
+//! same threads (its CPU per send and its latency from the start of a frame's sends), and the
+//! same with io_uring: one `IORING_OP_SEND` per subscriber, a batch of them submitted with one
+//! `io_uring_enter`.
 //!
 //! `-- --fanout-only --clients 1000[,2000] [--seconds 30] [--runs 1]` measures only those
-//! subscriber counts (for a profile of the steady state).
+//! subscriber counts (for a profile of the steady state); `--floor-only` beside it prints the
+//! floor's table alone.
 
 use super::support::{TestDaemon, TestSettings};
 use camscroll::pipeline::PipelineStats;
@@ -308,10 +311,29 @@ fn summarise(windows: &[Window]) -> Run {
     }
 }
 
+/// How the floor's thread sends a frame's lines.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Way {
+    /// One plain non-blocking send per subscriber.
+    Send,
+    /// One `IORING_OP_SEND` per subscriber, submitted (and waited for) in batches of at most
+    /// `ring` with one `io_uring_enter` each.
+    Uring { ring: u32 },
+}
+
+impl std::fmt::Display for Way {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Way::Send => write!(f, "send"),
+            Way::Uring { ring } => write!(f, "io_uring, {ring} a batch"),
+        }
+    }
+}
+
 /// The floor on this machine: one thread sending a line of a `motion` line's size to each
-/// subscriber per frame at 30 fps with plain non-blocking sends, and nothing else.
-#[derive(Default)]
+/// subscriber per frame at 30 fps, without waiting, and nothing else.
 struct Floor {
+    way: Way,
     sent: Mutex<HashMap<u64, Instant>>,
     /// The sending thread's CPU time, ns.
     cpu_ns: AtomicU64,
@@ -344,9 +366,58 @@ fn thread_cpu_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// Non-blocking, and never SIGPIPE.
+const SEND_FLAGS: i32 = libc::MSG_NOSIGNAL | libc::MSG_DONTWAIT;
+
+/// One frame's `line` to every socket with `IORING_OP_SEND`s, `ring`'s size at a time, each
+/// batch submitted and its completions waited for with one `io_uring_enter` (the line
+/// outlives every entry naming it). A socket with no room completes with `-EAGAIN` (the
+/// entries carry `MSG_DONTWAIT`: io_uring does not wait for room).
+fn send_uring(ring: &mut io_uring::IoUring, socks: &[UnixStream], line: &[u8]) {
+    let batch = ring.params().sq_entries() as usize;
+    for chunk in socks.chunks(batch) {
+        {
+            let mut sq = ring.submission();
+            for (i, s) in chunk.iter().enumerate() {
+                let fd = io_uring::types::Fd(s.as_raw_fd());
+                let entry = io_uring::opcode::Send::new(fd, line.as_ptr(), line.len() as u32)
+                    .flags(SEND_FLAGS)
+                    .build()
+                    .user_data(i as u64);
+                // SAFETY: the line and the sockets outlive the wait for every completion below.
+                unsafe { sq.push(&entry) }.expect("a batch fits the ring");
+            }
+        }
+        ring.submit_and_wait(chunk.len())
+            .expect("io_uring_enter submits the batch");
+        let done = ring.completion().count();
+        assert_eq!(done, chunk.len(), "every send of the batch completed");
+    }
+}
+
 impl Floor {
+    fn new(way: Way) -> Floor {
+        Floor {
+            way,
+            sent: Mutex::default(),
+            cpu_ns: AtomicU64::new(0),
+            frames: AtomicU64::new(0),
+            done: AtomicBool::new(false),
+        }
+    }
+
     /// Sends frame after frame to `socks` until done.
     fn send(&self, socks: &[UnixStream]) {
+        let mut ring = match self.way {
+            Way::Send => None,
+            Way::Uring { ring } => Some(
+                io_uring::IoUring::builder()
+                    .setup_single_issuer()
+                    .setup_coop_taskrun()
+                    .build(ring)
+                    .expect("an io_uring can be set up"),
+            ),
+        };
         let start = Instant::now();
         for seq in 1.. {
             std::thread::sleep(
@@ -361,9 +432,15 @@ impl Floor {
             line.push_str(&"0".repeat(157 - line.len()));
             line.push_str("\"}\n");
             self.sent.lock().unwrap().insert(seq, Instant::now());
-            for s in socks {
-                let flags = libc::MSG_NOSIGNAL | libc::MSG_DONTWAIT;
-                unsafe { libc::send(s.as_raw_fd(), line.as_ptr().cast(), line.len(), flags) };
+            match &mut ring {
+                None => {
+                    for s in socks {
+                        unsafe {
+                            libc::send(s.as_raw_fd(), line.as_ptr().cast(), line.len(), SEND_FLAGS)
+                        };
+                    }
+                }
+                Some(ring) => send_uring(ring, socks, line.as_bytes()),
             }
             self.cpu_ns.store(thread_cpu_ns(), Ordering::Relaxed);
             self.frames.store(seq, Ordering::Relaxed);
@@ -371,15 +448,16 @@ impl Floor {
     }
 }
 
-/// The floor with `clients` subscribers: the sender's CPU and the latency from the start of a
-/// frame's sends to each reading, by the same reading threads as the daemon's figures.
-fn floor(clients: usize, seconds: f64) -> Run {
+/// The floor with `clients` subscribers sent to `way`: the sender's CPU and the latency from
+/// the start of a frame's sends to each reading, by the same reading threads as the daemon's
+/// figures.
+fn floor(clients: usize, way: Way, seconds: f64) -> Run {
     let (ours, theirs): (Vec<UnixStream>, Vec<UnixStream>) =
         (0..clients).map(|_| UnixStream::pair().unwrap()).unzip();
     for s in &theirs {
         s.set_nonblocking(true).unwrap();
     }
-    let floor = Arc::new(Floor::default());
+    let floor = Arc::new(Floor::new(way));
     let sender = {
         let floor = floor.clone();
         std::thread::Builder::new()
@@ -393,24 +471,39 @@ fn floor(clients: usize, seconds: f64) -> Run {
     summarise(&windows)
 }
 
-/// Prints the floor's table for `counts`.
-fn floor_figures(counts: &[usize], seconds: f64, report: &mut Value) {
+/// Prints the floor's table for `counts`: plain sends and io_uring batches alternated,
+/// medians of `runs` runs each.
+fn floor_figures(counts: &[usize], seconds: f64, runs: usize, report: &mut Value) {
     println!(
-        "\nThe floor on this machine: one thread sending a 160-byte line to each subscriber per frame at 30 fps with plain non-blocking sends, and nothing else, read by the same two threads (latency from the start of the frame's sends):\n"
+        "\nThe floor on this machine: one thread sending a 160-byte line to each subscriber per frame at 30 fps without waiting, and nothing else, read by the same two threads (latency from the start of the frame's sends); plain non-blocking sends, or one IORING_OP_SEND per subscriber submitted in batches (one io_uring_enter a batch), alternated, median of {runs} runs:\n"
     );
-    println!("| subscribers | sender CPU (% of a core) | per send (µs) | p50 ms | p99 ms |");
-    println!("|---|---|---|---|---|");
+    println!(
+        "| subscribers | sent with | sender CPU (% of a core) | per send (µs) | p50 ms | p99 ms |"
+    );
+    println!("|---|---|---|---|---|---|");
+    let ways = [
+        Way::Send,
+        Way::Uring { ring: 256 },
+        Way::Uring { ring: 1024 },
+    ];
     for &n in counts {
-        let r = floor(n, seconds);
-        let per = r.cpu_at_30 / 100.0 / 30.0 / n as f64 * 1e6;
-        println!(
-            "| {n} | {:.1} % | {per:.2} | {:.3} | {:.3} |",
-            r.cpu_at_30, r.added.p50_ms, r.added.p99_ms
-        );
-        report["fanout_floor"][n.to_string()] = json!({
-            "cpu_percent_per_frame_at_30fps": r.cpu_at_30, "us_per_send": per,
-            "p50_ms": r.added.p50_ms, "p99_ms": r.added.p99_ms,
-        });
+        let mut got: Vec<Vec<Run>> = vec![Vec::new(); ways.len()];
+        for _ in 0..runs {
+            for (w, way) in ways.iter().enumerate() {
+                got[w].push(floor(n, *way, seconds));
+            }
+        }
+        for (way, got) in ways.iter().zip(got) {
+            let med = |f: fn(&Run) -> f64| median(got.iter().map(f).collect());
+            let cpu = med(|r| r.cpu_at_30);
+            let per = cpu / 100.0 / 30.0 / n as f64 * 1e6;
+            let (p50, p99) = (med(|r| r.added.p50_ms), med(|r| r.added.p99_ms));
+            println!("| {n} | {way} | {cpu:.1} % | {per:.2} | {p50:.3} | {p99:.3} |");
+            report["fanout_floor"][way.to_string()][n.to_string()] = json!({
+                "cpu_percent_per_frame_at_30fps": cpu, "us_per_send": per,
+                "p50_ms": p50, "p99_ms": p99,
+            });
+        }
     }
 }
 
@@ -445,6 +538,10 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
                 .map(|n| n.trim().parse().expect("--clients: a list of numbers"))
                 .collect()
         });
+    if std::env::args().any(|a| a == "--floor-only") {
+        floor_figures(&counts, seconds, runs, report);
+        return;
+    }
     println!(
         "\n### Fan-out: daemon CPU and latency, 320x240 at 30 fps, median of {runs} runs of {seconds:.0} s, load average {}\n",
         load.split_whitespace()
@@ -501,5 +598,5 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
             "p50_ms": full.p50_ms, "p99_ms": full.p99_ms, "samples": samples, "runs": runs_json,
         });
     }
-    floor_figures(&counts, seconds, report);
+    floor_figures(&counts, seconds, runs, report);
 }
