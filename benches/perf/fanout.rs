@@ -16,7 +16,7 @@
 //!
 //! `-- --fanout-only --clients 1000[,2000] [--seconds 30] [--runs 1]` measures only those
 //! subscriber counts (for a profile of the steady state); `--floor-only` beside it prints the
-//! floor's table alone.
+//! floor's table alone, `--no-floor` the daemon's alone; `--io-uring off` runs the daemon with `server.io_uring = "off"`.
 
 use super::support::{TestDaemon, TestSettings};
 use camscroll::pipeline::PipelineStats;
@@ -263,14 +263,18 @@ pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
     let max = clients + 8;
     // All queues together hold at most 262 144 lines (server.client_queue x max_clients).
     let queue = (262_144 / max).min(256);
+    let mut sets = vec![
+        format!("server.max_clients={max}"),
+        format!("server.max_clients_per_uid={max}"),
+        format!("server.client_queue={queue}"),
+    ];
+    if let Some(mode) = option::<String>("--io-uring") {
+        sets.push(format!("server.io_uring={mode}"));
+    }
     let settings = TestSettings::replay(clip)
         .socket(&sock)
         .live()
-        .set(&[
-            format!("server.max_clients={max}"),
-            format!("server.max_clients_per_uid={max}"),
-            format!("server.client_queue={queue}"),
-        ])
+        .set(&sets)
         .build();
     let daemon = rt.block_on(TestDaemon::start(settings));
     let socks = subscribers(&sock, clients);
@@ -543,7 +547,8 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
         return;
     }
     println!(
-        "\n### Fan-out: daemon CPU and latency, 320x240 at 30 fps, median of {runs} runs of {seconds:.0} s, load average {}\n",
+        "\n### Fan-out: daemon CPU and latency, 320x240 at 30 fps, server.io_uring = {}, median of {runs} runs of {seconds:.0} s, load average {}\n",
+        option::<String>("--io-uring").unwrap_or_else(|| "auto".into()),
         load.split_whitespace()
             .take(3)
             .collect::<Vec<_>>()
@@ -598,5 +603,7 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
             "p50_ms": full.p50_ms, "p99_ms": full.p99_ms, "samples": samples, "runs": runs_json,
         });
     }
-    floor_figures(&counts, seconds, runs, report);
+    if !std::env::args().any(|a| a == "--no-floor") {
+        floor_figures(&counts, seconds, runs, report);
+    }
 }

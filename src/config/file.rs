@@ -288,6 +288,20 @@ pub struct ServerSection {
     /// socket activation: systemd starts it again on the next connection. 0: never. The
     /// virtual wheel keeps the daemon running.
     pub idle_exit_s: f64,
+    /// How a message goes to many clients: `auto` batches the sends with io_uring where the
+    /// kernel allows it (else, with one warning, one send per client), `off` never uses it.
+    pub io_uring: IoUringMode,
+}
+
+/// `server.io_uring`: whether the fan-out batches its sends with io_uring.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IoUringMode {
+    /// io_uring where the kernel allows it, plain sends otherwise.
+    #[default]
+    Auto,
+    /// Plain sends only.
+    Off,
 }
 
 impl Default for ServerSection {
@@ -307,6 +321,7 @@ impl Default for ServerSection {
             reserved_slots: 4,
             idle_timeout_s: 10.0,
             idle_exit_s: 0.0,
+            io_uring: IoUringMode::Auto,
         }
     }
 }

@@ -14,8 +14,8 @@ mod validate;
 
 pub use edit::edit_text;
 pub use file::{
-    CONFIG_READ_TIMEOUT, ConfigFile, MAX_CONFIG_BYTES, OutputSection, ReplaySection, ServerSection,
-    SourceSection, UinputSection, f32_as_f64, usize_as_u32,
+    CONFIG_READ_TIMEOUT, ConfigFile, IoUringMode, MAX_CONFIG_BYTES, OutputSection, ReplaySection,
+    ServerSection, SourceSection, UinputSection, f32_as_f64, usize_as_u32,
 };
 pub use live::{Reloaded, reload, with_changes};
 pub use validate::{KeyError, Section};
@@ -66,6 +66,8 @@ pub struct Limits {
     /// `server.idle_timeout_s`: a connection with no subscription is closed after this long
     /// without a request.
     pub idle_timeout: std::time::Duration,
+    /// `server.io_uring`: whether the fan-out batches its sends with io_uring.
+    pub io_uring: IoUringMode,
 }
 
 /// The on-demand timers (zero turns one off).
@@ -453,6 +455,7 @@ pub(crate) mod tests {
             "socket",
             "max_line",
             "client_queue",
+            "io_uring",
         ] {
             assert!(
                 text.contains(&format!("{key} =")),
@@ -502,6 +505,12 @@ pub(crate) mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("source.formats"), "{e}");
+        let e = parse("[server]\nio_uring = \"on\"\n", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("server.io_uring") && e.contains("auto"), "{e}");
+        let off = parse("", &["server.io_uring=off"]).unwrap();
+        assert_eq!(off.limits.io_uring, IoUringMode::Off);
     }
 
     #[test]

@@ -217,6 +217,7 @@ fn assemble(file: ConfigFile, source: SourceSpec, o: &Overrides) -> Settings {
             max_clients_per_uid: sv.max_clients_per_uid,
             reserved_slots: sv.reserved_slots,
             idle_timeout: Duration::from_secs_f64(sv.idle_timeout_s),
+            io_uring: sv.io_uring,
         },
         idle: Idle {
             close: Duration::from_secs_f64(file.source.idle_close_s),

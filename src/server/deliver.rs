@@ -22,6 +22,8 @@ pub(super) struct WriteSide {
     socket: Option<Socket>,
     /// The writer is writing outside the lock (or has ended).
     busy: bool,
+    /// A publisher's batched send of the queue's front line is out (see [`WriteSide::lend`]).
+    lent: bool,
     /// Bytes a write without waiting had no room for: they go before anything queued.
     unsent: Vec<u8>,
 }
@@ -41,7 +43,7 @@ impl WriteSide {
     /// The socket, for the publisher to write to now (holding the client's lock): only when
     /// the writer is not writing and nothing is left over from an earlier write.
     fn free(&self) -> Option<&UnixStream> {
-        if self.busy || !self.unsent.is_empty() {
+        if self.busy || self.lent || !self.unsent.is_empty() {
             return None;
         }
         self.socket.as_deref()
@@ -54,7 +56,7 @@ impl WriteSide {
 
     /// The writer takes the socket: what is left over, or `None` while it is not free.
     pub(super) fn take(&mut self) -> Option<Vec<u8>> {
-        if self.busy {
+        if self.busy || self.lent {
             return None;
         }
         self.busy = true;
@@ -64,6 +66,37 @@ impl WriteSide {
     /// The writer is done (waiting for the next line).
     pub(super) fn put_back(&mut self) {
         self.busy = false;
+    }
+
+    /// A publisher sends the queue's front line outside the lock (in a batch of sends): the
+    /// socket for it while it is free, and nobody else writes until [`WriteSide::give_back`].
+    pub(super) fn lend(&mut self) -> Option<Socket> {
+        self.free()?;
+        let socket = self.socket.clone()?;
+        self.lent = true;
+        Some(socket)
+    }
+
+    /// The publisher's batched send has completed.
+    pub(super) fn give_back(&mut self) {
+        self.lent = false;
+    }
+}
+
+/// The first `n` bytes of `queue` were sent (nothing was left over before): the lines sent
+/// leave it, the rest of a line sent in part is left over.
+pub(super) fn advance(side: &mut WriteSide, queue: &mut VecDeque<Item>, mut n: usize) {
+    while n > 0
+        && let Some(front) = queue.front()
+    {
+        let len = front.as_bytes().len();
+        if n < len {
+            side.unsent.extend_from_slice(&front.as_bytes()[n..]);
+            queue.pop_front();
+            return;
+        }
+        n -= len;
+        queue.pop_front();
     }
 }
 

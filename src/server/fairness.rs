@@ -90,6 +90,7 @@ mod tests {
             max_clients_per_uid: per_uid,
             reserved_slots: reserved,
             idle_timeout: Duration::from_secs(10),
+            io_uring: Default::default(),
         }
     }
 

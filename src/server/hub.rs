@@ -10,7 +10,8 @@
 use super::access::{self, Peer, Role};
 use super::deliver::{self, WriteSide};
 use super::fairness::Load;
-use crate::config::{Access, Limits};
+use super::uring::{self, Batch, Sent};
+use crate::config::{Access, IoUringMode, Limits};
 use crate::protocol::{self, ClientCommand, ScrollMode, ServerMessage, StreamKind};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -251,6 +252,15 @@ impl Outbox {
             .collect()
     }
 
+    /// The queue's line when it is one shared line alone (what a client that keeps up has at
+    /// each message), for a batched send.
+    fn lone_shared(&self) -> Option<Arc<str>> {
+        match self.queue.front() {
+            Some(Item::Shared(line)) if self.queue.len() == 1 => Some(line.clone()),
+            _ => None,
+        }
+    }
+
     /// Queues the `lagged` notice and the merged scroll now.
     fn flush_lag(&mut self) {
         let items = self.take_lag();
@@ -365,19 +375,12 @@ impl ClientSlot {
         self.ready.notify_one();
     }
 
-    /// Delivers what this slot has queued or merged, if anything (see [`ClientSlot::deliver`]).
-    fn deliver_pending(&self, cap: usize) {
-        let mut out = self.lock();
-        if !out.queue.is_empty() || out.lagging() {
-            self.deliver(&mut out, cap);
-        }
-    }
-
     /// Delivers what `out` (this slot's outbox, locked; `cap` its queue's size) has queued:
     /// written at once without waiting when the writer is not writing, else (and whatever the
     /// socket has no room for) left to the writer, woken. A reader that may wait for room is
-    /// woken when the queue empties.
-    fn deliver(&self, out: &mut Outbox, cap: usize) {
+    /// woken when the queue empties. With a `batch`, a lone shared line goes into it instead
+    /// (as `index`), sent with the batch's others (see [`ClientSlot::sent`]).
+    fn deliver(&self, out: &mut Outbox, cap: usize, batch: Option<(&mut Batch, usize)>) {
         if !out.write.is_free() {
             self.ready.notify_one();
             return;
@@ -385,7 +388,24 @@ impl ClientSlot {
         // The reader waits for room only with its own lines queued or a full queue.
         let reader_may_wait = out.own > 0 || out.queue.len() >= cap;
         out.flush_lag();
+        if let Some((batch, index)) = batch
+            && let Some(line) = out.lone_shared()
+            && let Some(socket) = out.write.lend()
+        {
+            batch.push(
+                socket,
+                line,
+                (index as u64) << 1 | u64::from(reader_may_wait),
+            );
+            return;
+        }
         let left = deliver::write_now(&mut out.write, &mut out.queue);
+        self.wake(out, left, reader_may_wait);
+    }
+
+    /// After a write: the writer woken if anything is left (or to close), else the reader if
+    /// it may wait for room.
+    fn wake(&self, out: &mut Outbox, left: bool, reader_may_wait: bool) {
         if left || out.closing {
             self.ready.notify_one();
         } else {
@@ -395,6 +415,77 @@ impl ClientSlot {
             }
         }
     }
+
+    /// The batched send of this slot's front line has completed: the lines sent leave the
+    /// queue, what else was queued meanwhile is written at once, a full or failed socket is
+    /// left to the writer (as [`ClientSlot::deliver`]'s plain write does), a line io_uring did
+    /// not send is sent the plain way.
+    fn sent(&self, sent: Sent, reader_may_wait: bool) {
+        let mut out = self.lock();
+        let out = &mut *out;
+        out.write.give_back();
+        let left = match sent {
+            Sent::Bytes(n) => {
+                deliver::advance(&mut out.write, &mut out.queue, n);
+                out.flush_lag();
+                deliver::write_now(&mut out.write, &mut out.queue)
+            }
+            Sent::Unsent => deliver::write_now(&mut out.write, &mut out.queue),
+            Sent::Failed(e) => {
+                if e.kind() != std::io::ErrorKind::WouldBlock {
+                    tracing::debug!(error = %e, "a batched send failed: the writer ends the connection");
+                }
+                true
+            }
+        };
+        self.wake(out, left, reader_may_wait);
+    }
+}
+
+/// Delivering to the clients of one publish: each at once with plain sends, or gathered into
+/// this thread's batch of io_uring sends, sent when the batch is full and at the end.
+struct Delivery<'a> {
+    slots: &'a [Arc<ClientSlot>],
+    cap: usize,
+    batch: Option<&'a mut Batch>,
+}
+
+impl Delivery<'_> {
+    /// Delivers what `slots[i]` has queued (`out`, its outbox, locked; unlocked here).
+    fn deliver(&mut self, i: usize, mut out: MutexGuard<'_, Outbox>) {
+        let batch = self.batch.as_deref_mut().map(|b| (b, i));
+        self.slots[i].deliver(&mut out, self.cap, batch);
+        drop(out);
+        if self.batch.as_ref().is_some_and(|b| b.is_full()) {
+            self.flush();
+        }
+    }
+
+    /// Sends what the batch holds, each client's completion handled under its lock.
+    fn flush(&mut self) {
+        let slots = self.slots;
+        if let Some(batch) = self.batch.as_deref_mut() {
+            batch.flush(|token, sent| slots[(token >> 1) as usize].sent(sent, token & 1 == 1));
+        }
+    }
+}
+
+/// Delivers to `slots` with `each` (given a [`Delivery`] and the index of each slot), batched
+/// with io_uring if `batched` and it works on this thread, the batch sent at the end.
+fn deliver_all(
+    slots: &[Arc<ClientSlot>],
+    cap: usize,
+    batched: bool,
+    mut each: impl FnMut(&mut Delivery<'_>, usize),
+) {
+    uring::with_batch(batched, |batch| {
+        let mut delivery = Delivery { slots, cap, batch };
+        for i in 0..slots.len() {
+            prefetch_slot(slots, i + 1);
+            each(&mut delivery, i);
+        }
+        delivery.flush();
+    });
 }
 
 /// Clients from which a publish writes half of the sockets on a second thread (the runtime's
@@ -407,15 +498,19 @@ struct SecondHalf {
     slots: Arc<[Arc<ClientSlot>]>,
     from: usize,
     cap: usize,
+    batched: bool,
 }
 
 impl Drop for SecondHalf {
     fn drop(&mut self) {
         let slots = &self.slots[self.from..];
-        for (i, slot) in slots.iter().enumerate() {
-            prefetch_slot(slots, i + 1);
-            slot.deliver_pending(self.cap);
-        }
+        deliver_all(slots, self.cap, self.batched, |delivery, i| {
+            let out = slots[i].lock();
+            // What this slot has queued or merged, if anything.
+            if !out.queue.is_empty() || out.lagging() {
+                delivery.deliver(i, out);
+            }
+        });
     }
 }
 
@@ -649,30 +744,34 @@ impl Hub {
             ServerMessage::Scroll(s) => *lock(&self.last_frame) = (s.seq, s.t),
             _ => {}
         }
-        let cap = self.limits().client_queue;
+        let limits = self.limits();
+        let cap = limits.client_queue;
+        let batched = limits.io_uring == IoUringMode::Auto;
         let mut line: Option<Arc<str>> = None;
         let slots = self.slots();
         let helper = (slots.len() >= SPLIT_FROM)
             .then(tokio::runtime::Handle::try_current)
             .and_then(Result::ok);
         let Some(helper) = helper else {
-            self.route_all(&slots, stream, msg, cap, &mut line, true);
+            self.route_all(&slots, stream, msg, cap, &mut line, Some(batched));
             return;
         };
         // Routed into every queue by this thread alone (so in order); the second half's
         // sockets are written by the helper meanwhile, the first half's here.
         let half = slots.len() / 2;
-        self.route_all(&slots[half..], stream, msg, cap, &mut line, false);
+        self.route_all(&slots[half..], stream, msg, cap, &mut line, None);
         let theirs = SecondHalf {
             slots: slots.clone(),
             from: half,
             cap,
+            batched,
         };
         helper.spawn_blocking(move || drop(theirs));
-        self.route_all(&slots[..half], stream, msg, cap, &mut line, true);
+        self.route_all(&slots[..half], stream, msg, cap, &mut line, Some(batched));
     }
 
-    /// Routes `msg` into the queues of `slots`, and delivers them if `deliver`.
+    /// Routes `msg` into the queues of `slots`, and delivers them if `deliver` says how
+    /// (batched with io_uring or not).
     fn route_all(
         &self,
         slots: &[Arc<ClientSlot>],
@@ -680,19 +779,18 @@ impl Hub {
         msg: &ServerMessage,
         cap: usize,
         line: &mut Option<Arc<str>>,
-        deliver: bool,
+        deliver: Option<bool>,
     ) {
-        for (i, slot) in slots.iter().enumerate() {
-            prefetch_slot(slots, i + 1);
-            let mut out = slot.lock();
+        deliver_all(slots, cap, deliver == Some(true), |delivery, i| {
+            let mut out = slots[i].lock();
             let routed = out.route(stream, msg, cap, line);
             if routed.overflowed() {
                 self.overflows.fetch_add(1, Ordering::Relaxed);
             }
-            if deliver && routed.wakes_writer() {
-                slot.deliver(&mut out, cap);
+            if deliver.is_some() && routed.wakes_writer() {
+                delivery.deliver(i, out);
             }
-        }
+        });
     }
 
     /// Queues `msg` for every connected client, subscribed or not (the goodbye).
@@ -974,6 +1072,7 @@ mod tests {
             max_clients_per_uid: 8,
             reserved_slots: 0,
             idle_timeout: std::time::Duration::from_secs(10),
+            io_uring: Default::default(),
         };
         let hub = Hub::new(
             &status(protocol::State::Starting),

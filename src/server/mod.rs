@@ -33,6 +33,7 @@ mod listener;
 mod session;
 mod socket;
 mod tally;
+mod uring;
 
 pub use accept::serve;
 pub use error::ServerError;

@@ -21,6 +21,18 @@ struct Scrolls {
 }
 
 impl Scrolls {
+    /// What a failed check shows: the counts and the first and last lines.
+    fn brief(&self) -> String {
+        format!(
+            "{} lines, first {:?}, last {:?}, {} merged, {} lagged notices",
+            self.lines.len(),
+            self.lines.first(),
+            self.lines.last(),
+            self.merged,
+            self.lagged
+        )
+    }
+
     /// Whether the lines are the pipeline's deltas `want` (their seqs), each once and in
     /// order: a plain line is the next delta, a merged one the next `merged` deltas.
     fn cover(&self, want: &[u64]) -> bool {
@@ -46,6 +58,7 @@ async fn read_scrolls(mut c: Client) -> Scrolls {
                 let first = m["first_seq"].as_u64().unwrap_or(last);
                 r.lines
                     .push((first, last, m["merged"].as_u64().unwrap_or(1)));
+                r.merged += usize::from(m.get("merged").is_some());
                 r.dx += f(&m, "dx");
                 r.dy += f(&m, "dy");
             }
@@ -106,9 +119,10 @@ async fn two_hundred_subscribers_get_every_scroll_line_in_order_beside_a_stuck_c
             .unwrap();
         assert!(
             r.cover(&want),
-            "subscriber {i}: every scroll line, in order: {r:?}"
+            "subscriber {i}: every scroll line, in order: {}",
+            r.brief()
         );
-        assert_eq!(r.merged > 0, r.lagged > 0, "subscriber {i}: {r:?}");
+        assert_eq!(r.merged > 0, r.lagged > 0, "subscriber {i}: {}", r.brief());
         assert!(
             (r.dx - dx).abs() < 1e-9 && (r.dy - dy).abs() < 1e-9,
             "subscriber {i}: ({}, {}) against ({dx}, {dy})",
@@ -133,4 +147,247 @@ async fn two_hundred_subscribers_get_every_scroll_line_in_order_beside_a_stuck_c
         "the stuck client: {s:?}"
     );
     daemon.stop().await;
+}
+
+/// Readers kept up with in `send_paths_give_every_client_its_stream`.
+const KEEPING_UP: usize = 140;
+
+/// The pipeline's scroll lines for the long clip: their seqs and sums.
+async fn wanted_scrolls() -> (Vec<u64>, f64, f64) {
+    let settings = TestSettings::replay(long_clip()).build();
+    let msgs = tokio::task::spawn_blocking(move || replay_messages(&settings))
+        .await
+        .unwrap();
+    let scrolls = of_type(&msgs, "scroll");
+    let (dx, dy) = scrolls
+        .iter()
+        .fold((0.0, 0.0), |(x, y), s| (x + f(s, "dx"), y + f(s, "dy")));
+    (scrolls.iter().map(|s| seq(s)).collect(), dx, dy)
+}
+
+/// Descriptors of this process that are io_uring instances.
+fn rings_open() -> usize {
+    std::fs::read_dir("/proc/self/fd")
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            std::fs::read_link(e.path()).is_ok_and(|l| l.to_string_lossy().contains("io_uring"))
+        })
+        .count()
+}
+
+/// A client that reads a few lines, then stops until its queue has overflowed (its socket
+/// full, the rest of its lines left to the queue and its writer), then reads on to the end.
+async fn stop_then_catch_up(mut c: Client, daemon: &TestDaemon, id: u64) -> Scrolls {
+    for _ in 0..8 {
+        c.next().await.expect("a line");
+    }
+    for _ in 0..60_000 {
+        if daemon
+            .hub()
+            .client_overflows()
+            .get(&id)
+            .is_some_and(|&n| n > 0)
+        {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    }
+    read_scrolls(c).await
+}
+
+/// The long clip served with `server.io_uring = mode` to [`KEEPING_UP`] readers (over
+/// `SPLIT_FROM`: both halves of a publish are batched), one that stops reading and catches up,
+/// and one that disconnects mid-stream: every reader's scroll lines, in order.
+async fn serve_with(mode: &str) -> (Vec<Scrolls>, Scrolls, bool) {
+    let (want, dx, dy) = wanted_scrolls().await;
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("paths.sock");
+    let n = KEEPING_UP + 8;
+    let sets = [
+        format!("server.io_uring={mode}"),
+        format!("server.max_clients={n}"),
+        format!("server.max_clients_per_uid={n}"),
+    ];
+    let daemon = TestDaemon::start(
+        TestSettings::replay(long_clip())
+            .socket(&sock)
+            .paused()
+            .set(&sets)
+            .build(),
+    )
+    .await;
+    // Connection ids count from 1 in the order accepted: the sleeper is the first.
+    let sleeper = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
+    let mut leaver = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
+    let mut readers = Vec::new();
+    for _ in 0..KEEPING_UP {
+        let c = subscribed(
+            &sock,
+            r#"{"cmd":"subscribe","streams":["scroll","status"]}"#,
+        )
+        .await;
+        readers.push(tokio::spawn(read_scrolls(c)));
+    }
+    resume(&sock).await;
+    let leaving = tokio::spawn(async move {
+        for _ in 0..200 {
+            leaver.next().await.expect("a line before leaving");
+        }
+    });
+    let caught_up = tokio::time::timeout(
+        Duration::from_secs(120),
+        stop_then_catch_up(sleeper, &daemon, 1),
+    )
+    .await
+    .expect("the sleeper reads to the end");
+    let mut got = Vec::new();
+    for r in readers {
+        let r = tokio::time::timeout(Duration::from_secs(120), r).await;
+        got.push(r.expect("the replay ends").unwrap());
+    }
+    leaving.await.unwrap();
+    let rings = rings_open() > 0;
+    daemon.stop().await;
+    for (i, r) in got.iter().chain([&caught_up]).enumerate() {
+        assert!(
+            r.cover(&want),
+            "{mode}: reader {i}: every scroll line, in order: {r:?}"
+        );
+        assert!(
+            (r.dx - dx).abs() < 1e-9 && (r.dy - dy).abs() < 1e-9,
+            "{mode}: reader {i}: ({}, {}) against ({dx}, {dy})",
+            r.dx,
+            r.dy
+        );
+    }
+    (got, caught_up, rings)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn send_paths_give_every_client_its_stream() {
+    let (batched, sleeper, rings) = serve_with("auto").await;
+    assert!(rings, "the batched path set up its rings");
+    let overflowed = |s: &Scrolls| s.lagged > 0;
+    assert!(
+        overflowed(&sleeper),
+        "the sleeper's queue overflowed: {}",
+        sleeper.brief()
+    );
+    let (plain, sleeper, _) = serve_with("off").await;
+    assert!(overflowed(&sleeper), "{}", sleeper.brief());
+    // Readers that kept up got the same lines both ways.
+    let exact = |v: &[Scrolls]| -> Vec<Vec<(u64, u64, u64)>> {
+        v.iter()
+            .filter(|r| r.lagged == 0)
+            .map(|r| r.lines.clone())
+            .collect()
+    };
+    let (a, b) = (exact(&batched), exact(&plain));
+    assert!(
+        !a.is_empty() && !b.is_empty(),
+        "{} and {} readers kept up",
+        a.len(),
+        b.len()
+    );
+    assert_eq!(a[0], b[0], "the same stream with io_uring and without");
+}
+
+/// Makes `io_uring_setup` fail with `EPERM` in the child, as a seccomp filter does (a
+/// container's default profile, or systemd's `SystemCallFilter` without `@aio`).
+#[cfg(target_arch = "x86_64")]
+fn deny_io_uring(cmd: &mut std::process::Command) {
+    use std::os::unix::process::CommandExt;
+    let filter = [
+        // The syscall's number; io_uring_setup: EPERM; anything else: allowed.
+        libc::sock_filter {
+            code: 0x20,
+            jt: 0,
+            jf: 0,
+            k: 0,
+        },
+        libc::sock_filter {
+            code: 0x15,
+            jt: 0,
+            jf: 1,
+            k: libc::SYS_io_uring_setup as u32,
+        },
+        libc::sock_filter {
+            code: 0x06,
+            jt: 0,
+            jf: 0,
+            k: libc::SECCOMP_RET_ERRNO | libc::EPERM as u32,
+        },
+        libc::sock_filter {
+            code: 0x06,
+            jt: 0,
+            jf: 0,
+            k: libc::SECCOMP_RET_ALLOW,
+        },
+    ];
+    // SAFETY: only prctl between fork and exec; the program outlives both calls.
+    unsafe {
+        cmd.pre_exec(move || {
+            let prog = libc::sock_fprog {
+                len: filter.len() as u16,
+                filter: filter.as_ptr().cast_mut(),
+            };
+            if libc::prctl(libc::PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) != 0
+                || libc::prctl(libc::PR_SET_SECCOMP, libc::SECCOMP_MODE_FILTER, &prog) != 0
+            {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn without_io_uring_the_daemon_warns_once_and_sends_every_line() {
+    let (want, dx, dy) = wanted_scrolls().await;
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("denied.sock");
+    let mut cmd = std::process::Command::new(bin());
+    cmd.env_remove("RUST_LOG")
+        .args(["run", "--replay"])
+        .arg(long_clip())
+        .args(["--set", "scroll.start_paused=true", "--socket"])
+        .arg(&sock)
+        .stderr(std::process::Stdio::piped());
+    deny_io_uring(&mut cmd);
+    let mut daemon = Process::spawn(&mut cmd);
+    wait_for(&sock);
+    let mut readers = Vec::new();
+    for _ in 0..4 {
+        let c = subscribed(
+            &sock,
+            r#"{"cmd":"subscribe","streams":["scroll","status"]}"#,
+        )
+        .await;
+        readers.push(tokio::spawn(read_scrolls(c)));
+    }
+    resume(&sock).await;
+    for (i, r) in readers.into_iter().enumerate() {
+        let r = tokio::time::timeout(Duration::from_secs(120), r).await;
+        let r = r.expect("the replay ends").unwrap();
+        assert!(r.cover(&want), "reader {i}: {r:?}");
+        assert!(
+            (r.dx - dx).abs() < 1e-9 && (r.dy - dy).abs() < 1e-9,
+            "reader {i}: {r:?}"
+        );
+    }
+    daemon.signal(libc::SIGTERM);
+    assert!(daemon.wait_exit(Duration::from_secs(30)).success());
+    let err = daemon.stderr();
+    let warnings: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains("io_uring is not used"))
+        .collect();
+    assert_eq!(warnings.len(), 1, "one warning: {err}");
+    assert!(
+        warnings[0].contains("cannot set up a ring") && warnings[0].contains("permitted"),
+        "the reason named: {}",
+        warnings[0]
+    );
 }

@@ -14,12 +14,13 @@ const MAX_FN_LINES: usize = 100;
 
 /// Each foreign dependency, as it appears in paths, and the only place that may use it (a
 /// file, or a folder ending in `/`).
-const HOMES: [(&str, &[&str]); 6] = [
+const HOMES: [(&str, &[&str]); 7] = [
     ("v4l", &["src/source/v4l2.rs"]),
     ("opencv", &["src/tracker/"]),
     ("zune_jpeg", &["src/source/mjpeg.rs"]),
     ("zune_core", &["src/source/mjpeg.rs"]),
     ("evdev", &["src/output/uinput.rs"]),
+    ("io_uring", &["src/server/uring.rs"]),
     (
         "crossterm",
         &["src/view.rs", "src/trial/ui.rs", "src/screen.rs"],

@@ -67,7 +67,14 @@ impl TestSettings {
         self
     }
 
+    /// The settings; `CAMSCROLL_IT_IO_URING=off` in the environment runs every in-process
+    /// daemon with `server.io_uring=off` (a test's own `set` wins), to run the tests on both
+    /// send paths.
     pub fn build(&self) -> Settings {
-        config::from_str("", "test", &self.0).unwrap()
+        let mut o = self.0.clone();
+        if let Ok(mode) = std::env::var("CAMSCROLL_IT_IO_URING") {
+            o.set.insert(0, format!("server.io_uring={mode}"));
+        }
+        config::from_str("", "test", &o).unwrap()
     }
 }
