@@ -252,15 +252,6 @@ impl Outbox {
             .collect()
     }
 
-    /// The queue's line when it is one shared line alone (what a client that keeps up has at
-    /// each message), for a batched send.
-    fn lone_shared(&self) -> Option<Arc<str>> {
-        match self.queue.front() {
-            Some(Item::Shared(line)) if self.queue.len() == 1 => Some(line.clone()),
-            _ => None,
-        }
-    }
-
     /// Queues the `lagged` notice and the merged scroll now.
     fn flush_lag(&mut self) {
         let items = self.take_lag();
@@ -389,7 +380,7 @@ impl ClientSlot {
         let reader_may_wait = out.own > 0 || out.queue.len() >= cap;
         out.flush_lag();
         if let Some((batch, index)) = batch
-            && let Some(line) = out.lone_shared()
+            && let Some(line) = lone_shared(&out.queue)
             && let Some(socket) = out.write.lend()
         {
             batch.push(
@@ -486,6 +477,15 @@ fn deliver_all(
         }
         delivery.flush();
     });
+}
+
+/// The line of `queue` when it is one shared line alone (what a client that keeps up has at
+/// each message), for a batched send.
+fn lone_shared(queue: &VecDeque<Item>) -> Option<&Arc<str>> {
+    match queue.front() {
+        Some(Item::Shared(line)) if queue.len() == 1 => Some(line),
+        _ => None,
+    }
 }
 
 /// Clients from which a publish writes half of the sockets on a second thread (the runtime's

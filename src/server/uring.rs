@@ -52,10 +52,11 @@ pub(super) enum Sent {
     Unsent,
 }
 
-/// One send waiting in a batch: its socket and line, held until it completes.
+/// One send waiting in a batch: its socket, held until it completes, and its line (one of
+/// the batch's `lines`).
 struct Pending {
     socket: Socket,
-    line: Arc<str>,
+    line: usize,
     token: u64,
 }
 
@@ -63,6 +64,9 @@ struct Pending {
 pub(super) struct Batch {
     ring: IoUring,
     pending: Vec<Pending>,
+    /// The lines the pending sends name, held until they complete: one reference for all the
+    /// clients of a message (a reference per client made its count bounce between the cores).
+    lines: Vec<Arc<str>>,
     /// Each pending send's result once its completion came (by its place in `pending`).
     results: Vec<Option<i32>>,
 }
@@ -133,15 +137,19 @@ impl Batch {
         Ok(Batch {
             ring,
             pending: Vec::with_capacity(entries as usize),
+            lines: Vec::new(),
             results: Vec::with_capacity(entries as usize),
         })
     }
 
     /// Adds a send of `line` to `socket`, reported with `token` by the next [`Batch::flush`].
-    pub(super) fn push(&mut self, socket: Socket, line: Arc<str>, token: u64) {
+    pub(super) fn push(&mut self, socket: Socket, line: &Arc<str>, token: u64) {
+        if !self.lines.last().is_some_and(|l| Arc::ptr_eq(l, line)) {
+            self.lines.push(line.clone());
+        }
         self.pending.push(Pending {
             socket,
-            line,
+            line: self.lines.len() - 1,
             token,
         });
     }
@@ -180,9 +188,12 @@ impl Batch {
                 for p in self.pending.drain(..) {
                     done(p.token, Sent::Unsent);
                 }
+                // The kernel may hold a send still: what it names stays valid.
+                std::mem::forget(std::mem::take(&mut self.lines));
                 return;
             }
         }
+        self.lines.clear();
     }
 
     /// Submits the first `n` pending sends and waits for their completions, into `results`.
@@ -193,13 +204,14 @@ impl Batch {
             let mut sq = self.ring.submission();
             for (i, p) in self.pending[..n].iter().enumerate() {
                 let fd = types::Fd(p.socket.as_raw_fd());
-                let entry = opcode::Send::new(fd, p.line.as_ptr(), p.line.len() as u32)
+                let line = &self.lines[p.line];
+                let entry = opcode::Send::new(fd, line.as_ptr(), line.len() as u32)
                     .flags(SEND_FLAGS)
                     .build()
                     .user_data(i as u64);
                 // SAFETY: `pending` holds the socket (so its descriptor stays open and the
-                // same) and the line until the send has completed, or for ever if the ring
-                // is abandoned first.
+                // same) and `lines` the line until the send has completed, or for ever if
+                // io_uring failed first.
                 unsafe { sq.push(&entry) }.map_err(|_| io::Error::other("the ring is full"))?;
             }
         }
@@ -272,7 +284,7 @@ mod tests {
         while socket_send(full, &big) > 0 {}
         let line: Arc<str> = "{\"type\":\"motion\"}\n".into();
         for (i, (ours, _)) in pairs.iter().enumerate() {
-            batch.push(ours.clone(), line.clone(), i as u64);
+            batch.push(ours.clone(), &line, i as u64);
         }
         let mut got = Vec::new();
         batch.flush(|token, sent| got.push((token, sent)));
@@ -304,7 +316,7 @@ mod tests {
         let mut batch = Batch::new(4).unwrap();
         let (a, b) = UnixStream::pair().unwrap();
         drop(b);
-        batch.push(Arc::new(a), "x\n".into(), 7);
+        batch.push(Arc::new(a), &"x\n".into(), 7);
         let mut got = None;
         batch.flush(|token, sent| got = Some((token, sent)));
         match got {
