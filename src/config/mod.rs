@@ -354,6 +354,20 @@ pub(crate) mod tests {
         from_str(text, "test.toml", &o)
     }
 
+    /// The message of the error `parse` gives.
+    fn refusal(text: &str, sets: &[&str]) -> String {
+        parse(text, sets).unwrap_err().to_string()
+    }
+
+    /// `e` says every one of `parts`.
+    #[track_caller]
+    fn assert_says(e: &str, parts: &[&str]) {
+        assert!(
+            parts.iter().all(|p| e.contains(p)),
+            "{e:?} lacks one of {parts:?}"
+        );
+    }
+
     #[test]
     fn the_config_is_looked_for_in_the_users_then_the_systems_place() {
         let os = |s: &str| Some(std::ffi::OsString::from(s));
@@ -466,68 +480,39 @@ pub(crate) mod tests {
 
     #[test]
     fn unknown_keys_are_named() {
-        let e = parse("[tracker]\nfeaturs = 3\n", &[])
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("tracker.featurs") && e.contains("unknown field"),
-            "{e}"
-        );
-        let e = parse("[trackr]\n", &[]).unwrap_err().to_string();
+        let e = refusal("[tracker]\nfeaturs = 3\n", &[]);
+        assert_says(&e, &["tracker.featurs", "unknown field"]);
+        let e = refusal("[trackr]\n", &[]);
         assert!(e.contains("trackr"), "{e}");
-        let e = parse("", &["scroll.speed=2"]).unwrap_err().to_string();
-        assert!(e.contains("scroll.speed") && e.contains("--set"), "{e}");
+        let e = refusal("", &["scroll.speed=2"]);
+        assert_says(&e, &["scroll.speed", "--set"]);
     }
 
     #[test]
     fn bad_values_name_their_key() {
-        let e = parse("[tracker]\nfeatures = \"many\"\n", &[])
-            .unwrap_err()
-            .to_string();
+        let e = refusal("[tracker]\nfeatures = \"many\"\n", &[]);
         assert!(e.contains("tracker.features"), "{e}");
-        let e = parse("", &["tracker.window=2"]).unwrap_err().to_string();
-        assert!(
-            e.contains("tracker.window") && e.contains("out of range"),
-            "{e}"
-        );
-        let e = parse("", &["tracker.aggregate=average"])
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("tracker.aggregate") && e.contains("average"),
-            "{e}"
-        );
-        let e = parse("[tracker]\nreadout_ms = \"fast\"\n", &[])
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("tracker.readout_ms") && e.contains("\"fast\" is not a readout"),
-            "{e}"
-        );
-        let e = parse("", &["tracker.readout_ms=2000"])
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("tracker.readout_ms") && e.contains("out of range"),
-            "{e}"
-        );
+        let e = refusal("", &["tracker.window=2"]);
+        assert_says(&e, &["tracker.window", "out of range"]);
+        let e = refusal("", &["tracker.aggregate=average"]);
+        assert_says(&e, &["tracker.aggregate", "average"]);
+        let e = refusal("[tracker]\nreadout_ms = \"fast\"\n", &[]);
+        assert_says(&e, &["tracker.readout_ms", "\"fast\" is not a readout"]);
+        let e = refusal("", &["tracker.readout_ms=2000"]);
+        assert_says(&e, &["tracker.readout_ms", "out of range"]);
         let ok = parse("", &["tracker.readout_ms=12.5"]).unwrap();
         assert_eq!(
             ok.tracker.readout_ms,
             crate::motion::ReadoutSetting::Millis(12.5)
         );
-        let e = parse("[scroll\n", &[]).unwrap_err().to_string();
+        let e = refusal("[scroll\n", &[]);
         assert!(e.contains("test.toml"), "{e}");
-        let e = parse("", &["novalue"]).unwrap_err().to_string();
-        assert!(e.contains("novalue") && e.contains("key=value"), "{e}");
-        let e = parse("", &["source.formats=[\"yuv444p\"]"])
-            .unwrap_err()
-            .to_string();
+        let e = refusal("", &["novalue"]);
+        assert_says(&e, &["novalue", "key=value"]);
+        let e = refusal("", &["source.formats=[\"yuv444p\"]"]);
         assert!(e.contains("source.formats"), "{e}");
-        let e = parse("[server]\nio_uring = \"on\"\n", &[])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("server.io_uring") && e.contains("auto"), "{e}");
+        let e = refusal("[server]\nio_uring = \"on\"\n", &[]);
+        assert_says(&e, &["server.io_uring", "auto"]);
         let off = parse("", &["server.io_uring=off"]).unwrap();
         assert_eq!(off.limits.io_uring, IoUringMode::Off);
     }
@@ -569,7 +554,7 @@ pub(crate) mod tests {
             ..Overrides::default()
         };
         let e = from_str("", "t", &o).unwrap_err().to_string();
-        assert!(e.contains("clip.yuv") && e.contains("--size"), "{e}");
+        assert_says(&e, &["clip.yuv", "--size"]);
         let o = Overrides {
             replay: Some("clip.yuv".into()),
             size: Some("320x240".into()),

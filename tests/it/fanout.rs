@@ -48,6 +48,16 @@ impl Scrolls {
     }
 }
 
+/// `n` clients subscribed to scroll and status, each read by its own task to the end.
+async fn scroll_readers(sock: &std::path::Path, n: usize) -> Vec<tokio::task::JoinHandle<Scrolls>> {
+    let mut readers = Vec::with_capacity(n);
+    for _ in 0..n {
+        let c = subscribed(sock, r#"{"cmd":"subscribe","streams":["scroll","status"]}"#).await;
+        readers.push(tokio::spawn(read_scrolls(c)));
+    }
+    readers
+}
+
 async fn read_scrolls(mut c: Client) -> Scrolls {
     let mut r = Scrolls::default();
     loop {
@@ -100,15 +110,7 @@ async fn two_hundred_subscribers_get_every_scroll_line_in_order_beside_a_stuck_c
     // Subscribed to everything, never read until the others are done: its socket and its
     // queue fill with motion lines.
     let stuck = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
-    let mut readers = Vec::new();
-    for _ in 0..SUBSCRIBERS {
-        let c = subscribed(
-            &sock,
-            r#"{"cmd":"subscribe","streams":["scroll","status"]}"#,
-        )
-        .await;
-        readers.push(tokio::spawn(read_scrolls(c)));
-    }
+    let readers = scroll_readers(&sock, SUBSCRIBERS).await;
     resume(&sock).await;
     let mut lagging = 0;
     for (i, r) in readers.into_iter().enumerate() {
@@ -220,15 +222,7 @@ async fn serve_with(mode: &str) -> (Vec<Scrolls>, Scrolls, bool) {
     // Connection ids count from 1 in the order accepted: the sleeper is the first.
     let sleeper = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
     let mut leaver = subscribed(&sock, r#"{"cmd":"subscribe"}"#).await;
-    let mut readers = Vec::new();
-    for _ in 0..KEEPING_UP {
-        let c = subscribed(
-            &sock,
-            r#"{"cmd":"subscribe","streams":["scroll","status"]}"#,
-        )
-        .await;
-        readers.push(tokio::spawn(read_scrolls(c)));
-    }
+    let readers = scroll_readers(&sock, KEEPING_UP).await;
     resume(&sock).await;
     let leaving = tokio::spawn(async move {
         for _ in 0..200 {
@@ -358,15 +352,7 @@ async fn without_io_uring_the_daemon_warns_once_and_sends_every_line() {
     deny_io_uring(&mut cmd);
     let mut daemon = Process::spawn(&mut cmd);
     wait_for(&sock);
-    let mut readers = Vec::new();
-    for _ in 0..4 {
-        let c = subscribed(
-            &sock,
-            r#"{"cmd":"subscribe","streams":["scroll","status"]}"#,
-        )
-        .await;
-        readers.push(tokio::spawn(read_scrolls(c)));
-    }
+    let readers = scroll_readers(&sock, 4).await;
     resume(&sock).await;
     for (i, r) in readers.into_iter().enumerate() {
         let r = tokio::time::timeout(Duration::from_secs(120), r).await;
