@@ -167,6 +167,21 @@ async fn wanted_scrolls() -> (Vec<u64>, f64, f64) {
     (scrolls.iter().map(|s| seq(s)).collect(), dx, dy)
 }
 
+/// Whether this host lets a process set up an io_uring (a container's seccomp profile or
+/// `kernel.io_uring_disabled` may refuse it; the daemon then falls back to plain sends).
+fn host_has_io_uring() -> bool {
+    // struct io_uring_params is 120 bytes; zeroed asks for nothing special.
+    let mut params = [0u8; 120];
+    // SAFETY: io_uring_setup writes at most sizeof(struct io_uring_params) into `params`.
+    let fd = unsafe { libc::syscall(libc::SYS_io_uring_setup, 1u32, params.as_mut_ptr()) };
+    if fd < 0 {
+        return false;
+    }
+    // SAFETY: `fd` is the ring this call made, closed once.
+    unsafe { libc::close(fd as i32) };
+    true
+}
+
 /// Descriptors of this process that are io_uring instances.
 fn rings_open() -> usize {
     std::fs::read_dir("/proc/self/fd")
@@ -261,7 +276,11 @@ async fn serve_with(mode: &str) -> (Vec<Scrolls>, Scrolls, bool) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn send_paths_give_every_client_its_stream() {
     let (batched, sleeper, rings) = serve_with("auto").await;
-    assert!(rings, "the batched path set up its rings");
+    if host_has_io_uring() {
+        assert!(rings, "the batched path set up its rings");
+    } else {
+        eprintln!("this host refuses io_uring_setup: the auto run took the plain sends");
+    }
     let overflowed = |s: &Scrolls| s.lagged > 0;
     assert!(
         overflowed(&sleeper),
