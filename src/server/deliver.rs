@@ -85,18 +85,35 @@ impl WriteSide {
 
 /// The first `n` bytes of `queue` were sent (nothing was left over before): the lines sent
 /// leave it, the rest of a line sent in part is left over.
-pub(super) fn advance(side: &mut WriteSide, queue: &mut VecDeque<Item>, mut n: usize) {
+pub(super) fn advance(side: &mut WriteSide, queue: &mut VecDeque<Item>, n: usize) {
+    let off = past(queue, 0, n);
+    leave_over(side, queue, off);
+}
+
+/// `n` more bytes of `queue` were sent, `off` of its front line before them: the lines sent
+/// in full leave it; how much of the (new) front line was sent.
+fn past(queue: &mut VecDeque<Item>, mut off: usize, mut n: usize) -> usize {
     while n > 0
         && let Some(front) = queue.front()
     {
-        let len = front.as_bytes().len();
+        let len = front.as_bytes().len() - off;
         if n < len {
-            side.unsent.extend_from_slice(&front.as_bytes()[n..]);
-            queue.pop_front();
-            return;
+            return off + n;
         }
         n -= len;
+        off = 0;
         queue.pop_front();
+    }
+    off
+}
+
+/// The rest of `queue`'s front line, `off` bytes of it sent, is left over in `side` (it goes
+/// before anything queued).
+fn leave_over(side: &mut WriteSide, queue: &mut VecDeque<Item>, off: usize) {
+    if off > 0
+        && let Some(front) = queue.pop_front()
+    {
+        side.unsent.extend_from_slice(&front.as_bytes()[off..]);
     }
 }
 
@@ -121,28 +138,14 @@ pub(super) fn write_now(side: &mut WriteSide, queue: &mut VecDeque<Item>) -> boo
             slices[0] = first;
             socket::send(socket, &slices[..queue.len().min(MAX_SLICES)])
         };
-        let Ok(mut n) = sent else {
+        let Ok(n) = sent else {
             break;
         };
         if n == 0 {
             break;
         }
-        // Past `n` bytes.
-        while n > 0 {
-            let len = queue[0].as_bytes().len() - off;
-            if n < len {
-                off += n;
-                break;
-            }
-            n -= len;
-            off = 0;
-            queue.pop_front();
-        }
+        off = past(queue, off, n);
     }
-    if off > 0
-        && let Some(front) = queue.pop_front()
-    {
-        side.unsent.extend_from_slice(&front.as_bytes()[off..]);
-    }
+    leave_over(side, queue, off);
     !queue.is_empty() || !side.unsent.is_empty()
 }
