@@ -261,8 +261,8 @@ pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("fanout.sock");
     let max = clients + 8;
-    // All queues together hold at most 262 144 lines (server.client_queue x max_clients).
-    let queue = (262_144 / max).min(256);
+    // All queues together hold at most MAX_QUEUED lines (server.client_queue x max_clients).
+    let queue = (camscroll::config::MAX_QUEUED / max).min(256);
     let mut sets = vec![
         format!("server.max_clients={max}"),
         format!("server.max_clients_per_uid={max}"),

@@ -14,8 +14,8 @@ mod validate;
 
 pub use edit::edit_text;
 pub use file::{
-    CONFIG_READ_TIMEOUT, ConfigFile, IoUringMode, MAX_CONFIG_BYTES, OutputSection, ReplaySection,
-    ServerSection, SourceSection, UinputSection, f32_as_f64, usize_as_u32,
+    CONFIG_READ_TIMEOUT, ConfigFile, IoUringMode, MAX_CONFIG_BYTES, MAX_QUEUED, OutputSection,
+    ReplaySection, ServerSection, SourceSection, UinputSection, f32_as_f64, usize_as_u32,
 };
 pub use live::{Reloaded, reload, with_changes};
 pub use validate::{KeyError, Section};
