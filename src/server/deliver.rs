@@ -68,8 +68,9 @@ impl WriteSide {
         self.busy = false;
     }
 
-    /// A publisher sends the queue's front line outside the lock (in a batch of sends): the
-    /// socket for it while it is free, and nobody else writes until [`WriteSide::give_back`].
+    /// A publisher sends a line outside the lock (in a batch of sends; the line is not queued):
+    /// the socket for it while it is free, and nobody else writes until
+    /// [`WriteSide::give_back`].
     pub(super) fn lend(&mut self) -> Option<Socket> {
         self.free()?;
         let socket = self.socket.clone()?;
@@ -81,13 +82,11 @@ impl WriteSide {
     pub(super) fn give_back(&mut self) {
         self.lent = false;
     }
-}
 
-/// The first `n` bytes of `queue` were sent (nothing was left over before): the lines sent
-/// leave it, the rest of a line sent in part is left over.
-pub(super) fn advance(side: &mut WriteSide, queue: &mut VecDeque<Item>, n: usize) {
-    let off = past(queue, 0, n);
-    leave_over(side, queue, off);
+    /// The batched send left `rest` of its line unsent: it goes before anything queued.
+    pub(super) fn left_over(&mut self, rest: &[u8]) {
+        self.unsent.extend_from_slice(rest);
+    }
 }
 
 /// `n` more bytes of `queue` were sent, `off` of its front line before them: the lines sent

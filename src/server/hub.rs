@@ -10,12 +10,14 @@
 use super::access::{self, Peer, Role};
 use super::deliver::{self, WriteSide};
 use super::fairness::Load;
+use super::socket::Socket;
 use super::uring::{self, Batch, Sent};
 use crate::config::{Access, IoUringMode, Limits};
 use crate::protocol::{self, ClientCommand, ScrollMode, ServerMessage, StreamKind};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::time::Duration;
 use tokio::sync::{Notify, mpsc, oneshot, watch};
 use tokio_util::sync::CancellationToken;
 
@@ -269,6 +271,43 @@ impl Outbox {
         cap: usize,
         line: &mut Option<Arc<str>>,
     ) -> Routed {
+        let routed = self.decide(stream, msg, cap);
+        if routed == Routed::Queued {
+            let line = line.get_or_insert_with(|| msg.to_line().into()).clone();
+            self.queue.push_back(Item::Shared(line));
+        }
+        routed
+    }
+
+    /// Routes `msg` as [`Outbox::route`] does, except a line that would be alone in the queue
+    /// while the socket is free to write: that one is not queued, the socket is lent for a
+    /// batched send of it (see [`ClientSlot::sent`]), and returned with the line.
+    fn route_or_lend<'l>(
+        &mut self,
+        stream: StreamKind,
+        msg: &ServerMessage,
+        cap: usize,
+        line: &'l mut Option<Arc<str>>,
+    ) -> (Routed, Option<(Socket, &'l Arc<str>)>) {
+        if !self.queue.is_empty() || self.lagging() || !self.write.is_free() {
+            return (self.route(stream, msg, cap, line), None);
+        }
+        let routed = self.decide(stream, msg, cap);
+        if routed != Routed::Queued {
+            return (routed, None);
+        }
+        let line = line.get_or_insert_with(|| msg.to_line().into());
+        match self.write.lend() {
+            Some(socket) => (routed, Some((socket, line))),
+            None => {
+                self.queue.push_back(Item::Shared(line.clone()));
+                (routed, None)
+            }
+        }
+    }
+
+    /// What routing `msg` does for this client, merged or counted already, but not queued.
+    fn decide(&mut self, stream: StreamKind, msg: &ServerMessage, cap: usize) -> Routed {
         if !self.subscribed(stream) || self.closing {
             return Routed::Skipped;
         }
@@ -301,10 +340,6 @@ impl Outbox {
             }
             _ => Routed::Queued,
         };
-        if routed == Routed::Queued {
-            let line = line.get_or_insert_with(|| msg.to_line().into()).clone();
-            self.queue.push_back(Item::Shared(line));
-        }
         if routed.overflowed() {
             self.overflows += 1;
         }
@@ -369,27 +404,14 @@ impl ClientSlot {
     /// Delivers what `out` (this slot's outbox, locked; `cap` its queue's size) has queued:
     /// written at once without waiting when the writer is not writing, else (and whatever the
     /// socket has no room for) left to the writer, woken. A reader that may wait for room is
-    /// woken when the queue empties. With a `batch`, a lone shared line goes into it instead
-    /// (as `index`), sent with the batch's others (see [`ClientSlot::sent`]).
-    fn deliver(&self, out: &mut Outbox, cap: usize, batch: Option<(&mut Batch, usize)>) {
+    /// woken when the queue empties.
+    fn deliver(&self, out: &mut Outbox, cap: usize) {
         if !out.write.is_free() {
             self.ready.notify_one();
             return;
         }
-        // The reader waits for room only with its own lines queued or a full queue.
-        let reader_may_wait = out.own > 0 || out.queue.len() >= cap;
+        let reader_may_wait = reader_may_wait(out, cap);
         out.flush_lag();
-        if let Some((batch, index)) = batch
-            && let Some(line) = lone_shared(&out.queue)
-            && let Some(socket) = out.write.lend()
-        {
-            batch.push(
-                socket,
-                line,
-                (index as u64) << 1 | u64::from(reader_may_wait),
-            );
-            return;
-        }
         let left = deliver::write_now(&mut out.write, &mut out.queue);
         self.wake(out, left, reader_may_wait);
     }
@@ -407,25 +429,32 @@ impl ClientSlot {
         }
     }
 
-    /// The batched send of this slot's front line has completed: the lines sent leave the
-    /// queue, what else was queued meanwhile is written at once, a full or failed socket is
-    /// left to the writer (as [`ClientSlot::deliver`]'s plain write does), a line io_uring did
-    /// not send is sent the plain way.
-    fn sent(&self, sent: Sent, reader_may_wait: bool) {
+    /// The batched send of `line`, lent out and never queued ([`Outbox::route_or_lend`]), has
+    /// completed: what it did not send goes first (the rest of the line, or all of it), then
+    /// what was queued meanwhile is written at once; a full or failed socket is left to the
+    /// writer (as [`ClientSlot::deliver`]'s plain write does). `cap`: the queue's size.
+    fn sent(&self, sent: Sent, line: &Arc<str>, cap: usize) {
         let mut out = self.lock();
         let out = &mut *out;
         out.write.give_back();
+        // Own lines may have come meanwhile.
+        let reader_may_wait = reader_may_wait(out, cap);
         let left = match sent {
             Sent::Bytes(n) => {
-                deliver::advance(&mut out.write, &mut out.queue, n);
+                out.write
+                    .left_over(line.as_bytes().get(n..).unwrap_or_default());
                 out.flush_lag();
                 deliver::write_now(&mut out.write, &mut out.queue)
             }
-            Sent::Unsent => deliver::write_now(&mut out.write, &mut out.queue),
+            Sent::Unsent => {
+                out.queue.push_front(Item::Shared(line.clone()));
+                deliver::write_now(&mut out.write, &mut out.queue)
+            }
             Sent::Failed(e) => {
                 if e.kind() != std::io::ErrorKind::WouldBlock {
                     tracing::debug!(error = %e, "a batched send failed: the writer ends the connection");
                 }
+                out.queue.push_front(Item::Shared(line.clone()));
                 true
             }
         };
@@ -433,8 +462,14 @@ impl ClientSlot {
     }
 }
 
-/// Delivering to the clients of one publish: each at once with plain sends, or gathered into
-/// this thread's batch of io_uring sends, sent when the batch is full and at the end.
+/// The reader waits for room only with its own lines queued or a full queue.
+fn reader_may_wait(out: &Outbox, cap: usize) -> bool {
+    out.own > 0 || out.queue.len() >= cap
+}
+
+/// Routing one message to some clients and delivering it: each at once with plain sends, or
+/// (a line alone for a client whose socket is free) gathered into this thread's batch of
+/// io_uring sends, sent when the batch is full and at the end.
 struct Delivery<'a> {
     slots: &'a [Arc<ClientSlot>],
     cap: usize,
@@ -442,76 +477,155 @@ struct Delivery<'a> {
 }
 
 impl Delivery<'_> {
-    /// Delivers what `slots[i]` has queued (`out`, its outbox, locked; unlocked here).
-    fn deliver(&mut self, i: usize, mut out: MutexGuard<'_, Outbox>) {
-        let batch = self.batch.as_deref_mut().map(|b| (b, i));
-        self.slots[i].deliver(&mut out, self.cap, batch);
-        drop(out);
-        if self.batch.as_ref().is_some_and(|b| b.is_full()) {
-            self.flush();
+    /// Routes `msg` (of `stream`, serialised once into `line`) to `slots[i]` and delivers it:
+    /// whether it found the client's queue full.
+    fn route(
+        &mut self,
+        i: usize,
+        stream: StreamKind,
+        msg: &ServerMessage,
+        line: &mut Option<Arc<str>>,
+    ) -> bool {
+        let slot = &self.slots[i];
+        let mut out = slot.lock();
+        let Some(batch) = self.batch.as_deref_mut() else {
+            let routed = out.route(stream, msg, self.cap, line);
+            if routed.wakes_writer() {
+                slot.deliver(&mut out, self.cap);
+            }
+            return routed.overflowed();
+        };
+        let (routed, lent) = out.route_or_lend(stream, msg, self.cap, line);
+        match lent {
+            Some((socket, line)) => {
+                drop(out);
+                batch.push(socket, line, i as u64);
+                if batch.is_full() {
+                    self.flush();
+                }
+            }
+            None if routed.wakes_writer() => slot.deliver(&mut out, self.cap),
+            None => {}
         }
+        routed.overflowed()
     }
 
     /// Sends what the batch holds, each client's completion handled under its lock.
     fn flush(&mut self) {
-        let slots = self.slots;
+        let (slots, cap) = (self.slots, self.cap);
         if let Some(batch) = self.batch.as_deref_mut() {
-            batch.flush(|token, sent| slots[(token >> 1) as usize].sent(sent, token & 1 == 1));
+            batch.flush(|i, sent, line| slots[i as usize].sent(sent, line, cap));
         }
     }
 }
 
-/// Delivers to `slots` with `each` (given a [`Delivery`] and the index of each slot), batched
-/// with io_uring if `batched` and it works on this thread, the batch sent at the end.
-fn deliver_all(
+/// Routes `msg` (of `stream`, serialised once into `line`) into the queues of `slots` and
+/// delivers it, batched with io_uring if `batched` and it works on this thread (the batch sent
+/// at the end); the clients whose queue it found full are counted in `overflows`.
+fn route_all(
     slots: &[Arc<ClientSlot>],
+    (stream, msg): (StreamKind, &ServerMessage),
     cap: usize,
+    line: &mut Option<Arc<str>>,
     batched: bool,
-    mut each: impl FnMut(&mut Delivery<'_>, usize),
+    overflows: &AtomicU64,
 ) {
     uring::with_batch(batched, |batch| {
         let mut delivery = Delivery { slots, cap, batch };
         for i in 0..slots.len() {
             prefetch_slot(slots, i + 1);
-            each(&mut delivery, i);
+            if delivery.route(i, stream, msg, line) {
+                overflows.fetch_add(1, Ordering::Relaxed);
+            }
         }
         delivery.flush();
     });
 }
 
-/// The line of `queue` when it is one shared line alone (what a client that keeps up has at
-/// each message), for a batched send.
-fn lone_shared(queue: &VecDeque<Item>) -> Option<&Arc<str>> {
-    match queue.front() {
-        Some(Item::Shared(line)) if queue.len() == 1 => Some(line),
-        _ => None,
-    }
-}
-
-/// Clients from which a publish writes half of the sockets on a second thread (the runtime's
-/// blocking pool): a large fan-out takes both cores, and its last client waits half as long.
+/// Clients from which a publish routes and writes half of them on a second thread (the
+/// runtime's blocking pool): a large fan-out takes both cores, and its last client waits half
+/// as long.
 const SPLIT_FROM: usize = 128;
 
-/// The second half of a large fan-out's sockets, written by the helper thread when it drops
-/// it: a task the runtime drops without running it (shutting down) writes them too.
+/// How long a publish waits for the helper of the one before (which never takes long: its
+/// sends do not wait) before it goes on regardless.
+const HELPER_LIMIT: Duration = Duration::from_secs(5);
+
+/// The second half of a large fan-out, routed and delivered by the helper thread when it drops
+/// it (so a task the runtime drops without running it, shutting down, delivers it too), once
+/// the helper of the message before is done: each client's lines keep their order.
 struct SecondHalf {
     slots: Arc<[Arc<ClientSlot>]>,
     from: usize,
+    stream: StreamKind,
+    msg: ServerMessage,
+    line: Arc<str>,
     cap: usize,
     batched: bool,
+    overflows: Arc<AtomicU64>,
+    /// The helper of the message before, if any.
+    after: Option<Arc<Baton>>,
+    done: Arc<Baton>,
 }
 
 impl Drop for SecondHalf {
     fn drop(&mut self) {
+        // Passed on however this ends.
+        let _done = Passes(self.done.clone());
+        if let Some(before) = &self.after {
+            before.wait();
+        }
+        let mut line = Some(self.line.clone());
         let slots = &self.slots[self.from..];
-        deliver_all(slots, self.cap, self.batched, |delivery, i| {
-            let out = slots[i].lock();
-            // What this slot has queued or merged, if anything.
-            if !out.queue.is_empty() || out.lagging() {
-                delivery.deliver(i, out);
-            }
-        });
+        let msg = (self.stream, &self.msg);
+        route_all(
+            slots,
+            msg,
+            self.cap,
+            &mut line,
+            self.batched,
+            &self.overflows,
+        );
     }
+}
+
+/// Whether a helper is done with its half.
+#[derive(Default)]
+struct Baton {
+    done: Mutex<bool>,
+    changed: Condvar,
+}
+
+impl Baton {
+    /// Waits until the helper is done (for [`HELPER_LIMIT`] at most, then says so).
+    fn wait(&self) {
+        let done = lock(&self.done);
+        let (done, waited) = self
+            .changed
+            .wait_timeout_while(done, HELPER_LIMIT, |done| !*done)
+            .unwrap_or_else(|e| e.into_inner());
+        if !*done && waited.timed_out() {
+            tracing::warn!(
+                "a fan-out helper has not finished in {HELPER_LIMIT:?}: going on without it"
+            );
+        }
+    }
+}
+
+/// Marks its baton done when dropped.
+struct Passes(Arc<Baton>);
+
+impl Drop for Passes {
+    fn drop(&mut self) {
+        *lock(&self.0.done) = true;
+        self.0.changed.notify_all();
+    }
+}
+
+/// The latest publish's helper: its baton, and the client list it goes through.
+struct Helper {
+    done: Arc<Baton>,
+    slots: Arc<[Arc<ClientSlot>]>,
 }
 
 /// Asks the CPU to load the outbox of `slots[i]` (if any) while the current client's socket
@@ -537,7 +651,7 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 /// The connected clients, and the list the publisher goes through (made again after a change).
 #[derive(Default)]
 struct Clients {
-    by_id: HashMap<u64, Arc<ClientSlot>>,
+    by_id: BTreeMap<u64, Arc<ClientSlot>>,
     list: Option<Arc<[Arc<ClientSlot>]>>,
 }
 
@@ -557,7 +671,9 @@ pub struct Hub {
     /// The last frame seen (seq, t), for an empty `poll`.
     last_frame: Mutex<(u64, f64)>,
     /// Lines that found a client's queue full (merged or dropped), all clients since start.
-    overflows: AtomicU64,
+    overflows: Arc<AtomicU64>,
+    /// The latest publish's helper, if it split one.
+    helper: Mutex<Option<Helper>>,
     /// Who is there: the daemon opens and closes the camera, and exits when idle, by it.
     presence: watch::Sender<Presence>,
 }
@@ -590,7 +706,8 @@ impl Hub {
             access: Mutex::new(access),
             control,
             last_frame: Mutex::new((0, 0.0)),
-            overflows: AtomicU64::new(0),
+            overflows: Arc::default(),
+            helper: Mutex::new(None),
             presence: watch::Sender::new(Presence::default()),
         })
     }
@@ -752,49 +869,75 @@ impl Hub {
         let helper = (slots.len() >= SPLIT_FROM)
             .then(tokio::runtime::Handle::try_current)
             .and_then(Result::ok);
+        let after = self.after_helper(&slots, helper.is_some());
         let Some(helper) = helper else {
-            self.route_all(&slots, stream, msg, cap, &mut line, Some(batched));
+            route_all(
+                &slots,
+                (stream, msg),
+                cap,
+                &mut line,
+                batched,
+                &self.overflows,
+            );
             return;
         };
-        // Routed into every queue by this thread alone (so in order); the second half's
-        // sockets are written by the helper meanwhile, the first half's here.
+        // The second half routed and written by the helper meanwhile, the first half here.
         let half = slots.len() / 2;
-        self.route_all(&slots[half..], stream, msg, cap, &mut line, None);
+        let done = Arc::new(Baton::default());
+        *lock(&self.helper) = Some(Helper {
+            done: done.clone(),
+            slots: slots.clone(),
+        });
         let theirs = SecondHalf {
             slots: slots.clone(),
             from: half,
+            stream,
+            msg: msg.clone(),
+            line: line.get_or_insert_with(|| msg.to_line().into()).clone(),
             cap,
             batched,
+            overflows: self.overflows.clone(),
+            after,
+            done,
         };
         helper.spawn_blocking(move || drop(theirs));
-        self.route_all(&slots[..half], stream, msg, cap, &mut line, Some(batched));
+        let first = &slots[..half];
+        route_all(
+            first,
+            (stream, msg),
+            cap,
+            &mut line,
+            batched,
+            &self.overflows,
+        );
     }
 
-    /// Routes `msg` into the queues of `slots`, and delivers them if `deliver` says how
-    /// (batched with io_uring or not).
-    fn route_all(
-        &self,
-        slots: &[Arc<ClientSlot>],
-        stream: StreamKind,
-        msg: &ServerMessage,
-        cap: usize,
-        line: &mut Option<Arc<str>>,
-        deliver: Option<bool>,
-    ) {
-        deliver_all(slots, cap, deliver == Some(true), |delivery, i| {
-            let mut out = slots[i].lock();
-            let routed = out.route(stream, msg, cap, line);
-            if routed.overflowed() {
-                self.overflows.fetch_add(1, Ordering::Relaxed);
-            }
-            if deliver.is_some() && routed.wakes_writer() {
-                delivery.deliver(i, out);
-            }
-        });
+    /// The latest helper's baton, for the next helper to wait for, once this thread may route
+    /// to `slots` itself: only when it `splits` the same list again are the helper's clients
+    /// none of its own; else (a client came or went, or no helper this time) the helper is
+    /// waited for first.
+    fn after_helper(&self, slots: &Arc<[Arc<ClientSlot>]>, splits: bool) -> Option<Arc<Baton>> {
+        let (done, same) = lock(&self.helper)
+            .as_ref()
+            .map(|h| (h.done.clone(), Arc::ptr_eq(&h.slots, slots)))?;
+        if !(splits && same) {
+            done.wait();
+        }
+        Some(done)
+    }
+
+    /// Waits until the latest publish's helper has delivered its half.
+    pub(super) fn settle(&self) {
+        let done = lock(&self.helper).as_ref().map(|h| h.done.clone());
+        if let Some(done) = done {
+            done.wait();
+        }
     }
 
     /// Queues `msg` for every connected client, subscribed or not (the goodbye).
     pub fn tell_everyone(&self, msg: &ServerMessage) {
+        // After every line published so far.
+        self.settle();
         for slot in self.slots().iter() {
             slot.push_own(msg);
         }
@@ -1114,5 +1257,130 @@ mod tests {
                 of_uid: 0
             }
         );
+    }
+
+    /// Hub limits for `clients` clients with queues of `queue` lines.
+    fn limits(clients: usize, queue: usize) -> Limits {
+        Limits {
+            max_line: 4096,
+            client_queue: queue,
+            max_clients: clients,
+            max_requests_per_second: 100,
+            max_clients_per_uid: clients,
+            reserved_slots: 0,
+            idle_timeout: std::time::Duration::from_secs(10),
+            io_uring: Default::default(),
+        }
+    }
+
+    /// A hub with `n` clients subscribed to motion, in the order the publisher goes through
+    /// them (the order they attached in).
+    struct Fleet {
+        hub: Arc<Hub>,
+        stop: CancellationToken,
+        clients: Vec<(u64, Arc<ClientSlot>)>,
+    }
+
+    impl Fleet {
+        fn new(n: usize) -> Fleet {
+            let (tx, _rx) = mpsc::channel(1);
+            let hub = Hub::new(
+                &status(protocol::State::Starting),
+                limits(400, 100),
+                Access::default(),
+                tx,
+            );
+            let mut fleet = Fleet {
+                hub,
+                stop: CancellationToken::new(),
+                clients: Vec::new(),
+            };
+            for _ in 0..n {
+                fleet.attach();
+            }
+            fleet
+        }
+
+        fn attach(&mut self) {
+            let id = self.hub.connect(7);
+            let slot = self.hub.attach(id, &self.stop);
+            slot.lock()
+                .subscribe(&[StreamKind::Motion], ScrollMode::Stream);
+            self.clients.push((id, slot));
+        }
+
+        /// The motion seqs queued for the client at `i`, and whether a goodbye is last.
+        fn seqs(&self, i: usize) -> (Vec<u64>, bool) {
+            let got = lines(&self.clients[i].1.lock());
+            let seqs = got
+                .iter()
+                .filter_map(|m| match m {
+                    ServerMessage::Motion(m) => Some(m.seq),
+                    _ => None,
+                })
+                .collect();
+            let ended = matches!(got.last(), Some(ServerMessage::Status(s)) if s.state == protocol::State::Ended);
+            (seqs, ended)
+        }
+    }
+
+    fn runtime() -> tokio::runtime::Runtime {
+        tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .build()
+            .unwrap()
+    }
+
+    #[test]
+    fn the_goodbye_goes_after_the_lines_a_fan_out_helper_still_holds() {
+        let rt = runtime();
+        let fleet = Fleet::new(SPLIT_FROM + 20);
+        let half = fleet.clients.len() / 2;
+        // The helper's first client is held: its whole half waits.
+        let held = fleet.clients[half].1.lock();
+        let hub = fleet.hub.clone();
+        let handle = rt.handle().clone();
+        let publisher = std::thread::spawn(move || {
+            let _rt = handle.enter();
+            hub.publish(&motion(1));
+            hub.tell_everyone(&status(protocol::State::Ended));
+        });
+        std::thread::sleep(Duration::from_millis(100));
+        drop(held);
+        publisher.join().unwrap();
+        for i in 0..fleet.clients.len() {
+            assert_eq!(fleet.seqs(i), (vec![1], true), "client {i}");
+        }
+    }
+
+    #[test]
+    fn a_client_that_moves_between_the_halves_keeps_its_lines_in_order() {
+        let rt = runtime();
+        for round in 0..5 {
+            // An odd count: one client more moves the split by one, so that the helper's
+            // first client is the publisher's last the next time.
+            let fleet = Fleet::new(SPLIT_FROM + 21);
+            let moved = fleet.clients.len() / 2;
+            let held = fleet.clients[moved].1.lock();
+            let (hub, stop) = (fleet.hub.clone(), fleet.stop.clone());
+            let handle = rt.handle().clone();
+            let publisher = std::thread::spawn(move || {
+                let _rt = handle.enter();
+                hub.publish(&motion(1));
+                // A client more: the list changes, and splits one further on.
+                let id = hub.connect(7);
+                let newest = hub.attach(id, &stop);
+                newest
+                    .lock()
+                    .subscribe(&[StreamKind::Motion], ScrollMode::Stream);
+                hub.publish(&motion(2));
+            });
+            std::thread::sleep(Duration::from_millis(50));
+            drop(held);
+            publisher.join().unwrap();
+            fleet.hub.settle();
+            let (seqs, _) = fleet.seqs(moved);
+            assert_eq!(seqs, vec![1, 2], "round {round}: the client that moved");
+        }
     }
 }

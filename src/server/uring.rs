@@ -160,24 +160,26 @@ impl Batch {
     }
 
     /// Sends everything pushed, waits for every send to complete and reports each with its
-    /// token, in the order pushed. A send io_uring failed (and any not sent yet when it
-    /// failed) is reported [`Sent::Unsent`].
-    pub(super) fn flush(&mut self, mut done: impl FnMut(u64, Sent)) {
+    /// token and line, in the order pushed. A send io_uring failed (and any not sent yet when
+    /// it failed) is reported [`Sent::Unsent`].
+    pub(super) fn flush(&mut self, mut done: impl FnMut(u64, Sent, &Arc<str>)) {
         while !self.pending.is_empty() {
             let take = self
                 .pending
                 .len()
                 .min(self.ring.params().sq_entries() as usize);
             let mut failed = self.submit(take).err();
+            let lines = &self.lines;
             for (p, r) in self.pending.drain(..take).zip(self.results.drain(..)) {
+                let line = &lines[p.line];
                 match r.map(|r| (r, ring_fault(r))) {
                     Some((_, Some(e))) => {
                         failed.get_or_insert(e);
-                        done(p.token, Sent::Unsent);
+                        done(p.token, Sent::Unsent, line);
                     }
-                    Some((r, None)) => done(p.token, outcome(r)),
+                    Some((r, None)) => done(p.token, outcome(r), line),
                     None => {
-                        done(p.token, Sent::Unsent);
+                        done(p.token, Sent::Unsent, line);
                         // The kernel may hold the send still: what it names stays valid.
                         std::mem::forget(p);
                     }
@@ -186,7 +188,7 @@ impl Batch {
             if let Some(e) = failed {
                 give_up(&format!("a batch of sends failed: {e}"));
                 for p in self.pending.drain(..) {
-                    done(p.token, Sent::Unsent);
+                    done(p.token, Sent::Unsent, &self.lines[p.line]);
                 }
                 // The kernel may hold a send still: what it names stays valid.
                 std::mem::forget(std::mem::take(&mut self.lines));
@@ -287,7 +289,7 @@ mod tests {
             batch.push(ours.clone(), &line, i as u64);
         }
         let mut got = Vec::new();
-        batch.flush(|token, sent| got.push((token, sent)));
+        batch.flush(|token, sent, _| got.push((token, sent)));
         assert_eq!(got.len(), 10);
         for (i, (token, sent)) in got.iter().enumerate() {
             assert_eq!(*token, i as u64);
@@ -318,7 +320,7 @@ mod tests {
         drop(b);
         batch.push(Arc::new(a), &"x\n".into(), 7);
         let mut got = None;
-        batch.flush(|token, sent| got = Some((token, sent)));
+        batch.flush(|token, sent, _| got = Some((token, sent)));
         match got {
             Some((7, Sent::Failed(e))) => assert_eq!(e.raw_os_error(), Some(libc::EPIPE)),
             other => panic!("{other:?}"),
