@@ -1,12 +1,18 @@
 //! Fan-out: the daemon's CPU and its added latency with 1 to 2000 subscribers.
 //!
 //! The daemon serves in process on a runtime of its own (2 workers, as `camscroll run`'s) while
-//! the subscribers are plain sockets read by two epoll threads of the benchmark's, so that the
+//! the subscribers are plain sockets read by three epoll threads of the benchmark's, so that the
 //! daemon's CPU time (its runtime's, capture and flow threads' utime + stime, from
-//! /proc/self/task) counts none of the subscribers' work. Latency, two figures for every
-//! `motion` line read on each socket: added by the fan-out (from the daemon beginning to
-//! publish the line to its reading), the target; and in full (from the worker taking the frame,
-//! so the tracking included, to the line's reading).
+//! /proc/self/task) counts none of the subscribers' work. Each run has two passes
+//! ([`Pass`]): one with every reader asleep until a line comes (the CPU figures), one with the
+//! probes' reader polling (the latency figures). Latency, two figures for every `motion` line
+//! read on a probe subscriber (one in `n / 50`, spread evenly through the daemon's order, read by
+//! a thread of their own; see [`read_split`]): added by the fan-out (from the daemon beginning
+//! to publish the line to its reading), the target; and in full (from the worker taking the
+//! frame, so the tracking included, to the line's reading). Printed beside them, from the pass
+//! asleep: the added p99 on the same probes, and on the other subscribers, each read among
+//! hundreds by one of two draining threads (so after those threads' reads of the sockets
+//! before it).
 //!
 //! A second table gives the floor on the machine: one thread sending a line of the same size
 //! to each subscriber per frame with plain non-blocking sends, and nothing else, read by the
@@ -41,8 +47,10 @@ pub struct Run {
     pub cpu: f64,
     /// Daemon CPU per frame processed, as % of a core at 30 fps.
     pub cpu_at_30: f64,
-    /// Added by the fan-out: publish -> read.
+    /// Added by the fan-out: publish -> read, on the probe subscribers.
     pub added: Latency,
+    /// The same on the drained subscribers (read among hundreds by one thread).
+    pub drained: Latency,
     /// In full: frame taken -> read.
     pub full: Latency,
     pub samples: usize,
@@ -177,9 +185,16 @@ struct Window {
     full_ms: Vec<f64>,
 }
 
-/// Reads every socket until `warmup + seconds` are over, with epoll; the latency of every
-/// `motion` line read after `warmup`, and the daemon's CPU share over that window.
-fn read_all(socks: Vec<UnixStream>, sender: Arc<dyn Sender>, warmup: f64, seconds: f64) -> Window {
+/// Reads every socket until `warmup + seconds` are over, with epoll (polling it without
+/// sleeping, yielding the processor to any other thread that wants it, if `polled`); the
+/// latency of every `motion` line read after `warmup`, and the daemon's CPU share over that
+/// window.
+fn read_all(
+    socks: Vec<UnixStream>,
+    sender: Arc<dyn Sender>,
+    (warmup, seconds): (f64, f64),
+    polled: bool,
+) -> Window {
     let ep = unsafe { libc::epoll_create1(0) };
     assert!(ep >= 0);
     for (i, s) in socks.iter().enumerate() {
@@ -208,7 +223,11 @@ fn read_all(socks: Vec<UnixStream>, sender: Arc<dyn Sender>, warmup: f64, second
         if cpu0.is_none() && now >= start {
             cpu0 = Some((sender.cpu(), now, sender.frames()));
         }
-        let k = unsafe { libc::epoll_wait(ep, events.as_mut_ptr(), events.len() as i32, 20) };
+        let wait_ms = if polled { 0 } else { 20 };
+        let k = unsafe { libc::epoll_wait(ep, events.as_mut_ptr(), events.len() as i32, wait_ms) };
+        if polled && k == 0 {
+            unsafe { libc::sched_yield() };
+        }
         for ev in &events[..k.max(0) as usize] {
             let i = ev.u64 as usize;
             let Ok(got) = (&socks[i]).read(&mut buf) else {
@@ -249,8 +268,21 @@ fn read_all(socks: Vec<UnixStream>, sender: Arc<dyn Sender>, warmup: f64, second
     }
 }
 
+/// How the probe subscribers are read in one pass.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pass {
+    /// Every reading thread sleeps in `epoll_wait` until a line comes: the pass the CPU
+    /// figures come from (nothing keeps a processor awake for the sender).
+    Asleep,
+    /// The probes' thread polls without sleeping (yielding to any other thread): it learns of
+    /// a line when it lands in the socket, not when a halted processor has woken up for it
+    /// (on this VM that takes milliseconds now and then, for any sender). The pass the
+    /// latency target is read from.
+    Polled,
+}
+
 /// The daemon replaying `clip` live (30 fps) to `clients` subscribers of `motion`.
-pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
+pub fn run(clip: &Path, clients: usize, seconds: f64, pass: Pass) -> Run {
     raise_fd_limit();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -278,40 +310,83 @@ pub fn run(clip: &Path, clients: usize, seconds: f64) -> Run {
         .build();
     let daemon = rt.block_on(TestDaemon::start(settings));
     let socks = subscribers(&sock, clients);
-    let windows = read_in_two(socks, daemon.stats().clone(), seconds);
+    let readings = read_split(socks, daemon.stats().clone(), seconds, pass);
     rt.block_on(daemon.stop());
-    summarise(&windows)
+    summarise(&readings)
 }
 
-/// Two reading threads, so that the subscribers' side keeps up on a loaded machine; the
-/// first also measures the sender's CPU over the window.
-fn read_in_two(mut socks: Vec<UnixStream>, sender: Arc<dyn Sender>, seconds: f64) -> Vec<Window> {
-    let half = socks.split_off(socks.len() / 2);
-    let readers: Vec<_> = [half, socks]
+/// One subscriber in this many (at least one, at most [`PROBES`] in all) is a probe.
+const PROBES: usize = 50;
+
+/// The subscribers read in three threads: the probes (every `n / PROBES`-th socket, so spread
+/// evenly through the daemon's order, which is the order they connected in) by a thread of
+/// their own, which reads little and so learns of a line about when it lands in the socket,
+/// as a client process reading its own socket does (polled in a [`Pass::Polled`]); the others
+/// by two draining threads that read hundreds of sockets one after the other, so that a line
+/// waits there for the reads of the sockets before it. The latency figures are the probes'
+/// (the drained ones are printed beside them); the probes' thread also measures the sender's
+/// CPU over the window.
+fn read_split(
+    socks: Vec<UnixStream>,
+    sender: Arc<dyn Sender>,
+    seconds: f64,
+    pass: Pass,
+) -> Readings {
+    let every = socks.len().div_ceil(PROBES).max(1);
+    let (mut probes, mut rest) = (Vec::new(), Vec::new());
+    for (i, s) in socks.into_iter().enumerate() {
+        if i % every == 0 {
+            probes.push(s);
+        } else {
+            rest.push(s);
+        }
+    }
+    let half = rest.split_off(rest.len() / 2);
+    let readers: Vec<_> = [probes, half, rest]
         .into_iter()
-        .map(|part| {
+        .enumerate()
+        .map(|(k, part)| {
             let sender = sender.clone();
             std::thread::Builder::new()
-                .name("bench-clients".into())
-                .spawn(move || read_all(part, sender, 1.0, seconds))
+                .name(
+                    if k == 0 {
+                        "bench-probes"
+                    } else {
+                        "bench-clients"
+                    }
+                    .into(),
+                )
+                .spawn(move || read_all(part, sender, (1.0, seconds), k == 0 && pass == Pass::Polled))
                 .unwrap()
         })
         .collect();
-    readers.into_iter().map(|r| r.join().unwrap()).collect()
+    let mut windows = readers.into_iter().map(|r| r.join().unwrap());
+    Readings {
+        probes: windows.next().expect("the probes' window"),
+        drained: windows.collect(),
+    }
 }
 
-fn summarise(windows: &[Window]) -> Run {
-    let window = &windows[0];
-    let all = |f: fn(&Window) -> &Vec<f64>| -> Vec<f64> {
-        windows.iter().flat_map(|w| f(w).iter().copied()).collect()
-    };
-    let full = all(|w| &w.full_ms);
+/// What the three reading threads measured.
+struct Readings {
+    probes: Window,
+    drained: Vec<Window>,
+}
+
+fn summarise(readings: &Readings) -> Run {
+    let window = &readings.probes;
+    let drained: Vec<f64> = readings
+        .drained
+        .iter()
+        .flat_map(|w| w.added_ms.iter().copied())
+        .collect();
     Run {
         cpu: window.cpu,
         cpu_at_30: window.cpu_at_30,
-        added: Latency::of(all(|w| &w.added_ms)),
-        samples: full.len(),
-        full: Latency::of(full),
+        added: Latency::of(window.added_ms.clone()),
+        samples: window.full_ms.len() + drained.len(),
+        drained: Latency::of(drained),
+        full: Latency::of(window.full_ms.clone()),
     }
 }
 
@@ -455,7 +530,7 @@ impl Floor {
 /// The floor with `clients` subscribers sent to `way`: the sender's CPU and the latency from
 /// the start of a frame's sends to each reading, by the same reading threads as the daemon's
 /// figures.
-fn floor(clients: usize, way: Way, seconds: f64) -> Run {
+fn floor(clients: usize, way: Way, seconds: f64, pass: Pass) -> Run {
     let (ours, theirs): (Vec<UnixStream>, Vec<UnixStream>) =
         (0..clients).map(|_| UnixStream::pair().unwrap()).unzip();
     for s in &theirs {
@@ -469,44 +544,97 @@ fn floor(clients: usize, way: Way, seconds: f64) -> Run {
             .spawn(move || floor.send(&ours))
             .unwrap()
     };
-    let windows = read_in_two(theirs, floor.clone(), seconds);
+    let readings = read_split(theirs, floor.clone(), seconds, pass);
     floor.done.store(true, Ordering::Relaxed);
     sender.join().unwrap();
-    summarise(&windows)
+    summarise(&readings)
 }
 
 /// Prints the floor's table for `counts`: plain sends and io_uring batches alternated,
 /// medians of `runs` runs each.
 fn floor_figures(counts: &[usize], seconds: f64, runs: usize, report: &mut Value) {
     println!(
-        "\nThe floor on this machine: one thread sending a 160-byte line to each subscriber per frame at 30 fps without waiting, and nothing else, read by the same two threads (latency from the start of the frame's sends); plain non-blocking sends, or one IORING_OP_SEND per subscriber submitted in batches (one io_uring_enter a batch), alternated, median of {runs} runs:\n"
+        "\nThe floor on this machine: one thread sending a 160-byte line to each subscriber per frame at 30 fps without waiting, and nothing else, read by the same threads in the same two passes (latency from the start of the frame's sends: on the polled probes; probes asleep and drained from the pass with every reader asleep, which the CPU is from too); plain non-blocking sends, or one IORING_OP_SEND per subscriber submitted in batches (one io_uring_enter a batch), alternated, median of {runs} runs:\n"
     );
     println!(
-        "| subscribers | sent with | sender CPU (% of a core) | per send (µs) | p50 ms | p99 ms |"
+        "| subscribers | sent with | sender CPU (% of a core) | per send (µs) | p50 ms | p99 ms | p99 probes asleep ms | drained p99 ms |"
     );
-    println!("|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     let ways = [
         Way::Send,
         Way::Uring { ring: 256 },
         Way::Uring { ring: 1024 },
     ];
     for &n in counts {
-        let mut got: Vec<Vec<Run>> = vec![Vec::new(); ways.len()];
+        let mut got: Vec<Vec<Passes>> = vec![Vec::new(); ways.len()];
         for _ in 0..runs {
             for (w, way) in ways.iter().enumerate() {
-                got[w].push(floor(n, *way, seconds));
+                got[w].push(Passes::of(|pass| floor(n, *way, seconds, pass)));
             }
         }
         for (way, got) in ways.iter().zip(got) {
-            let med = |f: fn(&Run) -> f64| median(got.iter().map(f).collect());
-            let cpu = med(|r| r.cpu_at_30);
-            let per = cpu / 100.0 / 30.0 / n as f64 * 1e6;
-            let (p50, p99) = (med(|r| r.added.p50_ms), med(|r| r.added.p99_ms));
-            println!("| {n} | {way} | {cpu:.1} % | {per:.2} | {p50:.3} | {p99:.3} |");
+            let f = Figures::of(&got);
+            let per = f.cpu_at_30 / 100.0 / 30.0 / n as f64 * 1e6;
+            println!(
+                "| {n} | {way} | {:.1} % | {per:.2} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                f.cpu_at_30, f.added.p50_ms, f.added.p99_ms, f.asleep_p99, f.drained_p99
+            );
             report["fanout_floor"][way.to_string()][n.to_string()] = json!({
-                "cpu_percent_per_frame_at_30fps": cpu, "us_per_send": per,
-                "p50_ms": p50, "p99_ms": p99,
+                "cpu_percent_per_frame_at_30fps": f.cpu_at_30, "us_per_send": per,
+                "p50_ms": f.added.p50_ms, "p99_ms": f.added.p99_ms,
+                "asleep_p99_ms": f.asleep_p99, "drained_p99_ms": f.drained_p99,
             });
+        }
+    }
+}
+
+/// One measurement in both passes, the one with every reader asleep first.
+#[derive(Clone, Copy)]
+struct Passes {
+    asleep: Run,
+    polled: Run,
+}
+
+impl Passes {
+    fn of(mut measure: impl FnMut(Pass) -> Run) -> Passes {
+        Passes {
+            asleep: measure(Pass::Asleep),
+            polled: measure(Pass::Polled),
+        }
+    }
+}
+
+/// The medians of some runs in both passes: CPU from the pass asleep, the latency target
+/// from the polled one.
+struct Figures {
+    cpu: f64,
+    cpu_at_30: f64,
+    added: Latency,
+    full: Latency,
+    /// Added p99 on the probes in the pass asleep.
+    asleep_p99: f64,
+    /// Added p99 on the drained subscribers in the pass asleep.
+    drained_p99: f64,
+    samples: usize,
+}
+
+impl Figures {
+    fn of(got: &[Passes]) -> Figures {
+        let med = |f: &dyn Fn(&Passes) -> f64| median(got.iter().map(f).collect());
+        Figures {
+            cpu: med(&|p| p.asleep.cpu),
+            cpu_at_30: med(&|p| p.asleep.cpu_at_30),
+            added: Latency {
+                p50_ms: med(&|p| p.polled.added.p50_ms),
+                p99_ms: med(&|p| p.polled.added.p99_ms),
+            },
+            full: Latency {
+                p50_ms: med(&|p| p.polled.full.p50_ms),
+                p99_ms: med(&|p| p.polled.full.p99_ms),
+            },
+            asleep_p99: med(&|p| p.asleep.added.p99_ms),
+            drained_p99: med(&|p| p.asleep.drained.p99_ms),
+            samples: got.iter().map(|p| p.polled.samples).sum::<usize>() / got.len().max(1),
         }
     }
 }
@@ -555,52 +683,54 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
             .join(" ")
     );
     println!(
-        "Latency added by the fan-out: from the daemon beginning to publish the `motion` line to its reading by a subscriber (the target). In full: from the worker taking the frame (tracking included) to the same reading. Per subscriber: CPU per frame above one subscriber's.\n"
+        "Two passes a run. Asleep: every reading thread sleeps until a line comes; the CPU figures are from it. Polled: the probes' thread polls without sleeping; the latency figures are from it. Latency added by the fan-out: from the daemon beginning to publish the `motion` line to its reading by a probe subscriber (one in n/50, spread evenly through the daemon's order, read by a thread of their own; the target). In full: from the worker taking the frame (tracking included) to the same reading. Probes asleep: the added p99 on the same probes in the pass asleep (the VM's halted processors wake up late now and then, for any sender: see the floor). Drained: the added p99 on the other subscribers in the pass asleep, each read among hundreds by one of two threads (so after those threads' reads of the sockets before it). Per subscriber: CPU per frame above one subscriber's.\n"
     );
     println!(
-        "| subscribers | daemon CPU (% of a core) | per frame at 30 fps (% of a core) | per subscriber (µs/frame) | added p50 ms | added p99 ms | full p50 ms | full p99 ms | samples |"
+        "| subscribers | daemon CPU (% of a core) | per frame at 30 fps (% of a core) | per subscriber (µs/frame) | added p50 ms | added p99 ms | full p50 ms | full p99 ms | p99 probes asleep ms | drained p99 ms | samples |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     let mut base = None;
     for &n in &counts {
-        let got: Vec<Run> = (0..runs).map(|_| run(clip, n, seconds)).collect();
-        let med = |f: fn(&Run) -> f64| median(got.iter().map(f).collect());
-        let cpu = med(|r| r.cpu);
-        let cpu30 = med(|r| r.cpu_at_30);
-        let added = Latency {
-            p50_ms: med(|r| r.added.p50_ms),
-            p99_ms: med(|r| r.added.p99_ms),
-        };
-        let full = Latency {
-            p50_ms: med(|r| r.full.p50_ms),
-            p99_ms: med(|r| r.full.p99_ms),
-        };
-        let samples = got.iter().map(|r| r.samples).sum::<usize>() / runs;
+        let got: Vec<Passes> = (0..runs)
+            .map(|_| Passes::of(|pass| run(clip, n, seconds, pass)))
+            .collect();
+        let f = Figures::of(&got);
         // Added CPU per subscriber and frame, against the first count measured.
-        let b = *base.get_or_insert((n, cpu30));
+        let b = *base.get_or_insert((n, f.cpu_at_30));
         let per = if n > b.0 {
             format!(
                 "{:.1}",
-                (cpu30 - b.1) / 100.0 / 30.0 / (n - b.0) as f64 * 1e6
+                (f.cpu_at_30 - b.1) / 100.0 / 30.0 / (n - b.0) as f64 * 1e6
             )
         } else {
             "-".into()
         };
         println!(
-            "| {n} | {cpu:.1} % | {cpu30:.1} % | {per} | {:.3} | {:.3} | {:.3} | {:.3} | {samples} |",
-            added.p50_ms, added.p99_ms, full.p50_ms, full.p99_ms
+            "| {n} | {:.1} % | {:.1} % | {per} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} |",
+            f.cpu,
+            f.cpu_at_30,
+            f.added.p50_ms,
+            f.added.p99_ms,
+            f.full.p50_ms,
+            f.full.p99_ms,
+            f.asleep_p99,
+            f.drained_p99,
+            f.samples
         );
+        let run_json = |r: &Run| {
+            json!({"cpu_percent": r.cpu, "added_p50_ms": r.added.p50_ms, "added_p99_ms": r.added.p99_ms,
+                "p50_ms": r.full.p50_ms, "p99_ms": r.full.p99_ms, "drained_p99_ms": r.drained.p99_ms})
+        };
         let runs_json: Vec<Value> = got
             .iter()
-            .map(|r| {
-                json!({"cpu_percent": r.cpu, "added_p50_ms": r.added.p50_ms, "added_p99_ms": r.added.p99_ms,
-                    "p50_ms": r.full.p50_ms, "p99_ms": r.full.p99_ms})
-            })
+            .map(|p| json!({"asleep": run_json(&p.asleep), "polled": run_json(&p.polled)}))
             .collect();
         report["fanout"][n.to_string()] = json!({
-            "cpu_percent": cpu, "cpu_percent_per_frame_at_30fps": cpu30,
-            "added_p50_ms": added.p50_ms, "added_p99_ms": added.p99_ms,
-            "p50_ms": full.p50_ms, "p99_ms": full.p99_ms, "samples": samples, "runs": runs_json,
+            "cpu_percent": f.cpu, "cpu_percent_per_frame_at_30fps": f.cpu_at_30,
+            "added_p50_ms": f.added.p50_ms, "added_p99_ms": f.added.p99_ms,
+            "p50_ms": f.full.p50_ms, "p99_ms": f.full.p99_ms,
+            "asleep_p99_ms": f.asleep_p99, "drained_p99_ms": f.drained_p99,
+            "samples": f.samples, "runs": runs_json,
         });
     }
     if !std::env::args().any(|a| a == "--no-floor") {
