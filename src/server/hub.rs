@@ -149,6 +149,8 @@ pub(super) struct Outbox {
     pub(super) write: WriteSide,
     /// Counted among the hub's consumers (see [`Hub::refresh_presence`]).
     counted: bool,
+    /// The streams it is counted among the subscribers of.
+    counted_streams: [bool; StreamKind::ALL.len()],
 }
 
 fn stream_index(s: StreamKind) -> usize {
@@ -256,8 +258,10 @@ impl Outbox {
 
     /// Queues the `lagged` notice and the merged scroll now.
     fn flush_lag(&mut self) {
-        let items = self.take_lag();
-        self.queue.extend(items);
+        if self.lagging() {
+            let items = self.take_lag();
+            self.queue.extend(items);
+        }
     }
 
     /// Routes `msg` (of `stream`) into this client's queue of `cap` lines; `line` is the
@@ -660,6 +664,9 @@ pub struct Hub {
     clients: Mutex<Clients>,
     /// Clients that consume motion (kept as they change, not counted again).
     consumers: Mutex<u64>,
+    /// Clients subscribed to each stream (by `stream_index`; kept with `consumers`): a
+    /// message nobody subscribes to is not routed.
+    subscribers: [AtomicU64; StreamKind::ALL.len()],
     next_id: AtomicU64,
     connected: AtomicU64,
     /// Connections held by each uid.
@@ -698,6 +705,7 @@ impl Hub {
         Arc::new(Hub {
             clients: Mutex::new(Clients::default()),
             consumers: Mutex::new(0),
+            subscribers: Default::default(),
             next_id: AtomicU64::new(1),
             connected: AtomicU64::new(0),
             per_uid: Mutex::new(HashMap::new()),
@@ -720,19 +728,37 @@ impl Hub {
     /// Counts `slot` in or out of the consumers after its connection, a change of its
     /// subscription or its closing, and tells who is there now.
     pub(super) fn refresh_presence(&self, slot: &ClientSlot) {
-        let consumes = slot.lock().consumes();
-        self.count_consumer(slot, consumes);
+        self.count(slot, true);
     }
 
-    fn count_consumer(&self, slot: &ClientSlot, consumes: bool) {
+    /// Counts the client of `slot` among the consumers and each stream's subscribers as it
+    /// is now if `attached`, else (it is gone) among none.
+    fn count(&self, slot: &ClientSlot, attached: bool) {
         let mut consumers = lock(&self.consumers);
         let mut out = slot.lock();
+        let consumes = attached && out.consumes();
         if out.counted != consumes {
             out.counted = consumes;
             if consumes {
                 *consumers += 1;
             } else {
                 *consumers -= 1;
+            }
+        }
+        let streams = if attached {
+            out.streams
+        } else {
+            Default::default()
+        };
+        for (k, (&now, was)) in streams.iter().zip(&mut out.counted_streams).enumerate() {
+            if now != *was {
+                *was = now;
+                let n = &self.subscribers[k];
+                if now {
+                    n.fetch_add(1, Ordering::Relaxed);
+                } else {
+                    n.fetch_sub(1, Ordering::Relaxed);
+                }
             }
         }
         drop(out);
@@ -832,7 +858,7 @@ impl Hub {
         }
         drop(per_uid);
         if let Some(slot) = slot {
-            self.count_consumer(&slot, false);
+            self.count(&slot, false);
         }
     }
 
@@ -860,6 +886,9 @@ impl Hub {
             ServerMessage::Motion(m) => *lock(&self.last_frame) = (m.seq, m.t),
             ServerMessage::Scroll(s) => *lock(&self.last_frame) = (s.seq, s.t),
             _ => {}
+        }
+        if self.subscribers[stream_index(stream)].load(Ordering::Relaxed) == 0 {
+            return;
         }
         let limits = self.limits();
         let cap = limits.client_queue;
@@ -949,6 +978,12 @@ impl Hub {
             slot.lock().closing = true;
             slot.ready.notify_one();
         }
+    }
+
+    /// Clients counted as subscribed to `stream`.
+    #[cfg(test)]
+    fn subscribers(&self, stream: StreamKind) -> u64 {
+        self.subscribers[stream_index(stream)].load(Ordering::Relaxed)
     }
 
     /// Clients connected now.
@@ -1231,6 +1266,8 @@ mod tests {
             .subscribe(&[StreamKind::Motion], ScrollMode::Stream);
         sb.lock()
             .subscribe(&[StreamKind::Scroll], ScrollMode::Stream);
+        hub.refresh_presence(&sa);
+        hub.refresh_presence(&sb);
         // Each queue holds `hello` already: it is full.
         for seq in 1..=3 {
             hub.publish(&motion(seq));
@@ -1306,6 +1343,7 @@ mod tests {
             let slot = self.hub.attach(id, &self.stop);
             slot.lock()
                 .subscribe(&[StreamKind::Motion], ScrollMode::Stream);
+            self.hub.refresh_presence(&slot);
             self.clients.push((id, slot));
         }
 
@@ -1373,6 +1411,7 @@ mod tests {
                 newest
                     .lock()
                     .subscribe(&[StreamKind::Motion], ScrollMode::Stream);
+                hub.refresh_presence(&newest);
                 hub.publish(&motion(2));
             });
             std::thread::sleep(Duration::from_millis(50));
@@ -1382,5 +1421,37 @@ mod tests {
             let (seqs, _) = fleet.seqs(moved);
             assert_eq!(seqs, vec![1, 2], "round {round}: the client that moved");
         }
+    }
+
+    #[test]
+    fn each_streams_subscribers_are_counted_as_they_subscribe_change_and_leave() {
+        let mut fleet = Fleet::new(3);
+        let hub = fleet.hub.clone();
+        let count = |s| hub.subscribers(s);
+        assert_eq!(
+            (count(StreamKind::Motion), count(StreamKind::Scroll)),
+            (3, 0)
+        );
+        let (a, slot) = fleet.clients.remove(0);
+        slot.lock().subscribe(
+            &[StreamKind::Scroll, StreamKind::Status],
+            ScrollMode::Stream,
+        );
+        hub.refresh_presence(&slot);
+        let now = [StreamKind::Motion, StreamKind::Scroll, StreamKind::Status].map(count);
+        assert_eq!(now, [2, 1, 1]);
+        // Nobody takes zoom: a zoom step is not routed, and nothing is queued for it.
+        hub.publish(&zoom(1, 1.1));
+        assert!(fleet.clients.iter().all(|(_, s)| s.lock().queue.len() == 1));
+        hub.detach(a, 7);
+        let (b, slot) = fleet.clients.remove(0);
+        slot.lock().unsubscribe();
+        hub.refresh_presence(&slot);
+        hub.detach(b, 7);
+        let now = [StreamKind::Motion, StreamKind::Scroll, StreamKind::Status].map(count);
+        assert_eq!(now, [1, 0, 0]);
+        // The one left still gets motion.
+        hub.publish(&motion(1));
+        assert_eq!(fleet.seqs(0).0, vec![1]);
     }
 }
