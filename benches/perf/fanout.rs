@@ -54,6 +54,8 @@ pub struct Run {
     /// In full: frame taken -> read.
     pub full: Latency,
     pub samples: usize,
+    /// Steal over the window, % of the machine's time.
+    pub steal: f64,
 }
 
 /// Percentiles of one latency, ms.
@@ -183,6 +185,22 @@ struct Window {
     added_ms: Vec<f64>,
     /// Frame taken -> read, ms.
     full_ms: Vec<f64>,
+    /// The share of the machine's time its host gave to others (steal), % over the window.
+    steal: f64,
+}
+
+/// The machine's (steal, all) ticks so far, from /proc/stat's `cpu` line.
+fn machine_ticks() -> (u64, u64) {
+    let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
+    let ticks: Vec<u64> = stat
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .split_whitespace()
+        .skip(1)
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    (ticks.get(7).copied().unwrap_or(0), ticks.iter().sum())
 }
 
 /// Reads every socket until `warmup + seconds` are over, with epoll (polling it without
@@ -212,7 +230,7 @@ fn read_all(
     let mut buf = vec![0u8; 1 << 16];
     let start = Instant::now() + Duration::from_secs_f64(warmup);
     let end = start + Duration::from_secs_f64(seconds);
-    let mut cpu0: Option<(f64, Instant, u64)> = None;
+    let mut cpu0: Option<(f64, Instant, u64, (u64, u64))> = None;
     let (mut added_ms, mut full_ms) = (Vec::new(), Vec::new());
     let ms = |at: Instant, t: Instant| at.duration_since(t).as_secs_f64() * 1e3;
     loop {
@@ -221,7 +239,7 @@ fn read_all(
             break;
         }
         if cpu0.is_none() && now >= start {
-            cpu0 = Some((sender.cpu(), now, sender.frames()));
+            cpu0 = Some((sender.cpu(), now, sender.frames(), machine_ticks()));
         }
         let wait_ms = if polled { 0 } else { 20 };
         let k = unsafe { libc::epoll_wait(ep, events.as_mut_ptr(), events.len() as i32, wait_ms) };
@@ -256,7 +274,8 @@ fn read_all(
         }
     }
     unsafe { libc::close(ep) };
-    let (c0, t0, f0) = cpu0.expect("the window started");
+    let (c0, t0, f0, (steal0, all0)) = cpu0.expect("the window started");
+    let (steal1, all1) = machine_ticks();
     let used = sender.cpu() - c0;
     let cpu = used / t0.elapsed().as_secs_f64() * 100.0;
     let frames = sender.frames().saturating_sub(f0).max(1);
@@ -265,6 +284,7 @@ fn read_all(
         cpu_at_30: used / frames as f64 * 30.0 * 100.0,
         added_ms,
         full_ms,
+        steal: (steal1 - steal0) as f64 / (all1 - all0).max(1) as f64 * 100.0,
     }
 }
 
@@ -356,7 +376,9 @@ fn read_split(
                     }
                     .into(),
                 )
-                .spawn(move || read_all(part, sender, (1.0, seconds), k == 0 && pass == Pass::Polled))
+                .spawn(move || {
+                    read_all(part, sender, (1.0, seconds), k == 0 && pass == Pass::Polled)
+                })
                 .unwrap()
         })
         .collect();
@@ -387,6 +409,7 @@ fn summarise(readings: &Readings) -> Run {
         samples: window.full_ms.len() + drained.len(),
         drained: Latency::of(drained),
         full: Latency::of(window.full_ms.clone()),
+        steal: window.steal,
     }
 }
 
@@ -557,9 +580,9 @@ fn floor_figures(counts: &[usize], seconds: f64, runs: usize, report: &mut Value
         "\nThe floor on this machine: one thread sending a 160-byte line to each subscriber per frame at 30 fps without waiting, and nothing else, read by the same threads in the same two passes (latency from the start of the frame's sends: on the polled probes; probes asleep and drained from the pass with every reader asleep, which the CPU is from too); plain non-blocking sends, or one IORING_OP_SEND per subscriber submitted in batches (one io_uring_enter a batch), alternated, median of {runs} runs:\n"
     );
     println!(
-        "| subscribers | sent with | sender CPU (% of a core) | per send (µs) | p50 ms | p99 ms | p99 probes asleep ms | drained p99 ms |"
+        "| subscribers | sent with | sender CPU (% of a core) | per send (µs) | p50 ms | p99 ms | p99 probes asleep ms | drained p99 ms | steal % asleep / polled |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let ways = [
         Way::Send,
         Way::Uring { ring: 256 },
@@ -576,13 +599,20 @@ fn floor_figures(counts: &[usize], seconds: f64, runs: usize, report: &mut Value
             let f = Figures::of(&got);
             let per = f.cpu_at_30 / 100.0 / 30.0 / n as f64 * 1e6;
             println!(
-                "| {n} | {way} | {:.1} % | {per:.2} | {:.3} | {:.3} | {:.3} | {:.3} |",
-                f.cpu_at_30, f.added.p50_ms, f.added.p99_ms, f.asleep_p99, f.drained_p99
+                "| {n} | {way} | {:.1} % | {per:.2} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} / {:.1} |",
+                f.cpu_at_30,
+                f.added.p50_ms,
+                f.added.p99_ms,
+                f.asleep_p99,
+                f.drained_p99,
+                f.steal.0,
+                f.steal.1
             );
             report["fanout_floor"][way.to_string()][n.to_string()] = json!({
                 "cpu_percent_per_frame_at_30fps": f.cpu_at_30, "us_per_send": per,
                 "p50_ms": f.added.p50_ms, "p99_ms": f.added.p99_ms,
                 "asleep_p99_ms": f.asleep_p99, "drained_p99_ms": f.drained_p99,
+                "steal_percent": [f.steal.0, f.steal.1],
             });
         }
     }
@@ -616,6 +646,8 @@ struct Figures {
     /// Added p99 on the drained subscribers in the pass asleep.
     drained_p99: f64,
     samples: usize,
+    /// Steal in the pass asleep and in the polled one, %.
+    steal: (f64, f64),
 }
 
 impl Figures {
@@ -635,6 +667,7 @@ impl Figures {
             asleep_p99: med(&|p| p.asleep.added.p99_ms),
             drained_p99: med(&|p| p.asleep.drained.p99_ms),
             samples: got.iter().map(|p| p.polled.samples).sum::<usize>() / got.len().max(1),
+            steal: (med(&|p| p.asleep.steal), med(&|p| p.polled.steal)),
         }
     }
 }
@@ -683,12 +716,12 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
             .join(" ")
     );
     println!(
-        "Two passes a run. Asleep: every reading thread sleeps until a line comes; the CPU figures are from it. Polled: the probes' thread polls without sleeping; the latency figures are from it. Latency added by the fan-out: from the daemon beginning to publish the `motion` line to its reading by a probe subscriber (one in n/50, spread evenly through the daemon's order, read by a thread of their own; the target). In full: from the worker taking the frame (tracking included) to the same reading. Probes asleep: the added p99 on the same probes in the pass asleep (the VM's halted processors wake up late now and then, for any sender: see the floor). Drained: the added p99 on the other subscribers in the pass asleep, each read among hundreds by one of two threads (so after those threads' reads of the sockets before it). Per subscriber: CPU per frame above one subscriber's.\n"
+        "Two passes a run. Asleep: every reading thread sleeps until a line comes; the CPU figures are from it. Polled: the probes' thread polls without sleeping; the latency figures are from it. Latency added by the fan-out: from the daemon beginning to publish the `motion` line to its reading by a probe subscriber (one in n/50, spread evenly through the daemon's order, read by a thread of their own; the target). In full: from the worker taking the frame (tracking included) to the same reading. Probes asleep: the added p99 on the same probes in the pass asleep (the VM's halted processors wake up late now and then, for any sender: see the floor). Drained: the added p99 on the other subscribers in the pass asleep, each read among hundreds by one of two threads (so after those threads' reads of the sockets before it). Per subscriber: CPU per frame above one subscriber's. Steal: the share of the machine's time its host gave to others over each pass (/proc/stat); the tails grow with it.\n"
     );
     println!(
-        "| subscribers | daemon CPU (% of a core) | per frame at 30 fps (% of a core) | per subscriber (µs/frame) | added p50 ms | added p99 ms | full p50 ms | full p99 ms | p99 probes asleep ms | drained p99 ms | samples |"
+        "| subscribers | daemon CPU (% of a core) | per frame at 30 fps (% of a core) | per subscriber (µs/frame) | added p50 ms | added p99 ms | full p50 ms | full p99 ms | p99 probes asleep ms | drained p99 ms | steal % asleep / polled | samples |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut base = None;
     for &n in &counts {
         let got: Vec<Passes> = (0..runs)
@@ -706,7 +739,7 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
             "-".into()
         };
         println!(
-            "| {n} | {:.1} % | {:.1} % | {per} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} |",
+            "| {n} | {:.1} % | {:.1} % | {per} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} / {:.1} | {} |",
             f.cpu,
             f.cpu_at_30,
             f.added.p50_ms,
@@ -715,11 +748,14 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
             f.full.p99_ms,
             f.asleep_p99,
             f.drained_p99,
+            f.steal.0,
+            f.steal.1,
             f.samples
         );
         let run_json = |r: &Run| {
             json!({"cpu_percent": r.cpu, "added_p50_ms": r.added.p50_ms, "added_p99_ms": r.added.p99_ms,
-                "p50_ms": r.full.p50_ms, "p99_ms": r.full.p99_ms, "drained_p99_ms": r.drained.p99_ms})
+                "p50_ms": r.full.p50_ms, "p99_ms": r.full.p99_ms, "drained_p99_ms": r.drained.p99_ms,
+                "steal_percent": r.steal})
         };
         let runs_json: Vec<Value> = got
             .iter()
@@ -730,7 +766,7 @@ pub fn figures(clip: &Path, quick: bool, report: &mut Value) {
             "added_p50_ms": f.added.p50_ms, "added_p99_ms": f.added.p99_ms,
             "p50_ms": f.full.p50_ms, "p99_ms": f.full.p99_ms,
             "asleep_p99_ms": f.asleep_p99, "drained_p99_ms": f.drained_p99,
-            "samples": f.samples, "runs": runs_json,
+            "steal_percent": [f.steal.0, f.steal.1], "samples": f.samples, "runs": runs_json,
         });
     }
     if !std::env::args().any(|a| a == "--no-floor") {
