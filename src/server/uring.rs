@@ -27,8 +27,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// Sends in one `io_uring_enter` at most: the ring's size (a thread's ring takes about 24 KiB).
-pub(super) const RING_ENTRIES: u32 = 256;
+/// Sends in one `io_uring_enter` at most: the ring's size (a thread's ring takes about 48 KiB).
+/// Each half of a fan-out to up to 1024 clients goes in one: every return to user space in the
+/// middle of a fan-out is a chance for a client it has woken to take the processor first (the
+/// bare floor's p99 at 1000 subscribers: 4.5-6.3 ms in batches of 256, 2.2-3.0 ms in one).
+pub(super) const RING_ENTRIES: u32 = 512;
 
 /// How long a batch may take to complete before io_uring is taken for broken (its sends
 /// complete within the submission; this only bounds a kernel that would behave otherwise).
