@@ -83,7 +83,7 @@ impl WriteSide {
         self.lent = false;
     }
 
-    /// The batched send left `rest` of its line unsent: it goes before anything queued.
+    /// `rest` of a line was not sent: it goes before anything queued.
     pub(super) fn left_over(&mut self, rest: &[u8]) {
         self.unsent.extend_from_slice(rest);
     }
@@ -112,7 +112,7 @@ fn leave_over(side: &mut WriteSide, queue: &mut VecDeque<Item>, off: usize) {
     if off > 0
         && let Some(front) = queue.pop_front()
     {
-        side.unsent.extend_from_slice(&front.as_bytes()[off..]);
+        side.left_over(&front.as_bytes()[off..]);
     }
 }
 

@@ -293,21 +293,17 @@ impl Outbox {
         cap: usize,
         line: &'l mut Option<Arc<str>>,
     ) -> (Routed, Option<(Socket, &'l Arc<str>)>) {
-        if !self.queue.is_empty() || self.lagging() || !self.write.is_free() {
-            return (self.route(stream, msg, cap, line), None);
-        }
+        let lone = self.queue.is_empty() && !self.lagging() && self.write.is_free();
         let routed = self.decide(stream, msg, cap);
         if routed != Routed::Queued {
             return (routed, None);
         }
         let line = line.get_or_insert_with(|| msg.to_line().into());
-        match self.write.lend() {
-            Some(socket) => (routed, Some((socket, line))),
-            None => {
-                self.queue.push_back(Item::Shared(line.clone()));
-                (routed, None)
-            }
+        if lone && let Some(socket) = self.write.lend() {
+            return (routed, Some((socket, line)));
         }
+        self.queue.push_back(Item::Shared(line.clone()));
+        (routed, None)
     }
 
     /// What routing `msg` does for this client, merged or counted already, but not queued.
@@ -563,7 +559,8 @@ struct SecondHalf {
     from: usize,
     stream: StreamKind,
     msg: ServerMessage,
-    line: Arc<str>,
+    /// The message serialised already.
+    line: Option<Arc<str>>,
     cap: usize,
     batched: bool,
     overflows: Arc<AtomicU64>,
@@ -579,17 +576,10 @@ impl Drop for SecondHalf {
         if let Some(before) = &self.after {
             before.wait();
         }
-        let mut line = Some(self.line.clone());
         let slots = &self.slots[self.from..];
         let msg = (self.stream, &self.msg);
-        route_all(
-            slots,
-            msg,
-            self.cap,
-            &mut line,
-            self.batched,
-            &self.overflows,
-        );
+        let line = &mut self.line;
+        route_all(slots, msg, self.cap, line, self.batched, &self.overflows);
     }
 }
 
@@ -887,7 +877,7 @@ impl Hub {
             ServerMessage::Scroll(s) => *lock(&self.last_frame) = (s.seq, s.t),
             _ => {}
         }
-        if self.subscribers[stream_index(stream)].load(Ordering::Relaxed) == 0 {
+        if self.subscribers(stream) == 0 {
             return;
         }
         let limits = self.limits();
@@ -899,18 +889,40 @@ impl Hub {
             .then(tokio::runtime::Handle::try_current)
             .and_then(Result::ok);
         let after = self.after_helper(&slots, helper.is_some());
-        let Some(helper) = helper else {
-            route_all(
+        // Split: the second half routed and written by the helper meanwhile, the first here.
+        let mine = match helper {
+            None => slots.len(),
+            Some(pool) => self.hand_over(
+                &pool,
                 &slots,
                 (stream, msg),
-                cap,
                 &mut line,
-                batched,
-                &self.overflows,
-            );
-            return;
+                (cap, batched),
+                after,
+            ),
         };
-        // The second half routed and written by the helper meanwhile, the first half here.
+        route_all(
+            &slots[..mine],
+            (stream, msg),
+            cap,
+            &mut line,
+            batched,
+            &self.overflows,
+        );
+    }
+
+    /// Gives the second half of `slots` to a helper on `pool` (routing `msg`, serialised once
+    /// into `line`, with the queue size and batching of `how`, after the helper `after`):
+    /// where the publisher's own half ends.
+    fn hand_over(
+        &self,
+        pool: &tokio::runtime::Handle,
+        slots: &Arc<[Arc<ClientSlot>]>,
+        (stream, msg): (StreamKind, &ServerMessage),
+        line: &mut Option<Arc<str>>,
+        (cap, batched): (usize, bool),
+        after: Option<Arc<Baton>>,
+    ) -> usize {
         let half = slots.len() / 2;
         let done = Arc::new(Baton::default());
         *lock(&self.helper) = Some(Helper {
@@ -922,23 +934,15 @@ impl Hub {
             from: half,
             stream,
             msg: msg.clone(),
-            line: line.get_or_insert_with(|| msg.to_line().into()).clone(),
+            line: Some(line.get_or_insert_with(|| msg.to_line().into()).clone()),
             cap,
             batched,
             overflows: self.overflows.clone(),
             after,
             done,
         };
-        helper.spawn_blocking(move || drop(theirs));
-        let first = &slots[..half];
-        route_all(
-            first,
-            (stream, msg),
-            cap,
-            &mut line,
-            batched,
-            &self.overflows,
-        );
+        pool.spawn_blocking(move || drop(theirs));
+        half
     }
 
     /// The latest helper's baton, for the next helper to wait for, once this thread may route
@@ -981,7 +985,6 @@ impl Hub {
     }
 
     /// Clients counted as subscribed to `stream`.
-    #[cfg(test)]
     fn subscribers(&self, stream: StreamKind) -> u64 {
         self.subscribers[stream_index(stream)].load(Ordering::Relaxed)
     }
@@ -1242,19 +1245,9 @@ mod tests {
     #[test]
     fn the_hub_counts_overflows_per_client_and_in_total() {
         let (tx, _rx) = mpsc::channel(1);
-        let limits = Limits {
-            max_line: 4096,
-            client_queue: 1,
-            max_clients: 8,
-            max_requests_per_second: 100,
-            max_clients_per_uid: 8,
-            reserved_slots: 0,
-            idle_timeout: std::time::Duration::from_secs(10),
-            io_uring: Default::default(),
-        };
         let hub = Hub::new(
             &status(protocol::State::Starting),
-            limits,
+            limits(8, 1),
             Access::default(),
             tx,
         );
