@@ -332,7 +332,7 @@ pub fn run(clip: &Path, clients: usize, seconds: f64, pass: Pass) -> Run {
     let socks = subscribers(&sock, clients);
     let readings = read_split(socks, daemon.stats().clone(), seconds, pass);
     rt.block_on(daemon.stop());
-    summarise(&readings)
+    summarise(readings)
 }
 
 /// One subscriber in this many (at least one, at most [`PROBES`] in all) is a probe.
@@ -395,8 +395,8 @@ struct Readings {
     drained: Vec<Window>,
 }
 
-fn summarise(readings: &Readings) -> Run {
-    let window = &readings.probes;
+fn summarise(readings: Readings) -> Run {
+    let window = readings.probes;
     let drained: Vec<f64> = readings
         .drained
         .iter()
@@ -405,10 +405,10 @@ fn summarise(readings: &Readings) -> Run {
     Run {
         cpu: window.cpu,
         cpu_at_30: window.cpu_at_30,
-        added: Latency::of(window.added_ms.clone()),
+        added: Latency::of(window.added_ms),
         samples: window.full_ms.len() + drained.len(),
         drained: Latency::of(drained),
-        full: Latency::of(window.full_ms.clone()),
+        full: Latency::of(window.full_ms),
         steal: window.steal,
     }
 }
@@ -570,7 +570,7 @@ fn floor(clients: usize, way: Way, seconds: f64, pass: Pass) -> Run {
     let readings = read_split(theirs, floor.clone(), seconds, pass);
     floor.done.store(true, Ordering::Relaxed);
     sender.join().unwrap();
-    summarise(&readings)
+    summarise(readings)
 }
 
 /// Prints the floor's table for `counts`: plain sends and io_uring batches alternated,
