@@ -1244,13 +1244,7 @@ mod tests {
 
     #[test]
     fn the_hub_counts_overflows_per_client_and_in_total() {
-        let (tx, _rx) = mpsc::channel(1);
-        let hub = Hub::new(
-            &status(protocol::State::Starting),
-            limits(8, 1),
-            Access::default(),
-            tx,
-        );
+        let hub = hub(limits(8, 1));
         let stop = CancellationToken::new();
         let (a, b) = (hub.connect(7), hub.connect(7));
         assert_eq!(hub.load(7).of_uid, 2);
@@ -1289,6 +1283,17 @@ mod tests {
         );
     }
 
+    /// A hub with `limits` (its control channel's receiver dropped: no command is passed on).
+    fn hub(limits: Limits) -> Arc<Hub> {
+        let (tx, _rx) = mpsc::channel(1);
+        Hub::new(
+            &status(protocol::State::Starting),
+            limits,
+            Access::default(),
+            tx,
+        )
+    }
+
     /// Hub limits for `clients` clients with queues of `queue` lines.
     fn limits(clients: usize, queue: usize) -> Limits {
         Limits {
@@ -1313,13 +1318,7 @@ mod tests {
 
     impl Fleet {
         fn new(n: usize) -> Fleet {
-            let (tx, _rx) = mpsc::channel(1);
-            let hub = Hub::new(
-                &status(protocol::State::Starting),
-                limits(400, 100),
-                Access::default(),
-                tx,
-            );
+            let hub = hub(limits(400, 100));
             let mut fleet = Fleet {
                 hub,
                 stop: CancellationToken::new(),
