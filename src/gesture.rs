@@ -19,7 +19,7 @@
 //! [`Clutch`], beside the pipeline, is the auto-pause: a long loss of tracking (lens covered)
 //! holds scrolling off until tracking has been stable again for a while.
 
-use crate::config::{KeyError, Section};
+use crate::settings::{KeyError, Section};
 use serde::{Deserialize, Serialize};
 
 /// A 2-D value flowing through the pipeline: source pixels per frame at the start, scroll

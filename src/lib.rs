@@ -42,6 +42,7 @@ pub mod protocol;
 pub(crate) mod record;
 pub(crate) mod screen;
 pub mod server;
+pub mod settings;
 pub mod source;
 pub mod synth;
 pub mod tracker;

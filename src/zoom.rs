@@ -19,7 +19,7 @@
 //!
 //! A frame that is not tracked resets the stage and zooms nothing.
 
-use crate::config::{KeyError, Section};
+use crate::settings::{KeyError, Section};
 use serde::{Deserialize, Serialize};
 
 /// `[zoom]`: the zoom gesture (moving toward the surface zooms in). Every key can be changed
@@ -343,28 +343,5 @@ mod tests {
                 .contains("zoom.gain")
         );
         assert!(ZoomParams::default().validate().is_ok());
-    }
-
-    /// `[zoom]` is read from the file and `--set`, and every key can be changed live.
-    #[test]
-    fn the_section_is_read_and_live() {
-        use crate::config::{tests::parse, with_changes};
-        let s = parse("[zoom]\nthreshold = 0.01\n", &["zoom.enabled=true"]).unwrap();
-        assert!(s.zoom.enabled);
-        assert_eq!(s.zoom.threshold, 0.01);
-        let changes = [
-            ("zoom.gain".to_string(), serde_json::json!(2.0)),
-            ("zoom.hysteresis".to_string(), serde_json::json!(0.25)),
-            ("zoom.smoothing".to_string(), serde_json::json!(0.0)),
-        ];
-        let live = with_changes(&s, &changes).unwrap();
-        assert_eq!(
-            (live.zoom.gain, live.zoom.hysteresis, live.zoom.smoothing),
-            (2.0, 0.25, 0.0)
-        );
-        let bad = [("zoom.threshold".to_string(), serde_json::json!(-1.0))];
-        let e = with_changes(&s, &bad).unwrap_err().to_string();
-        assert!(e.contains("zoom.threshold"), "{e}");
-        assert!(parse("[zoom]\nspeed = 1\n", &[]).is_err());
     }
 }

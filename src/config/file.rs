@@ -2,10 +2,10 @@
 //! `[tracker]` is [`TrackerParams`] and `[scroll]` (with its sub-sections) is
 //! [`ScrollParams`]: the types the pipeline runs with, defaults in their `Default`.
 
-use super::validate::{KeyError, Section};
 use crate::frame::PixelFormat;
 use crate::gesture::ScrollParams;
 use crate::protocol::DEFAULT_MAX_LINE;
+use crate::settings::{KeyError, Section};
 use crate::tracker::TrackerParams;
 use serde::{Deserialize, Serialize};
 use std::io::{self, Read};
@@ -355,38 +355,5 @@ impl ServerSection {
             return Err(s.error("socket_group", "the name is empty"));
         }
         Ok(())
-    }
-}
-
-/// An f32 as the f64 with the same shortest decimal form (0.1f32 as 0.1, not 0.10000000149).
-pub(super) fn shortest_f64(x: f32) -> f64 {
-    x.to_string().parse().unwrap_or(f64::from(x))
-}
-
-/// Serde for an f32 setting written as an f64 in the file (`#[serde(with = ...)]`): read as an
-/// f64 (rounded to the nearest f32), reported in its shortest decimal form (0.1, not the
-/// 0.10000000149 of its widening).
-pub mod f32_as_f64 {
-    use serde::{Deserialize, Deserializer, Serializer};
-
-    pub fn serialize<S: Serializer>(x: &f32, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_f64(super::shortest_f64(*x))
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
-        Ok(f64::deserialize(d)? as f32)
-    }
-}
-
-/// Serde for a usize setting written as a u32 in the file (`#[serde(with = ...)]`).
-pub mod usize_as_u32 {
-    use serde::{Deserialize, Deserializer, Serializer};
-
-    pub fn serialize<S: Serializer>(x: &usize, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_u64(*x as u64)
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
-        Ok(u32::deserialize(d)? as usize)
     }
 }

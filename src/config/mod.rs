@@ -4,7 +4,7 @@
 //! Parsing works on a string apart from file reading; unknown keys are rejected with their
 //! full dotted name, and every invalid value names its key. Each section's type is in
 //! [`file`] (the tracker's and the scroll's are the runtime parameter types themselves,
-//! [`TrackerParams`] and `ScrollParams`) and checks its own keys with a [`Section`].
+//! [`TrackerParams`] and `ScrollParams`) and checks its own keys with a [`Section`](crate::settings::Section).
 
 mod edit;
 mod file;
@@ -15,10 +15,9 @@ mod validate;
 pub use edit::edit_text;
 pub use file::{
     CONFIG_READ_TIMEOUT, ConfigFile, IoUringMode, MAX_CONFIG_BYTES, MAX_QUEUED, OutputSection,
-    ReplaySection, ServerSection, SourceSection, UinputSection, f32_as_f64, usize_as_u32,
+    ReplaySection, ServerSection, SourceSection, UinputSection,
 };
 pub use live::{Reloaded, reload, with_changes};
-pub use validate::{KeyError, Section};
 
 use crate::frame::PixelFormat;
 use crate::gesture::ScrollParams;
@@ -616,5 +615,27 @@ pub(crate) mod tests {
         };
         assert_eq!(m.settings["scroll"]["scale_x"], 2.0);
         assert_eq!(m.reason.as_deref(), Some("set"));
+    }
+
+    /// `[zoom]` is read from the file and `--set`, and every key can be changed live.
+    #[test]
+    fn the_zoom_section_is_read_and_live() {
+        let s = parse("[zoom]\nthreshold = 0.01\n", &["zoom.enabled=true"]).unwrap();
+        assert!(s.zoom.enabled);
+        assert_eq!(s.zoom.threshold, 0.01);
+        let changes = [
+            ("zoom.gain".to_string(), serde_json::json!(2.0)),
+            ("zoom.hysteresis".to_string(), serde_json::json!(0.25)),
+            ("zoom.smoothing".to_string(), serde_json::json!(0.0)),
+        ];
+        let live = with_changes(&s, &changes).unwrap();
+        assert_eq!(
+            (live.zoom.gain, live.zoom.hysteresis, live.zoom.smoothing),
+            (2.0, 0.25, 0.0)
+        );
+        let bad = [("zoom.threshold".to_string(), serde_json::json!(-1.0))];
+        let e = with_changes(&s, &bad).unwrap_err().to_string();
+        assert!(e.contains("zoom.threshold"), "{e}");
+        assert!(parse("[zoom]\nspeed = 1\n", &[]).is_err());
     }
 }

@@ -1,5 +1,5 @@
 //! From a parsed [`ConfigFile`] and the command line's [`Overrides`] to [`Settings`]: each
-//! section checks its own keys (with a [`Section`]), then the source is chosen and the
+//! section checks its own keys (with a [`Section`](crate::settings::Section)), then the source is chosen and the
 //! settings are assembled.
 
 use super::{
@@ -7,18 +7,12 @@ use super::{
 };
 use crate::frame::PixelFormat;
 use crate::output::uinput::UinputParams;
+use crate::settings::{KeyError, Section};
 use crate::source::{DeviceSpec, RawParams, SourceSpec};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-/// An invalid value, named by its full dotted key (`scroll.smoothing.beta`).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{key}: {message}")]
-pub struct KeyError {
-    pub key: String,
-    pub message: String,
-}
-
+/// A key's error, as the configuration error of the text `origin` names.
 impl KeyError {
     /// The configuration error, with `origin` naming where the value came from.
     pub fn at(self, origin: &str) -> ConfigError {
@@ -27,45 +21,6 @@ impl KeyError {
             key: self.key,
             message: self.message,
         }
-    }
-}
-
-/// One config section (`"tracker"`, `"scroll.inertia"`), for the checks of its keys: errors
-/// name the key with the section's prefix.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Section(pub &'static str);
-
-impl Section {
-    /// The full dotted key of `name` in this section.
-    pub fn key(self, name: &str) -> String {
-        format!("{}.{name}", self.0)
-    }
-
-    /// An error about key `name` of this section.
-    pub fn error(self, name: &str, message: impl Into<String>) -> KeyError {
-        KeyError {
-            key: self.key(name),
-            message: message.into(),
-        }
-    }
-
-    /// Checks that `v`, the value of key `name`, is finite and within `lo..=hi`.
-    pub fn range(self, name: &str, v: f64, lo: f64, hi: f64) -> Result<(), KeyError> {
-        if v.is_finite() && v >= lo && v <= hi {
-            Ok(())
-        } else {
-            let n = crate::pretty::number;
-            Err(self.error(
-                name,
-                format!("{} is out of range (expected {} to {})", n(v), n(lo), n(hi)),
-            ))
-        }
-    }
-
-    /// [`range`](Section::range) for an f32 value, compared and told as its shortest decimal
-    /// form (0.1, not 0.10000000149).
-    pub fn range_f32(self, name: &str, v: f32, lo: f64, hi: f64) -> Result<(), KeyError> {
-        self.range(name, super::file::shortest_f64(v), lo, hi)
     }
 }
 

@@ -1,7 +1,7 @@
 //! The tracker's settings: also the `[tracker]` config section.
 
-use crate::config::{KeyError, Section};
 use crate::motion::{Aggregate, QualityRules, ReadoutSetting};
+use crate::settings::{KeyError, Section};
 use serde::{Deserialize, Serialize};
 
 /// Tracker settings: also the `[tracker]` config section (config/camscroll.toml).
@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields, default)]
 pub struct TrackerParams {
     /// Features requested per frame (the paper: 40).
-    #[serde(with = "crate::config::usize_as_u32")]
+    #[serde(with = "crate::settings::usize_as_u32")]
     pub features: usize,
     /// LK window side, pixels.
     pub window: u32,
@@ -29,22 +29,22 @@ pub struct TrackerParams {
     pub aggregate: Aggregate,
     /// Forward-backward error above which a feature is rejected (median and consensus
     /// aggregates; the mean checks none), pixels.
-    #[serde(with = "crate::config::f32_as_f64")]
+    #[serde(with = "crate::settings::f32_as_f64")]
     pub fb_threshold: f32,
     /// Re-select features when fewer than this fraction of the requested ones survive.
     pub redetect_below: f64,
     /// The quality rules ([`QualityRules`], see [`TrackerParams::rules`]): fewer good features
     /// than this is `lost`.
-    #[serde(with = "crate::config::usize_as_u32")]
+    #[serde(with = "crate::settings::usize_as_u32")]
     pub min_tracked: usize,
     /// A feature within this distance (pixels) of the aggregate counts as an inlier...
-    #[serde(with = "crate::config::f32_as_f64")]
+    #[serde(with = "crate::settings::f32_as_f64")]
     pub inlier_radius: f32,
     /// ...or within this fraction of the aggregate's length, if that is larger.
-    #[serde(with = "crate::config::f32_as_f64")]
+    #[serde(with = "crate::settings::f32_as_f64")]
     pub inlier_relative: f32,
     /// Fewer inliers than this fraction of the good features is `lost`.
-    #[serde(with = "crate::config::f32_as_f64")]
+    #[serde(with = "crate::settings::f32_as_f64")]
     pub min_inlier_ratio: f32,
     /// OpenCV worker threads (cv::setNumThreads); 1 keeps OpenCV on the tracker's thread.
     pub threads: u32,
@@ -59,17 +59,17 @@ pub struct TrackerParams {
     pub spread_grid: u32,
     /// Model fits (`similarity`, `affine`): the forward-backward threshold is this many times
     /// the frame's median forward-backward error, no less than `fb_threshold`...
-    #[serde(with = "crate::config::f32_as_f64")]
+    #[serde(with = "crate::settings::f32_as_f64")]
     pub fb_factor: f32,
     /// ...and no more than this, pixels.
-    #[serde(with = "crate::config::f32_as_f64")]
+    #[serde(with = "crate::settings::f32_as_f64")]
     pub fb_ceiling: f32,
     /// Model fits: the inlier radius is this many times the median residual to the model, no
     /// less than the floor of `inlier_radius` / `inlier_relative`...
-    #[serde(with = "crate::config::f32_as_f64")]
+    #[serde(with = "crate::settings::f32_as_f64")]
     pub inlier_factor: f32,
     /// ...and no more than this, pixels.
-    #[serde(with = "crate::config::f32_as_f64")]
+    #[serde(with = "crate::settings::f32_as_f64")]
     pub inlier_ceiling: f32,
     /// Model fits: minimal samples tried by the least-median-of-squares start.
     pub hypotheses: u32,
