@@ -9,11 +9,28 @@
 //! everything queued in one buffer outside the lock; meanwhile the publisher only queues
 //! ([`WriteSide`]), so that lines keep their order.
 
-use super::hub::Item;
 use super::socket::{self, MAX_SLICES, Socket};
 use std::collections::VecDeque;
 use std::io::IoSlice;
 use std::os::unix::net::UnixStream;
+use std::sync::Arc;
+
+/// A line waiting for a client's writer.
+pub(super) enum Item {
+    /// The same line for every client (serialised once).
+    Shared(Arc<str>),
+    /// A line for this client only (a reply, a `lagged` notice, a merged scroll).
+    Own(String),
+}
+
+impl Item {
+    pub(super) fn as_bytes(&self) -> &[u8] {
+        match self {
+            Item::Shared(l) => l.as_bytes(),
+            Item::Own(l) => l.as_bytes(),
+        }
+    }
+}
 
 /// Who may write to a client's socket now, and what is left to write first.
 #[derive(Default)]

@@ -8,7 +8,7 @@
 //! Routing also delivers: the queue is written at once when the socket has room (`deliver`).
 
 use super::access::{self, Peer, Role};
-use super::deliver::{self, WriteSide};
+use super::deliver::{self, Item, WriteSide};
 use super::fairness::Load;
 use super::socket::Socket;
 use super::uring::{self, Batch, Sent};
@@ -75,23 +75,6 @@ impl ScrollSum {
             first_seq: Some(self.first_seq),
             merged: Some(self.count),
         })
-    }
-}
-
-/// A line waiting for a client's writer.
-pub(super) enum Item {
-    /// The same line for every client (serialised once).
-    Shared(Arc<str>),
-    /// A line for this client only (a reply, a `lagged` notice, a merged scroll).
-    Own(String),
-}
-
-impl Item {
-    pub(super) fn as_bytes(&self) -> &[u8] {
-        match self {
-            Item::Shared(l) => l.as_bytes(),
-            Item::Own(l) => l.as_bytes(),
-        }
     }
 }
 
