@@ -459,3 +459,325 @@ trait T {
         ]
     );
 }
+
+/// Modules below `config`: config imports their parameter types, so they must not import it
+/// (their keys are checked with `settings`, a leaf). A file, or a folder ending in `/`.
+const BELOW_CONFIG: [&str; 11] = [
+    "src/tracker/",
+    "src/motion.rs",
+    "src/motion/",
+    "src/gesture.rs",
+    "src/zoom.rs",
+    "src/source/",
+    "src/output/",
+    "src/frame.rs",
+    "src/settings.rs",
+    "src/pretty.rs",
+    "src/protocol.rs",
+];
+
+/// The module path of a file under src/ (`src/server/hub.rs` -> `["server", "hub"]`,
+/// `src/config/mod.rs` -> `["config"]`, `src/lib.rs` -> `[]`).
+fn module_of(path: &str) -> Option<Vec<String>> {
+    let rest = path.strip_prefix("src/")?.strip_suffix(".rs")?;
+    let mut parts: Vec<String> = rest.split('/').map(String::from).collect();
+    if matches!(
+        parts.last().map(String::as_str),
+        Some("mod" | "lib" | "main")
+    ) {
+        parts.pop();
+    }
+    Some(parts)
+}
+
+/// The paths a `use` tree (or a plain path) names, from `at`, the first byte after a root
+/// segment's `::`: `a::{b, c::d}` gives `[a, b]` and `[a, c, d]`.
+fn use_paths(code: &str, at: usize) -> Vec<Vec<String>> {
+    fn tree(b: &[u8], i: &mut usize, prefix: Vec<String>, out: &mut Vec<Vec<String>>) {
+        let skip_space = |i: &mut usize| {
+            while *i < b.len() && b[*i].is_ascii_whitespace() {
+                *i += 1;
+            }
+        };
+        let mut path = prefix;
+        loop {
+            skip_space(i);
+            if *i < b.len() && b[*i] == b'{' {
+                *i += 1;
+                loop {
+                    tree(b, i, path.clone(), out);
+                    skip_space(i);
+                    match b.get(*i) {
+                        Some(b',') => *i += 1,
+                        Some(b'}') => {
+                            *i += 1;
+                            return;
+                        }
+                        _ => return,
+                    }
+                    skip_space(i);
+                    if b.get(*i) == Some(&b'}') {
+                        *i += 1;
+                        return;
+                    }
+                }
+            }
+            let start = *i;
+            while *i < b.len() && is_ident(b[*i]) {
+                *i += 1;
+            }
+            if *i == start {
+                out.push(path);
+                return;
+            }
+            path.push(String::from_utf8_lossy(&b[start..*i]).into_owned());
+            skip_space(i);
+            if b[*i..].starts_with(b"::") {
+                *i += 2;
+            } else {
+                out.push(path);
+                return;
+            }
+        }
+    }
+    let mut out = Vec::new();
+    tree(code.as_bytes(), &mut at.clone(), Vec::new(), &mut out);
+    out
+}
+
+/// The file under src/ that holds the longest prefix of `module` (a module path).
+fn file_of(
+    module: &[String],
+    files: &std::collections::BTreeMap<Vec<String>, String>,
+) -> Option<String> {
+    (1..=module.len())
+        .rev()
+        .find_map(|n| files.get(&module[..n]).cloned())
+}
+
+/// The crate's own imports, file to file: every `crate::`, `super::` and `self::` path in
+/// each file under src/, resolved to the file that defines its module. A child's import of
+/// its own parent (`super::Item` from `server/hub.rs` to `server/mod.rs`) is the module's face,
+/// not an edge.
+fn import_graph(
+    sources: &[Source],
+) -> std::collections::BTreeMap<String, std::collections::BTreeSet<String>> {
+    let files: std::collections::BTreeMap<Vec<String>, String> = sources
+        .iter()
+        .filter(|s| s.path != "src/main.rs")
+        .filter_map(|s| Some((module_of(&s.path)?, s.path.clone())))
+        .collect();
+    let mut graph = std::collections::BTreeMap::new();
+    for s in sources
+        .iter()
+        .filter(|s| s.path.starts_with("src/") && s.path != "src/main.rs")
+    {
+        let here = module_of(&s.path).unwrap();
+        // `super` from a file's own module: a `mod.rs` is its folder's module.
+        let mut edges = std::collections::BTreeSet::new();
+        for root in ["crate", "super", "self"] {
+            for at in occurrences(&s.code, root) {
+                if !s.code[at + root.len()..].starts_with("::") {
+                    continue;
+                }
+                let base: Vec<String> = match root {
+                    "crate" => Vec::new(),
+                    "super" => here[..here.len().saturating_sub(1)].to_vec(),
+                    _ => here.clone(),
+                };
+                for tail in use_paths(&s.code, at + root.len() + 2) {
+                    let mut module = base.clone();
+                    let mut tail = tail.as_slice();
+                    while tail.first().is_some_and(|t| t == "super") {
+                        module.pop();
+                        tail = &tail[1..];
+                    }
+                    module.extend(tail.iter().cloned());
+                    let Some(target) = file_of(&module, &files) else {
+                        continue;
+                    };
+                    let target_module = module_of(&target).unwrap();
+                    let is_ancestor = here.starts_with(&target_module);
+                    if target != s.path && !is_ancestor {
+                        edges.insert(target);
+                    }
+                }
+            }
+        }
+        graph.insert(s.path.clone(), edges);
+    }
+    graph
+}
+
+/// The import circles of `graph`: its strongly connected components of more than one file
+/// (Tarjan's algorithm).
+fn circles(
+    graph: &std::collections::BTreeMap<String, std::collections::BTreeSet<String>>,
+) -> Vec<Vec<String>> {
+    struct Walk<'a> {
+        graph: &'a std::collections::BTreeMap<String, std::collections::BTreeSet<String>>,
+        index: std::collections::HashMap<&'a str, (usize, usize)>,
+        stack: Vec<&'a str>,
+        on_stack: std::collections::HashSet<&'a str>,
+        found: Vec<Vec<String>>,
+    }
+    impl<'a> Walk<'a> {
+        fn visit(&mut self, v: &'a str) -> usize {
+            let n = self.index.len();
+            self.index.insert(v, (n, n));
+            self.stack.push(v);
+            self.on_stack.insert(v);
+            let mut low = n;
+            for w in self.graph.get(v).into_iter().flatten() {
+                let w = w.as_str();
+                if let Some(&(wi, _)) = self.index.get(w) {
+                    if self.on_stack.contains(w) {
+                        low = low.min(wi);
+                    }
+                } else {
+                    low = low.min(self.visit(w));
+                }
+            }
+            if low == n {
+                let mut component = Vec::new();
+                while let Some(w) = self.stack.pop() {
+                    self.on_stack.remove(w);
+                    component.push(w.to_string());
+                    if w == v {
+                        break;
+                    }
+                }
+                if component.len() > 1 {
+                    component.sort();
+                    self.found.push(component);
+                }
+            }
+            low
+        }
+    }
+    let mut walk = Walk {
+        graph,
+        index: Default::default(),
+        stack: Vec::new(),
+        on_stack: Default::default(),
+        found: Vec::new(),
+    };
+    for v in graph.keys() {
+        if !walk.index.contains_key(v.as_str()) {
+            walk.visit(v);
+        }
+    }
+    walk.found
+}
+
+#[test]
+fn no_source_file_is_in_an_import_circle() {
+    let graph = import_graph(&sources());
+    let edges: usize = graph.values().map(|e| e.len()).sum();
+    assert!(edges > 100, "the scan found only {edges} imports");
+    let found: Vec<String> = circles(&graph)
+        .into_iter()
+        .map(|c| {
+            let ties: Vec<String> = c
+                .iter()
+                .flat_map(|a| {
+                    graph[a]
+                        .iter()
+                        .filter(|b| c.contains(b))
+                        .map(move |b| format!("{a} -> {b}"))
+                })
+                .collect();
+            format!("a circle of {} files: {}", c.len(), ties.join(", "))
+        })
+        .collect();
+    assert_none("import circles", found);
+}
+
+#[test]
+fn modules_below_config_do_not_import_it() {
+    let sources = sources();
+    let graph = import_graph(&sources);
+    let mut violations = Vec::new();
+    for (file, edges) in &graph {
+        if !is_home(file, &BELOW_CONFIG) {
+            continue;
+        }
+        for target in edges.iter().filter(|t| t.starts_with("src/config/")) {
+            violations.push(format!(
+                "{file} imports {target}: check keys with crate::settings"
+            ));
+        }
+    }
+    for home in BELOW_CONFIG {
+        assert!(root().join(home).exists(), "{home} is gone");
+    }
+    assert_none("imports of config from below it", violations);
+}
+
+/// The import scan itself, on a sample with nested use trees, `super`, and inline paths.
+#[test]
+fn the_import_scan_resolves_use_trees_and_relative_paths() {
+    let code = blank_comments_and_literals(
+        "use crate::{config::{self, Settings}, frame::Frame};\n\
+         use super::hub::Item;\n\
+         fn f() { crate::pretty::number(1.0); let s = \"crate::zoom\"; }\n",
+    );
+    let at = code.find("crate::").unwrap() + "crate::".len();
+    assert_eq!(
+        use_paths(&code, at),
+        [
+            vec!["config".to_string(), "self".into()],
+            vec!["config".into(), "Settings".into()],
+            vec!["frame".into(), "Frame".into()],
+        ]
+    );
+    let sources = vec![
+        Source {
+            path: "src/server/deliver.rs".into(),
+            code,
+        },
+        Source {
+            path: "src/server/hub.rs".into(),
+            code: "use super::deliver::X;".into(),
+        },
+        Source {
+            path: "src/server/mod.rs".into(),
+            code: "mod hub; use hub::Y;".into(),
+        },
+        Source {
+            path: "src/config/mod.rs".into(),
+            code: String::new(),
+        },
+        Source {
+            path: "src/frame.rs".into(),
+            code: String::new(),
+        },
+        Source {
+            path: "src/pretty.rs".into(),
+            code: String::new(),
+        },
+        Source {
+            path: "src/zoom.rs".into(),
+            code: String::new(),
+        },
+    ];
+    let graph = import_graph(&sources);
+    let names = |f: &str| graph[f].iter().cloned().collect::<Vec<_>>();
+    assert_eq!(
+        names("src/server/deliver.rs"),
+        [
+            "src/config/mod.rs",
+            "src/frame.rs",
+            "src/pretty.rs",
+            "src/server/hub.rs"
+        ]
+    );
+    assert_eq!(names("src/server/hub.rs"), ["src/server/deliver.rs"]);
+    assert_eq!(
+        circles(&graph),
+        [vec![
+            "src/server/deliver.rs".to_string(),
+            "src/server/hub.rs".into()
+        ]]
+    );
+}
