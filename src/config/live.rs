@@ -53,6 +53,9 @@ pub fn with_changes(
             key: key.clone(),
             message,
         };
+        if let Some(why) = super::why_removed(key) {
+            return Err(refused(format!("no longer a setting ({why})")));
+        }
         if covers(CLIENT_NEVER, key) || covers(key, CLIENT_NEVER) {
             return Err(refused(format!(
                 "'{CLIENT_NEVER}' settings (the socket, its limits and who may connect or steer) never change from a client; edit the config file and send SIGHUP"

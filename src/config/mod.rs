@@ -9,6 +9,7 @@
 mod edit;
 mod file;
 mod live;
+mod removed;
 mod table;
 mod validate;
 
@@ -18,6 +19,7 @@ pub use file::{
     ReplaySection, ServerSection, SourceSection, UinputSection,
 };
 pub use live::{Reloaded, reload, with_changes};
+pub use removed::{REMOVED, why_removed};
 
 use crate::frame::PixelFormat;
 use crate::gesture::ScrollParams;
@@ -100,6 +102,9 @@ pub struct Origin {
     pub overrides: Overrides,
     /// The file's table with every live `set` applied (the overrides are applied on top).
     pub table: toml::Table,
+    /// One line for each removed setting the file or `--set` still gave (each is ignored, and
+    /// logged as a warning when read).
+    pub removed: Vec<String>,
 }
 
 /// How frames are paced and repeated when replaying a file.
@@ -295,9 +300,15 @@ fn from_table(
     origin: &str,
     overrides: &Overrides,
 ) -> Result<Settings, ConfigError> {
+    let mut base = base;
+    let mut removed = removed::strip(&mut base, REMOVED);
     let mut table = base.clone();
     for arg in &overrides.set {
         table::apply_set(&mut table, arg)?;
+    }
+    removed.extend(removed::strip(&mut table, REMOVED));
+    for line in &removed {
+        tracing::warn!("{origin}: {line}");
     }
     let origin_with_sets = if overrides.set.is_empty() {
         origin.to_string()
@@ -330,6 +341,7 @@ fn from_table(
         file: None,
         overrides: overrides.clone(),
         table: base,
+        removed,
     };
     Ok(settings)
 }
