@@ -996,7 +996,7 @@ pub fn turn_figures(f: &mut Figures, rotation: &[Option<f64>], zoom: &[Option<f6
     }
 }
 
-/// Creates (once) the venv with bench/requirements.txt (as benches/perf.rs does, the same
+/// Creates (once) the venv with bench/requirements.txt (as benches/perf/main.rs does, the same
 /// target/bench-venv); returns its python.
 pub fn python_env() -> Option<PathBuf> {
     let venv = root().join("target/bench-venv");

@@ -8,12 +8,10 @@
 //! target/bench-cache/stress/results/, or docs/bench/ with `--publish`); `cargo test --release
 //! --bench accuracy` (no `--bench` argument) runs the stress generator's checks.
 
-#[path = "../bench/accuracy_cases.rs"]
-mod cases;
 #[path = "../bench/stress.rs"]
 mod stress;
-#[path = "../tests/it/support/mod.rs"]
-mod support;
+
+use camscroll_testkit::{cases, support};
 
 use cases::*;
 use indicatif::{ProgressBar, ProgressStyle};

@@ -1,5 +1,5 @@
 //! The MJPEG decoder (zune-jpeg with the standard Huffman tables spliced in) on arbitrary bytes
-//! (checks in fuzz/checks.rs).
+//! (checks in crates/camscroll-testkit/src/fuzz.rs).
 //!
 //! zune-jpeg itself panics on some corrupt input (a debug assertion in bitstream.rs, a slice
 //! index in mcu.rs: fuzz/regressions/mjpeg/; upstream knows the class, etemesi254/zune-image
@@ -9,9 +9,7 @@
 //! other panic still aborts and is a finding, and so is one that escapes the decoder.
 #![no_main]
 
-#[path = "../checks.rs"]
-#[allow(dead_code)] // each target uses one of the checks
-mod checks;
+use camscroll_testkit::fuzz as checks;
 
 /// A panic raised inside zune-jpeg's own source.
 fn known(info: &std::panic::PanicHookInfo) -> bool {

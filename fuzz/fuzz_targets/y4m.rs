@@ -1,8 +1,6 @@
-//! The YUV4MPEG2 reader on arbitrary bytes (checks in fuzz/checks.rs).
+//! The YUV4MPEG2 reader on arbitrary bytes (checks in crates/camscroll-testkit/src/fuzz.rs).
 #![no_main]
 
-#[path = "../checks.rs"]
-#[allow(dead_code)] // each target uses one of the checks
-mod checks;
+use camscroll_testkit::fuzz as checks;
 
 libfuzzer_sys::fuzz_target!(|data: &[u8]| checks::y4m(data));

@@ -1,5 +1,5 @@
 //! Inputs the fuzz targets found (fuzz/regressions/TARGET/), replayed through the same checks
-//! (fuzz/checks.rs), plus the seeds: none may panic.
+//! (camscroll_testkit::fuzz), plus the seeds: none may panic.
 
 use crate::fuzz_checks;
 use crate::support::root;

@@ -3,14 +3,10 @@
 mod accuracy;
 mod calibrate;
 mod camera;
-#[path = "../../bench/accuracy_cases.rs"]
-mod cases;
 mod errors;
 mod examples;
 mod fanout;
 mod fixtures;
-#[path = "../../fuzz/checks.rs"]
-mod fuzz_checks;
 mod fuzz_regressions;
 mod gesture;
 mod hostile_access;
@@ -23,9 +19,11 @@ mod service;
 mod socket;
 #[path = "../../bench/stress.rs"]
 mod stress;
-mod support;
 mod systemd;
 mod tidy;
 mod trial;
 mod view;
 mod zoom;
+
+// What the tests share with the benchmarks and the fuzz targets (crates/camscroll-testkit).
+use camscroll_testkit::{cases, fuzz as fuzz_checks, support};

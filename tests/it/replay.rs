@@ -26,7 +26,7 @@ fn motions(msgs: &[Value]) -> Vec<&Value> {
 #[test]
 fn the_robust_estimator_beats_the_papers_mean() {
     let truth = truth("rectangle");
-    // The benchmark's index definitions (bench/accuracy_cases.rs), on the production pipeline.
+    // The benchmark's index definitions (camscroll_testkit::cases), on the production pipeline.
     let clip = fixture("rectangle.y4m");
     let ix = |sets: &[&str]| {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();

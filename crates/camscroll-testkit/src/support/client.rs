@@ -206,16 +206,6 @@ impl BlockingClient {
             .unwrap();
     }
 
-    /// The next message, or None when the server closed the connection.
-    pub fn next(&mut self) -> Option<Value> {
-        let mut line = String::new();
-        match self.reader.read_line(&mut line) {
-            Ok(0) => None,
-            Ok(_) => Some(serde_json::from_str(&line).unwrap_or_else(|e| panic!("{line:?}: {e}"))),
-            Err(e) => panic!("no message within the timeout: {e}"),
-        }
-    }
-
     /// The next message for which `pred` holds (the others skipped).
     pub fn next_where(&mut self, what: &str, pred: impl Fn(&Value) -> bool) -> Value {
         loop {
@@ -236,5 +226,20 @@ impl BlockingClient {
     /// The next `status` in state `state`.
     pub fn next_state(&mut self, state: &str) -> Value {
         self.next_where(state, |m| m["type"] == "status" && m["state"] == state)
+    }
+}
+
+/// The messages as they come; None when the server closed the connection (a read that times
+/// out panics: it is a hang).
+impl Iterator for BlockingClient {
+    type Item = Value;
+
+    fn next(&mut self) -> Option<Value> {
+        let mut line = String::new();
+        match self.reader.read_line(&mut line) {
+            Ok(0) => None,
+            Ok(_) => Some(serde_json::from_str(&line).unwrap_or_else(|e| panic!("{line:?}: {e}"))),
+            Err(e) => panic!("no message within the timeout: {e}"),
+        }
     }
 }

@@ -1,10 +1,6 @@
-//! Helpers shared by the integration tests (tests/it) and the benchmarks (benches/*.rs include
-//! this module by path): paths and the binary, one settings builder, an in-process daemon and
-//! the binary as a child process, JSON-lines clients (async and blocking), and the replays'
-//! messages.
-
-// Each includer (the tests, each benchmark) uses a part of it.
-#![allow(dead_code, unused_imports)]
+//! Helpers shared by the integration tests (tests/it) and the benchmarks (benches/): paths and
+//! the binary, one settings builder, an in-process daemon and the binary as a child process,
+//! JSON-lines clients (async and blocking), and the replays' messages.
 
 mod client;
 mod daemon;
@@ -33,17 +29,42 @@ use tokio_util::sync::CancellationToken;
 /// calls it a hang. Only a hang bound: nothing is asserted about how fast things are.
 pub const WAIT: Duration = Duration::from_secs(20);
 
+/// The repository's root (this crate lives in crates/camscroll-testkit).
 pub fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    let kit = Path::new(env!("CARGO_MANIFEST_DIR"));
+    kit.parent()
+        .and_then(Path::parent)
+        .expect("the testkit lives two levels below the root")
+        .to_path_buf()
 }
 
 pub fn fixture(name: &str) -> PathBuf {
     root().join("fixtures").join(name)
 }
 
-/// The path of the built camscroll binary.
+/// The directory of the build profile that runs this test or benchmark (target/release): a
+/// test binary runs from its `deps` folder, beside which cargo puts the crate's binaries.
+fn profile_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test binary knows its path");
+    let deps = exe.parent().expect("the test binary is in a folder");
+    deps.parent().unwrap_or(deps).to_path_buf()
+}
+
+/// The path of the built camscroll binary (cargo builds it before the package's integration
+/// tests and benchmarks; `CAMSCROLL_BIN` names another).
 pub fn bin() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_camscroll"))
+    match std::env::var_os("CAMSCROLL_BIN") {
+        Some(path) => PathBuf::from(path),
+        None => profile_dir().join("camscroll"),
+    }
+}
+
+/// A scratch folder for what the tests generate and keep between runs (inputs made once per
+/// build), under the build's own folder.
+pub fn scratch() -> PathBuf {
+    let dir = profile_dir().join("testkit-tmp");
+    std::fs::create_dir_all(&dir).expect("the scratch folder can be made");
+    dir
 }
 
 /// The binary as a command, without the caller's RUST_LOG.
@@ -124,7 +145,7 @@ pub fn angle_diff(a: f64, b: f64) -> f64 {
 pub fn long_clip() -> &'static Path {
     static CLIP: OnceLock<PathBuf> = OnceLock::new();
     CLIP.get_or_init(|| {
-        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+        let dir = scratch();
         let path = dir.join("service-long.y4m");
         let photo = GrayImage::load_pgm(&fixture("photos/gravel.pgm")).unwrap();
         let mut legs = Vec::new();

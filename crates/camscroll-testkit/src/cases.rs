@@ -1,6 +1,5 @@
 //! The accuracy benchmark's cases and indexes, shared by `benches/accuracy.rs` (the full
-//! benchmark) and `tests/it/accuracy.rs` (a reduced run with asserted targets); they include it
-//! next to tests/it/support (as `crate::support`), whose helpers it uses.
+//! benchmark) and `tests/it/accuracy.rs` (a reduced run with asserted targets).
 //!
 //! - The rendered scene: bench/scene/room.pov rendered by bench/render.sh (POV-Ray), the camera
 //!   on a closed rectangle, pure translation. The expected image motion is the background
@@ -11,8 +10,6 @@
 //! - Planar cases with exact truth: a window moving over a photograph (motion blur, sensor
 //!   noise, JPEG compression, pauses at rest).
 //! - A near-uniform surface: a blank wall while the camera moves.
-
-#![allow(dead_code)]
 
 use crate::support::{TestSettings, angle_diff, replay_messages, root};
 use camscroll::frame::PixelFormat;

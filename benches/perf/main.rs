@@ -19,12 +19,9 @@ use std::time::Instant;
 
 const FRAMES: usize = 200;
 
-#[path = "../bench/accuracy_cases.rs"]
-mod cases;
-#[path = "perf/fanout.rs"]
 mod fanout;
-#[path = "../tests/it/support/mod.rs"]
-mod support;
+
+use camscroll_testkit::{cases, support};
 use support::{
     BlockingClient, Process, TestDaemon, TestSettings, long_clip, read_frames, resume, root,
     subscribed, wait_for,
