@@ -1,5 +1,5 @@
 //! Accuracy benchmark: the paper's experiment reproduced, and beyond it.
-//! `cargo bench --bench accuracy` (README, "Accuracy benchmark"). Renders the POV-Ray scene at
+//! `cargo bench --bench accuracy` (docs/bench/paper.md). Renders the POV-Ray scene at
 //! the paper's five resolutions (cached in target/bench-cache/), runs every estimator through
 //! the production pipeline, and writes accuracy.{md,json} and fig2/3/4.png into
 //! target/bench-cache/accuracy/results/ (or docs/bench/ with `-- --publish`), and the stress

@@ -143,6 +143,10 @@ put 0644 "$gen/completions/fish/camscroll.fish" "$PREFIX/share/fish/vendor_compl
 doc="$PREFIX/share/doc/camscroll"
 put 0644 README.md "$doc/README.md"
 put 0644 docs/protocol.md "$doc/protocol.md"
+# The README's links: docs/*.md beside it, as in the repository.
+for f in docs/install.md docs/cameras.md docs/usability.md docs/wheel.md docs/testing.md docs/protocol.md; do
+  put 0644 "$f" "$doc/$f"
+done
 for f in examples/client.py examples/client.rs examples/socat.sh config/camscroll.toml \
          systemd/70-camscroll-uinput.rules systemd/70-camscroll-uinput-uaccess.rules \
          systemd/camscroll-uinput.conf; do

@@ -1,4 +1,4 @@
-//! Performance benchmark: `cargo bench --bench perf` (see README, "Performance").
+//! Performance benchmark: `cargo bench --bench perf` (docs/bench/performance.md).
 //!
 //! Prints per-frame compute time of the flow worker, end-to-end replay speed, a side-by-side
 //! run against a Python/OpenCV script doing the same job, daemon-added latency and CPU with 1

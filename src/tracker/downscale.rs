@@ -4,7 +4,7 @@
 //! One halving is a pyrDown. More are area averages (INTER_AREA by 2: each output pixel the
 //! mean of a 2x2 block) for all but the last factor of two, then that pyrDown: the
 //! image tracked has the Gaussian smoothing of the pyrDown chain's last step, and a 2x2 mean
-//! costs less than a 5x5 Gaussian (`cargo bench --bench perf`, README "Performance"). A
+//! costs less than a 5x5 Gaussian (`cargo bench --bench perf`, docs/bench/performance.md). A
 //! frame of an odd size loses its last column or row at each area halving. The area
 //! averages' block centres sit (factor - 1) / 2 source pixels right of and below the pyrDown
 //! chain's (factor: the product of the area halvings): a constant offset that a translation
