@@ -27,21 +27,6 @@ const HOMES: [(&str, &[&str]); 7] = [
     ),
 ];
 
-/// Modules of pure code: they do no I/O and spawn nothing, so that they are tested on values.
-const PURE: [&str; 11] = [
-    "src/gesture.rs",
-    "src/motion.rs",
-    "src/motion/fit.rs",
-    "src/frame.rs",
-    "src/pretty.rs",
-    "src/output/wheel.rs",
-    "src/daemon/demand.rs",
-    "src/zoom.rs",
-    "src/trial/task.rs",
-    "src/trial/score.rs",
-    "src/trial/hand.rs",
-];
-
 /// What pure code must not name.
 const IMPURE: [&str; 8] = [
     "std::fs",
@@ -345,15 +330,52 @@ fn each_foreign_dependency_is_used_in_its_home_only() {
     assert_none("foreign dependencies out of their homes", violations);
 }
 
+/// ARCHITECTURE.md's text, and one of its `## ` sections.
+fn architecture() -> String {
+    std::fs::read_to_string(root().join("ARCHITECTURE.md")).unwrap()
+}
+
+fn section<'a>(doc: &'a str, heading: &str) -> &'a str {
+    let start = doc
+        .find(&format!("\n## {heading}\n"))
+        .unwrap_or_else(|| panic!("ARCHITECTURE.md has no section {heading:?}"));
+    let rest = &doc[start + heading.len() + 4..];
+    &rest[..rest.find("\n## ").unwrap_or(rest.len())]
+}
+
+/// The words between backticks in `text`.
+fn ticked(text: &str) -> Vec<&str> {
+    text.split('`').skip(1).step_by(2).collect()
+}
+
+/// The pure modules the doc names (the invariant that begins "Pure modules"), as paths from the
+/// root: the doc gives them from `src/`.
+fn pure_modules(doc: &str) -> Vec<String> {
+    let invariants = section(doc, "Invariants");
+    let start = invariants
+        .find("- Pure modules")
+        .expect("the invariants name the pure modules");
+    let bullet = &invariants[start..];
+    let bullet = &bullet[..bullet[2..].find("\n- ").map_or(bullet.len(), |e| e + 2)];
+    let list = &bullet[..bullet
+        .find(". They")
+        .expect("the list ends with \". They\"")];
+    ticked(list).iter().map(|m| format!("src/{m}")).collect()
+}
+
 #[test]
 fn pure_modules_do_no_io_and_spawn_nothing() {
     let sources = sources();
+    let pure = pure_modules(&architecture());
+    assert!(pure.len() >= 10, "the doc names only {pure:?}");
     let mut violations = Vec::new();
-    for path in PURE {
-        let s = sources
-            .iter()
-            .find(|s| s.path == path)
-            .unwrap_or_else(|| panic!("{path} (a pure module) is gone"));
+    for path in &pure {
+        let Some(s) = sources.iter().find(|s| &s.path == path) else {
+            violations.push(format!(
+                "{path}: named pure in ARCHITECTURE.md, but not a source file"
+            ));
+            continue;
+        };
         for word in IMPURE {
             for at in occurrences(&s.code, word) {
                 violations.push(format!(
@@ -365,6 +387,66 @@ fn pure_modules_do_no_io_and_spawn_nothing() {
         }
     }
     assert_none("I/O or threads in pure modules", violations);
+}
+
+/// The code map's rows: the paths of the first cell, and the whole row's text.
+fn code_map(doc: &str) -> Vec<(Vec<String>, String)> {
+    section(doc, "Code map")
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .map(|row| {
+            let first = row[1..].split(" | ").next().unwrap_or("");
+            let paths = ticked(first).iter().map(|p| p.to_string()).collect();
+            (paths, row.to_string())
+        })
+        .collect()
+}
+
+/// Whether the code map names `path`: a row for the file itself, or a row for a folder above
+/// it that names the file by its path inside that folder.
+fn mapped(map: &[(Vec<String>, String)], path: &str) -> bool {
+    map.iter().any(|(paths, row)| {
+        paths.iter().any(|p| {
+            p == path
+                || (p.ends_with('/')
+                    && path
+                        .strip_prefix(p.as_str())
+                        .is_some_and(|inside| row.contains(&format!("`{inside}`"))))
+        })
+    })
+}
+
+#[test]
+fn every_source_file_is_in_the_code_map() {
+    let map = code_map(&architecture());
+    assert!(map.len() > 20, "the code map has only {} rows", map.len());
+    let missing: Vec<String> = sources()
+        .iter()
+        .filter(|s| !mapped(&map, &s.path))
+        .map(|s| format!("{}: not in ARCHITECTURE.md's code map", s.path))
+        .collect();
+    assert_none("source files missing from the code map", missing);
+    let stale: Vec<String> = map
+        .iter()
+        .flat_map(|(paths, _)| paths)
+        .filter(|p| !p.contains('*') && !root().join(p.as_str()).exists())
+        .map(|p| format!("{p}: in the code map, but not in the repository"))
+        .collect();
+    assert_none("code map rows for what is gone", stale);
+}
+
+#[test]
+fn the_code_map_check_reads_folder_rows() {
+    let doc = "x\n## Code map\n\n| path | concern |\n|---|---|\n| `src/a.rs` | one |\n\
+               | `src/b/` | `mod.rs`: the surface; `c.rs`: the rest |\n\n## Invariants\n\n\
+               - Pure modules (tidy): `a.rs`, `b/c.rs`. They do nothing.\n- Other.\n";
+    let map = code_map(doc);
+    assert!(mapped(&map, "src/a.rs"));
+    assert!(mapped(&map, "src/b/mod.rs"));
+    assert!(mapped(&map, "src/b/c.rs"));
+    assert!(!mapped(&map, "src/b/d.rs"));
+    assert!(!mapped(&map, "src/ab.rs"));
+    assert_eq!(pure_modules(doc), ["src/a.rs", "src/b/c.rs"]);
 }
 
 #[test]
