@@ -40,7 +40,7 @@ pub fn cancel_on_signals(token: CancellationToken) -> std::io::Result<()> {
 }
 
 /// Sends `states` to systemd when it supervises the daemon (a no-op otherwise).
-fn notify(states: &[sd_notify::NotifyState]) {
+fn notify(states: &[sd_notify::NotifyState<'_>]) {
     if let Err(e) = sd_notify::notify(states) {
         tracing::debug!(error = %e, "cannot notify the service manager");
     }

@@ -316,7 +316,7 @@ pub fn choose(formats: &[FormatReport], want: &Want) -> Option<Pick> {
 }
 
 /// Why `best` (the first by [`Candidate::key`]) is the pick.
-fn pick_reason(best: &Candidate, want: &Want, track_width: u32) -> String {
+fn pick_reason(best: &Candidate<'_>, want: &Want, track_width: u32) -> String {
     let fps = want.fps;
     let raw = if best.format.is_raw() { "raw " } else { "" };
     match best.tier(track_width) {
@@ -339,7 +339,12 @@ fn pick_reason(best: &Candidate, want: &Want, track_width: u32) -> String {
 }
 
 /// For each usable format other than the pick's, its best mode and why it lost.
-fn skipped(all: &[Candidate], best: &Candidate, want: &Want, track_width: u32) -> Vec<String> {
+fn skipped(
+    all: &[Candidate<'_>],
+    best: &Candidate<'_>,
+    want: &Want,
+    track_width: u32,
+) -> Vec<String> {
     let mut out = Vec::new();
     let mut seen = vec![best.report.fourcc.as_str()];
     for c in all {
@@ -354,7 +359,7 @@ fn skipped(all: &[Candidate], best: &Candidate, want: &Want, track_width: u32) -
 }
 
 /// Why `c` ranks after `best`.
-fn lost_because(c: &Candidate, best: &Candidate, want: &Want, track_width: u32) -> String {
+fn lost_because(c: &Candidate<'_>, best: &Candidate<'_>, want: &Want, track_width: u32) -> String {
     if want.formats_configured && c.pos > best.pos {
         return "later in source.formats".into();
     }
@@ -398,7 +403,7 @@ fn lost_because(c: &Candidate, best: &Candidate, want: &Want, track_width: u32) 
 /// `None` when no format is usable.
 fn configured_size(
     formats: &[FormatReport],
-    sorted: &[Candidate],
+    sorted: &[Candidate<'_>],
     want: &Want,
     (w, h): (u32, u32),
 ) -> Option<Pick> {

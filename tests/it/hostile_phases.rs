@@ -218,7 +218,7 @@ fn a_config_that_is_no_regular_small_file_is_refused_on_sighup() {
     let mut daemon = Process::daemon(&args(&a), &sock, &[]);
     wait_for(&sock);
     let mut w = watcher(&sock);
-    let replace: [Replacement; 4] = [
+    let replace: [Replacement<'_>; 4] = [
         ("FIFO", &|p| mkfifo(p)),
         ("character device", &|p| {
             std::os::unix::fs::symlink("/dev/zero", p).unwrap()
