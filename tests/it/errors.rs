@@ -339,7 +339,10 @@ fn uinput_without_the_module_says_how_to_load_it() {
     // This machine has no /dev/uinput (no uinput module); the VM test covers a present but
     // unwritable one, and a working one.
     if Path::new("/dev/uinput").exists() {
-        eprintln!("skipped: /dev/uinput exists here");
+        crate::support::skip(
+            "uinput_without_the_module_says_how_to_load_it",
+            "/dev/uinput exists here",
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();

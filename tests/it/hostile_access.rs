@@ -25,12 +25,7 @@ const NOBODY_GROUP: &str = "server.socket_group=\"65534\"";
 
 /// Whether the tests can act as a second user (root here), saying so when they cannot.
 fn second_user_available(test: &str) -> bool {
-    // SAFETY: geteuid has no preconditions.
-    let root = unsafe { libc::geteuid() } == 0;
-    if !root {
-        eprintln!("{test}: skipped: only root can run a client as another user");
-    }
-    root
+    crate::support::needs_root(test, "only root can run a client as another user")
 }
 
 /// A directory nobody may traverse (not writable by others).
@@ -236,7 +231,10 @@ sys.stdin.read()
 fn hold_as_nobody(dir: &Path, sock: &Path, n: usize) -> Option<(Process, usize, usize)> {
     let python = Path::new("/usr/bin/python3");
     if !python.exists() {
-        eprintln!("skipped: no /usr/bin/python3 to hold connections as nobody");
+        crate::support::skip(
+            "hostile_access",
+            "no /usr/bin/python3 to hold connections as nobody",
+        );
         return None;
     }
     let script = dir.join("hold.py");

@@ -189,9 +189,10 @@ fn an_endless_reply_line_is_cut_at_the_cap() {
 /// A socket whose listener runs as another uid (nobody): root's ctl refuses to talk to it.
 #[test]
 fn ctl_refuses_a_server_of_another_uid() {
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        eprintln!("skipped: needs root to run an impostor as nobody");
+    if !crate::support::needs_root(
+        "ctl_refuses_a_server_of_another_uid",
+        "an impostor server runs as nobody",
+    ) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -640,10 +640,10 @@ async fn the_socket_gets_its_group_and_unknown_groups_are_refused() {
 
 #[test]
 fn only_allowed_users_may_connect() {
-    // Needs a second user: root can run a client as nobody.
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        eprintln!("skipped: only root can run a client as another user here");
+    if !crate::support::needs_root(
+        "only_allowed_users_may_connect",
+        "only root can run a client as another user",
+    ) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -681,7 +681,10 @@ fn only_allowed_users_may_connect() {
             .unwrap();
         let stderr = String::from_utf8_lossy(&nobody.stderr);
         if stderr.contains("Permission denied") && stderr.contains("exec") {
-            eprintln!("skipped: the test binary is not executable by nobody: {stderr}");
+            crate::support::skip(
+                "only_allowed_users_may_connect (nobody's ctl)",
+                &format!("the test binary is not executable by nobody: {stderr}"),
+            );
         } else {
             assert_eq!(nobody.status.code(), Some(1), "{stderr}");
             assert!(stderr.contains("forbidden"), "{stderr}");

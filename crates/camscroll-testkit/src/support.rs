@@ -67,6 +67,39 @@ pub fn scratch() -> PathBuf {
     dir
 }
 
+/// Whether the tests run as root (they can then act as a second user, `nobody`).
+pub fn is_root() -> bool {
+    // SAFETY: geteuid has no preconditions.
+    unsafe { libc::geteuid() == 0 }
+}
+
+/// Says that `test` cannot run here and why, and counts it: the line goes to stderr and to
+/// the file `CAMSCROLL_SKIP_LOG` names (scripts/test.sh prints them in its summary), so that a
+/// test that did not run never passes silently.
+pub fn skip(test: &str, why: &str) {
+    eprintln!("{test}: skipped: {why}");
+    if let Some(log) = std::env::var_os("CAMSCROLL_SKIP_LOG") {
+        use std::io::Write;
+        let line = format!("{test}: {why}\n");
+        let appended = std::fs::OpenOptions::new()
+            .append(true)
+            .create(true)
+            .open(&log)
+            .and_then(|mut f| f.write_all(line.as_bytes()));
+        if let Err(e) = appended {
+            eprintln!("{test}: the skip could not be counted in {log:?}: {e}");
+        }
+    }
+}
+
+/// Skips `test` (counted, see [`skip`]) unless the tests run as root; true when it may run.
+pub fn needs_root(test: &str, why: &str) -> bool {
+    if !is_root() {
+        skip(test, &format!("needs root: {why}"));
+    }
+    is_root()
+}
+
 /// The binary as a command, without the caller's RUST_LOG.
 pub fn camscroll() -> Command {
     let mut c = Command::new(bin());
