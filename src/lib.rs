@@ -21,6 +21,8 @@
 //! - [`output`]: the virtual scroll wheel (public for the VM tests' zoom driver); [`zoom`]:
 //!   per-frame zoom to zoom steps (pure); `record`: recordings; `calibrate`, `view`, `pretty`:
 //!   the commands of those names.
+//! - `safe_write`: the one writer of every file camscroll writes (a temporary beside the
+//!   target, renamed over it); `safe_read`: the bounded reader of every whole file it reads.
 //! - [`trial`]: the paper's usability test (`camscroll trial`), with a simulated hand.
 //! - [`synth`]: deterministic synthetic clips for fixtures, tests and benchmarks.
 //!
@@ -40,6 +42,8 @@ pub mod pipeline;
 pub(crate) mod pretty;
 pub mod protocol;
 pub(crate) mod record;
+pub(crate) mod safe_read;
+pub(crate) mod safe_write;
 pub(crate) mod screen;
 pub mod server;
 pub mod settings;

@@ -6,8 +6,9 @@
 //! the disk is slower than the camera (a recording must not skip frames it tracked).
 
 use crate::frame::{Frame, PixelFormat};
+use crate::safe_write::{Existing, Options, SafeFile, WriteError};
 use crate::source::y4m::Y4mWriter;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
@@ -15,26 +16,26 @@ use std::thread::JoinHandle;
 /// Frames buffered between the worker and the writer.
 const QUEUE: usize = 32;
 
+/// A recording's permission bits unless asked otherwise: the owner's only (it shows what the
+/// camera saw).
+pub const DEFAULT_MODE: u32 = 0o600;
+
 /// Errors of a recording.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    #[error("cannot create the recording {path}: {source}")]
-    Create {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
     #[error(
         "{path} already exists; camscroll record does not overwrite a file (pass --force to replace it)"
     )]
     Exists { path: PathBuf },
     #[error(
-        "{path} is a symbolic link; camscroll record does not write through links (name the target itself)"
+        "{path} is a symbolic link; camscroll record does not write through links (name the target itself, or pass --force to replace the link)"
     )]
     Symlink { path: PathBuf },
-    #[error("{path} is {what}; --force replaces only a file or a link")]
-    NotReplaceable { path: PathBuf, what: &'static str },
-    #[error("cannot write the recording {path}: {source}")]
+    #[error("the recording: {0}")]
+    File(#[source] WriteError),
+    #[error(
+        "cannot write the recording {path}: {source}; nothing was kept (the recording is whole or not there)"
+    )]
     Write {
         path: PathBuf,
         #[source]
@@ -52,57 +53,41 @@ pub enum RecordError {
     Panicked,
 }
 
-/// Creates `path` for writing, as a new file only: never through a symbolic link
-/// (`O_NOFOLLOW`), never over a file that exists (`O_EXCL`, which also refuses a dangling
-/// link), mode 0644 less the umask.
-pub fn create_new(path: &Path) -> Result<std::fs::File, RecordError> {
-    use std::os::unix::fs::OpenOptionsExt;
-    let opened = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .mode(0o644)
-        .custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC)
-        .open(path);
-    opened.map_err(|source| {
-        let path = path.to_path_buf();
-        let link = std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_symlink());
-        match source.kind() {
-            _ if link => RecordError::Symlink { path },
-            std::io::ErrorKind::AlreadyExists => RecordError::Exists { path },
-            _ => RecordError::Create { path, source },
+impl From<WriteError> for RecordError {
+    fn from(e: WriteError) -> RecordError {
+        match e {
+            WriteError::Exists { path } => RecordError::Exists { path },
+            WriteError::Symlink { path } => RecordError::Symlink { path },
+            WriteError::Io { path, source } => RecordError::Write { path, source },
+            e => RecordError::File(e),
         }
-    })
+    }
 }
 
-/// `--force`: removes what is at `path` so that [`create_new`] can make it anew. A link is
-/// removed itself (its target is left alone); a directory or a device is refused. Nothing
-/// there is fine.
-pub fn make_room(path: &Path) -> Result<(), RecordError> {
-    let meta = match std::fs::symlink_metadata(path) {
-        Ok(m) => m,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
-        Err(source) => {
-            return Err(RecordError::Create {
-                path: path.to_path_buf(),
-                source,
-            });
+impl RecordError {
+    /// 2 when the path given is the problem (a file or link there, an unsafe directory), 1 for
+    /// a failure of the system (a full disk) or of the source.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            RecordError::Exists { .. } | RecordError::Symlink { .. } => 2,
+            RecordError::File(e) => e.exit_code(),
+            _ => 1,
         }
-    };
-    let ft = meta.file_type();
-    if !(ft.is_file() || ft.is_symlink()) {
-        return Err(RecordError::NotReplaceable {
-            path: path.to_path_buf(),
-            what: if ft.is_dir() {
-                "a directory"
-            } else {
-                "not a file"
-            },
-        });
     }
-    std::fs::remove_file(path).map_err(|source| RecordError::Create {
-        path: path.to_path_buf(),
-        source,
-    })
+}
+
+/// How a recording is written: a new file, or with `replace` (`--force`) over a file or a link
+/// there (the link itself replaced, never followed); [`DEFAULT_MODE`] unless `mode` is asked.
+pub fn options(replace: bool, mode: Option<u32>) -> Options {
+    Options {
+        existing: if replace {
+            Existing::Replace
+        } else {
+            Existing::Refuse
+        },
+        mode: mode.unwrap_or(DEFAULT_MODE),
+        umask: mode.is_none(),
+    }
 }
 
 /// The worker's end of a recording.
@@ -118,15 +103,16 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Creates `path` for frames of `width` x `height` at `fps`; at most `limit` frames.
+    /// Creates `path` for frames of `width` x `height` at `fps`; at most `limit` frames. The
+    /// file is written through the safe writer: it takes its place, whole, when the recording
+    /// ends, and an error (a full disk) leaves nothing there.
     pub fn create(
         path: &Path,
-        width: u32,
-        height: u32,
-        fps: f64,
+        (width, height, fps): (u32, u32, f64),
         limit: Option<u64>,
+        options: Options,
     ) -> Result<Recorder, RecordError> {
-        let file = create_new(path)?;
+        let file = SafeFile::create(path, options)?;
         let write_err = |source| RecordError::Write {
             path: path.to_path_buf(),
             source,
@@ -156,10 +142,13 @@ impl Recorder {
                     frames += 1;
                     let _ = free_tx.try_send(luma);
                 }
-                writer.finish().map_err(err)?.flush().map_err(err)?;
+                let file = writer.finish().map_err(err)?;
+                file.into_inner()
+                    .map_err(|e| err(e.into_error()))?
+                    .commit()?;
                 Ok(frames)
             })
-            .map_err(|source| RecordError::Create {
+            .map_err(|source| RecordError::Write {
                 path: path.to_path_buf(),
                 source,
             })?;
@@ -230,37 +219,40 @@ impl Drop for Recorder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::fs::MetadataExt;
+
+    fn record(path: &Path, options: Options) -> Result<u64, RecordError> {
+        let mut r = Recorder::create(path, (4, 2, 30.0), Some(2), options)?;
+        let mut f = Frame::default();
+        f.reshape(4, 2);
+        r.record(&f)?;
+        r.finish()
+    }
 
     #[test]
-    fn a_recording_is_only_ever_a_new_file() {
-        let dir = std::env::temp_dir().join(format!("camscroll-record-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir(&dir).unwrap();
-        let target = dir.join("precious");
+    fn a_recording_is_a_new_file_of_mode_0600_unless_asked() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("precious");
         std::fs::write(&target, "keep").unwrap();
-        let link = dir.join("link.y4m");
+        let link = dir.path().join("link.y4m");
         std::os::unix::fs::symlink(&target, &link).unwrap();
-        let e = create_new(&link).unwrap_err();
+        let e = record(&link, options(false, None)).unwrap_err();
         assert!(matches!(e, RecordError::Symlink { .. }), "{e}");
-        let e = create_new(&target).unwrap_err();
+        let e = record(&target, options(false, None)).unwrap_err();
         assert!(matches!(e, RecordError::Exists { .. }), "{e}");
         assert!(e.to_string().contains("--force"), "{e}");
-        // A dangling link is refused too.
-        let dangling = dir.join("dangling.y4m");
-        std::os::unix::fs::symlink(dir.join("nothing"), &dangling).unwrap();
-        assert!(matches!(
-            create_new(&dangling),
-            Err(RecordError::Symlink { .. })
-        ));
-        assert!(!dir.join("nothing").exists());
-        // --force removes the link, not its target.
-        make_room(&link).unwrap();
-        create_new(&link).unwrap();
+        // --force replaces the link, not its target.
+        assert_eq!(record(&link, options(true, None)).unwrap(), 1);
         assert_eq!(std::fs::read_to_string(&target).unwrap(), "keep");
+        let m = std::fs::symlink_metadata(&link).unwrap();
+        assert!(m.is_file());
+        assert_eq!(m.mode() & 0o777, 0o600);
+        let asked = dir.path().join("shared.y4m");
+        record(&asked, options(false, Some(0o644))).unwrap();
+        assert_eq!(std::fs::metadata(&asked).unwrap().mode() & 0o777, 0o644);
         assert!(matches!(
-            make_room(&dir),
-            Err(RecordError::NotReplaceable { .. })
+            record(dir.path(), options(true, None)),
+            Err(RecordError::File(WriteError::NotAFile { .. }))
         ));
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

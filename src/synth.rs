@@ -6,9 +6,13 @@
 //! transcendental functions), so the bytes are the same on every machine.
 
 use crate::frame::PixelFormat;
+use crate::safe_write::{Options, SafeFile};
 use crate::source::y4m::Y4mWriter;
-use std::io::{self, BufWriter, Write};
+use std::io::{self, BufWriter};
 use std::path::Path;
+
+/// The largest photograph file read: 64 MiB of pixels (8192 x 8192) and its header.
+pub const MAX_PHOTO_BYTES: u64 = (64 << 20) + 4096;
 
 /// An 8-bit greyscale image.
 #[derive(Debug, Clone, PartialEq)]
@@ -23,9 +27,10 @@ fn invalid(msg: String) -> io::Error {
 }
 
 impl GrayImage {
-    /// Reads a binary PGM (P5, maxval 255).
+    /// Reads a binary PGM (P5, maxval 255) of at most [`MAX_PHOTO_BYTES`], a regular file,
+    /// through the bounded reader.
     pub fn load_pgm(path: &Path) -> io::Result<GrayImage> {
-        let bytes = std::fs::read(path)?;
+        let bytes = crate::safe_read::read(path, MAX_PHOTO_BYTES, "a photograph")?;
         GrayImage::parse_pgm(&bytes, &path.display().to_string())
     }
 
@@ -61,11 +66,20 @@ impl GrayImage {
         if maxval != 255 {
             return Err(bad("only 8-bit PGM (maxval 255) is supported"));
         }
+        if width == 0 || height == 0 {
+            return Err(bad(&format!("the image has no pixels ({width}x{height})")));
+        }
         let start = i + 1;
         let len = width as usize * height as usize;
-        let data = bytes
-            .get(start..start + len)
-            .ok_or_else(|| bad("truncated PGM data"))?
+        let data = start
+            .checked_add(len)
+            .and_then(|end| bytes.get(start..end))
+            .ok_or_else(|| {
+                bad(&format!(
+                    "truncated PGM data ({width}x{height} needs {len} bytes, the file has {})",
+                    bytes.len().saturating_sub(start)
+                ))
+            })?
             .to_vec();
         Ok(GrayImage {
             width,
@@ -259,7 +273,7 @@ pub fn write_clip(
     pixel_format: PixelFormat,
     path: &Path,
 ) -> io::Result<Vec<(f64, f64)>> {
-    let file = BufWriter::new(std::fs::File::create(path)?);
+    let file = BufWriter::new(create(path)?);
     let mut writer = Y4mWriter::new(file, spec.width, spec.height, spec.fps, pixel_format)?;
     let mut rng = Rng::new(spec.seed);
     let mut luma = vec![0u8; spec.width as usize * spec.height as usize];
@@ -267,7 +281,7 @@ pub fn write_clip(
         render_frame(photo, spec, i, &mut rng, &mut luma);
         writer.write_luma(&luma)?;
     }
-    writer.finish()?.flush()?;
+    commit(writer.finish()?)?;
     Ok(spec.truth())
 }
 
@@ -405,14 +419,25 @@ pub fn write_scaled_clip(
     views: &[((f64, f64), f64)],
     path: &Path,
 ) -> io::Result<()> {
-    let file = BufWriter::new(std::fs::File::create(path)?);
+    let file = BufWriter::new(create(path)?);
     let mut writer = Y4mWriter::new(file, size.0, size.1, fps, PixelFormat::Gray)?;
     let mut luma = vec![0u8; size.0 as usize * size.1 as usize];
     for &(centre, scale) in views {
         render_scaled(photo, size, centre, scale, &mut luma);
         writer.write_luma(&luma)?;
     }
-    writer.finish()?.flush()
+    commit(writer.finish()?)
+}
+
+/// A clip file through the safe writer (an existing file or link there is replaced).
+fn create(path: &Path) -> io::Result<SafeFile> {
+    SafeFile::create(path, Options::replace(0o644)).map_err(io::Error::other)
+}
+
+/// The clip written whole, in its place.
+fn commit(file: BufWriter<SafeFile>) -> io::Result<()> {
+    let file = file.into_inner().map_err(|e| e.into_error())?;
+    file.commit().map_err(io::Error::other)
 }
 
 #[cfg(test)]

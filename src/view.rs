@@ -112,12 +112,18 @@ impl Viewport {
     }
 }
 
+/// The largest text `view` reads (through the bounded reader).
+const MAX_TEXT_BYTES: u64 = 64 << 20;
+
 /// Loads a text: lines with tabs expanded (to 8), or an error naming the file.
 pub fn load_text(path: &Path) -> Result<Vec<String>, ViewError> {
-    let bytes = std::fs::read(path).map_err(|source| ViewError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes =
+        crate::safe_read::read(path, MAX_TEXT_BYTES, "a text to view").map_err(|source| {
+            ViewError::Read {
+                path: path.to_path_buf(),
+                source,
+            }
+        })?;
     if bytes.contains(&0) {
         return Err(ViewError::NotText {
             path: path.to_path_buf(),

@@ -132,9 +132,13 @@ pub struct RecordArgs {
     /// is refused (see --force), a symbolic link always.
     #[arg(long, short = 'o', value_name = "FILE.y4m")]
     pub output: PathBuf,
-    /// Replace an existing --output file (a link there is removed, not followed).
+    /// Replace an existing --output file (a link there is replaced, not followed).
     #[arg(long)]
     pub force: bool,
+    /// The recording's permission bits, in octal (default 0600 less the umask: a recording
+    /// shows what the camera saw); an asked mode is set exactly.
+    #[arg(long, value_name = "OCTAL", value_parser = parse_mode)]
+    pub mode: Option<u32>,
     /// Stop after this many frames.
     #[arg(long, value_name = "N", conflicts_with = "seconds")]
     pub frames: Option<u64>,
@@ -312,3 +316,14 @@ Examples:
   camscroll trial --simulate
   camscroll trial --simulate --sessions paper --session fast=scroll.scale_x=2,scroll.scale_y=2
   camscroll trial --seed 7 --output results      (camera, keyboard, mouse, camera)";
+
+/// A file mode in octal (`600`, `0644`, `0o640`): permission bits only, at most 0777.
+fn parse_mode(s: &str) -> Result<u32, String> {
+    let digits = s.trim_start_matches("0o");
+    match u32::from_str_radix(digits, 8) {
+        Ok(m) if m <= 0o777 && !digits.is_empty() => Ok(m),
+        _ => Err(format!(
+            "{s}: expected permission bits in octal, at most 0777 (such as 0600 or 0644)"
+        )),
+    }
+}

@@ -4,6 +4,7 @@ use super::signals::blocking_until_signal;
 use super::{CalibrateArgs, CliError};
 use crate::calibrate::{self, Calibration, Options};
 use crate::config;
+use crate::safe_write;
 use std::io::Write;
 use std::path::Path;
 use std::process::ExitCode;
@@ -65,8 +66,9 @@ fn print_proposal(c: &Calibration, distance: f64) -> std::io::Result<()> {
     )
 }
 
-/// Writes the proposal into the config file at `path`, keeping its comments. Written beside
-/// and renamed over, so that a failure leaves the old file whole.
+/// Writes the proposal into the config file at `path`, keeping its comments, through the safe
+/// writer: a temporary file beside it renamed over it (a failure leaves the old file whole),
+/// its owner and mode kept, a link or a directory another user can write refused.
 fn write_proposal(path: &Path, c: &Calibration) -> Result<(), CliError> {
     let values = [
         ("scroll.threshold_x", c.threshold.0),
@@ -74,18 +76,12 @@ fn write_proposal(path: &Path, c: &Calibration) -> Result<(), CliError> {
         ("scroll.scale_x", c.scale),
         ("scroll.scale_y", c.scale),
     ];
-    let write_error = |source| CliError::Write {
-        path: path.to_path_buf(),
-        source,
-    };
-    let text = std::fs::read_to_string(path).map_err(write_error)?;
+    let text = config::read_config(path)?;
     let origin = format!("config file {}", path.display());
     let new = config::edit_text(&text, &origin, &values)?;
-    let tmp = path.with_extension("toml.calibrate-tmp");
-    std::fs::write(&tmp, new)
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .map_err(|source| {
-            let _ = std::fs::remove_file(&tmp);
-            write_error(source)
-        })
+    Ok(safe_write::write(
+        path,
+        new.as_bytes(),
+        safe_write::Options::rewrite(0o644),
+    )?)
 }

@@ -15,7 +15,6 @@ use crate::config::ConfigError;
 use crate::daemon::DaemonError;
 use crate::protocol::{ClientError, ErrorCode};
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Scroll by moving the camera: camscroll estimates the camera's own motion from its video and
@@ -88,12 +87,8 @@ pub enum CliError {
     Calibrate(#[from] crate::calibrate::CalibrateError),
     #[error(transparent)]
     Trial(#[from] crate::trial::TrialError),
-    #[error("cannot write {path}: {source}")]
-    Write {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Write(#[from] crate::safe_write::WriteError),
 }
 
 impl CliError {
@@ -105,6 +100,7 @@ impl CliError {
             CliError::View(ViewError::Read { .. } | ViewError::NotText { .. }) => 2,
             CliError::Config(_) | CliError::Usage(_) => 2,
             CliError::Trial(e) => e.exit_code(),
+            CliError::Write(e) => e.exit_code(),
             CliError::Refused {
                 code: ErrorCode::InvalidSetting,
                 ..

@@ -121,10 +121,8 @@ pub fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
     let limit = record_limit(&args)?;
     let o = args.settings.source_overrides(&args.source, &args.file);
     let settings = config::load_found(args.settings.config.as_deref(), &o)?;
-    if args.force {
-        crate::record::make_room(&args.output).map_err(|e| CliError::Usage(e.to_string()))?;
-    }
     let (output, seconds) = (args.output.clone(), args.seconds);
+    let how = (args.force, args.mode);
     let (summary, frames) = blocking_until_signal(move |cancel| {
         if let Some(s) = seconds {
             let c = cancel.clone();
@@ -136,6 +134,7 @@ pub fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
         Ok(daemon::record(
             &settings,
             &output,
+            how,
             limit,
             &mut buffered_stdout(),
             cancel,

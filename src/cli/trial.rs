@@ -55,11 +55,7 @@ fn sim_sessions(args: &TrialArgs) -> Result<Vec<SessionSpec>, CliError> {
     }
     let set = &args.settings.set;
     if let Some(path) = &args.settings.config {
-        let text =
-            std::fs::read_to_string(path).map_err(|source| crate::config::ConfigError::Read {
-                path: path.clone(),
-                source,
-            })?;
+        let text = crate::config::read_config(path)?;
         let origin = format!("config file {}", path.display());
         let name = path
             .file_stem()

@@ -8,90 +8,24 @@ use crate::protocol::DEFAULT_MAX_LINE;
 use crate::settings::{KeyError, Section};
 use crate::tracker::TrackerParams;
 use serde::{Deserialize, Serialize};
-use std::io::{self, Read};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// The largest config file read, bytes (1 MiB: the documented config is 10 KiB).
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
 /// How long reading the config file may take (a file on a stalled network file system).
-pub const CONFIG_READ_TIMEOUT: Duration = Duration::from_secs(5);
+pub const CONFIG_READ_TIMEOUT: Duration = crate::safe_read::READ_TIMEOUT;
 
-/// Reads the config file at `path`, within [`CONFIG_READ_TIMEOUT`]: a regular file (a FIFO, a
-/// device or a directory is refused, naming what it is) of at most [`MAX_CONFIG_BYTES`], in
-/// UTF-8. It is opened with `O_NONBLOCK` (opening a FIFO cannot wait for a writer) and checked
-/// with `fstat` on the open file, and at most one byte more than the limit is ever read.
+/// Reads the config file at `path` through the bounded reader ([`crate::safe_read`]), within
+/// [`CONFIG_READ_TIMEOUT`]: a regular file (a FIFO, a device or a directory is refused, naming
+/// what it is) of at most [`MAX_CONFIG_BYTES`], in UTF-8.
 pub fn read_config(path: &Path) -> Result<String, super::ConfigError> {
-    let error = |source| super::ConfigError::Read {
-        path: path.to_path_buf(),
-        source,
-    };
-    let (tx, rx) = std::sync::mpsc::sync_channel(1);
-    let owned = path.to_path_buf();
-    std::thread::Builder::new()
-        .name("camscroll-config".into())
-        .spawn(move || {
-            let _ = tx.send(read_regular(&owned));
-        })
-        .map_err(error)?;
-    match rx.recv_timeout(CONFIG_READ_TIMEOUT) {
-        Ok(read) => read.map_err(error),
-        Err(_) => Err(error(io::Error::new(
-            io::ErrorKind::TimedOut,
-            format!(
-                "no answer within {} s (a stalled file system?)",
-                CONFIG_READ_TIMEOUT.as_secs()
-            ),
-        ))),
-    }
-}
-
-/// The reading itself: open without blocking, `fstat`, read at most the limit plus one byte.
-fn read_regular(path: &Path) -> io::Result<String> {
-    use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
-    let file = std::fs::OpenOptions::new()
-        .read(true)
-        .custom_flags(libc::O_NONBLOCK | libc::O_NOCTTY)
-        .open(path)?;
-    let meta = file.metadata()?;
-    let t = meta.file_type();
-    let what = if t.is_file() {
-        None
-    } else if t.is_dir() {
-        Some("a directory")
-    } else if t.is_fifo() {
-        Some("a FIFO (named pipe)")
-    } else if t.is_char_device() {
-        Some("a character device")
-    } else if t.is_block_device() {
-        Some("a block device")
-    } else if t.is_socket() {
-        Some("a socket")
-    } else {
-        Some("not a regular file")
-    };
-    let refused = |m: String| io::Error::new(io::ErrorKind::InvalidInput, m);
-    if let Some(what) = what {
-        return Err(refused(format!(
-            "it is {what}; a config file must be a regular file"
-        )));
-    }
-    let too_big = || {
-        refused(format!(
-            "it is larger than the limit of {} KiB",
-            MAX_CONFIG_BYTES >> 10
-        ))
-    };
-    if meta.len() > MAX_CONFIG_BYTES {
-        return Err(too_big());
-    }
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
-    file.take(MAX_CONFIG_BYTES + 1).read_to_end(&mut bytes)?;
-    if bytes.len() as u64 > MAX_CONFIG_BYTES {
-        return Err(too_big());
-    }
-    String::from_utf8(bytes)
-        .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, format!("not UTF-8 text ({e})")))
+    crate::safe_read::read_text(path, MAX_CONFIG_BYTES, "a config file").map_err(|source| {
+        super::ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        }
+    })
 }
 
 /// The file's layout. Every section and key is optional; defaults are built in.

@@ -16,7 +16,7 @@ mod validate;
 pub use edit::edit_text;
 pub use file::{
     CONFIG_READ_TIMEOUT, ConfigFile, IoUringMode, MAX_CONFIG_BYTES, MAX_QUEUED, OutputSection,
-    ReplaySection, ServerSection, SourceSection, UinputSection,
+    ReplaySection, ServerSection, SourceSection, UinputSection, read_config,
 };
 pub use live::{Reloaded, reload, with_changes};
 pub use removed::{REMOVED, why_removed};

@@ -60,6 +60,7 @@ impl DaemonError {
             {
                 2
             }
+            DaemonError::Pipeline(PipelineError::Record(e)) => e.exit_code(),
             _ => 1,
         }
     }

@@ -36,6 +36,7 @@ pub enum RecordLimit {
 pub fn record(
     settings: &Settings,
     output: &std::path::Path,
+    (replace, mode): (bool, Option<u32>),
     limit: RecordLimit,
     out: &mut dyn Write,
     cancel: CancellationToken,
@@ -46,9 +47,13 @@ pub fn record(
         RecordLimit::Frames(n) => Some(n),
         RecordLimit::Unlimited => None,
     };
-    let recorder =
-        crate::record::Recorder::create(output, info.width, info.height, info.fps, frames)
-            .map_err(|e| DaemonError::Pipeline(e.into()))?;
+    let recorder = crate::record::Recorder::create(
+        output,
+        (info.width, info.height, info.fps),
+        frames,
+        crate::record::options(replace, mode),
+    )
+    .map_err(|e| DaemonError::Pipeline(e.into()))?;
     let summary = to_writer(source, settings, out, cancel, Some(recorder))?;
     Ok((summary.clone(), summary.frames))
 }

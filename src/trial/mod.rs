@@ -50,12 +50,8 @@ pub enum TrialError {
     },
     #[error("motion tracking failed: {0}")]
     Tracker(#[from] TrackerError),
-    #[error("cannot write {path}: {source}")]
-    Write {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Write(#[from] crate::safe_write::WriteError),
     #[error("cannot connect to the daemon at {path}: {source} (is camscroll run going?)")]
     Connect {
         path: PathBuf,
@@ -73,6 +69,7 @@ impl TrialError {
     pub fn exit_code(&self) -> u8 {
         match self {
             TrialError::Config(_) | TrialError::Usage(_) | TrialError::Photo { .. } => 2,
+            TrialError::Write(e) => e.exit_code(),
             _ => 1,
         }
     }

@@ -5,8 +5,10 @@ use super::TrialError;
 use super::hand::HandParams;
 use super::score::{Summary, TargetRecord, Variation};
 use super::task::{Geometry, Point};
+use crate::safe_write::{Options, SafeFile};
 use serde::Serialize;
 use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// One session's results.
@@ -159,11 +161,16 @@ impl TrialResult {
             PathBuf::from(p)
         };
         let (json, csv) = (with(".json"), with(".csv"));
+        // Both written before either takes its place, so that a full disk leaves neither.
+        let mut files = Vec::new();
         for (p, text) in [(&json, self.json()), (&csv, self.csv())] {
-            std::fs::write(p, text).map_err(|source| TrialError::Write {
-                path: p.clone(),
-                source,
-            })?;
+            let mut f = SafeFile::create(p, Options::rewrite(0o644))?;
+            f.write_all(text.as_bytes())
+                .map_err(|source| f.io_error(source))?;
+            files.push(f);
+        }
+        for f in files {
+            f.commit()?;
         }
         Ok((json, csv))
     }
