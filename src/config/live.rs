@@ -78,6 +78,7 @@ pub fn with_changes(
     }
     let mut settings = from_table(table, "set", &current.origin.overrides)?;
     settings.origin.file = current.origin.file.clone();
+    settings.origin.found = current.origin.found;
     settings.listen_fd = current.listen_fd;
     Ok(settings)
 }
@@ -97,6 +98,9 @@ pub struct Reloaded {
 /// change, which keeps its running value.
 pub fn reload(current: &Settings) -> Result<Reloaded, ConfigError> {
     let file = current.origin.file.as_deref();
+    if let Some(path) = file.filter(|_| current.origin.found) {
+        super::owner::check(path)?;
+    }
     let read = load(file, &current.origin.overrides)?;
     let ignored = current
         .changed_keys(&read)
@@ -107,6 +111,7 @@ pub fn reload(current: &Settings) -> Result<Reloaded, ConfigError> {
     keep_restart_only(&mut table, &current.origin.table, "");
     let mut settings = from_table(table, &origin_of(file), &current.origin.overrides)?;
     settings.origin.file = current.origin.file.clone();
+    settings.origin.found = current.origin.found;
     settings.listen_fd = current.listen_fd;
     Ok(Reloaded { settings, ignored })
 }

@@ -9,6 +9,7 @@
 mod edit;
 mod file;
 mod live;
+mod owner;
 mod removed;
 mod table;
 mod validate;
@@ -51,6 +52,10 @@ pub enum ConfigError {
     SetSyntax { arg: String },
     #[error("{}", clip_lines(.0))]
     Usage(String),
+    #[error(
+        "refusing the config file {path}: {what}, so another user could change camscroll's settings (make it and its directories yours and writable by you alone, or name a file with --config)"
+    )]
+    Untrusted { path: PathBuf, what: String },
 }
 
 /// Limits the socket server applies to each client.
@@ -98,6 +103,8 @@ pub struct Access {
 pub struct Origin {
     /// The config file, if any.
     pub file: Option<PathBuf>,
+    /// Whether the lookup found it (not `--config`): its owner is checked on every read.
+    pub found: bool,
     /// The command line's overrides.
     pub overrides: Overrides,
     /// The file's table with every live `set` applied (the overrides are applied on top).
@@ -230,16 +237,23 @@ pub const SYSTEM_CONFIG: &str = "/etc/camscroll/camscroll.toml";
 /// Which config file to read: `explicit` (`--config`) if given; else, for a user (not root),
 /// `$XDG_CONFIG_HOME/camscroll/camscroll.toml` (`~/.config/...`) if it exists; else
 /// [`SYSTEM_CONFIG`] if it exists; else none (the built-in defaults).
-pub fn find(explicit: Option<&Path>) -> Option<PathBuf> {
+///
+/// A file found by the lookup (not `explicit`) must be the user's or root's and writable by
+/// no one else, as must every directory above it ([`ConfigError::Untrusted`] otherwise).
+pub fn find(explicit: Option<&Path>) -> Result<Option<PathBuf>, ConfigError> {
     if let Some(p) = explicit {
-        return Some(p.to_path_buf());
+        return Ok(Some(p.to_path_buf()));
     }
     // SAFETY: geteuid has no preconditions and cannot fail.
     let root = unsafe { libc::geteuid() } == 0;
     let env = |k| std::env::var_os(k);
-    candidates(root, env("XDG_CONFIG_HOME"), env("HOME"))
+    let found = candidates(root, env("XDG_CONFIG_HOME"), env("HOME"))
         .into_iter()
-        .find(|p| p.is_file())
+        .find(|p| p.is_file());
+    if let Some(p) = &found {
+        owner::check(p)?;
+    }
+    Ok(found)
 }
 
 /// Where to look for a config file, in order: the user's (not for root), then the system's.
@@ -262,7 +276,9 @@ fn candidates(
 
 /// Loads the config [`find`] picks for `explicit`, with `overrides`.
 pub fn load_found(explicit: Option<&Path>, overrides: &Overrides) -> Result<Settings, ConfigError> {
-    load(find(explicit).as_deref(), overrides)
+    let mut settings = load(find(explicit)?.as_deref(), overrides)?;
+    settings.origin.found = explicit.is_none() && settings.origin.file.is_some();
+    Ok(settings)
 }
 
 pub fn load(path: Option<&Path>, overrides: &Overrides) -> Result<Settings, ConfigError> {
@@ -339,6 +355,7 @@ fn from_table(
     }
     settings.origin = Origin {
         file: None,
+        found: false,
         overrides: overrides.clone(),
         table: base,
         removed,
@@ -410,7 +427,7 @@ pub(crate) mod tests {
         assert_eq!(candidates(false, None, None), [system]);
         // --config wins, whether or not the file exists (a missing one is an error later).
         let explicit = Path::new("/no/such.toml");
-        assert_eq!(find(Some(explicit)), Some(explicit.to_path_buf()));
+        assert_eq!(find(Some(explicit)).unwrap(), Some(explicit.to_path_buf()));
     }
 
     #[test]
