@@ -7,7 +7,7 @@ use camscroll::synth::{ClipSpec, GrayImage, path_with_legs, write_clip};
 use std::path::Path;
 
 /// 3.5 s still (105 frames), a 1.5 s sweep down at 2 px/frame (90 px), 1 s still.
-fn sweep_clip(path: &Path) -> Vec<(f64, f64)> {
+pub(crate) fn sweep_clip(path: &Path) -> Vec<(f64, f64)> {
     let photo = GrayImage::load_pgm(&root().join("fixtures/photos/gravel.pgm")).unwrap();
     let mut p = path_with_legs((40.0, 20.0), 4.0, &[(0, 45)], 30);
     let mut still = vec![p[0]; 75];

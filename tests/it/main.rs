@@ -14,6 +14,7 @@ mod fuzz_checks;
 mod fuzz_regressions;
 mod gesture;
 mod hostile_access;
+mod hostile_files;
 mod hostile_inputs;
 mod hostile_phases;
 mod install;
