@@ -382,10 +382,13 @@ pub fn write_fixtures(photo_dir: &Path, out_dir: &Path) -> io::Result<()> {
             "noise_sigma": spec.noise_sigma,
             "motion": truth.iter().map(|(x, y)| [*x, *y]).collect::<Vec<_>>(),
         });
-        std::fs::write(
-            out_dir.join(format!("{name}.truth.json")),
-            serde_json::to_string_pretty(&json)? + "\n",
-        )?;
+        let text = serde_json::to_string_pretty(&json)? + "\n";
+        crate::safe_write::write(
+            &out_dir.join(format!("{name}.truth.json")),
+            text.as_bytes(),
+            Options::replace(0o644),
+        )
+        .map_err(io::Error::other)?;
     }
     Ok(())
 }

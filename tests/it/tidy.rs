@@ -781,3 +781,92 @@ fn the_import_scan_resolves_use_trees_and_relative_paths() {
         ]]
     );
 }
+
+/// What writes a file, as it appears in code: only `src/safe_write.rs` may (every file written
+/// goes through the safe writer). `write(true)` opens an existing file for writing in place.
+const WRITES: [&str; 12] = [
+    "File::create",
+    "fs::write",
+    "fs::copy",
+    "fs::rename",
+    "fs::hard_link",
+    "create(true)",
+    "create_new(true)",
+    "truncate(true)",
+    "append(true)",
+    "write(true)",
+    "O_CREAT",
+    "O_TRUNC",
+];
+
+/// The writer, and the places that open something for writing that is not a file (a device).
+const WRITERS: [(&str, &str); 2] = [
+    ("src/safe_write.rs", ""),
+    ("src/output/uinput.rs", "write(true)"),
+];
+
+/// `code` with every `#[cfg(test)]` item (a test module, a test helper) blanked.
+fn without_tests(code: &str) -> String {
+    let mut out = code.to_string();
+    let b = code.as_bytes();
+    for (at, _) in code.match_indices("#[cfg(test)]") {
+        let Some(n) = b[at..].iter().position(|&c| c == b'{' || c == b';') else {
+            continue;
+        };
+        let open = at + n;
+        let mut depth = 0i32;
+        let end = if b[open] == b';' {
+            open
+        } else {
+            b[open..]
+                .iter()
+                .position(|&c| {
+                    depth += match c {
+                        b'{' => 1,
+                        b'}' => -1,
+                        _ => 0,
+                    };
+                    depth == 0
+                })
+                .map_or(b.len() - 1, |n| open + n)
+        };
+        let blank: String = code[at..=end]
+            .chars()
+            .map(|c| if c == '\n' { '\n' } else { ' ' })
+            .collect();
+        out.replace_range(at..=end, &blank);
+    }
+    out
+}
+
+#[test]
+fn every_file_written_goes_through_the_safe_writer() {
+    let mut violations = Vec::new();
+    for s in sources() {
+        if s.path.ends_with("_tests.rs") || !s.path.starts_with("src/") {
+            continue;
+        }
+        let code = without_tests(&s.code);
+        for word in WRITES {
+            if WRITERS.contains(&(s.path.as_str(), ""))
+                || WRITERS.contains(&(s.path.as_str(), word))
+            {
+                continue;
+            }
+            let head = word.split(['(', ':']).next().unwrap();
+            for at in occurrences(&code, head).filter(|&at| code[at..].starts_with(word)) {
+                violations.push(format!(
+                    "{}:{}: writes a file with `{word}`; use crate::safe_write",
+                    s.path,
+                    s.line_of(at)
+                ));
+            }
+        }
+    }
+    assert_none("files written outside the safe writer", violations);
+    // The scan sees through test code, and only test code.
+    let code = "fn a() { std::fs::write(p, b) }\n#[cfg(test)]\nmod tests { fn b() { std::fs::write(p, b) } }\n";
+    let kept = without_tests(code);
+    assert_eq!(occurrences(&kept, "fs").count(), 1);
+    assert_eq!(kept.lines().count(), code.lines().count());
+}
