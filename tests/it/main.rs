@@ -10,6 +10,7 @@ mod fixtures;
 mod fuzz_regressions;
 mod gesture;
 mod hostile_access;
+mod hostile_files;
 mod hostile_inputs;
 mod hostile_phases;
 mod install;
