@@ -9,9 +9,11 @@
 //! it over a channel; subscriptions and `poll` are answered here.
 //!
 //! - `listener`: binding the socket file (or taking systemd's listener), unlinking it.
-//! - `hub`: the clients' queues and routing into them ([`Hub`]).
-//! - `deliver`: writing a client's queue: at once by the publisher when the socket has room,
-//!   else by the client's writer, one write for everything queued.
+//! - `hub`: who is connected and consumes motion, the limits and rules in force, the entry of
+//!   the fan-out ([`Hub`]).
+//! - `fanout`: every message to every subscribed client: each client's outbox (pure: queue,
+//!   exact merge, lag) and its delivery (written at once when the socket has room, else by the
+//!   client's writer; batched and split over two threads with the `fast-fanout` feature).
 //! - `accept`: accepting clients ([`serve`]): credentials, allow-lists, a fair share of the
 //!   slots; failed accepts back off; refusals are logged rate-limited.
 //! - `access`: a peer's credentials and its role (every client reads, control users steer).
@@ -25,15 +27,14 @@
 
 mod accept;
 mod access;
-mod deliver;
 mod error;
 mod fairness;
+mod fanout;
 mod hub;
 mod listener;
 mod session;
 mod socket;
 mod tally;
-mod uring;
 
 pub use accept::serve;
 pub use error::ServerError;

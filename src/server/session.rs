@@ -3,7 +3,8 @@
 //! passed to the daemon) and a writer draining the client's queue.
 
 use super::access::{self, Peer, Role};
-use super::hub::{ClientSlot, ControlRequest, Hub};
+use super::fanout::ClientSlot;
+use super::hub::{ControlRequest, Hub};
 use super::socket::{self, Reader, Socket};
 use crate::protocol::{
     self, ClientCommand, ErrorCode, RequestError, ScrollMode, ServerMessage, StreamKind,
@@ -159,7 +160,7 @@ async fn client(
     let reader = async {
         let result = session.read(read).await;
         // Whatever ended the reader, the writer delivers what is queued and closes.
-        slot.lock().closing = true;
+        slot.lock().out.closing = true;
         slot.ready.notify_one();
         hub.refresh_presence(slot);
         result
@@ -223,10 +224,10 @@ impl Session<'_> {
     /// writes (it wakes the writer if it leaves something).
     fn take_batch(&self, buf: &mut Vec<u8>) -> Option<bool> {
         buf.clear();
-        let mut out = self.slot.lock();
-        let left = out.write.take()?;
-        let (batch, closing) = out.take_batch();
-        drop(out);
+        let mut c = self.slot.lock();
+        let left = c.write.take()?;
+        let (batch, closing) = c.out.take_batch();
+        drop(c);
         self.slot.space.notify_one();
         buf.extend_from_slice(&left);
         for item in &batch {
@@ -287,7 +288,7 @@ impl Session<'_> {
     /// When this connection is closed for being idle: `timeout` after its last request, unless
     /// it is subscribed to something.
     fn idle_deadline(&self, last_request: Instant, timeout: Duration) -> Option<Instant> {
-        let subscribed = !self.slot.lock().subscriptions().is_empty();
+        let subscribed = !self.slot.lock().out.subscriptions().is_empty();
         (!subscribed).then(|| last_request + timeout)
     }
 
@@ -309,9 +310,9 @@ impl Session<'_> {
         loop {
             let waiting = self.slot.space.notified();
             {
-                let out = self.slot.lock();
+                let c = self.slot.lock();
                 let cap = self.hub.limits().client_queue + REPLY_RESERVE;
-                if out.own < REPLY_RESERVE && out.queue.len() < cap {
+                if c.out.own < REPLY_RESERVE && c.out.queue.len() < cap {
                     return;
                 }
             }
@@ -324,7 +325,7 @@ impl Session<'_> {
         Some(match parsed {
             Ok(ClientCommand::Subscribe { streams, mode }) => self.subscribe(&streams, mode),
             Ok(ClientCommand::Unsubscribe) => {
-                self.slot.lock().unsubscribe();
+                self.slot.lock().out.unsubscribe();
                 self.hub.refresh_presence(self.slot);
                 ServerMessage::Ack(protocol::Ack {
                     cmd: "unsubscribe".into(),
@@ -343,9 +344,9 @@ impl Session<'_> {
 
     fn subscribe(&self, streams: &[StreamKind], mode: ScrollMode) -> ServerMessage {
         let subscribed = {
-            let mut out = self.slot.lock();
-            out.subscribe(streams, mode);
-            out.subscriptions()
+            let mut c = self.slot.lock();
+            c.out.subscribe(streams, mode);
+            c.out.subscriptions()
         };
         self.hub.refresh_presence(self.slot);
         ServerMessage::Ack(protocol::Ack {
@@ -358,14 +359,14 @@ impl Session<'_> {
     /// Accumulate mode: the sum since the last `poll` (an empty sum at the last frame if
     /// nothing scrolled).
     fn poll(&self) -> ServerMessage {
-        let mut out = self.slot.lock();
-        if !out.polling() {
+        let mut c = self.slot.lock();
+        if !c.out.polling() {
             return ServerMessage::error(
                 ErrorCode::InvalidRequest,
                 "'poll' needs a subscription to scroll with \"mode\":\"accumulate\"",
             );
         }
-        out.take_accumulated().unwrap_or_else(|| {
+        c.out.take_accumulated().unwrap_or_else(|| {
             let (seq, t) = self.hub.last_frame();
             ServerMessage::Scroll(protocol::Scroll {
                 seq,

@@ -20,7 +20,7 @@ const HOMES: [(&str, &[&str]); 7] = [
     ("zune_jpeg", &["src/source/mjpeg.rs"]),
     ("zune_core", &["src/source/mjpeg.rs"]),
     ("evdev", &["src/output/uinput.rs"]),
-    ("io_uring", &["src/server/uring.rs"]),
+    ("io_uring", &["src/server/fanout/uring.rs"]),
     (
         "crossterm",
         &["src/view.rs", "src/trial/ui.rs", "src/screen.rs"],

@@ -1,7 +1,6 @@
 //! Batched sends: one line to each of many clients' sockets with io_uring, one
 //! `IORING_OP_SEND` per client, a batch of them submitted and completed with one
-//! `io_uring_enter` (a send syscall costs about as much again as the send itself on a machine
-//! with the CPU-bug mitigations on: batching saves a third of the fan-out's CPU at 1000 clients).
+//! `io_uring_enter` instead of a system call per client (what that saves: docs/bench/fanout.md).
 //!
 //! Each thread that publishes has a ring of its own ([`with_batch`]), set up on its first use.
 //! A send carries `MSG_DONTWAIT` (a full socket completes with `EAGAIN` at once: io_uring never
@@ -18,7 +17,7 @@
 //!
 //! The only module that uses the `io-uring` crate.
 
-use super::socket::Socket;
+use crate::server::socket::Socket;
 use io_uring::{IoUring, opcode, types};
 use std::cell::RefCell;
 use std::io;
@@ -29,8 +28,7 @@ use std::time::{Duration, Instant};
 
 /// Sends in one `io_uring_enter` at most: the ring's size (a thread's ring takes about 48 KiB).
 /// Each half of a fan-out to up to 1024 clients goes in one: every return to user space in the
-/// middle of a fan-out is a chance for a client it has woken to take the processor first (the
-/// bare floor's p99 at 1000 subscribers: 4.5-6.3 ms in batches of 256, 2.2-3.0 ms in one).
+/// middle of a fan-out is a chance for a client it has woken to take the processor first.
 pub(super) const RING_ENTRIES: u32 = 512;
 
 /// How long a batch may take to complete before io_uring is taken for broken (its sends
@@ -91,7 +89,7 @@ fn give_up(reason: &str) {
 }
 
 /// Whether io_uring has failed in this process (a warning said why).
-pub(super) fn broken() -> bool {
+fn broken() -> bool {
     BROKEN.load(Ordering::Relaxed)
 }
 
