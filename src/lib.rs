@@ -14,7 +14,8 @@
 //!   state machine, its thread, the live figures.
 //! - [`protocol`]: the JSON messages, re-exported from the `camscroll-protocol` crate
 //!   (crates/camscroll-protocol: serde only, with the client `Connection`); [`server`]: the
-//!   socket (listener, the clients' hub, sessions).
+//!   socket (listener, the clients' hub, sessions); [`descriptors`]: the descriptor limit and
+//!   the clients it serves.
 //! - [`daemon`]: `run` (its state apart from its machinery), `replay` and `record`;
 //!   [`config`]: settings, one type per section, live changes; [`cli`]: the command line, one
 //!   function per subcommand.
@@ -32,6 +33,7 @@ pub(crate) mod capture;
 pub mod cli;
 pub mod config;
 pub mod daemon;
+pub mod descriptors;
 pub mod frame;
 pub(crate) mod gesture;
 pub mod motion;

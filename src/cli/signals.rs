@@ -55,6 +55,8 @@ where
     std::hint::black_box(EARLY);
     // SAFETY: SIG_IGN for SIGHUP has no memory preconditions.
     unsafe { libc::signal(libc::SIGHUP, libc::SIG_IGN) };
+    // Before the config is read: its `server.max_clients` is checked against the limit raised.
+    crate::descriptors::raise_soft_limit();
     block_on(runtime()?, async {
         let cancel = CancellationToken::new();
         daemon::cancel_on_signals(cancel.clone()).map_err(CliError::Runtime)?;

@@ -2,6 +2,7 @@
 //! `[tracker]` is [`TrackerParams`] and `[scroll]` (with its sub-sections) is
 //! [`ScrollParams`]: the types the pipeline runs with, defaults in their `Default`.
 
+use crate::descriptors;
 use crate::frame::PixelFormat;
 use crate::gesture::ScrollParams;
 use crate::protocol::DEFAULT_MAX_LINE;
@@ -247,8 +248,9 @@ pub struct ReplaySection {
 }
 
 /// Lines all clients' queues may hold at once (`server.client_queue` × `server.max_clients`):
-/// what bounds the memory the queues can take (about 13 MB of entries at most, the lines shared).
-pub const MAX_QUEUED: usize = 262_144;
+/// what bounds the memory the queues can take (about 17 MB of entries at most, the lines
+/// shared): 2048 clients with the default queue.
+pub const MAX_QUEUED: usize = 524_288;
 
 /// `[server]`: the socket and what each client may do.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -261,10 +263,10 @@ pub struct ServerSection {
     /// Messages queued per client; beyond it, its scroll deltas are merged and its motion
     /// lines dropped (and counted) until it catches up.
     pub client_queue: usize,
-    /// Clients connected at once; one more gets an error line and is closed.
-    pub max_clients: usize,
-    /// Requests per second per client (a burst of as many is allowed); more get an error.
-    pub max_requests_per_second: u32,
+    /// Clients connected at once; one more gets an error line and is closed. Default: what the
+    /// descriptor limit serves ([`ServerSection::clients`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_clients: Option<usize>,
     /// Group of the socket file (a name or a number); default: the daemon's own group.
     pub socket_group: Option<String>,
     /// When either list is non-empty, only these users (uids) and groups (gids, primary or
@@ -278,9 +280,6 @@ pub struct ServerSection {
     pub control_gids: Vec<u32>,
     /// Connections one uid may hold at once (control users are bound by `max_clients` only).
     pub max_clients_per_uid: usize,
-    /// Of `max_clients`, the slots only control users may take (at most `max_clients - 1`
-    /// are kept), so that no other user can lock the owner out.
-    pub reserved_slots: usize,
     /// Seconds a connection without a subscription may go without a complete request before
     /// it is closed.
     pub idle_timeout_s: f64,
@@ -310,15 +309,13 @@ impl Default for ServerSection {
             socket: None,
             max_line: DEFAULT_MAX_LINE,
             client_queue: 256,
-            max_clients: 256,
-            max_requests_per_second: 100,
+            max_clients: None,
             socket_group: None,
             allow_uids: Vec::new(),
             allow_gids: Vec::new(),
             control_uids: Vec::new(),
             control_gids: Vec::new(),
             max_clients_per_uid: 32,
-            reserved_slots: 4,
             idle_timeout_s: 10.0,
             idle_exit_s: 0.0,
             io_uring: IoUringMode::Auto,
@@ -327,27 +324,51 @@ impl Default for ServerSection {
 }
 
 impl ServerSection {
+    /// The clients served at most: `max_clients`, or what the descriptor limit and the
+    /// queues' memory bound allow.
+    pub fn clients(&self) -> usize {
+        self.max_clients.unwrap_or_else(|| {
+            let served = descriptors::clients_served(descriptors::soft_limit());
+            served.min(MAX_QUEUED / self.client_queue.max(1)).max(1)
+        })
+    }
+
     /// Checks `[server]`.
     pub fn validate(&self) -> Result<(), KeyError> {
         let s = Section("server");
         s.range("max_line", self.max_line as f64, 64.0, 1_048_576.0)?;
         s.range("client_queue", self.client_queue as f64, 16.0, 16_384.0)?;
-        s.range("max_clients", self.max_clients as f64, 1.0, 4096.0)?;
-        if self.client_queue * self.max_clients > MAX_QUEUED {
-            return Err(s.error(
-                "client_queue",
-                format!(
-                    "{} lines for each of {} clients (server.max_clients) is more than the {MAX_QUEUED} lines the daemon may hold queued; lower one of them",
-                    self.client_queue, self.max_clients
-                ),
-            ));
+        if let Some(n) = self.max_clients {
+            s.range(
+                "max_clients",
+                n as f64,
+                1.0,
+                descriptors::MAX_CLIENTS as f64,
+            )?;
+            let limit = descriptors::soft_limit();
+            if n > descriptors::clients_served(limit) {
+                return Err(s.error(
+                    "max_clients",
+                    format!(
+                        "{n} clients need {} file descriptors, and the daemon may open {limit} (RLIMIT_NOFILE: LimitNOFILE= in the unit, ulimit -n); at most {} clients fit, or leave the key out to serve what the limit allows",
+                        descriptors::needed_for(n),
+                        descriptors::clients_served(limit)
+                    ),
+                ));
+            }
+            if self.client_queue * n > MAX_QUEUED {
+                return Err(s.error(
+                    "client_queue",
+                    format!(
+                        "{} lines for each of {n} clients (server.max_clients) is more than the {MAX_QUEUED} lines the daemon may hold queued; lower one of them",
+                        self.client_queue
+                    ),
+                ));
+            }
         }
         let per_uid = self.max_clients_per_uid as f64;
         s.range("max_clients_per_uid", per_uid, 1.0, 4096.0)?;
-        s.range("reserved_slots", self.reserved_slots as f64, 0.0, 4096.0)?;
         s.range("idle_timeout_s", self.idle_timeout_s, 0.1, 3600.0)?;
-        let rate = f64::from(self.max_requests_per_second);
-        s.range("max_requests_per_second", rate, 1.0, 1_000_000.0)?;
         s.range("idle_exit_s", self.idle_exit_s, 0.0, 31_536_000.0)?;
         if let Some(g) = &self.socket_group
             && g.trim().is_empty()

@@ -59,10 +59,9 @@ pub struct Limits {
     pub max_line: usize,
     pub client_queue: usize,
     pub max_clients: usize,
-    pub max_requests_per_second: u32,
     /// `server.max_clients_per_uid`: connections one uid may hold (control users aside).
     pub max_clients_per_uid: usize,
-    /// `server.reserved_slots`: of `max_clients`, the slots only control users may take.
+    /// Of `max_clients`, the slots only control users may take (derived from it).
     pub reserved_slots: usize,
     /// `server.idle_timeout_s`: a connection with no subscription is closed after this long
     /// without a request.
@@ -192,13 +191,22 @@ impl Settings {
 fn diff_keys(prefix: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
     match (a.as_object(), b.as_object()) {
         (Some(a), Some(b)) => {
-            for (k, av) in a {
+            // A key may be in either alone (an optional one left out, `server.max_clients`).
+            let only_b = b.keys().filter(|k| !a.contains_key(*k));
+            let keys: Vec<&String> = a.keys().chain(only_b).collect();
+            let null = serde_json::Value::Null;
+            for k in keys {
                 let key = if prefix.is_empty() {
                     k.clone()
                 } else {
                     format!("{prefix}.{k}")
                 };
-                diff_keys(&key, av, b.get(k).unwrap_or(&serde_json::Value::Null), out);
+                diff_keys(
+                    &key,
+                    a.get(k).unwrap_or(&null),
+                    b.get(k).unwrap_or(&null),
+                    out,
+                );
             }
         }
         _ if a != b => out.push(prefix.to_string()),

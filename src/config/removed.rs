@@ -4,7 +4,16 @@
 //! file gets the unknown-key error.
 
 /// Each removed key (dotted), and what took its place. Sorted by key.
-pub const REMOVED: &[(&str, &str)] = &[];
+pub const REMOVED: &[(&str, &str)] = &[
+    (
+        "server.max_requests_per_second",
+        "a constant: 100 requests a second per client, bursts of as many",
+    ),
+    (
+        "server.reserved_slots",
+        "derived from server.max_clients: one slot in 64 kept for control users, 4 to 64",
+    ),
+];
 
 /// What took the place of `key`, if this release removed it.
 pub fn why_removed(key: &str) -> Option<&'static str> {

@@ -5,6 +5,7 @@
 use super::{
     Access, ConfigError, ConfigFile, Idle, Limits, Origin, Overrides, ReplayMode, Settings,
 };
+use crate::descriptors;
 use crate::frame::PixelFormat;
 use crate::output::uinput::UinputParams;
 use crate::settings::{KeyError, Section};
@@ -167,10 +168,9 @@ fn assemble(file: ConfigFile, source: SourceSpec, o: &Overrides) -> Settings {
         limits: Limits {
             max_line: sv.max_line,
             client_queue: sv.client_queue,
-            max_clients: sv.max_clients,
-            max_requests_per_second: sv.max_requests_per_second,
+            max_clients: sv.clients(),
             max_clients_per_uid: sv.max_clients_per_uid,
-            reserved_slots: sv.reserved_slots,
+            reserved_slots: descriptors::reserved_slots(sv.clients()),
             idle_timeout: Duration::from_secs_f64(sv.idle_timeout_s),
             io_uring: sv.io_uring,
         },

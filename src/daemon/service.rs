@@ -60,6 +60,8 @@ pub struct Daemon {
     reloading: Option<JoinHandle<Result<config::Reloaded, ConfigError>>>,
     /// Another SIGHUP came while a reload ran: read the file again after it.
     reload_again: bool,
+    /// Why the daemon stops, for the clients' `stopping` line.
+    stopping: &'static str,
 }
 
 impl Daemon {
@@ -119,6 +121,7 @@ impl Daemon {
             server,
             reloading: None,
             reload_again: false,
+            stopping: SHUTTING_DOWN,
         })
     }
 
@@ -174,6 +177,7 @@ impl Daemon {
             // A deadline may have passed while another branch ran: act on it now.
             if self.state.demand.exit_due(now) {
                 tracing::info!("no client for server.idle_exit_s: exiting");
+                self.stopping = IDLE_EXIT;
                 return None;
             }
             self.state.follow_demand(now);
@@ -273,13 +277,15 @@ impl Daemon {
             bound,
             mut rx,
             mut server,
+            stopping: why,
             ..
         } = self;
         notify(&[sd_notify::NotifyState::Stopping]);
-        // 1. No new clients.
+        // 1. No new clients (each one accepted is in the hub by then: one that came after the
+        // decision to stop hears it too).
         server.stop_accepting().await;
-        // 2. Everyone connected hears that the daemon stops.
-        state.hub.tell_everyone(&stopping());
+        // 2. Everyone connected hears that the daemon stops, and why.
+        state.hub.tell_everyone(&stopping(why));
         // 3. Capture stops and the worker drains; `stopping` stays the last line clients get.
         if let Some(p) = state.pipeline.take() {
             p.stop();
@@ -410,12 +416,17 @@ async fn join(p: Pipeline) -> Result<(), PipelineError> {
 }
 
 /// The goodbye every client gets.
-fn stopping() -> ServerMessage {
+/// Why the daemon stops, in its `stopping` line: asked to (SIGTERM, SIGINT, the service
+/// manager), or idle.
+const SHUTTING_DOWN: &str = "the daemon is shutting down";
+const IDLE_EXIT: &str = "no client for server.idle_exit_s: the daemon exits (socket activation starts it again on the next connection)";
+
+fn stopping(reason: &str) -> ServerMessage {
     ServerMessage::Status(protocol::Status {
         state: protocol::State::Stopping,
         seq: None,
         t: None,
-        reason: Some("the daemon is shutting down".into()),
+        reason: Some(reason.into()),
         snapshot: None,
     })
 }

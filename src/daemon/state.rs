@@ -220,8 +220,7 @@ impl State {
                 zoom: Box::new(new.zoom.clone()),
             });
         }
-        self.hub.set_limits(new.limits);
-        self.hub.set_access(new.access.clone());
+        self.hub.set_rules(new.limits, new.access.clone());
         self.demand.set_timers(timers(&new));
         self.settings = new;
         self.follow_demand(Instant::now());

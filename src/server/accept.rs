@@ -1,9 +1,13 @@
 //! Accepting clients: the peer's credentials, the allow-lists, a fair share of the slots
 //! (`fairness`), then a session on the task tracker. A failed accept (EMFILE: no descriptor
 //! left) pauses accepting instead of spinning; failed accepts and refused clients are logged
-//! rate-limited (`tally`): the first of an interval as it happens, the rest as one count.
+//! rate-limited (`tally`): the first of an interval as it happens, the rest as one count. Each
+//! uid that is not a control user connects at a bounded rate, and connections are logged as
+//! one line per uid per interval with their counts (`arrivals`); a connection alone is a debug
+//! line.
 
-use super::access::Peer;
+use super::access::{Peer, Role};
+use super::arrivals::{self, ACCEPTS_PER_SECOND, Arrivals};
 use super::fairness;
 use super::hub::Hub;
 use super::session::{self, ClientTokens, until};
@@ -23,6 +27,9 @@ const ACCEPT_BACKOFF: Duration = Duration::from_millis(100);
 const LOG_INTERVAL: Duration = Duration::from_secs(10);
 /// How long a refused client gets to read why.
 const REFUSE_TIMEOUT: Duration = Duration::from_secs(1);
+/// Refused clients told why at once at most (each holds a descriptor while it is told); the
+/// ones beyond are closed without a word.
+pub(super) const MAX_REFUSING: usize = 32;
 
 /// Accepts clients until `cancel` fires; each client runs on `tasks`.
 pub async fn serve(
@@ -38,6 +45,8 @@ pub async fn serve(
         tasks,
         failures: Tally::new(LOG_INTERVAL),
         refusals: Tally::new(LOG_INTERVAL),
+        arrivals: Arrivals::new(LOG_INTERVAL),
+        refusing: Arc::default(),
     };
     loop {
         let due = acceptor.due();
@@ -70,15 +79,23 @@ struct Acceptor {
     tasks: TaskTracker,
     failures: Tally,
     refusals: Tally,
+    /// Each uid's rate and counts.
+    arrivals: Arrivals,
+    /// Refused clients being told why now.
+    refusing: Arc<()>,
 }
 
 impl Acceptor {
     /// When a log interval is over, if one is open.
     fn due(&self) -> Option<Instant> {
-        match (self.failures.due(), self.refusals.due()) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
-        }
+        [
+            self.failures.due(),
+            self.refusals.due(),
+            self.arrivals.due(),
+        ]
+        .into_iter()
+        .flatten()
+        .min()
     }
 
     /// Logs the counts of the intervals that are over at `now`.
@@ -90,6 +107,9 @@ impl Acceptor {
         if let Some(n) = self.refusals.close(now) {
             tracing::warn!("refused {n} more clients in the last {s} s");
         }
+        for c in self.arrivals.close(now, false) {
+            log_arrivals(c, &format!(" in the last {s} s"));
+        }
     }
 
     /// Logs what is still counted (the server stops).
@@ -99,6 +119,9 @@ impl Acceptor {
         }
         if let Some(n) = self.refusals.finish() {
             tracing::warn!("refused {n} more clients");
+        }
+        for c in self.arrivals.close(Instant::now(), true) {
+            log_arrivals(c, "");
         }
     }
 
@@ -124,6 +147,8 @@ impl Acceptor {
             }
         };
         let hub = &self.hub;
+        // Before the rules are read: a reload from here on has the session checked again.
+        let rules = hub.rules();
         if !hub.may_connect(&peer) {
             let message = format!(
                 "uid {} is not allowed to use this socket (server.allow_uids, server.allow_gids)",
@@ -137,13 +162,24 @@ impl Acceptor {
             let (code, message) = full.reply();
             return self.refuse(stream, Some(&peer), code, message);
         }
-        tracing::info!(uid = peer.uid, gid = peer.gid, pid = ?peer.pid, ?role, "client connected");
-        session::start(stream, peer, hub, &self.tokens, &self.tasks);
+        if !self
+            .arrivals
+            .arrive(peer.uid, role == Role::Control, Instant::now())
+        {
+            let message = format!(
+                "uid {} connects more than {ACCEPTS_PER_SECOND} times a second; try again later",
+                peer.uid
+            );
+            // Counted for the uid's line (`arrivals`), not logged on its own.
+            return self.tell_why(stream, ErrorCode::RateLimited, message);
+        }
+        tracing::debug!(uid = peer.uid, gid = peer.gid, pid = ?peer.pid, ?role, "client connected");
+        session::start(stream, (peer, role, rules), hub, &self.tokens, &self.tasks);
     }
 
     fn refuse(
         &mut self,
-        mut stream: UnixStream,
+        stream: UnixStream,
         peer: Option<&Peer>,
         code: ErrorCode,
         message: String,
@@ -157,13 +193,50 @@ impl Acceptor {
                 "refused a client: {message} (further refusals are counted)"
             );
         }
+        self.tell_why(stream, code, message);
+    }
+
+    /// Sends the refused `stream` its `error` line and closes it: at once where the socket has
+    /// room (a new connection's always has), else by a task, unless [`MAX_REFUSING`] are being
+    /// told already (then closed without a word).
+    fn tell_why(&mut self, mut stream: UnixStream, code: ErrorCode, message: String) {
         let line = ServerMessage::error(code, message).to_line();
+        let sent = stream.try_write(line.as_bytes()).unwrap_or(0);
+        if sent == line.len() {
+            return;
+        }
+        // The holders of the token: this loop and each refusal in flight.
+        if Arc::strong_count(&self.refusing) > MAX_REFUSING {
+            return;
+        }
+        let token = self.refusing.clone();
         self.tasks.spawn(async move {
+            let _token = token;
             let _ = tokio::time::timeout(REFUSE_TIMEOUT, async {
-                let _ = stream.write_all(line.as_bytes()).await;
+                let _ = stream.write_all(&line.as_bytes()[sent..]).await;
                 let _ = stream.shutdown().await;
             })
             .await;
         });
+    }
+}
+
+/// One uid's line for an interval.
+fn log_arrivals(c: arrivals::Counts, when: &str) {
+    if c.refused == 0 {
+        tracing::info!(
+            uid = c.uid,
+            "uid {}: {} connections{when}",
+            c.uid,
+            c.accepted
+        );
+    } else {
+        tracing::warn!(
+            uid = c.uid,
+            "uid {}: {} connections, {} more refused for connecting more than {ACCEPTS_PER_SECOND} times a second{when}",
+            c.uid,
+            c.accepted,
+            c.refused
+        );
     }
 }

@@ -61,7 +61,7 @@ impl Peer {
 
     /// A peer with groups the kernel vouched for (for tests of the rules).
     #[cfg(test)]
-    fn kernel(uid: u32, gid: u32, groups: &[u32]) -> Peer {
+    pub(super) fn kernel(uid: u32, gid: u32, groups: &[u32]) -> Peer {
         Peer {
             uid,
             gid,

@@ -1,8 +1,9 @@
 //! Who gets a connection slot (pure): `server.max_clients` in all, of which
-//! `server.reserved_slots` only control users may take, and `server.max_clients_per_uid` for
+//! the reserved slots (derived from it) only control users may take, and `server.max_clients_per_uid` for
 //! any other uid, so that no other user can fill the slots and lock the owner out. (Idle
 //! connections without a subscription are closed after `server.idle_timeout_s`: the session's
-//! reader does it.)
+//! reader does it.) A reload checks the connections held again ([`recheck`]): one whose uid
+//! lost its place or its role, or that is beyond its uid's new share, is closed.
 
 use super::access::Role;
 use crate::config::Limits;
@@ -36,7 +37,7 @@ impl Full {
                 format!("the daemon serves at most {max} clients (server.max_clients)")
             }
             Full::Reserved { max, kept } => format!(
-                "the daemon serves at most {max} clients, of which {kept} are kept for control users (server.max_clients, server.reserved_slots)"
+                "the daemon serves at most {max} clients, of which {kept} are kept for control users (server.max_clients: one slot in 64 is kept)"
             ),
             Full::Uid { uid, max } => {
                 format!("uid {uid} already holds {max} connections (server.max_clients_per_uid)")
@@ -76,6 +77,82 @@ pub(super) fn admit(load: Load, uid: u32, role: Role, limits: &Limits) -> Result
     Ok(())
 }
 
+/// One connection held, as a reload sees it under the new rules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Held {
+    pub(super) uid: u32,
+    /// The role it was admitted with.
+    pub(super) admitted: Role,
+    /// Whether the allow-lists let its peer connect now.
+    pub(super) may_connect: bool,
+    /// Its peer's role now.
+    pub(super) role: Role,
+}
+
+/// Why a reload closes a connection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Revoked {
+    /// The allow-lists no longer let its uid connect.
+    Place { uid: u32 },
+    /// It was admitted as a control user and is one no more.
+    Role { uid: u32 },
+    /// Its uid holds more connections than the new per-uid cap (the newest go).
+    Share { uid: u32, max: usize },
+}
+
+impl Revoked {
+    pub(super) fn uid(self) -> u32 {
+        match self {
+            Revoked::Place { uid } | Revoked::Role { uid } | Revoked::Share { uid, .. } => uid,
+        }
+    }
+
+    /// The `error` the client gets before its connection closes.
+    pub(super) fn reply(self) -> (ErrorCode, String) {
+        let message = match self {
+            Revoked::Place { uid } => format!(
+                "uid {uid} is no longer allowed to use this socket (server.allow_uids, server.allow_gids); closing"
+            ),
+            Revoked::Role { uid } => format!(
+                "uid {uid} is no longer a control user (server.control_uids, server.control_gids); closing (a new connection may read)"
+            ),
+            Revoked::Share { uid, max } => format!(
+                "uid {uid} may now hold {max} connections (server.max_clients_per_uid); closing its newest"
+            ),
+        };
+        (ErrorCode::Revoked, message)
+    }
+}
+
+/// What a reload does to each of `held` (oldest first) under `limits`: `Some` for the ones it
+/// closes. The oldest connections of a uid keep its share.
+pub(super) fn recheck(held: &[Held], limits: &Limits) -> Vec<Option<Revoked>> {
+    let mut kept: std::collections::HashMap<u32, usize> = Default::default();
+    held.iter()
+        .map(|h| {
+            let uid = h.uid;
+            if !h.may_connect {
+                return Some(Revoked::Place { uid });
+            }
+            if h.admitted == Role::Control && h.role == Role::Read {
+                return Some(Revoked::Role { uid });
+            }
+            if h.role == Role::Control {
+                return None;
+            }
+            let n = kept.entry(uid).or_default();
+            if *n >= limits.max_clients_per_uid {
+                return Some(Revoked::Share {
+                    uid,
+                    max: limits.max_clients_per_uid,
+                });
+            }
+            *n += 1;
+            None
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -86,7 +163,6 @@ mod tests {
             max_line: 4096,
             client_queue: 16,
             max_clients,
-            max_requests_per_second: 10,
             max_clients_per_uid: per_uid,
             reserved_slots: reserved,
             idle_timeout: Duration::from_secs(10),
@@ -142,6 +218,46 @@ mod tests {
         assert_eq!(code, ErrorCode::TooManyClients);
         assert!(message.contains("server.max_clients_per_uid"), "{message}");
         let (_, message) = Full::Reserved { max: 10, kept: 4 }.reply();
-        assert!(message.contains("server.reserved_slots"), "{message}");
+        assert!(message.contains("kept for control users"), "{message}");
+    }
+
+    #[test]
+    fn a_reload_closes_who_lost_its_place_its_role_or_its_share() {
+        let held = |uid, admitted, may_connect, role| Held {
+            uid,
+            admitted,
+            may_connect,
+            role,
+        };
+        let l = limits(256, 2, 4);
+        let verdicts = recheck(
+            &[
+                held(9, Role::Read, true, Role::Read),
+                held(8, Role::Read, false, Role::Read),
+                held(9, Role::Read, true, Role::Read),
+                held(7, Role::Control, true, Role::Read),
+                held(9, Role::Read, true, Role::Read),
+                held(0, Role::Control, true, Role::Control),
+                held(0, Role::Control, true, Role::Control),
+                held(0, Role::Control, true, Role::Control),
+            ],
+            &l,
+        );
+        assert_eq!(
+            verdicts,
+            [
+                None,
+                Some(Revoked::Place { uid: 8 }),
+                None,
+                Some(Revoked::Role { uid: 7 }),
+                Some(Revoked::Share { uid: 9, max: 2 }),
+                None,
+                None,
+                None,
+            ]
+        );
+        let (code, message) = Revoked::Share { uid: 9, max: 2 }.reply();
+        assert_eq!(code, ErrorCode::Revoked);
+        assert!(message.contains("server.max_clients_per_uid"), "{message}");
     }
 }

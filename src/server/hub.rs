@@ -5,7 +5,7 @@
 //! one; `fanout/`).
 
 use super::access::{self, Peer, Role};
-use super::fairness::Load;
+use super::fairness::{self, Held, Load};
 use super::fanout::outbox::{Item, stream_index};
 use super::fanout::{ClientSlot, Fanout};
 use crate::config::{Access, IoUringMode, Limits};
@@ -30,8 +30,16 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 /// The connected clients, and the list the publisher goes through (made again after a change).
 #[derive(Default)]
 struct Clients {
-    by_id: BTreeMap<u64, Arc<ClientSlot>>,
+    by_id: BTreeMap<u64, Member>,
     list: Option<Arc<[Arc<ClientSlot>]>>,
+}
+
+/// One connected client: its slot, who it is and the role it was admitted with (a reload
+/// checks them again).
+struct Member {
+    slot: Arc<ClientSlot>,
+    peer: Peer,
+    role: Role,
 }
 
 /// What client tasks share: the clients' queues, the hello line, limits and counters.
@@ -49,6 +57,9 @@ pub struct Hub {
     hello: String,
     limits: Mutex<Limits>,
     access: Mutex<Access>,
+    /// How many times the rules changed (a connection admitted under older ones is checked
+    /// again when it attaches).
+    rules: AtomicU64,
     control: mpsc::Sender<ControlRequest>,
     /// The last frame seen (seq, t), for an empty `poll`.
     last_frame: Mutex<(u64, f64)>,
@@ -87,6 +98,7 @@ impl Hub {
             hello: hello.to_line(),
             limits: Mutex::new(limits),
             access: Mutex::new(access),
+            rules: AtomicU64::new(0),
             control,
             last_frame: Mutex::new((0, 0.0)),
             overflows: Arc::default(),
@@ -147,14 +159,59 @@ impl Hub {
         *lock(&self.limits)
     }
 
-    /// Applies new limits; connected clients get them from their next message on.
-    pub fn set_limits(&self, limits: Limits) {
+    /// Applies new limits and access rules (a reload): connected clients get the limits from
+    /// their next message on; the connections whose uid lost its place or its role, or that
+    /// are beyond their uid's new share, get a `revoked` error and are closed.
+    pub fn set_rules(&self, limits: Limits, access: Access) {
         *lock(&self.limits) = limits;
+        *lock(&self.access) = access;
+        self.rules.fetch_add(1, Ordering::SeqCst);
+        self.recheck();
     }
 
-    /// Applies a new allow-list; it is checked on each new connection.
-    pub fn set_access(&self, access: Access) {
-        *lock(&self.access) = access;
+    /// The rules' generation, for a newcomer admitted under them ([`Hub::attach`]).
+    pub(super) fn rules(&self) -> u64 {
+        self.rules.load(Ordering::SeqCst)
+    }
+
+    /// Checks every connection against the rules in force: each one they no longer admit is
+    /// told why and closed; one line per uid says how many.
+    fn recheck(&self) {
+        let (slots, held): (Vec<Arc<ClientSlot>>, Vec<Held>) = {
+            let access = lock(&self.access);
+            let own = access::own_uid();
+            lock(&self.clients)
+                .by_id
+                .values()
+                .map(|m| {
+                    let held = Held {
+                        uid: m.peer.uid,
+                        admitted: m.role,
+                        may_connect: access::may_connect(&access, &m.peer, own),
+                        role: access::role(&access, &m.peer, own),
+                    };
+                    (m.slot.clone(), held)
+                })
+                .unzip()
+        };
+        let verdicts = fairness::recheck(&held, &self.limits());
+        let mut closed: BTreeMap<u32, (usize, String)> = BTreeMap::new();
+        for (slot, why) in slots.iter().zip(verdicts) {
+            let Some(why) = why else { continue };
+            let (code, message) = why.reply();
+            slot.close_with(&ServerMessage::error(code, message.clone()));
+            self.refresh_presence(slot);
+            let told = closed.entry(why.uid()).or_default();
+            told.0 += 1;
+            told.1 = message;
+        }
+        for (uid, (n, why)) in closed {
+            tracing::info!(
+                uid,
+                connections = n,
+                "reload: closed {n} connections: {why}"
+            );
+        }
     }
 
     /// Whether the allow-lists let `peer` connect now.
@@ -193,25 +250,40 @@ impl Hub {
         self.next_id.fetch_add(1, Ordering::Relaxed)
     }
 
-    /// The slot of connection `id`, `hello` queued, now routed to. Closing already if
-    /// `stop` has fired (checked after it joins, so that `close_all` cannot miss it).
-    pub(super) fn attach(&self, id: u64, stop: &CancellationToken) -> Arc<ClientSlot> {
+    /// The slot of connection `id` of `peer` (admitted as `role` under the rules of
+    /// generation `rules`), `hello` queued, now routed to. Closing already if `stop` has fired
+    /// (checked after it joins, so that `close_all` cannot miss it); checked again if the rules
+    /// changed since its admission (so that a reload cannot miss it either).
+    pub(super) fn attach(
+        &self,
+        id: u64,
+        (peer, role, rules): (&Peer, Role, u64),
+        stop: &CancellationToken,
+    ) -> Arc<ClientSlot> {
         let slot = Arc::new(ClientSlot::new(Item::Shared(self.hello.as_str().into())));
+        let member = Member {
+            slot: slot.clone(),
+            peer: peer.clone(),
+            role,
+        };
         let mut clients = lock(&self.clients);
-        clients.by_id.insert(id, slot.clone());
+        clients.by_id.insert(id, member);
         clients.list = None;
         drop(clients);
         if stop.is_cancelled() {
             slot.lock().out.closing = true;
         }
         self.refresh_presence(&slot);
+        if self.rules() != rules {
+            self.recheck();
+        }
         slot
     }
 
     /// Connection `id` of `uid` is gone.
     pub(super) fn detach(&self, id: u64, uid: u32) {
         let mut clients = lock(&self.clients);
-        let slot = clients.by_id.remove(&id);
+        let slot = clients.by_id.remove(&id).map(|m| m.slot);
         clients.list = None;
         drop(clients);
         self.connected.fetch_sub(1, Ordering::Relaxed);
@@ -234,7 +306,7 @@ impl Hub {
         let clients = &mut *clients;
         clients
             .list
-            .get_or_insert_with(|| clients.by_id.values().cloned().collect())
+            .get_or_insert_with(|| clients.by_id.values().map(|m| m.slot.clone()).collect())
             .clone()
     }
 
@@ -307,7 +379,7 @@ impl Hub {
         lock(&self.clients)
             .by_id
             .iter()
-            .map(|(id, slot)| (*id, slot.lock().out.overflows))
+            .map(|(id, m)| (*id, m.slot.lock().out.overflows))
             .collect()
     }
 }
@@ -326,7 +398,7 @@ mod tests {
         let stop = CancellationToken::new();
         let (a, b) = (hub.connect(7), hub.connect(7));
         assert_eq!(hub.load(7).of_uid, 2);
-        let (sa, sb) = (hub.attach(a, &stop), hub.attach(b, &stop));
+        let (sa, sb) = (attach(&hub, a, 7, &stop), attach(&hub, b, 7, &stop));
         sa.lock()
             .out
             .subscribe(&[StreamKind::Motion], ScrollMode::Stream);
@@ -363,6 +435,12 @@ mod tests {
         );
     }
 
+    /// Attaches connection `id` of a reader of `uid`.
+    fn attach(hub: &Hub, id: u64, uid: u32, stop: &CancellationToken) -> Arc<ClientSlot> {
+        let peer = Peer::kernel(uid, uid, &[]);
+        hub.attach(id, (&peer, Role::Read, hub.rules()), stop)
+    }
+
     /// A hub with `limits` (its control channel's receiver dropped: no command is passed on).
     fn hub(limits: Limits) -> Arc<Hub> {
         let (tx, _rx) = mpsc::channel(1);
@@ -380,7 +458,6 @@ mod tests {
             max_line: 4096,
             client_queue: queue,
             max_clients: clients,
-            max_requests_per_second: 100,
             max_clients_per_uid: clients,
             reserved_slots: 0,
             idle_timeout: std::time::Duration::from_secs(10),
@@ -412,7 +489,7 @@ mod tests {
 
         fn attach(&mut self) {
             let id = self.hub.connect(7);
-            let slot = self.hub.attach(id, &self.stop);
+            let slot = attach(&self.hub, id, 7, &self.stop);
             slot.lock()
                 .out
                 .subscribe(&[StreamKind::Motion], ScrollMode::Stream);
@@ -483,7 +560,7 @@ mod tests {
                 hub.publish(&motion(1));
                 // A client more: the list changes, and splits one further on.
                 let id = hub.connect(7);
-                let newest = hub.attach(id, &stop);
+                let newest = attach(&hub, id, 7, &stop);
                 newest
                     .lock()
                     .out

@@ -16,6 +16,8 @@
 //!   client's writer; batched and split over two threads with the `fast-fanout` feature).
 //! - `accept`: accepting clients ([`serve`]): credentials, allow-lists, a fair share of the
 //!   slots; failed accepts back off; refusals are logged rate-limited.
+//! - `arrivals`: each uid's connect rate, and its connections counted for one log line per
+//!   interval.
 //! - `access`: a peer's credentials and its role (every client reads, control users steer).
 //! - `fairness`: who gets a slot (per-uid cap, slots kept for control users).
 //! - `session`: each client's reader (idle timeout, role check) and writer.
@@ -27,6 +29,7 @@
 
 mod accept;
 mod access;
+mod arrivals;
 mod error;
 mod fairness;
 mod fanout;

@@ -19,6 +19,9 @@ use tokio::sync::oneshot;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
+/// Requests a second one client may send (bursts of as many); more get `rate_limited`.
+pub(super) const MAX_REQUESTS_PER_SECOND: u32 = 100;
+
 /// Replies a client may have queued (not yet taken by its writer) before its requests wait.
 const REPLY_RESERVE: usize = 64;
 
@@ -40,19 +43,22 @@ pub struct ClientTokens {
     pub kill: CancellationToken,
 }
 
-/// Runs a session for an admitted `stream` on `tasks`: counted in at once (for the next
-/// admission), counted out when it ends.
+/// Runs a session for an admitted `stream` of `peer` (admitted as `role` under the rules of
+/// generation `rules`) on `tasks`: counted in at once (for the next admission), counted out
+/// when it ends.
 pub(super) fn start(
     stream: UnixStream,
-    peer: Peer,
+    (peer, role, rules): (Peer, Role, u64),
     hub: &Arc<Hub>,
     tokens: &ClientTokens,
     tasks: &TaskTracker,
 ) {
     let id = hub.connect(peer.uid);
+    // Attached before the accept loop goes on: once it has stopped, every client it admitted
+    // hears the goodbye.
+    let slot = hub.attach(id, (&peer, role, rules), &tokens.stop);
     let (hub, tokens) = (hub.clone(), tokens.clone());
     tasks.spawn(async move {
-        let slot = hub.attach(id, &tokens.stop);
         if let Err(e) = client(stream, &peer, &hub, &slot, &tokens).await {
             tracing::debug!(error = %e, "client connection ended with an error");
         }
@@ -241,7 +247,7 @@ impl Session<'_> {
     async fn read(&self, read: Reader) -> Result<(), SessionError> {
         let mut reader = BufReader::new(read);
         let mut line = Vec::with_capacity(256);
-        let mut rate = RateLimit::new(self.hub.limits().max_requests_per_second);
+        let mut rate = RateLimit::new(MAX_REQUESTS_PER_SECOND);
         let mut last_request = Instant::now();
         loop {
             let limits = self.hub.limits();
@@ -270,18 +276,18 @@ impl Session<'_> {
                 continue;
             }
             last_request = Instant::now();
-            if !rate.allow(limits.max_requests_per_second) {
+            if !rate.allow(MAX_REQUESTS_PER_SECOND) {
                 line.clear();
-                self.slot
-                    .push_own(&rate_limited(limits.max_requests_per_second));
+                self.slot.push_own(&rate_limited());
                 continue;
             }
             let parsed = protocol::parse_command(&line);
             line.clear();
-            let Some(reply) = self.answer(parsed).await else {
-                return Ok(());
-            };
-            self.slot.push_own(&reply);
+            match self.answer(parsed).await {
+                Answer::Reply(reply) => self.slot.push_own(&reply),
+                Answer::Queued => {}
+                Answer::Stop => return Ok(()),
+            }
         }
     }
 
@@ -320,10 +326,13 @@ impl Session<'_> {
         }
     }
 
-    /// The reply to one request; `None` when the daemon stops before it answers.
-    async fn answer(&self, parsed: Result<ClientCommand, RequestError>) -> Option<ServerMessage> {
-        Some(match parsed {
-            Ok(ClientCommand::Subscribe { streams, mode }) => self.subscribe(&streams, mode),
+    /// The reply to one request.
+    async fn answer(&self, parsed: Result<ClientCommand, RequestError>) -> Answer {
+        Answer::Reply(match parsed {
+            Ok(ClientCommand::Subscribe { streams, mode }) => {
+                self.subscribe(&streams, mode);
+                return Answer::Queued;
+            }
             Ok(ClientCommand::Unsubscribe) => {
                 self.slot.lock().out.unsubscribe();
                 self.hub.refresh_presence(self.slot);
@@ -336,24 +345,29 @@ impl Session<'_> {
             Ok(ClientCommand::Poll) => self.poll(),
             Ok(command) => match access::steering(&command) {
                 Some(name) if self.hub.role(self.peer) == Role::Read => forbidden(name, self.peer),
-                _ => return self.forward(command).await,
+                _ => match self.forward(command).await {
+                    Some(reply) => reply,
+                    None => return Answer::Stop,
+                },
             },
             Err(e) => e.to_message(),
         })
     }
 
-    fn subscribe(&self, streams: &[StreamKind], mode: ScrollMode) -> ServerMessage {
-        let subscribed = {
-            let mut c = self.slot.lock();
-            c.out.subscribe(streams, mode);
-            c.out.subscriptions()
-        };
-        self.hub.refresh_presence(self.slot);
-        ServerMessage::Ack(protocol::Ack {
+    /// Subscribes and queues the `ack` under the same lock, so that no line of the new
+    /// subscription can come before it.
+    fn subscribe(&self, streams: &[StreamKind], mode: ScrollMode) {
+        let mut c = self.slot.lock();
+        c.out.subscribe(streams, mode);
+        let ack = ServerMessage::Ack(protocol::Ack {
             cmd: "subscribe".into(),
-            streams: Some(subscribed),
+            streams: Some(c.out.subscriptions()),
             mode: Some(mode),
-        })
+        });
+        c.out.push_own(&ack);
+        drop(c);
+        self.slot.ready.notify_one();
+        self.hub.refresh_presence(self.slot);
     }
 
     /// Accumulate mode: the sum since the last `poll` (an empty sum at the last frame if
@@ -402,6 +416,16 @@ impl Session<'_> {
     }
 }
 
+/// What answering a request leaves to the reader.
+enum Answer {
+    /// This reply to queue.
+    Reply(ServerMessage),
+    /// The reply is queued already.
+    Queued,
+    /// The daemon stops before it answers.
+    Stop,
+}
+
 /// Sleeps until `t`, or forever.
 pub(super) async fn until(t: Option<Instant>) {
     match t {
@@ -434,11 +458,9 @@ fn line_too_long(max_line: usize) -> ServerMessage {
     )
 }
 
-fn rate_limited(max_requests_per_second: u32) -> ServerMessage {
+fn rate_limited() -> ServerMessage {
     ServerMessage::error(
         ErrorCode::RateLimited,
-        format!(
-            "more than {max_requests_per_second} requests per second (server.max_requests_per_second); request ignored"
-        ),
+        format!("more than {MAX_REQUESTS_PER_SECOND} requests per second; request ignored"),
     )
 }

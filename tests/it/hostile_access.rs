@@ -157,7 +157,9 @@ async fn server_settings_and_pinned_keys_never_change_from_a_client() {
         assert!(message.contains("SIGHUP"), "{message}");
     }
     let get = command(&sock, r#"{"cmd":"get"}"#).await;
-    assert_eq!(get["settings"]["server"]["max_clients"], 256, "{get}");
+    // Still unset: derived from the descriptor limit.
+    assert!(get["settings"]["server"]["max_clients"].is_null(), "{get}");
+    assert_eq!(get["settings"]["server"]["client_queue"], 256, "{get}");
     assert_eq!(
         get["settings"]["server"]["allow_uids"],
         serde_json::json!([])
@@ -286,6 +288,8 @@ fn idle_connections_of_another_user_never_lock_the_owner_out() {
         let sock = dir.path().join("cs.sock");
         let mut args = vec!["--replay", fixture_str("rest.y4m"), "--realtime", "--loop"];
         args.extend(["--set", NOBODY_GROUP, "--set", "server.idle_timeout_s=600"]);
+        // 256 slots, 4 of them kept for control users (one in 64, at least 4).
+        args.extend(["--set", "server.max_clients=256"]);
         let cap = per_uid.map(|n| format!("server.max_clients_per_uid={n}"));
         if let Some(cap) = &cap {
             args.extend(["--set", cap.as_str()]);
@@ -455,7 +459,8 @@ async fn a_socket_directory_others_may_write_to_is_refused() {
 
 /// Finding 14: with more clients than file descriptors, accept fails; the daemon backs off,
 /// logs a bounded number of lines (not one per failure), and serves again once descriptors
-/// are free.
+/// are free. (The daemon derives its slots from its limit at start, so the limit is lowered
+/// under it once it runs: only then do its descriptors run out.)
 #[test]
 fn out_of_descriptors_the_daemon_backs_off_logs_little_and_recovers() {
     let dir = tempfile::tempdir().unwrap();
@@ -467,21 +472,16 @@ fn out_of_descriptors_the_daemon_backs_off_logs_little_and_recovers() {
         .args(["--realtime", "--loop", "--socket"])
         .arg(&sock)
         .stderr(Stdio::piped());
-    // SAFETY: setrlimit is async-signal-safe; the closure touches nothing else.
-    unsafe {
-        cmd.pre_exec(|| {
-            let limit = libc::rlimit {
-                rlim_cur: 64,
-                rlim_max: 64,
-            };
-            if libc::setrlimit(libc::RLIMIT_NOFILE, &limit) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
-    }
     let mut daemon = Process::spawn(&mut cmd);
     wait_for(&sock);
+    let limit = libc::rlimit {
+        rlim_cur: 64,
+        rlim_max: 64,
+    };
+    let pid = daemon.child().id() as libc::pid_t;
+    // SAFETY: prlimit reads `limit` and writes nothing (no old limit asked for).
+    let lowered = unsafe { libc::prlimit(pid, libc::RLIMIT_NOFILE, &limit, std::ptr::null_mut()) };
+    assert_eq!(lowered, 0, "{}", std::io::Error::last_os_error());
     let stderr = daemon.child().stderr.take().unwrap();
     let (tx, rx) = std::sync::mpsc::channel::<String>();
     let reader = std::thread::spawn(move || {
@@ -572,4 +572,331 @@ impl Inotify {
         }
         events
     }
+}
+
+/// A python script run as nobody: opens N connections subscribed to motion, says `ready`, then
+/// for each line `SECONDS` on its stdin reads every connection for that long and prints, per
+/// connection, the motion lines read, the error codes read and whether it was closed.
+const SUBSCRIBER: &str = r#"
+import json, select, socket, sys, time
+path, n = sys.argv[1], int(sys.argv[2])
+conns = []
+for _ in range(n):
+    s = socket.socket(socket.AF_UNIX)
+    s.settimeout(20)
+    s.connect(path)
+    s.sendall(b'{"cmd":"subscribe","streams":["motion"]}\n')
+    conns.append(s)
+bufs = [b""] * n
+eof = [False] * n
+def read(i):
+    data = conns[i].recv(65536)
+    if not data:
+        eof[i] = True
+        return []
+    bufs[i] += data
+    *lines, bufs[i] = bufs[i].split(b"\n")
+    return [json.loads(l) for l in lines if l]
+for i in range(n):
+    while not any(m.get("type") == "ack" for m in read(i)):
+        pass
+print("ready", flush=True)
+for line in sys.stdin:
+    report = [{"motion": 0, "errors": [], "closed": eof[i]} for i in range(n)]
+    end = time.time() + float(line)
+    while time.time() < end:
+        open_ = [conns[i] for i in range(n) if not eof[i]]
+        ready, _, _ = select.select(open_, [], [], 0.05)
+        for s in ready:
+            i = conns.index(s)
+            for m in read(i):
+                if m.get("type") == "motion":
+                    report[i]["motion"] += 1
+                elif m.get("type") == "error":
+                    report[i]["errors"].append(m.get("code"))
+            report[i]["closed"] = eof[i]
+    print(json.dumps(report), flush=True)
+"#;
+
+/// nobody's subscribers (the SUBSCRIBER script): its stdin, and its reports line by line.
+struct Subscribers {
+    process: Process,
+    reports: std::io::Lines<BufReader<std::process::ChildStdout>>,
+}
+
+impl Subscribers {
+    fn start(dir: &Path, sock: &Path, n: usize) -> Subscribers {
+        let script = dir.join("subscribe.py");
+        std::fs::write(&script, SUBSCRIBER).unwrap();
+        let mut cmd = Command::new("/usr/bin/python3");
+        cmd.arg(&script)
+            .arg(sock)
+            .arg(n.to_string())
+            .uid(NOBODY)
+            .gid(NOBODY)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped());
+        let mut process = Process::spawn(&mut cmd);
+        let out = process.child().stdout.take().unwrap();
+        let mut reports = BufReader::new(out).lines();
+        assert_eq!(reports.next().unwrap().unwrap(), "ready");
+        Subscribers { process, reports }
+    }
+
+    /// Every connection read for `seconds`: (motion lines, error codes, closed) of each.
+    fn read_for(&mut self, seconds: f64) -> Vec<(u64, Vec<String>, bool)> {
+        use std::io::Write;
+        let stdin = self.process.child().stdin.as_mut().unwrap();
+        writeln!(stdin, "{seconds}").unwrap();
+        let line = self.reports.next().unwrap().unwrap();
+        let report: Vec<serde_json::Value> = serde_json::from_str(&line).unwrap();
+        report
+            .iter()
+            .map(|c| {
+                let errors = c["errors"].as_array().unwrap();
+                (
+                    c["motion"].as_u64().unwrap(),
+                    errors
+                        .iter()
+                        .map(|e| e.as_str().unwrap().to_string())
+                        .collect(),
+                    c["closed"].as_bool().unwrap(),
+                )
+            })
+            .collect()
+    }
+}
+
+/// Issue 28, finding 4: a reload that lowers a uid's per-uid cap closes its newest
+/// connections beyond it, and one that takes the uid off `server.allow_uids` closes the rest;
+/// each is told why (`revoked`, naming the setting) and gets no motion after. They stayed open
+/// and kept receiving motion until a restart.
+#[test]
+fn a_reload_closes_the_connections_it_no_longer_admits() {
+    if !second_user_available("a_reload_closes_the_connections_it_no_longer_admits") {
+        return;
+    }
+    let dir = open_dir();
+    let sock = dir.path().join("cs.sock");
+    let config = dir.path().join("camscroll.toml");
+    let rules = |allow: u32, per_uid: usize| {
+        let text = format!(
+            "[server]\nsocket_group = \"65534\"\nallow_uids = [{allow}]\nmax_clients_per_uid = {per_uid}\n"
+        );
+        std::fs::write(&config, text).unwrap();
+    };
+    rules(NOBODY, 10);
+    let args = [
+        "--replay",
+        fixture_str("rest.y4m"),
+        "--realtime",
+        "--loop",
+        "--config",
+        config.to_str().unwrap(),
+    ];
+    let mut daemon = Process::daemon(&args, &sock, &[]);
+    wait_for(&sock);
+    let mut nobody = Subscribers::start(dir.path(), &sock, 10);
+    let before = nobody.read_for(1.0);
+    assert!(
+        before.iter().all(|(m, e, c)| *m > 0 && e.is_empty() && !c),
+        "{before:?}"
+    );
+
+    rules(NOBODY, 1);
+    daemon.signal(libc::SIGHUP);
+    let told = nobody.read_for(2.0);
+    let revoked = |(_, e, c): &(u64, Vec<String>, bool)| *e == ["revoked"] && *c;
+    assert!(
+        told[0].1.is_empty() && !told[0].2,
+        "the oldest keeps its place: {told:?}"
+    );
+    assert!(told[1..].iter().all(revoked), "{told:?}");
+    let after = nobody.read_for(1.0);
+    assert!(after[0].0 > 0, "the oldest still gets motion: {after:?}");
+    assert!(after[1..].iter().all(|(m, _, _)| *m == 0), "{after:?}");
+
+    rules(4242, 1);
+    daemon.signal(libc::SIGHUP);
+    let told = nobody.read_for(2.0);
+    assert!(revoked(&told[0]), "{told:?}");
+    let last = nobody.read_for(1.0);
+    assert!(last.iter().all(|(m, _, c)| *m == 0 && *c), "{last:?}");
+    daemon.signal(libc::SIGTERM);
+    assert!(daemon.wait_exit(WAIT).success());
+    let log = daemon.stderr();
+    assert!(log.contains("reload: closed 9 connections"), "{log}");
+    assert!(log.contains("reload: closed 1 connections"), "{log}");
+    eprintln!("{log}");
+}
+
+/// `camscroll run ARGS --socket SOCK` with its descriptor limit at `soft` of `hard`.
+fn daemon_with_nofile(args: &[&str], sock: &Path, (soft, hard): (u64, u64)) -> Command {
+    let mut cmd = Command::new(bin());
+    cmd.env_remove("RUST_LOG")
+        .arg("run")
+        .args(args)
+        .arg("--socket")
+        .arg(sock)
+        .stderr(Stdio::piped());
+    let limit = libc::rlimit {
+        rlim_cur: soft,
+        rlim_max: hard,
+    };
+    // SAFETY: setrlimit is async-signal-safe and only reads `limit`, copied into the closure.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &limit) == 0 {
+                Ok(())
+            } else {
+                Err(std::io::Error::last_os_error())
+            }
+        });
+    }
+    cmd
+}
+
+/// Issue 28, finding 5: the daemon raises its soft descriptor limit to the hard one, derives
+/// its slots from it (two descriptors a client, some kept for itself), refuses a
+/// `server.max_clients` the limit cannot serve, and another user holding every slot it may
+/// take never locks the owner's `ctl` out. Under a soft limit of 1024 and no cap of its own,
+/// 1100 subscribers had locked root's `ctl` out.
+#[test]
+fn the_descriptor_limit_is_raised_and_bounds_the_clients() {
+    if !second_user_available("the_descriptor_limit_is_raised_and_bounds_the_clients") {
+        return;
+    }
+    let dir = open_dir();
+    let sock = dir.path().join("cs.sock");
+    let rest = fixture_str("rest.y4m");
+    let base = [
+        "--replay",
+        rest,
+        "--realtime",
+        "--loop",
+        "--set",
+        NOBODY_GROUP,
+    ];
+    let mut too_many = base.to_vec();
+    too_many.extend(["--set", "server.max_clients=400"]);
+    let out = daemon_with_nofile(&too_many, &sock, (256, 300))
+        .output()
+        .unwrap();
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("server.max_clients") && stderr.contains("RLIMIT_NOFILE"),
+        "{stderr}"
+    );
+
+    let mut args = base.to_vec();
+    args.extend(["--set", "server.max_clients_per_uid=4096"]);
+    args.extend(["--set", "server.idle_timeout_s=600"]);
+    let mut daemon = Process::spawn(&mut daemon_with_nofile(&args, &sock, (256, 1024)));
+    wait_for(&sock);
+    let limits = std::fs::read_to_string(format!("/proc/{}/limits", daemon.child().id())).unwrap();
+    let open_files = limits
+        .lines()
+        .find(|l| l.starts_with("Max open files"))
+        .unwrap();
+    assert_eq!(
+        open_files.split_whitespace().collect::<Vec<_>>()[3..5],
+        ["1024", "1024"],
+        "{open_files}"
+    );
+    let Some((holder, hello, full)) = hold_as_nobody(dir.path(), &sock, 1100) else {
+        return;
+    };
+    // (1024 - 128) / 2 = 448 slots, 7 of them kept for control users.
+    assert_eq!((hello, full), (441, 1100 - 441));
+    let t = std::time::Instant::now();
+    let out = owner_status(&sock);
+    let took = t.elapsed();
+    eprintln!("the owner's ctl status beside nobody's 441 connections: {took:?}");
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("\"type\":\"status\""));
+    drop(holder);
+    daemon.signal(libc::SIGTERM);
+    assert!(daemon.wait_exit(WAIT).success());
+}
+
+/// A python script run as nobody: connects and closes as fast as it can for SECONDS, then
+/// prints how many connections it made, got `hello` on, and were refused `rate_limited`.
+const CHURNER: &str = r#"
+import socket, sys, time
+path, seconds = sys.argv[1], float(sys.argv[2])
+made = hello = limited = 0
+end = time.time() + seconds
+while time.time() < end:
+    s = socket.socket(socket.AF_UNIX)
+    s.settimeout(5)
+    try:
+        s.connect(path)
+        first = s.recv(4096)
+    except OSError:
+        first = b""
+    made += 1
+    hello += b'"hello"' in first
+    limited += b'"rate_limited"' in first
+    s.close()
+print(made, hello, limited, flush=True)
+"#;
+
+/// Issue 28, finding 6: a connect/close loop of another user is held to its rate, the owner
+/// is still served, and the log says it in a few lines (one per uid per interval, with the
+/// counts): 50,000 connects in 4 s had made 16,838 INFO lines.
+#[test]
+fn a_connect_loop_is_rate_limited_and_logged_in_a_few_lines() {
+    if !second_user_available("a_connect_loop_is_rate_limited_and_logged_in_a_few_lines") {
+        return;
+    }
+    let dir = open_dir();
+    let sock = dir.path().join("cs.sock");
+    let args = [
+        "--replay",
+        fixture_str("rest.y4m"),
+        "--realtime",
+        "--loop",
+        "--set",
+        NOBODY_GROUP,
+        // Its closed connections leave the hub a moment later: no per-uid cap in the way.
+        "--set",
+        "server.max_clients_per_uid=4096",
+    ];
+    let mut daemon = Process::daemon(&args, &sock, &[]);
+    wait_for(&sock);
+    let script = dir.path().join("churn.py");
+    std::fs::write(&script, CHURNER).unwrap();
+    let out = Command::new("/usr/bin/python3")
+        .arg(&script)
+        .arg(&sock)
+        .arg("3")
+        .uid(NOBODY)
+        .gid(NOBODY)
+        .output()
+        .unwrap();
+    let counts: Vec<u64> = text(&out.stdout)
+        .split_whitespace()
+        .map(|n| n.parse().unwrap())
+        .collect();
+    let [made, hello, limited] = counts[..] else {
+        panic!("the churner said {:?}", text(&out.stdout));
+    };
+    eprintln!("nobody's loop: {made} connections in 3 s, {hello} served, {limited} rate_limited");
+    // At most the burst and the rate's 3 s are served.
+    assert!(hello <= 500 + 3 * 200 + 50, "{hello} of {made} served");
+    assert!(
+        limited > 0 && hello + limited >= made * 9 / 10,
+        "{made} {hello} {limited}"
+    );
+    let owner = owner_status(&sock);
+    assert!(owner.status.success(), "{}", text(&owner.stderr));
+    daemon.signal(libc::SIGTERM);
+    assert!(daemon.wait_exit(WAIT).success());
+    let log = daemon.stderr();
+    let lines = log.lines().count();
+    eprintln!("the daemon's log, {lines} lines:\n{log}");
+    assert!(lines <= 12, "{lines} lines for {made} connections:\n{log}");
+    let told = format!("uid {NOBODY}: {hello} connections, ");
+    assert!(log.contains(&told) && log.contains("more refused"), "{log}");
 }

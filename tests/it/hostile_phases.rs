@@ -326,3 +326,77 @@ fn a_socket_left_by_sigkill_is_replaced_by_the_next_start() {
     let (_, log) = terminate(&mut second, &sock);
     assert!(log.contains("stale"), "{log}");
 }
+
+/// One client of the burst at an idle exit: whether it was greeted, and, if the daemon
+/// closed the connection, whether its last line was `stopping` with the idle reason (`None`:
+/// still open when the client left, 300 ms without a line).
+fn arrive_and_hold(sock: &Path) -> (bool, Option<bool>) {
+    use std::io::{BufRead, BufReader};
+    let Ok(s) = std::os::unix::net::UnixStream::connect(sock) else {
+        return (false, None);
+    };
+    s.set_read_timeout(Some(Duration::from_millis(300)))
+        .unwrap();
+    let mut lines = BufReader::new(s).lines();
+    let greeted = matches!(lines.next(), Some(Ok(l)) if l.contains("\"hello\""));
+    let mut last = String::new();
+    let told = |last: &str| last.contains("\"stopping\"") && last.contains("idle_exit_s");
+    loop {
+        match lines.next() {
+            Some(Ok(l)) => last = l,
+            Some(Err(e))
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                return (greeted, None);
+            }
+            // The daemon closed it (or reset it).
+            None | Some(Err(_)) => return (greeted, Some(told(&last))),
+        }
+    }
+}
+
+/// Issue 28, finding 8: clients that arrive about when `server.idle_exit_s` runs out are
+/// served or told `stopping` with the reason, never greeted and then dropped in silence (15 of
+/// 191 were, 9 of them without `stopping`). Bursts of 100 clients over 40 ms, at several
+/// offsets around the exit.
+#[test]
+fn clients_arriving_at_an_idle_exit_are_served_or_told_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut silent = Vec::new();
+    let mut told = 0;
+    for (round, offset_ms) in [960u64, 990, 1010, 1040].into_iter().enumerate() {
+        let sock = dir.path().join(format!("cs{round}.sock"));
+        let mut a = realtime_loop(&fixture("rest.y4m"));
+        a.extend(["--set".into(), "server.idle_exit_s=1".into()]);
+        let mut daemon = Process::daemon(&args(&a), &sock, &[]);
+        wait_for(&sock);
+        let start = Instant::now() + Duration::from_millis(offset_ms);
+        let clients: Vec<_> = (0..100u64)
+            .map(|i| {
+                let sock = sock.clone();
+                let at = start + Duration::from_micros(i * 400);
+                std::thread::spawn(move || {
+                    std::thread::sleep(at.saturating_duration_since(Instant::now()));
+                    arrive_and_hold(&sock)
+                })
+            })
+            .collect();
+        for c in clients {
+            match c.join().unwrap() {
+                (true, Some(true)) => told += 1,
+                (true, Some(false)) => silent.push(round),
+                _ => {}
+            }
+        }
+        let status = daemon.wait_exit(WAIT);
+        assert!(status.success(), "round {round}: {status:?}");
+    }
+    eprintln!("{told} clients told `stopping` with the idle reason");
+    assert!(
+        silent.is_empty(),
+        "greeted, then closed without `stopping` in rounds {silent:?}"
+    );
+}

@@ -359,12 +359,7 @@ async fn pause_resume_recenter_and_live_settings() {
 async fn limits_on_clients_and_request_rate() {
     let dir = tempfile::tempdir().unwrap();
     let sock = dir.path().join("cs.sock");
-    let daemon = TestDaemon::live(
-        &sock,
-        "rest.y4m",
-        &["server.max_clients=3", "server.max_requests_per_second=5"],
-    )
-    .await;
+    let daemon = TestDaemon::live(&sock, "rest.y4m", &["server.max_clients=3"]).await;
     let mut held = Vec::new();
     for _ in 0..3 {
         held.push(Client::greeted(&sock).await);
@@ -374,12 +369,13 @@ async fn limits_on_clients_and_request_rate() {
     assert_eq!(refused["code"], "too_many_clients", "{refused}");
     assert!(over.next().await.is_none(), "closed after the error");
 
-    // A burst of 20 requests: 5 answered, the rest refused, the connection stays.
+    // A burst of 250 requests: 100 answered (a second's worth), the rest refused, the
+    // connection stays.
     let c = &mut held[0];
-    let burst = "{\"cmd\":\"status\"}\n".repeat(20);
+    let burst = "{\"cmd\":\"status\"}\n".repeat(250);
     c.send(burst.as_bytes()).await;
     let (mut answered, mut limited) = (0, 0);
-    for _ in 0..20 {
+    for _ in 0..250 {
         let m = c.next().await.unwrap();
         match (m["type"].as_str(), m["code"].as_str()) {
             (Some("status"), _) => answered += 1,
@@ -388,7 +384,7 @@ async fn limits_on_clients_and_request_rate() {
         }
     }
     assert!(
-        answered >= 5 && limited >= 10,
+        answered >= 100 && limited >= 100,
         "{answered} answered, {limited} limited"
     );
     // A client leaving frees its place (once the daemon has seen it go).

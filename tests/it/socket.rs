@@ -329,3 +329,53 @@ fn the_binary_serves_watch_and_removes_its_socket_on_sigterm() {
     let stderr = daemon.stderr();
     assert!(stderr.contains("listening"), "{stderr}");
 }
+
+/// Issue 28, finding 11b: a new subscription's `ack` comes before any line of it, however
+/// busy the stream: 16 clients subscribe 40 times each (a subscription replaces the one
+/// before) to a replay at full speed (thousands of motion lines a second); 4 of 4,373 new
+/// subscribers got a `motion` line before their `ack`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_subscription_is_acknowledged_before_its_first_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("cs.sock");
+    let settings = TestSettings::fixture("rest.y4m")
+        .socket(&sock)
+        .with(|o| o.looped = true)
+        .build();
+    let daemon = TestDaemon::start(settings).await;
+    let clients = (0..16).map(|_| {
+        let sock = sock.clone();
+        tokio::spawn(async move {
+            let mut c = Client::greeted(&sock).await;
+            let mut early = 0;
+            for i in 0..40 {
+                let streams = if i % 2 == 0 { "motion" } else { "status" };
+                c.request(&format!(r#"{{"cmd":"subscribe","streams":["{streams}"]}}"#))
+                    .await;
+                // Everything before the ack belongs to the subscription before; the line after
+                // it is the first of the new one. A motion line of the new one before its ack
+                // would show as a motion line here while the previous one was status.
+                loop {
+                    let m = c.next().await.unwrap();
+                    if m["type"] == "ack" {
+                        break;
+                    }
+                    if m["type"] == "motion" && streams == "motion" && i > 0 {
+                        early += 1;
+                    }
+                }
+                if streams == "status" {
+                    // Drain what the motion subscription had queued before its change.
+                    tokio::time::sleep(Duration::from_millis(2)).await;
+                }
+            }
+            early
+        })
+    });
+    let mut early = 0;
+    for c in clients.collect::<Vec<_>>() {
+        early += c.await.unwrap();
+    }
+    assert_eq!(early, 0, "motion lines before their subscription's ack");
+    daemon.stop().await;
+}

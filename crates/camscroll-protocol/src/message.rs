@@ -403,7 +403,8 @@ pub enum ErrorCode {
     /// `set` named an unknown key, a bad value, or a key that needs a restart; the message
     /// names the key and nothing was changed. The connection stays open.
     InvalidSetting,
-    /// More than `server.max_requests_per_second` requests; the request was not executed.
+    /// More than 100 requests a second; the request was not executed. Also sent instead of
+    /// `hello` to a uid that connects too fast (then closed).
     RateLimited,
     /// A request line over `server.max_line` bytes; the connection is closed after the error.
     LineTooLong,
@@ -416,6 +417,12 @@ pub enum ErrorCode {
     /// connection stays open):
     /// `{"type":"error","code":"forbidden","message":"'pause' steers the daemon: uid 1001 may only read"}`
     Forbidden,
+    /// A reload (SIGHUP) took away what let this client in or steer: its uid or groups left
+    /// `server.allow_uids` / `server.allow_gids` or the control lists, or its uid now holds more
+    /// than `server.max_clients_per_uid` connections (its newest are closed). The message names
+    /// the setting; the connection is closed after the error:
+    /// `{"type":"error","code":"revoked","message":"uid 1001 is no longer allowed to use this socket (server.allow_uids, server.allow_gids); closing"}`
+    Revoked,
     /// The source failed (sent on the status stream).
     SourceError,
     /// A SIGHUP reload was rejected; the running settings stay (sent on the status stream).
@@ -429,7 +436,7 @@ pub enum ErrorCode {
 
 impl ErrorCode {
     /// Every code this version sends.
-    pub const KNOWN: [ErrorCode; 11] = [
+    pub const KNOWN: [ErrorCode; 12] = [
         ErrorCode::InvalidJson,
         ErrorCode::InvalidRequest,
         ErrorCode::UnknownCommand,
@@ -438,6 +445,7 @@ impl ErrorCode {
         ErrorCode::LineTooLong,
         ErrorCode::TooManyClients,
         ErrorCode::Forbidden,
+        ErrorCode::Revoked,
         ErrorCode::SourceError,
         ErrorCode::ConfigError,
         ErrorCode::Internal,
@@ -454,6 +462,7 @@ impl ErrorCode {
             ErrorCode::LineTooLong => "line_too_long",
             ErrorCode::TooManyClients => "too_many_clients",
             ErrorCode::Forbidden => "forbidden",
+            ErrorCode::Revoked => "revoked",
             ErrorCode::SourceError => "source_error",
             ErrorCode::ConfigError => "config_error",
             ErrorCode::Internal => "internal",

@@ -70,9 +70,17 @@ impl ClientSlot {
 
     /// Queues a line of this client's own (a reply, an error) and wakes the writer.
     pub(in crate::server) fn push_own(&self, msg: &ServerMessage) {
+        self.lock().out.push_own(msg);
+        self.ready.notify_one();
+    }
+
+    /// Queues `msg` as this client's last line and closes the connection after it: nothing is
+    /// routed to it any more, and its writer delivers what is queued, then closes.
+    pub(in crate::server) fn close_with(&self, msg: &ServerMessage) {
         let mut c = self.lock();
+        c.out.flush_lag();
         c.out.queue.push_back(Item::Own(msg.to_line()));
-        c.out.own += 1;
+        c.out.closing = true;
         drop(c);
         self.ready.notify_one();
     }

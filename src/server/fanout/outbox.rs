@@ -176,6 +176,12 @@ impl Outbox {
         self.mode = mode;
     }
 
+    /// Queues a line of this client's own (a reply, an error).
+    pub(in crate::server) fn push_own(&mut self, msg: &ServerMessage) {
+        self.queue.push_back(Item::Own(msg.to_line()));
+        self.own += 1;
+    }
+
     pub(in crate::server) fn unsubscribe(&mut self) {
         self.streams = [false; StreamKind::ALL.len()];
     }
