@@ -78,8 +78,11 @@ impl Daemon {
         let uinput = until_cancelled(&shutdown, open_uinput(&settings)).await?;
         let source = until_cancelled(&shutdown, open_source(&settings, &shutdown)).await?;
         let info = source.info().clone();
-        // The camera is closed and opened by demand; a file replayed as fast as possible is not.
-        let gated = source.is_live() || settings.replay.realtime;
+        // The camera is closed and opened by demand, and so is a file replayed in real time; a
+        // file replayed as fast as possible is not, nor a FIFO or another stream that cannot
+        // be opened again where it was (closing it would end its writer).
+        let gated =
+            source.is_live() || (settings.replay.realtime && source.cannot_rewind().is_none());
         let started = Instant::now();
         let (pipeline, rx) = Pipeline::start(source, &settings, shutdown.clone())?;
         let stats = pipeline.stats().clone();

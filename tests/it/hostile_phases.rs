@@ -327,6 +327,52 @@ fn a_socket_left_by_sigkill_is_replaced_by_the_next_start() {
     assert!(log.contains("stale"), "{log}");
 }
 
+/// Issue 28, finding 9: a FIFO replayed in real time is never closed for idleness (that
+/// killed its writer, and later subscribers waited silently for ever): with nobody
+/// subscribed past `source.idle_close_s`, the writer keeps writing and a later subscriber gets
+/// the motion.
+#[test]
+fn a_fifo_source_is_never_closed_for_idleness() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("live.y4m");
+    mkfifo(&fifo);
+    let sock = dir.path().join("cs.sock");
+    let args = [
+        "--replay",
+        fifo.to_str().unwrap(),
+        "--realtime",
+        "--set",
+        "source.idle_close_s=0.2",
+    ];
+    let mut daemon = Process::daemon(&args, &sock, &[]);
+    // The fixture's 24 frames five times over: 4 s at its rate, one stream header.
+    let one = std::fs::read(fixture("rest.y4m")).unwrap();
+    let header = one.iter().position(|&b| b == b'\n').unwrap() + 1;
+    let mut clip = one.clone();
+    for _ in 0..4 {
+        clip.extend_from_slice(&one[header..]);
+    }
+    let path = fifo.clone();
+    let writer = std::thread::spawn(move || {
+        use std::io::Write;
+        let mut w = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        w.write_all(&clip)
+    });
+    wait_for(&sock);
+    // Past the idle close, nobody subscribed.
+    std::thread::sleep(Duration::from_millis(800));
+    let mut c = BlockingClient::connect(&sock);
+    c.next_of("hello");
+    c.request(r#"{"cmd":"subscribe","streams":["motion"]}"#);
+    c.next_of("ack");
+    let m = c.next_of("motion");
+    assert!(m.get("seq").is_some(), "{m}");
+    drop(c);
+    let written = writer.join().unwrap();
+    assert!(written.is_ok(), "the FIFO's writer failed: {written:?}");
+    terminate(&mut daemon, &sock);
+}
+
 /// One client of the burst at an idle exit: whether it was greeted, and, if the daemon
 /// closed the connection, whether its last line was `stopping` with the idle reason (`None`:
 /// still open when the client left, 300 ms without a line).
