@@ -34,8 +34,16 @@ fn client_socket(socket: Option<PathBuf>) -> Result<PathBuf, CliError> {
 pub fn watch(args: WatchArgs) -> Result<ExitCode, CliError> {
     let path = client_socket(args.socket)?;
     until_signal(|cancel| async move {
-        let mut conn = AsyncConnection::connect(&path).await?;
-        let hello = first_line(&mut conn).await?;
+        // A signal ends the wait for the daemon too (a listener that never greets).
+        let greeted = async {
+            let mut conn = AsyncConnection::connect(&path).await?;
+            let hello = first_line(&mut conn).await?;
+            Ok::<_, CliError>((conn, hello))
+        };
+        let (mut conn, hello) = tokio::select! {
+            _ = cancel.cancelled() => return Ok(ExitCode::SUCCESS),
+            greeted = greeted => greeted?,
+        };
         print_line(&hello, args.json, &mut crate::pretty::Pretty::default()).await?;
         conn.send(&ClientCommand::Subscribe {
             streams: args.streams,

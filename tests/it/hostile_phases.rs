@@ -446,3 +446,27 @@ fn clients_arriving_at_an_idle_exit_are_served_or_told_why() {
         "greeted, then closed without `stopping` in rounds {silent:?}"
     );
 }
+
+/// Issue 28, finding 11a: `watch` ends on SIGINT (Ctrl-C) while it waits for a `hello` that
+/// does not come (a listener that accepts and says nothing); it ignored it for the 5 s of its
+/// reply timeout.
+#[test]
+fn watch_ends_on_ctrl_c_while_it_waits_for_hello() {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("mute.sock");
+    let listener = std::os::unix::net::UnixListener::bind(&sock).unwrap();
+    let mute = std::thread::spawn(move || listener.accept().map(|(s, _)| s));
+    let mut cmd = camscroll();
+    cmd.args(["watch", "--socket"]).arg(&sock);
+    let mut watch = Process::spawn(&mut cmd);
+    // Connected, waiting for hello.
+    let held = mute.join().unwrap().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let t = Instant::now();
+    watch.signal(libc::SIGINT);
+    let status = watch.wait_exit(WAIT);
+    let took = t.elapsed();
+    drop(held);
+    eprintln!("watch ended {took:?} after SIGINT: {status:?}");
+    assert!(took < Duration::from_secs(2), "{took:?}");
+}
