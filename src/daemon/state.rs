@@ -8,7 +8,7 @@ use crate::config::{self, Settings};
 use crate::frame::SourceInfo;
 use crate::output::uinput::Uinput;
 use crate::pipeline::{Control, Pipeline, PipelineStats};
-use crate::protocol::{self, ClientCommand, ServerMessage, StreamKind};
+use crate::protocol::{self, ClientCommand, CommandName, ServerMessage, StreamKind};
 use crate::server::Hub;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -62,7 +62,7 @@ impl State {
             ClientCommand::Pause => self.pause(true),
             ClientCommand::Resume => self.pause(false),
             ClientCommand::Toggle => self.pause(!self.demand.paused()),
-            ClientCommand::Recenter => self.control(Control::Recenter, "recenter"),
+            ClientCommand::Recenter => self.control(Control::Recenter, CommandName::Recenter),
             ClientCommand::Get => self.settings_message(None, None),
             ClientCommand::Set { settings: changes } => {
                 let changes: Vec<(String, serde_json::Value)> = changes.into_iter().collect();
@@ -82,9 +82,9 @@ impl State {
     /// or opens as the on-demand rule says.
     fn pause(&mut self, paused: bool) -> ServerMessage {
         let (control, cmd) = if paused {
-            (Control::Pause, "pause")
+            (Control::Pause, CommandName::Pause)
         } else {
-            (Control::Resume, "resume")
+            (Control::Resume, CommandName::Resume)
         };
         if self.pipeline.is_none() {
             return self.control(control, cmd);
@@ -125,7 +125,7 @@ impl State {
     }
 
     /// Passes `c` to the worker, if the pipeline still runs.
-    fn control(&self, c: Control, cmd: &str) -> ServerMessage {
+    fn control(&self, c: Control, cmd: CommandName) -> ServerMessage {
         match &self.pipeline {
             Some(p) => {
                 p.control(c);

@@ -337,7 +337,7 @@ impl Session<'_> {
                 self.slot.lock().out.unsubscribe();
                 self.hub.refresh_presence(self.slot);
                 ServerMessage::Ack(protocol::Ack {
-                    cmd: "unsubscribe".into(),
+                    cmd: protocol::CommandName::Unsubscribe,
                     streams: Some(Vec::new()),
                     mode: None,
                 })
@@ -360,7 +360,7 @@ impl Session<'_> {
         let mut c = self.slot.lock();
         c.out.subscribe(streams, mode);
         let ack = ServerMessage::Ack(protocol::Ack {
-            cmd: "subscribe".into(),
+            cmd: protocol::CommandName::Subscribe,
             streams: Some(c.out.subscriptions()),
             mode: Some(mode),
         });

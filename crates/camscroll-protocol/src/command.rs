@@ -45,6 +45,70 @@ pub enum ClientCommand {
     },
 }
 
+/// A command's name: the `cmd` of a request, and of the `ack` that answers it.
+///
+/// `"pause"`
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CommandName {
+    Subscribe,
+    Unsubscribe,
+    Poll,
+    Status,
+    Pause,
+    Resume,
+    Toggle,
+    Recenter,
+    Get,
+    Set,
+    /// A name this version does not know: a newer daemon's. Never sent by this version.
+    #[serde(untagged)]
+    Other(String),
+}
+
+impl CommandName {
+    /// The name on the wire.
+    pub fn as_str(&self) -> &str {
+        match self {
+            CommandName::Subscribe => "subscribe",
+            CommandName::Unsubscribe => "unsubscribe",
+            CommandName::Poll => "poll",
+            CommandName::Status => "status",
+            CommandName::Pause => "pause",
+            CommandName::Resume => "resume",
+            CommandName::Toggle => "toggle",
+            CommandName::Recenter => "recenter",
+            CommandName::Get => "get",
+            CommandName::Set => "set",
+            CommandName::Other(name) => name,
+        }
+    }
+}
+
+impl std::fmt::Display for CommandName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl ClientCommand {
+    /// This command's name.
+    pub fn name(&self) -> CommandName {
+        match self {
+            ClientCommand::Subscribe { .. } => CommandName::Subscribe,
+            ClientCommand::Unsubscribe => CommandName::Unsubscribe,
+            ClientCommand::Poll => CommandName::Poll,
+            ClientCommand::Status => CommandName::Status,
+            ClientCommand::Pause => CommandName::Pause,
+            ClientCommand::Resume => CommandName::Resume,
+            ClientCommand::Toggle => CommandName::Toggle,
+            ClientCommand::Recenter => CommandName::Recenter,
+            ClientCommand::Get => CommandName::Get,
+            ClientCommand::Set { .. } => CommandName::Set,
+        }
+    }
+}
+
 fn all_streams() -> Vec<StreamKind> {
     StreamKind::DEFAULT.to_vec()
 }
@@ -133,6 +197,35 @@ pub fn parse_command(line: &[u8]) -> Result<ClientCommand, RequestError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_commands_name_is_its_cmd_and_an_unknown_one_is_kept() {
+        for line in [
+            r#"{"cmd":"subscribe"}"#,
+            r#"{"cmd":"unsubscribe"}"#,
+            r#"{"cmd":"poll"}"#,
+            r#"{"cmd":"status"}"#,
+            r#"{"cmd":"pause"}"#,
+            r#"{"cmd":"resume"}"#,
+            r#"{"cmd":"toggle"}"#,
+            r#"{"cmd":"recenter"}"#,
+            r#"{"cmd":"get"}"#,
+            r#"{"cmd":"set","settings":{}}"#,
+        ] {
+            let c: ClientCommand = serde_json::from_str(line).unwrap();
+            let tag: serde_json::Value = serde_json::from_str(line).unwrap();
+            assert_eq!(c.name().as_str(), tag["cmd"], "{line}");
+            let name = serde_json::to_value(c.name()).unwrap();
+            assert_eq!(name, tag["cmd"]);
+            assert_eq!(
+                serde_json::from_value::<CommandName>(name).unwrap(),
+                c.name()
+            );
+        }
+        let newer: CommandName = serde_json::from_str(r#""calibrate""#).unwrap();
+        assert_eq!(newer, CommandName::Other("calibrate".into()));
+        assert_eq!(serde_json::to_string(&newer).unwrap(), r#""calibrate""#);
+    }
 
     #[test]
     fn commands_parse() {

@@ -36,7 +36,7 @@ mod source;
 
 #[cfg(feature = "tokio")]
 pub use async_connection::AsyncConnection;
-pub use command::{ClientCommand, RequestError, parse_command};
+pub use command::{ClientCommand, CommandName, RequestError, parse_command};
 pub use connection::{ClientError, Connection, Lines, Messages, Sender};
 pub use message::{
     Ack, ErrorCode, ErrorMessage, Hello, Lagged, Motion, ReadoutInfo, ReadoutMode, Scroll,

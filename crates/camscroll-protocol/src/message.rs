@@ -1,5 +1,6 @@
 //! The messages the daemon sends: [`ServerMessage`], tagged by `"type"`.
 
+use crate::command::CommandName;
 use crate::source::SourceInfo;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -357,7 +358,7 @@ pub struct SettingsView {
 /// `{"type":"ack","cmd":"pause"}`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Ack {
-    pub cmd: String,
+    pub cmd: CommandName,
     /// `subscribe`, `unsubscribe`: the streams the client now receives.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub streams: Option<Vec<StreamKind>>,
@@ -367,9 +368,9 @@ pub struct Ack {
 }
 
 impl Ack {
-    pub fn of(cmd: &str) -> ServerMessage {
+    pub fn of(cmd: CommandName) -> ServerMessage {
         ServerMessage::Ack(Ack {
-            cmd: cmd.into(),
+            cmd,
             streams: None,
             mode: None,
         })
