@@ -60,6 +60,8 @@ pub struct Daemon {
     reloading: Option<JoinHandle<Result<config::Reloaded, ConfigError>>>,
     /// Another SIGHUP came while a reload ran: read the file again after it.
     reload_again: bool,
+    /// Why the daemon stops, for the clients' `stopping` line.
+    stopping: &'static str,
 }
 
 impl Daemon {
@@ -76,8 +78,11 @@ impl Daemon {
         let uinput = until_cancelled(&shutdown, open_uinput(&settings)).await?;
         let source = until_cancelled(&shutdown, open_source(&settings, &shutdown)).await?;
         let info = source.info().clone();
-        // The camera is closed and opened by demand; a file replayed as fast as possible is not.
-        let gated = source.is_live() || settings.replay.realtime;
+        // The camera is closed and opened by demand, and so is a file replayed in real time; a
+        // file replayed as fast as possible is not, nor a FIFO or another stream that cannot
+        // be opened again where it was (closing it would end its writer).
+        let gated =
+            source.is_live() || (settings.replay.realtime && source.cannot_rewind().is_none());
         let started = Instant::now();
         let (pipeline, rx) = Pipeline::start(source, &settings, shutdown.clone())?;
         let stats = pipeline.stats().clone();
@@ -119,6 +124,7 @@ impl Daemon {
             server,
             reloading: None,
             reload_again: false,
+            stopping: SHUTTING_DOWN,
         })
     }
 
@@ -174,6 +180,7 @@ impl Daemon {
             // A deadline may have passed while another branch ran: act on it now.
             if self.state.demand.exit_due(now) {
                 tracing::info!("no client for server.idle_exit_s: exiting");
+                self.stopping = IDLE_EXIT;
                 return None;
             }
             self.state.follow_demand(now);
@@ -273,13 +280,15 @@ impl Daemon {
             bound,
             mut rx,
             mut server,
+            stopping: why,
             ..
         } = self;
         notify(&[sd_notify::NotifyState::Stopping]);
-        // 1. No new clients.
+        // 1. No new clients (each one accepted is in the hub by then: one that came after the
+        // decision to stop hears it too).
         server.stop_accepting().await;
-        // 2. Everyone connected hears that the daemon stops.
-        state.hub.tell_everyone(&stopping());
+        // 2. Everyone connected hears that the daemon stops, and why.
+        state.hub.tell_everyone(&stopping(why));
         // 3. Capture stops and the worker drains; `stopping` stays the last line clients get.
         if let Some(p) = state.pipeline.take() {
             p.stop();
@@ -410,12 +419,17 @@ async fn join(p: Pipeline) -> Result<(), PipelineError> {
 }
 
 /// The goodbye every client gets.
-fn stopping() -> ServerMessage {
+/// Why the daemon stops, in its `stopping` line: asked to (SIGTERM, SIGINT, the service
+/// manager), or idle.
+const SHUTTING_DOWN: &str = "the daemon is shutting down";
+const IDLE_EXIT: &str = "no client for server.idle_exit_s: the daemon exits (socket activation starts it again on the next connection)";
+
+fn stopping(reason: &str) -> ServerMessage {
     ServerMessage::Status(protocol::Status {
         state: protocol::State::Stopping,
         seq: None,
         t: None,
-        reason: Some("the daemon is shutting down".into()),
+        reason: Some(reason.into()),
         snapshot: None,
     })
 }
