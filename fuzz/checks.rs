@@ -3,7 +3,7 @@
 
 use camscroll::frame::Frame;
 use camscroll::source::y4m::Y4mSource;
-use camscroll::source::{FrameSource, Read};
+use camscroll::source::{Fetched, FrameSource};
 use std::path::Path;
 
 /// The request parser answers Ok or a RequestError; what parses serializes back to the same
@@ -35,7 +35,7 @@ pub fn y4m(data: &[u8]) {
     let mut frame = Frame::default();
     for _ in 0..64 {
         match source.read_frame(&mut frame) {
-            Ok(Read::Frame) => {
+            Ok(Fetched::Frame) => {
                 assert_eq!((frame.width, frame.height), (w, h));
                 assert_eq!(frame.luma.len(), w as usize * h as usize);
             }

@@ -352,7 +352,7 @@ impl FlowWorker {
 mod tests {
     use super::*;
     use crate::source::y4m::Y4mSource;
-    use crate::source::{FrameSource, Read};
+    use crate::source::{Fetched, FrameSource};
     use std::path::Path;
     use std::time::Duration;
 
@@ -366,9 +366,9 @@ mod tests {
         loop {
             let mut f = Frame::default();
             match source.read_frame(&mut f).unwrap() {
-                Read::Frame => frames.push(f),
-                Read::End => return frames,
-                Read::Idle => unreachable!("a file is never idle"),
+                Fetched::Frame => frames.push(f),
+                Fetched::End => return frames,
+                Fetched::Idle => unreachable!("a file is never idle"),
             }
         }
     }

@@ -17,7 +17,7 @@ use std::time::Duration;
 
 /// What one call to [`FrameSource::read_frame`] produced.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Read {
+pub enum Fetched {
     /// The frame buffer holds a new frame.
     Frame,
     /// No frame arrived within the source's timeout (cameras only): ask again.
@@ -31,7 +31,7 @@ pub trait FrameSource: Send {
     /// What the source is (kind, path, negotiated size, rate and pixel format).
     fn info(&self) -> &SourceInfo;
     /// Reads the next frame's luma into `frame`, reusing its buffer.
-    fn read_frame(&mut self, frame: &mut Frame) -> Result<Read, SourceError>;
+    fn read_frame(&mut self, frame: &mut Frame) -> Result<Fetched, SourceError>;
     /// Starts a file over from its first frame (for `--loop`).
     fn rewind(&mut self) -> Result<(), SourceError>;
     /// True for cameras: their frames must never wait for the worker.

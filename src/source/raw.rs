@@ -1,7 +1,7 @@
 //! Raw `.yuv` replay: headerless frames of a size, pixel format and rate given by the user.
 
 use super::input::{Input, InputKind, Interrupt, read_full};
-use super::{FrameSource, RawParams, Read, SourceError, check_size, file_timestamp};
+use super::{Fetched, FrameSource, RawParams, SourceError, check_size, file_timestamp};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
 use std::io::{self, BufReader, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -84,7 +84,7 @@ impl FrameSource for RawSource {
         &self.info
     }
 
-    fn read_frame(&mut self, frame: &mut Frame) -> Result<Read, SourceError> {
+    fn read_frame(&mut self, frame: &mut Frame) -> Result<Fetched, SourceError> {
         let filled = read_full(&mut self.reader, &mut self.packed[..self.frame_size])
             .map_err(|e| self.read_error(e))?;
         if filled == 0 && self.frame_index == 0 && self.cannot_rewind().is_some() {
@@ -94,7 +94,7 @@ impl FrameSource for RawSource {
             });
         }
         if filled == 0 {
-            return Ok(Read::End);
+            return Ok(Fetched::End);
         }
         if filled < self.frame_size {
             return Err(SourceError::Truncated {
@@ -114,7 +114,7 @@ impl FrameSource for RawSource {
         frame.seq = self.frame_index;
         frame.timestamp = file_timestamp(self.frame_index, self.params.fps);
         self.frame_index += 1;
-        Ok(Read::Frame)
+        Ok(Fetched::Frame)
     }
 
     fn rewind(&mut self) -> Result<(), SourceError> {

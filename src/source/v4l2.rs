@@ -8,7 +8,7 @@
 //! capture thread notices shutdown; the v4l crate's panicking `Drop` is guarded.
 
 use super::modes::{self, FormatReport, FrameSizes, Pick, Rates, SizeReport};
-use super::{DeviceSpec, FrameSource, Read, SourceError};
+use super::{DeviceSpec, Fetched, FrameSource, SourceError};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
 use std::io;
 use std::mem::ManuallyDrop;
@@ -259,7 +259,7 @@ impl FrameSource for V4l2Source {
         &self.info
     }
 
-    fn read_frame(&mut self, frame: &mut Frame) -> Result<Read, SourceError> {
+    fn read_frame(&mut self, frame: &mut Frame) -> Result<Fetched, SourceError> {
         if self.stream.is_none() {
             self.build_stream()?;
         }
@@ -272,7 +272,7 @@ impl FrameSource for V4l2Source {
                 .poll(libc::POLLIN, timeout_ms)
                 .map_err(device_error(&self.path, "poll"))?;
             if ready == 0 {
-                return Ok(Read::Idle);
+                return Ok(Fetched::Idle);
             }
         }
         let result = stream.next().map(|(buf, meta)| {
@@ -290,7 +290,7 @@ impl FrameSource for V4l2Source {
                 self.started = true;
                 if flags.contains(BufFlags::ERROR) || used.min(len) < self.frame_bytes {
                     tracing::debug!(device = %self.path.display(), sequence, used, "skipping a corrupt or short buffer");
-                    return Ok(Read::Idle);
+                    return Ok(Fetched::Idle);
                 }
                 // SAFETY: the mapped buffer stays valid and unqueued until the next call to
                 // next(); `len` is its mapped length.
@@ -301,7 +301,7 @@ impl FrameSource for V4l2Source {
                 if self.info.pixel_format == PixelFormat::Mjpeg {
                     if let Err(e) = self.mjpeg.decode_luma(data, w, h, &mut frame.luma) {
                         tracing::debug!(device = %self.path.display(), sequence, error = %e, "skipping an MJPEG frame that does not decode");
-                        return Ok(Read::Idle);
+                        return Ok(Fetched::Idle);
                     }
                 } else {
                     self.info
@@ -317,12 +317,12 @@ impl FrameSource for V4l2Source {
                     ts.sec.max(0) as u64,
                     (ts.usec.clamp(0, 999_999) as u32) * 1000,
                 );
-                Ok(Read::Frame)
+                Ok(Fetched::Frame)
             }
             Err(e) if e.kind() == io::ErrorKind::TimedOut => {
                 // The stream cannot be resumed after a timeout inside next(): rebuild it.
                 self.build_stream()?;
-                Ok(Read::Idle)
+                Ok(Fetched::Idle)
             }
             Err(e) => {
                 self.drop_stream();

@@ -4,7 +4,7 @@
 //! the frame (not a silent end), and an unsupported colour space is named in the error.
 
 use super::input::{Input, InputKind, Interrupt, check_frame_fits, read_full};
-use super::{FrameSource, Read, SourceError, check_size, file_timestamp};
+use super::{Fetched, FrameSource, SourceError, check_size, file_timestamp};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
 use crate::pretty::clip;
 use std::io::{self, BufRead, BufReader, Seek, SeekFrom, Write};
@@ -361,11 +361,11 @@ impl FrameSource for Y4mSource {
         &self.info
     }
 
-    fn read_frame(&mut self, frame: &mut Frame) -> Result<Read, SourceError> {
+    fn read_frame(&mut self, frame: &mut Frame) -> Result<Fetched, SourceError> {
         let (consumed, complete) =
             read_header_line(&mut self.reader, &mut self.line).map_err(|e| self.read_error(e))?;
         if consumed == 0 {
-            return Ok(Read::End);
+            return Ok(Fetched::End);
         }
         self.pos += consumed as u64;
         let frame_error = |reason: String| SourceError::FrameHeader {
@@ -413,7 +413,7 @@ impl FrameSource for Y4mSource {
         frame.seq = self.frame_index;
         frame.timestamp = file_timestamp(self.frame_index, self.header.fps);
         self.frame_index += 1;
-        Ok(Read::Frame)
+        Ok(Fetched::Frame)
     }
 
     fn rewind(&mut self) -> Result<(), SourceError> {
@@ -586,7 +586,7 @@ mod tests {
     fn lumas(source: &mut Y4mSource) -> Result<Vec<u8>, SourceError> {
         let mut frame = Frame::default();
         let mut got = Vec::new();
-        while let Read::Frame = source.read_frame(&mut frame)? {
+        while let Fetched::Frame = source.read_frame(&mut frame)? {
             assert!(frame.luma.iter().all(|&b| b == frame.luma[0]));
             got.push(frame.luma[0]);
         }
@@ -672,7 +672,7 @@ mod tests {
         let cancel = tokio_util::sync::CancellationToken::new();
         let mut source = Y4mSource::open_input(&path, Interrupt::new(&cancel)).unwrap();
         let mut frame = Frame::default();
-        assert!(matches!(source.read_frame(&mut frame), Ok(Read::Frame)));
+        assert!(matches!(source.read_frame(&mut frame), Ok(Fetched::Frame)));
         let (tx, rx) = std::sync::mpsc::channel();
         let reader = std::thread::spawn(move || {
             let r = source.read_frame(&mut frame).map(|_| ());

@@ -20,7 +20,7 @@ pub use tmux::Tmux;
 
 use camscroll::frame::Frame;
 use camscroll::source::y4m::Y4mSource;
-use camscroll::source::{FrameSource, Read};
+use camscroll::source::{Fetched, FrameSource};
 use camscroll::synth::{ClipSpec, GrayImage, path_with_legs, write_clip};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -105,9 +105,9 @@ pub fn read_frames(path: &Path) -> Vec<Frame> {
     loop {
         let mut f = Frame::default();
         match src.read_frame(&mut f).unwrap() {
-            Read::Frame => frames.push(f),
-            Read::End => return frames,
-            Read::Idle => unreachable!("a file is never idle"),
+            Fetched::Frame => frames.push(f),
+            Fetched::End => return frames,
+            Fetched::Idle => unreachable!("a file is never idle"),
         }
     }
 }
