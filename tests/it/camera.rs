@@ -164,3 +164,101 @@ fn record_from_a_recording_replays_to_the_same_motion() {
     assert_ne!(unwritable.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&unwritable.stderr).contains("/nonexistent-dir/rec.y4m"));
 }
+
+/// A preloaded library in the way of PipeWire's `pw-v4l2` and libcamera's `libcamerify`: it
+/// wraps libc's `ioctl` and answers VIDIOC_QUERYCAP itself, for a node that is no camera (a
+/// video output, "preloaded"). A raw system call would bypass it (the kernel says ENOTTY for
+/// /dev/null); through libc, camscroll sees the preload's answer and says the node is not a
+/// capture device. It also counts the V4L2 ioctls it saw.
+const IOCTL_SHIM: &str = r#"
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <linux/videodev2.h>
+
+int ioctl(int fd, unsigned long request, ...) {
+    va_list ap;
+    va_start(ap, request);
+    void *arg = va_arg(ap, void *);
+    va_end(ap);
+    if (_IOC_TYPE(request) == 'V') {
+        const char *log = getenv("SHIM_LOG");
+        FILE *f = log ? fopen(log, "a") : NULL;
+        if (f) { fprintf(f, "ioctl 0x%08lx\n", request); fclose(f); }
+        if (request == VIDIOC_QUERYCAP) {
+            struct v4l2_capability *cap = arg;
+            memset(cap, 0, sizeof *cap);
+            strcpy((char *)cap->driver, "shim");
+            strcpy((char *)cap->card, "preloaded");
+            cap->capabilities = V4L2_CAP_VIDEO_OUTPUT | V4L2_CAP_DEVICE_CAPS;
+            cap->device_caps = V4L2_CAP_VIDEO_OUTPUT;
+            return 0;
+        }
+    }
+    int (*real)(int, unsigned long, void *) = (int (*)(int, unsigned long, void *))dlsym(RTLD_NEXT, "ioctl");
+    return real(fd, request, arg);
+}
+"#;
+
+#[test]
+fn v4l2_ioctls_go_through_libc_where_a_preload_can_bridge_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, so, log) = (
+        dir.path().join("shim.c"),
+        dir.path().join("shim.so"),
+        dir.path().join("ioctls.log"),
+    );
+    std::fs::write(&c, IOCTL_SHIM).unwrap();
+    let cc = std::process::Command::new("cc")
+        .args(["-shared", "-fPIC", "-o"])
+        .arg(&so)
+        .arg(&c)
+        .arg("-ldl")
+        .output()
+        .expect("cc runs (build-essential)");
+    assert!(
+        cc.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cc.stderr)
+    );
+    let run = |preload: bool| {
+        let mut cmd = camscroll();
+        cmd.args([
+            "record",
+            "--device",
+            "/dev/null",
+            "--frames",
+            "1",
+            "--output",
+        ])
+        .arg(dir.path().join("out.y4m"))
+        .env("SHIM_LOG", &log);
+        if preload {
+            cmd.env("LD_PRELOAD", &so);
+        }
+        let out = cmd.output().unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    // Without the preload the kernel answers: /dev/null is no V4L2 node.
+    let (code, bare) = run(false);
+    assert_ne!(code, Some(0), "{bare}");
+    assert!(bare.contains("VIDIOC_QUERYCAP"), "{bare}");
+    // With it, the preload's answer is what camscroll acts on.
+    let (code, bridged) = run(true);
+    assert_eq!(code, Some(2), "{bridged}");
+    assert!(
+        bridged.contains("/dev/null is not a video capture device"),
+        "{bridged}"
+    );
+    let seen = std::fs::read_to_string(&log).unwrap_or_default();
+    assert!(
+        seen.contains("ioctl 0x80685600"),
+        "the preload saw: {seen:?}"
+    );
+}
