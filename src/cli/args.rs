@@ -88,7 +88,8 @@ pub struct FileArgs {
     /// Raw .yuv only: frame size.
     #[arg(long, value_name = "WxH")]
     pub size: Option<String>,
-    /// Raw .yuv only: pixel format (gray, yuyv, uyvy, nv12, yuv420p, yvu420p, yuv422p, yuv444p).
+    /// Raw .yuv only: pixel format (gray, yuyv, uyvy, nv12, nv21, yuv420p, yvu420p, yuv422p,
+    /// yuv444p, rgb24, bgr24, rgbx, bgrx, xrgb, xbgr).
     #[arg(long, value_name = "FORMAT")]
     pub pixel_format: Option<PixelFormat>,
     /// Raw .yuv only: frames per second (default 30).

@@ -183,13 +183,21 @@ impl Default for SourceSection {
             width: 640,
             height: 480,
             fps: 30,
+            // Luma read as it is, then computed from RGB, then decoded from JPEG.
             formats: vec![
                 PixelFormat::Gray,
                 PixelFormat::Nv12,
+                PixelFormat::Nv21,
                 PixelFormat::Yuv420p,
                 PixelFormat::Yvu420p,
                 PixelFormat::Yuyv,
                 PixelFormat::Uyvy,
+                PixelFormat::Rgb24,
+                PixelFormat::Bgr24,
+                PixelFormat::Rgbx,
+                PixelFormat::Bgrx,
+                PixelFormat::Xrgb,
+                PixelFormat::Xbgr,
                 PixelFormat::Mjpeg,
             ],
             buffers: 4,
@@ -220,7 +228,13 @@ impl SourceSection {
             return Err(s.error(
                 "formats",
                 format!(
-                    "{bad} is not a camera format (expected gray, nv12, yuv420p, yvu420p, yuyv, uyvy, mjpeg)"
+                    "{bad} is not a camera format (expected one of {})",
+                    SourceSection::default()
+                        .formats
+                        .iter()
+                        .map(|f| f.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ),
             ));
         }

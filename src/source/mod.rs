@@ -184,6 +184,8 @@ pub enum SourceError {
         offered: String,
         wanted: String,
     },
+    #[error("{shown_path} offers only raw Bayer sensor formats ({offered}): its camera sits behind an image signal processor that libcamera drives. Use it through libcamera (`libcamerify camscroll run`) or PipeWire (`pw-v4l2 camscroll run` with the camera's PipeWire node)", shown_path = crate::pretty::path(.path))]
+    BayerOnly { path: PathBuf, offered: String },
 }
 
 impl SourceError {
@@ -204,7 +206,8 @@ impl SourceError {
             | SourceError::TooLarge { .. }
             | SourceError::CannotLoop { .. }
             | SourceError::NotCapture { .. }
-            | SourceError::NoUsableFormat { .. } => true,
+            | SourceError::NoUsableFormat { .. }
+            | SourceError::BayerOnly { .. } => true,
             SourceError::Busy { .. } | SourceError::Cancelled { .. } => false,
             SourceError::Truncated { .. }
             | SourceError::FrameHeader { .. }

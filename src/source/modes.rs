@@ -471,5 +471,36 @@ fn no_sizes(formats: &[FormatReport], want: &Want, track_width: u32) -> Option<P
     Some(Pick::asked(report, format, (w, h), reason))
 }
 
+/// The four-character codes of `formats`, listed: "GREY, YUYV".
+pub fn fourccs(formats: &[FormatReport]) -> String {
+    formats
+        .iter()
+        .map(|f| f.fourcc.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Whether a format is a sensor's raw Bayer mosaic (8 to 16 bits, packed or not, and the IPU3's
+/// own packing): what a camera behind an image signal processor exposes on its V4L2 nodes.
+pub fn is_bayer(f: &FormatReport) -> bool {
+    const CODES: [&str; 4] = ["BA81", "GBRG", "GRBG", "RGGB"];
+    let d = f.description.to_ascii_lowercase();
+    let c = f.fourcc.as_bytes();
+    CODES.contains(&f.fourcc.as_str())
+        || d.contains("bayer")
+        || d.contains("ipu3")
+        // 10-, 12-, 14- and 16-bit, plain and packed: BG10, GB12, pBAA, BYR2 ...
+        || (c.len() == 4
+            && (matches!(&c[..2], b"BG" | b"GB" | b"BA" | b"RG" | b"GR")
+                && c[2..].iter().all(u8::is_ascii_digit)))
+        || matches!(&f.fourcc[..], "BYR2" | "pBAA" | "pGAA" | "pgAA" | "pRAA" | "pBCC" | "pGCC" | "pgCC" | "pRCC")
+}
+
+/// A device that offers only raw Bayer formats, none that camscroll reads: a camera that
+/// libcamera drives (IPU3, IPU6, phone sensors), to be used through libcamera or PipeWire.
+pub fn bayer_only(formats: &[FormatReport]) -> bool {
+    formats.iter().any(is_bayer) && formats.iter().all(|f| f.format.is_none())
+}
+
 #[cfg(test)]
 mod tests;

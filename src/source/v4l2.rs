@@ -27,24 +27,38 @@ use v4l::{Device, FourCC};
 /// How long the very first frame may take (drivers warm up, UVC cameras adjust exposure).
 const FIRST_FRAME_TIMEOUT: Duration = Duration::from_secs(3);
 
-/// The V4L2 four-character code of a pixel format, for the formats camscroll reads directly.
+/// The V4L2 four-character code camscroll asks for a pixel format by (the first of
+/// [`fourccs_of`]); `None` for the formats only files hold.
 pub fn fourcc_of(format: PixelFormat) -> Option<[u8; 4]> {
-    Some(match format {
-        PixelFormat::Gray => *b"GREY",
-        PixelFormat::Yuyv => *b"YUYV",
-        PixelFormat::Uyvy => *b"UYVY",
-        PixelFormat::Nv12 => *b"NV12",
-        PixelFormat::Yuv420p => *b"YU12",
-        PixelFormat::Yvu420p => *b"YV12",
-        PixelFormat::Mjpeg => *b"MJPG",
-        PixelFormat::Yuv422p | PixelFormat::Yuv444p => return None,
-    })
+    fourccs_of(format).first().map(|c| **c)
+}
+
+/// Every V4L2 four-character code camscroll reads as `format`: the 32-bit RGB layouts have an
+/// alpha twin and a deprecated name each, with the same bytes in memory.
+fn fourccs_of(format: PixelFormat) -> &'static [&'static [u8; 4]] {
+    match format {
+        PixelFormat::Gray => &[b"GREY"],
+        PixelFormat::Yuyv => &[b"YUYV"],
+        PixelFormat::Uyvy => &[b"UYVY"],
+        PixelFormat::Nv12 => &[b"NV12"],
+        PixelFormat::Nv21 => &[b"NV21"],
+        PixelFormat::Yuv420p => &[b"YU12"],
+        PixelFormat::Yvu420p => &[b"YV12"],
+        PixelFormat::Rgb24 => &[b"RGB3"],
+        PixelFormat::Bgr24 => &[b"BGR3"],
+        PixelFormat::Rgbx => &[b"XB24", b"AB24"],
+        PixelFormat::Bgrx => &[b"XR24", b"AR24", b"BGR4"],
+        PixelFormat::Xrgb => &[b"BX24", b"BA24", b"RGB4"],
+        PixelFormat::Xbgr => &[b"RX24", b"RA24"],
+        PixelFormat::Mjpeg => &[b"MJPG"],
+        PixelFormat::Yuv422p | PixelFormat::Yuv444p => &[],
+    }
 }
 
 fn format_of(fourcc: FourCC) -> Option<PixelFormat> {
     PixelFormat::ALL
         .into_iter()
-        .find(|f| fourcc_of(*f).map(|c| FourCC::new(&c)) == Some(fourcc))
+        .find(|f| fourccs_of(*f).iter().any(|c| FourCC::new(c) == fourcc))
 }
 
 fn device_error<'a>(
@@ -81,13 +95,15 @@ fn choose_mode(device: &Device, path: &Path, spec: &DeviceSpec) -> Result<Pick, 
     let offered = enumerate(device, path, |f| {
         f.is_some_and(|f| spec.formats.contains(&f))
     })?;
+    if modes::bayer_only(&offered) {
+        return Err(SourceError::BayerOnly {
+            path: path.to_path_buf(),
+            offered: modes::fourccs(&offered),
+        });
+    }
     modes::choose(&offered, &spec.want()).ok_or_else(|| SourceError::NoUsableFormat {
         path: path.to_path_buf(),
-        offered: offered
-            .iter()
-            .map(|f| f.fourcc.as_str())
-            .collect::<Vec<_>>()
-            .join(", "),
+        offered: modes::fourccs(&offered),
         wanted: spec
             .formats
             .iter()
@@ -124,7 +140,11 @@ fn set_format(
         .map_err(device_error(path, "VIDIOC_G_FMT"))?;
     format.width = pick.width;
     format.height = pick.height;
-    format.fourcc = FourCC::new(&fourcc_of(pick.format).expect("picked among fourcc_of"));
+    // The code the device listed (a 32-bit RGB layout has several names).
+    format.fourcc = match pick.fourcc.as_bytes() {
+        &[a, b, c, d] => FourCC::new(&[a, b, c, d]),
+        _ => FourCC::new(&fourcc_of(pick.format).expect("picked among fourcc_of")),
+    };
     let granted = device
         .set_format(&format)
         .map_err(device_error(path, "VIDIOC_S_FMT"))

@@ -17,6 +17,8 @@ pub enum PixelFormat {
     Uyvy,
     /// Y plane then interleaved CbCr at half resolution (V4L2 NV12).
     Nv12,
+    /// Y plane then interleaved CrCb at half resolution (V4L2 NV21).
+    Nv21,
     /// Planar 4:2:0, Y then Cb then Cr (V4L2 YU12, y4m C420*).
     Yuv420p,
     /// Planar 4:2:0, Y then Cr then Cb (V4L2 YV12).
@@ -25,21 +27,41 @@ pub enum PixelFormat {
     Yuv422p,
     /// Planar 4:4:4 (y4m C444).
     Yuv444p,
+    /// Packed RGB, bytes R G B (V4L2 RGB3, PipeWire RGB).
+    Rgb24,
+    /// Packed BGR, bytes B G R (V4L2 BGR3, PipeWire BGR).
+    Bgr24,
+    /// 32 bits a pixel, bytes R G B and one unused or alpha (V4L2 XB24/AB24, PipeWire
+    /// RGBx/RGBA).
+    Rgbx,
+    /// Bytes B G R X (V4L2 XR24/AR24/BGR4, PipeWire BGRx/BGRA).
+    Bgrx,
+    /// Bytes X R G B (V4L2 BX24/BA24/RGB4, PipeWire xRGB/ARGB).
+    Xrgb,
+    /// Bytes X B G R (V4L2 RX24/RA24, PipeWire xBGR/ABGR).
+    Xbgr,
     /// Motion JPEG (V4L2 MJPG): every frame a JPEG, decoded to its luma by `source::mjpeg`.
     Mjpeg,
 }
 
 impl PixelFormat {
     /// Every pixel format camscroll reads.
-    pub const ALL: [PixelFormat; 9] = [
+    pub const ALL: [PixelFormat; 16] = [
         PixelFormat::Gray,
         PixelFormat::Yuyv,
         PixelFormat::Uyvy,
         PixelFormat::Nv12,
+        PixelFormat::Nv21,
         PixelFormat::Yuv420p,
         PixelFormat::Yvu420p,
         PixelFormat::Yuv422p,
         PixelFormat::Yuv444p,
+        PixelFormat::Rgb24,
+        PixelFormat::Bgr24,
+        PixelFormat::Rgbx,
+        PixelFormat::Bgrx,
+        PixelFormat::Xrgb,
+        PixelFormat::Xbgr,
         PixelFormat::Mjpeg,
     ];
 
@@ -56,12 +78,38 @@ impl PixelFormat {
             PixelFormat::Yuyv => "yuyv",
             PixelFormat::Uyvy => "uyvy",
             PixelFormat::Nv12 => "nv12",
+            PixelFormat::Nv21 => "nv21",
             PixelFormat::Yuv420p => "yuv420p",
             PixelFormat::Yvu420p => "yvu420p",
             PixelFormat::Yuv422p => "yuv422p",
             PixelFormat::Yuv444p => "yuv444p",
+            PixelFormat::Rgb24 => "rgb24",
+            PixelFormat::Bgr24 => "bgr24",
+            PixelFormat::Rgbx => "rgbx",
+            PixelFormat::Bgrx => "bgrx",
+            PixelFormat::Xrgb => "xrgb",
+            PixelFormat::Xbgr => "xbgr",
             PixelFormat::Mjpeg => "mjpeg",
         }
+    }
+
+    /// For packed RGB formats: bytes a pixel and where R, G and B are in it.
+    fn rgb_layout(self) -> Option<(usize, [usize; 3])> {
+        Some(match self {
+            PixelFormat::Rgb24 => (3, [0, 1, 2]),
+            PixelFormat::Bgr24 => (3, [2, 1, 0]),
+            PixelFormat::Rgbx => (4, [0, 1, 2]),
+            PixelFormat::Bgrx => (4, [2, 1, 0]),
+            PixelFormat::Xrgb => (4, [1, 2, 3]),
+            PixelFormat::Xbgr => (4, [3, 2, 1]),
+            _ => return None,
+        })
+    }
+
+    /// Whether the luma is computed from RGB (about a nanosecond a pixel more than a format
+    /// whose luma plane is copied as it is).
+    pub fn is_rgb(self) -> bool {
+        self.rgb_layout().is_some()
     }
 
     /// Bytes of one tightly packed frame of this format, or `None` if that overflows.
@@ -75,8 +123,12 @@ impl PixelFormat {
             PixelFormat::Gray => Some(luma),
             // Packed 4:2:2 needs an even width: two pixels share one U and one V.
             PixelFormat::Yuyv | PixelFormat::Uyvy => cw.checked_mul(4)?.checked_mul(h),
-            PixelFormat::Nv12 | PixelFormat::Yuv420p | PixelFormat::Yvu420p => {
+            PixelFormat::Nv12 | PixelFormat::Nv21 | PixelFormat::Yuv420p | PixelFormat::Yvu420p => {
                 luma.checked_add(cw.checked_mul(ch)?.checked_mul(2)?)
+            }
+            PixelFormat::Rgb24 | PixelFormat::Bgr24 => luma.checked_mul(3),
+            PixelFormat::Rgbx | PixelFormat::Bgrx | PixelFormat::Xrgb | PixelFormat::Xbgr => {
+                luma.checked_mul(4)
             }
             PixelFormat::Yuv422p => luma.checked_add(cw.checked_mul(h)?.checked_mul(2)?),
             PixelFormat::Yuv444p => luma.checked_mul(3),
@@ -89,12 +141,27 @@ impl PixelFormat {
     /// first plane) into `dst`, which must hold `width * height` bytes.
     ///
     /// For planar and semi-planar formats the luma plane is the first plane; for packed
-    /// 4:2:2 formats every other byte of each row. MJPEG frames are decoded elsewhere
+    /// 4:2:2 formats every other byte of each row; for RGB formats BT.601's luma
+    /// (0.299 R + 0.587 G + 0.114 B, full range). MJPEG frames are decoded elsewhere
     /// (`source::mjpeg`); for them this does nothing.
     pub fn extract_luma(self, src: &[u8], stride: usize, width: u32, height: u32, dst: &mut [u8]) {
         let w = width as usize;
         let h = height as usize;
         debug_assert_eq!(dst.len(), w * h);
+        if let Some((bytes, [r, g, b])) = self.rgb_layout() {
+            for (row, out) in dst.chunks_exact_mut(w).enumerate().take(h) {
+                let line = &src[row * stride..row * stride + bytes * w];
+                for (o, px) in out.iter_mut().zip(line.chunks_exact(bytes)) {
+                    // BT.601 in 16-bit fixed point; the weights add up to 65536, so that
+                    // white stays 255.
+                    let y = 19595 * u32::from(px[r])
+                        + 38470 * u32::from(px[g])
+                        + 7471 * u32::from(px[b]);
+                    *o = ((y + 32768) >> 16) as u8;
+                }
+            }
+            return;
+        }
         match self {
             PixelFormat::Mjpeg => {}
             PixelFormat::Yuyv | PixelFormat::Uyvy => {
@@ -120,9 +187,10 @@ impl PixelFormat {
 
     /// Bytes per row of the first plane for a tightly packed frame.
     pub fn packed_stride(self, width: u32) -> usize {
-        match self {
-            PixelFormat::Yuyv | PixelFormat::Uyvy => 2 * width as usize,
-            _ => width as usize,
+        match self.rgb_layout() {
+            Some((bytes, _)) => bytes * width as usize,
+            None if matches!(self, PixelFormat::Yuyv | PixelFormat::Uyvy) => 2 * width as usize,
+            None => width as usize,
         }
     }
 }
@@ -141,14 +209,23 @@ impl std::str::FromStr for PixelFormat {
             "yuyv" | "yuy2" | "yuyv422" => PixelFormat::Yuyv,
             "uyvy" | "uyvy422" => PixelFormat::Uyvy,
             "nv12" => PixelFormat::Nv12,
+            "nv21" => PixelFormat::Nv21,
             "yuv420p" | "yu12" | "i420" => PixelFormat::Yuv420p,
             "yvu420p" | "yv12" => PixelFormat::Yvu420p,
             "yuv422p" => PixelFormat::Yuv422p,
             "yuv444p" => PixelFormat::Yuv444p,
+            "rgb24" | "rgb" | "rgb3" => PixelFormat::Rgb24,
+            "bgr24" | "bgr" | "bgr3" => PixelFormat::Bgr24,
+            "rgbx" | "rgba" => PixelFormat::Rgbx,
+            "bgrx" | "bgra" => PixelFormat::Bgrx,
+            "xrgb" | "argb" => PixelFormat::Xrgb,
+            "xbgr" | "abgr" => PixelFormat::Xbgr,
             "mjpeg" | "mjpg" => PixelFormat::Mjpeg,
             other => {
+                let names: Vec<&str> = PixelFormat::ALL.iter().map(|f| f.name()).collect();
                 return Err(format!(
-                    "unknown pixel format '{other}' (expected one of gray, yuyv, uyvy, nv12, yuv420p, yvu420p, yuv422p, yuv444p, mjpeg)"
+                    "unknown pixel format '{other}' (expected one of {})",
+                    names.join(", ")
                 ));
             }
         })
@@ -211,11 +288,86 @@ mod tests {
         for f in PixelFormat::ALL {
             assert_eq!(f.name().parse::<PixelFormat>(), Ok(f));
         }
-        assert!(
-            "rgb24"
-                .parse::<PixelFormat>()
-                .unwrap_err()
-                .contains("rgb24")
-        );
+        let e = "rggb".parse::<PixelFormat>().unwrap_err();
+        assert!(e.contains("'rggb'") && e.contains("xbgr"), "{e}");
+    }
+
+    /// Two rows of two pixels: black, white / red, a grey (80) with green and blue.
+    const PIXELS: [[u8; 3]; 4] = [[0, 0, 0], [255, 255, 255], [255, 0, 0], [80, 200, 40]];
+    /// BT.601, full range: 0.299 R + 0.587 G + 0.114 B, rounded.
+    const LUMA: [u8; 4] = [0, 255, 76, 146];
+
+    #[test]
+    fn rgb_layouts_give_bt601_luma_on_known_pixels() {
+        // (format, bytes a pixel, where R, G, B go; the fourth byte is filler 0xAA)
+        let layouts = [
+            (PixelFormat::Rgb24, 3, [0, 1, 2]),
+            (PixelFormat::Bgr24, 3, [2, 1, 0]),
+            (PixelFormat::Rgbx, 4, [0, 1, 2]),
+            (PixelFormat::Bgrx, 4, [2, 1, 0]),
+            (PixelFormat::Xrgb, 4, [1, 2, 3]),
+            (PixelFormat::Xbgr, 4, [3, 2, 1]),
+        ];
+        for (format, bytes, at) in layouts {
+            // Rows padded by 5 bytes, as a driver's stride may be.
+            let stride = 2 * bytes + 5;
+            let mut src = vec![0xEEu8; 2 * stride];
+            for (i, rgb) in PIXELS.iter().enumerate() {
+                let px = &mut src[(i / 2) * stride + (i % 2) * bytes..][..bytes];
+                px.fill(0xAA);
+                for c in 0..3 {
+                    px[at[c]] = rgb[c];
+                }
+            }
+            let mut out = [0u8; 4];
+            format.extract_luma(&src, stride, 2, 2, &mut out);
+            // 0.299 * 255 = 76.2; 0.299 * 80 + 0.587 * 200 + 0.114 * 40 = 146.0
+            assert_eq!(out, LUMA, "{format}");
+            assert_eq!(format.packed_stride(2), 2 * bytes, "{format}");
+            assert_eq!(format.frame_size(2, 2), Some(4 * bytes), "{format}");
+            assert!(format.is_rgb());
+        }
+    }
+
+    #[test]
+    fn planar_and_semi_planar_luma_is_the_first_plane() {
+        // 4x2 luma, then chroma (values above 200) that must not leak in.
+        let y = [10, 20, 30, 40, 50, 60, 70, 80];
+        for format in [
+            PixelFormat::Nv12,
+            PixelFormat::Nv21,
+            PixelFormat::Yuv420p,
+            PixelFormat::Yvu420p,
+            PixelFormat::Gray,
+        ] {
+            let size = format.frame_size(4, 2).unwrap();
+            let mut src = vec![222u8; size];
+            src[..8].copy_from_slice(&y);
+            let mut out = [0u8; 8];
+            format.extract_luma(&src, 4, 4, 2, &mut out);
+            assert_eq!(out, y, "{format}");
+            assert!(!format.is_rgb());
+        }
+        assert_eq!(PixelFormat::Nv21.frame_size(4, 2), Some(8 + 4));
+        assert_eq!(PixelFormat::Yvu420p.frame_size(4, 2), Some(8 + 4));
+        assert_eq!(PixelFormat::Gray.frame_size(4, 2), Some(8));
+    }
+
+    #[test]
+    fn the_names_pipewire_and_v4l2_use_are_understood() {
+        for (name, f) in [
+            ("YUY2", PixelFormat::Yuyv),
+            ("I420", PixelFormat::Yuv420p),
+            ("YV12", PixelFormat::Yvu420p),
+            ("NV21", PixelFormat::Nv21),
+            ("GREY", PixelFormat::Gray),
+            ("RGB", PixelFormat::Rgb24),
+            ("BGRx", PixelFormat::Bgrx),
+            ("BGRA", PixelFormat::Bgrx),
+            ("xRGB", PixelFormat::Xrgb),
+            ("ABGR", PixelFormat::Xbgr),
+        ] {
+            assert_eq!(name.parse::<PixelFormat>(), Ok(f), "{name}");
+        }
     }
 }

@@ -488,3 +488,38 @@ fn rates_are_written_short() {
     assert_eq!(rate_text(7.5), "7.5");
     assert_eq!(mode_text("GREY", 320, 180, None), "GREY 320x180");
 }
+
+fn unusable(fourcc: &str, description: &str) -> FormatReport {
+    FormatReport {
+        fourcc: fourcc.into(),
+        description: description.into(),
+        format: None,
+        sizes: Vec::new(),
+    }
+}
+
+#[test]
+fn a_node_with_only_bayer_formats_is_told_apart() {
+    // The kernel's names: a raw sensor (UVC-less phones, Raspberry Pi), an IPU3 CIO2 node.
+    let sensor = [
+        unusable("RGGB", "8-bit Bayer RGRG/GBGB"),
+        unusable("pRAA", "10-bit Bayer RGRG/GBGB Packed"),
+        unusable("RG10", "10-bit Bayer RGRG/GBGB"),
+    ];
+    assert!(bayer_only(&sensor));
+    let ipu3 = [unusable("ip3b", "10-bit bayer BGGR IPU3 Packed")];
+    assert!(bayer_only(&ipu3));
+    // Bayer beside a format camscroll reads: that one is used, no Bayer error.
+    let mut mixed = sensor.to_vec();
+    mixed.push(discrete(Yuyv, &[(320, 240, &[30.0])]));
+    assert!(!bayer_only(&mixed));
+    assert!(choose(&mixed, &want()).is_some());
+    // Neither Bayer nor readable (a compressed stream): the plain "no usable format".
+    let h264 = [unusable("H264", "H.264")];
+    assert!(!bayer_only(&h264));
+    // RGB and grey codes are not mistaken for Bayer.
+    for (code, d) in [("BGR3", "24-bit BGR 8-8-8"), ("GREY", "8-bit Greyscale")] {
+        assert!(!is_bayer(&unusable(code, d)), "{code}");
+    }
+    assert_eq!(fourccs(&sensor), "RGGB, pRAA, RG10");
+}
