@@ -104,6 +104,12 @@ fn print_pick(
     r: &v4l2::DeviceReport,
     want: &DeviceSpec,
 ) -> std::io::Result<()> {
+    if modes::bayer_only(&r.formats) {
+        return writeln!(
+            out,
+            "  camscroll cannot use this device directly: it offers only raw Bayer formats (a sensor behind an image signal processor); use it through libcamera (libcamerify camscroll run) or PipeWire (pw-v4l2 camscroll run)"
+        );
+    }
     let Some(pick) = modes::choose(&r.formats, &want.want()) else {
         return writeln!(
             out,
@@ -189,6 +195,32 @@ mod tests {
   picked YUYV 320x240 @ 30 fps: smallest raw mode ≥ 320 px wide reaching 30 fps
     MJPG 1920x1080 @ 30 fps skipped: larger than needed
 "
+        );
+    }
+
+    #[test]
+    fn a_bayer_only_node_is_pointed_to_libcamera() {
+        let report = v4l2::DeviceReport {
+            path: "/dev/video2".into(),
+            card: "ipu3-cio2".into(),
+            driver: "ipu3-cio2".into(),
+            bus: "PCI:0000:00:14.3".into(),
+            formats: vec![format("ip3b", None, &[])],
+        };
+        let want = match crate::config::from_str("", "test", &Overrides::default())
+            .unwrap()
+            .source
+        {
+            SourceSpec::Device(d) => d,
+            other => panic!("{other:?}"),
+        };
+        let mut out = Vec::new();
+        print_device(&mut out, &report, &want).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        // The test's description says "ip3b frames": the Bayer code is known by its fourcc.
+        assert!(
+            text.contains("only raw Bayer formats") && text.contains("libcamerify camscroll run"),
+            "{text}"
         );
     }
 }

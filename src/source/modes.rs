@@ -489,6 +489,7 @@ pub fn is_bayer(f: &FormatReport) -> bool {
     CODES.contains(&f.fourcc.as_str())
         || d.contains("bayer")
         || d.contains("ipu3")
+        || f.fourcc.starts_with("ip3")
         // 10-, 12-, 14- and 16-bit, plain and packed: BG10, GB12, pBAA, BYR2 ...
         || (c.len() == 4
             && (matches!(&c[..2], b"BG" | b"GB" | b"BA" | b"RG" | b"GR")
