@@ -8,7 +8,7 @@
 //! capture thread notices shutdown; the v4l crate's panicking `Drop` is guarded.
 
 use super::modes::{self, FormatReport, FrameSizes, Pick, Rates, SizeReport};
-use super::{DeviceSpec, FrameSource, Read, SourceError};
+use super::{DeviceSpec, Fetched, FrameSource, SourceError};
 use crate::frame::{Frame, PixelFormat, SourceInfo};
 use std::io;
 use std::mem::ManuallyDrop;
@@ -27,24 +27,38 @@ use v4l::{Device, FourCC};
 /// How long the very first frame may take (drivers warm up, UVC cameras adjust exposure).
 const FIRST_FRAME_TIMEOUT: Duration = Duration::from_secs(3);
 
-/// The V4L2 four-character code of a pixel format, for the formats camscroll reads directly.
+/// The V4L2 four-character code camscroll asks for a pixel format by (the first of
+/// [`fourccs_of`]); `None` for the formats only files hold.
 pub fn fourcc_of(format: PixelFormat) -> Option<[u8; 4]> {
-    Some(match format {
-        PixelFormat::Gray => *b"GREY",
-        PixelFormat::Yuyv => *b"YUYV",
-        PixelFormat::Uyvy => *b"UYVY",
-        PixelFormat::Nv12 => *b"NV12",
-        PixelFormat::Yuv420p => *b"YU12",
-        PixelFormat::Yvu420p => *b"YV12",
-        PixelFormat::Mjpeg => *b"MJPG",
-        PixelFormat::Yuv422p | PixelFormat::Yuv444p => return None,
-    })
+    fourccs_of(format).first().map(|c| **c)
+}
+
+/// Every V4L2 four-character code camscroll reads as `format`: the 32-bit RGB layouts have an
+/// alpha twin and a deprecated name each, with the same bytes in memory.
+fn fourccs_of(format: PixelFormat) -> &'static [&'static [u8; 4]] {
+    match format {
+        PixelFormat::Gray => &[b"GREY"],
+        PixelFormat::Yuyv => &[b"YUYV"],
+        PixelFormat::Uyvy => &[b"UYVY"],
+        PixelFormat::Nv12 => &[b"NV12"],
+        PixelFormat::Nv21 => &[b"NV21"],
+        PixelFormat::Yuv420p => &[b"YU12"],
+        PixelFormat::Yvu420p => &[b"YV12"],
+        PixelFormat::Rgb24 => &[b"RGB3"],
+        PixelFormat::Bgr24 => &[b"BGR3"],
+        PixelFormat::Rgbx => &[b"XB24", b"AB24"],
+        PixelFormat::Bgrx => &[b"XR24", b"AR24", b"BGR4"],
+        PixelFormat::Xrgb => &[b"BX24", b"BA24", b"RGB4"],
+        PixelFormat::Xbgr => &[b"RX24", b"RA24"],
+        PixelFormat::Mjpeg => &[b"MJPG"],
+        PixelFormat::Yuv422p | PixelFormat::Yuv444p => &[],
+    }
 }
 
 fn format_of(fourcc: FourCC) -> Option<PixelFormat> {
     PixelFormat::ALL
         .into_iter()
-        .find(|f| fourcc_of(*f).map(|c| FourCC::new(&c)) == Some(fourcc))
+        .find(|f| fourccs_of(*f).iter().any(|c| FourCC::new(c) == fourcc))
 }
 
 fn device_error<'a>(
@@ -81,13 +95,15 @@ fn choose_mode(device: &Device, path: &Path, spec: &DeviceSpec) -> Result<Pick, 
     let offered = enumerate(device, path, |f| {
         f.is_some_and(|f| spec.formats.contains(&f))
     })?;
+    if modes::bayer_only(&offered) {
+        return Err(SourceError::BayerOnly {
+            path: path.to_path_buf(),
+            offered: modes::fourccs(&offered),
+        });
+    }
     modes::choose(&offered, &spec.want()).ok_or_else(|| SourceError::NoUsableFormat {
         path: path.to_path_buf(),
-        offered: offered
-            .iter()
-            .map(|f| f.fourcc.as_str())
-            .collect::<Vec<_>>()
-            .join(", "),
+        offered: modes::fourccs(&offered),
         wanted: spec
             .formats
             .iter()
@@ -124,7 +140,11 @@ fn set_format(
         .map_err(device_error(path, "VIDIOC_G_FMT"))?;
     format.width = pick.width;
     format.height = pick.height;
-    format.fourcc = FourCC::new(&fourcc_of(pick.format).expect("picked among fourcc_of"));
+    // The code the device listed (a 32-bit RGB layout has several names).
+    format.fourcc = match pick.fourcc.as_bytes() {
+        &[a, b, c, d] => FourCC::new(&[a, b, c, d]),
+        _ => FourCC::new(&fourcc_of(pick.format).expect("picked among fourcc_of")),
+    };
     let granted = device
         .set_format(&format)
         .map_err(device_error(path, "VIDIOC_S_FMT"))
@@ -259,7 +279,7 @@ impl FrameSource for V4l2Source {
         &self.info
     }
 
-    fn read_frame(&mut self, frame: &mut Frame) -> Result<Read, SourceError> {
+    fn read_frame(&mut self, frame: &mut Frame) -> Result<Fetched, SourceError> {
         if self.stream.is_none() {
             self.build_stream()?;
         }
@@ -272,7 +292,7 @@ impl FrameSource for V4l2Source {
                 .poll(libc::POLLIN, timeout_ms)
                 .map_err(device_error(&self.path, "poll"))?;
             if ready == 0 {
-                return Ok(Read::Idle);
+                return Ok(Fetched::Idle);
             }
         }
         let result = stream.next().map(|(buf, meta)| {
@@ -290,7 +310,7 @@ impl FrameSource for V4l2Source {
                 self.started = true;
                 if flags.contains(BufFlags::ERROR) || used.min(len) < self.frame_bytes {
                     tracing::debug!(device = %self.path.display(), sequence, used, "skipping a corrupt or short buffer");
-                    return Ok(Read::Idle);
+                    return Ok(Fetched::Idle);
                 }
                 // SAFETY: the mapped buffer stays valid and unqueued until the next call to
                 // next(); `len` is its mapped length.
@@ -301,7 +321,7 @@ impl FrameSource for V4l2Source {
                 if self.info.pixel_format == PixelFormat::Mjpeg {
                     if let Err(e) = self.mjpeg.decode_luma(data, w, h, &mut frame.luma) {
                         tracing::debug!(device = %self.path.display(), sequence, error = %e, "skipping an MJPEG frame that does not decode");
-                        return Ok(Read::Idle);
+                        return Ok(Fetched::Idle);
                     }
                 } else {
                     self.info
@@ -317,12 +337,12 @@ impl FrameSource for V4l2Source {
                     ts.sec.max(0) as u64,
                     (ts.usec.clamp(0, 999_999) as u32) * 1000,
                 );
-                Ok(Read::Frame)
+                Ok(Fetched::Frame)
             }
             Err(e) if e.kind() == io::ErrorKind::TimedOut => {
                 // The stream cannot be resumed after a timeout inside next(): rebuild it.
                 self.build_stream()?;
-                Ok(Read::Idle)
+                Ok(Fetched::Idle)
             }
             Err(e) => {
                 self.drop_stream();
