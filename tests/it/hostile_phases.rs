@@ -406,14 +406,14 @@ fn arrive_and_hold(sock: &Path) -> (bool, Option<bool>) {
 
 /// Issue 28, finding 8: clients that arrive about when `server.idle_exit_s` runs out are
 /// served or told `stopping` with the reason, never greeted and then dropped in silence (15 of
-/// 191 were, 9 of them without `stopping`). Bursts of 100 clients over 40 ms, at several
-/// offsets around the exit.
+/// 191 were, 9 of them without `stopping`). Bursts of 100 clients over 20 ms, at offsets
+/// from 980 to 1160 ms after the socket appears (the exit is due about 1 s after it).
 #[test]
 fn clients_arriving_at_an_idle_exit_are_served_or_told_why() {
     let dir = tempfile::tempdir().unwrap();
     let mut silent = Vec::new();
     let mut told = 0;
-    for (round, offset_ms) in [960u64, 990, 1010, 1040].into_iter().enumerate() {
+    for (round, offset_ms) in (980u64..1180).step_by(20).enumerate() {
         let sock = dir.path().join(format!("cs{round}.sock"));
         let mut a = realtime_loop(&fixture("rest.y4m"));
         a.extend(["--set".into(), "server.idle_exit_s=1".into()]);
@@ -423,7 +423,7 @@ fn clients_arriving_at_an_idle_exit_are_served_or_told_why() {
         let clients: Vec<_> = (0..100u64)
             .map(|i| {
                 let sock = sock.clone();
-                let at = start + Duration::from_micros(i * 400);
+                let at = start + Duration::from_micros(i * 200);
                 std::thread::spawn(move || {
                     std::thread::sleep(at.saturating_duration_since(Instant::now()));
                     arrive_and_hold(&sock)
