@@ -82,6 +82,56 @@ fn the_shipped_units_pass_systemd_analyze_verify() {
     assert!(socket.contains("SocketMode=0660") && socket.contains("SocketGroup=camscroll"));
 }
 
+/// Issue 28 finding 11d: the user units are hardened as far as a user manager allows
+/// (`systemd-analyze --user security` rated them 8.3-8.5 EXPOSED), at most 5.0, and the figure
+/// their comment gives is the one measured.
+#[test]
+fn the_user_units_are_hardened_as_far_as_a_user_manager_allows() {
+    let dir = tempfile::tempdir().unwrap();
+    let runtime = dir.path().join("run");
+    std::fs::create_dir(&runtime).unwrap();
+    for name in ["camscroll.service", "camscroll-wheel.service"] {
+        let text = std::fs::read_to_string(root().join("systemd/user").join(name)).unwrap();
+        let unit = dir.path().join(name);
+        std::fs::write(
+            &unit,
+            text.replace("/usr/bin/camscroll", bin().to_str().unwrap()),
+        )
+        .unwrap();
+        let out = Command::new("systemd-analyze")
+            .args(["security", "--offline=yes", "--user", "--no-pager"])
+            .arg(&unit)
+            .env("XDG_RUNTIME_DIR", &runtime)
+            .output()
+            .expect("systemd-analyze (Debian package systemd) must be installed");
+        let report = String::from_utf8_lossy(&out.stdout);
+        let mark = format!("Overall exposure level for {name}: ");
+        let score: f64 = report
+            .lines()
+            .find_map(|l| l.split_once(&mark))
+            .and_then(|(_, rest)| rest.split_whitespace().next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| {
+                panic!(
+                    "{name}: no exposure level in: {report}{}",
+                    String::from_utf8_lossy(&out.stderr)
+                )
+            });
+        assert!(score <= 5.0, "{name}: exposure {score}: {report}");
+        assert!(
+            text.contains(&format!("security: {score:.1};")),
+            "{name}: its comment does not give the measured exposure {score:.1}"
+        );
+        for line in [
+            "PrivateUsers=yes",
+            "ProtectSystem=strict",
+            "CapabilityBoundingSet=",
+        ] {
+            assert!(text.contains(line), "{name} lacks {line}");
+        }
+    }
+}
+
 #[test]
 fn readiness_status_watchdog_reload_and_stopping_reach_the_notify_socket() {
     let dir = tempfile::tempdir().unwrap();
