@@ -16,7 +16,7 @@ pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
 /// How long reading the config file may take (a file on a stalled network file system).
 pub const CONFIG_READ_TIMEOUT: Duration = crate::safe_read::READ_TIMEOUT;
 
-/// Reads the config file at `path` through the bounded reader ([`crate::safe_read`]), within
+/// Reads the config file at `path` through the bounded reader (`crate::safe_read`), within
 /// [`CONFIG_READ_TIMEOUT`]: a regular file (a FIFO, a device or a directory is refused, naming
 /// what it is) of at most [`MAX_CONFIG_BYTES`], in UTF-8.
 pub fn read_config(path: &Path) -> Result<String, super::ConfigError> {
