@@ -73,6 +73,9 @@ timeout 180 systemctl start "user@$uid.service"
 systemctl show "user@$uid.service" -p ActiveState -p SubState -p Result > /mnt/deb-user-manager.txt 2>&1
 as_tester timeout 60 systemctl --user enable --now camscroll.socket > /mnt/deb-user-enable.txt 2>&1
 as_tester stat -c '%a %U %F' "/run/user/$uid/camscroll.sock" > /mnt/deb-user-socket.txt 2>&1
+# The first connection starts the sandboxed user service, which under emulation can take
+# longer than a client waits for its hello: wait until it answers, then watch.
+wait_for as_tester camscroll ctl status
 # The default socket of a user's client: $XDG_RUNTIME_DIR/camscroll.sock.
 as_tester timeout -s INT 30 camscroll watch --json --streams scroll,status > /mnt/deb-user-watch.jsonl 2> /mnt/deb-user-watch.err &
 watcher=$!
