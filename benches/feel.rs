@@ -1,27 +1,32 @@
 //! The feel benchmark (`cargo bench --bench feel`): the paper's usability test (section 4.2)
-//! with a simulated hand in the loop (`camscroll trial --simulate`), for the paper's rule, the
-//! defaults, acceleration on and inertia on: t_hit and t_prox/t_hit on the random 20-target
-//! task (several simulated subjects, as the paper averaged its 20), and a Fitts' law fit with
-//! its throughput (bits/s) across target distances and sizes, as TinyMotion (Wang, Zhai and
-//! Canny, UIST 2006) reported for camera-phone pointing. Prints the tables; writes them to
-//! target/bench-cache/feel/ (or docs/bench/feel.md, feel.json and feel-trajectory.png with
-//! `-- --publish`), with the trajectories of one session like the paper's Figure 5.
+//! with a simulated panel in the loop (`camscroll trial --simulate --subjects 20`): 20
+//! simulated subjects x 20 targets for the paper's rule, the defaults and the candidates that
+//! were tried for the defaults; per session the median and quartiles over the subjects of
+//! t_hit and t_prox/t_hit, the misses, the paper's min..max variation columns, the scroll at
+//! rest; and a Fitts' law fit with its throughput (bits/s) across target distances and sizes
+//! for the panel's median subject, as TinyMotion (Wang, Zhai and Canny, UIST 2006) reported
+//! for camera-phone pointing. Prints the tables; writes them to target/bench-cache/feel/ (or
+//! docs/bench/feel.md, feel.json and feel-trajectory.png with `-- --publish`), with the
+//! trajectories of one subject like the paper's Figure 5.
 
 use camscroll::synth::GrayImage;
 use camscroll::trial::sessions::{self, SessionSpec};
 use camscroll::trial::{
-    Fitts, Geometry, Point, SessionResult, SimOptions, Summary, fitts_sequence, score, sequence,
-    simulate,
+    Fitts, Geometry, PanelOptions, PanelRun, PanelSession, Point, SimOptions, fitts_sequence,
+    run_panel, score, simulate,
 };
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// The sessions compared, the paper's rule first (the baseline of the variations).
-const SESSIONS: [&str; 4] = ["paper", "default", "acceleration", "inertia"];
-/// Simulated subjects: the seed of each one's targets and hand noise.
-const SUBJECTS: [u64; 3] = [1, 2, 3];
+/// The sessions compared, the paper's rule first (the baseline of the variations): the
+/// built-in ones, then the candidates tried for the defaults (name, `--set` pairs over the
+/// defaults).
+const BUILT_IN: [&str; 2] = ["paper", "default"];
+const CANDIDATES: [(&str, &str); 0] = [];
+const SUBJECTS: usize = 20;
 const TARGETS: usize = 20;
+const SEED: u64 = 1;
 /// Fitts' conditions: distances (page px) and centre-zone radii (W = 2 (zone - 8) = 16, 32, 64).
 const DISTANCES: [f64; 3] = [120.0, 300.0, 600.0];
 const ZONES: [f64; 3] = [16.0, 24.0, 40.0];
@@ -32,16 +37,9 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// One session's figures: the random task over the subjects, and the Fitts fit.
-struct Row {
-    name: &'static str,
-    t_hit: f64,
-    ratio: f64,
-    hits: usize,
-    targets: usize,
-    exits: f64,
+/// One session's Fitts fit, and its condition means (ID, W, MT).
+struct FittsRow {
     fitts: Option<Fitts>,
-    /// Condition means (ID, MT), for the table.
     conditions: Vec<(f64, f64, f64)>,
 }
 
@@ -55,48 +53,42 @@ fn main() {
     std::fs::create_dir_all(&out).unwrap();
     let photo = GrayImage::load_pgm(&root().join("fixtures/photos/coffee.pgm")).unwrap();
     let started = std::time::Instant::now();
-    // Sessions run on their own threads (each its own flow worker and OpenCV state).
-    let results: Vec<(Row, Vec<SessionResult>)> = std::thread::scope(|s| {
-        let handles: Vec<_> = SESSIONS
-            .iter()
-            .map(|&name| {
-                let photo = &photo;
-                s.spawn(move || bench_session(name, photo))
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
+    let specs = specs();
+    let mut opts = PanelOptions::new(SEED);
+    opts.subjects = SUBJECTS;
+    opts.targets = TARGETS;
+    opts.keep_path = true;
+    opts.jobs = std::thread::available_parallelism().map_or(1, |n| n.get().min(4));
+    let mut run = run_panel(&specs, &photo, &opts).unwrap();
+    run.compare("paper");
+    let fitts: Vec<FittsRow> = specs.iter().map(|s| bench_fitts(s, &photo)).collect();
     let seconds = started.elapsed().as_secs_f64();
-    let rows: Vec<&Row> = results.iter().map(|(r, _)| r).collect();
-    let md = markdown(&rows, seconds);
+    let md = markdown(&run, &fitts, seconds);
     print!("{md}");
     std::fs::write(out.join("feel.md"), &md).unwrap();
-    std::fs::write(out.join("feel.json"), json(&rows) + "\n").unwrap();
-    let figure: Vec<(&str, &SessionResult)> = results
+    std::fs::write(out.join("feel.json"), json(&run, &fitts) + "\n").unwrap();
+    let figure: Vec<&PanelSession> = run
+        .sessions
         .iter()
-        .filter(|(r, _)| r.name == "paper" || r.name == "default")
-        .map(|(r, s)| (r.name, &s[0]))
+        .filter(|s| s.settings == "paper" || s.settings == "default")
         .collect();
-    plot(&out.join("feel-trajectory.png"), &figure);
+    plot(&out.join("feel-trajectory.png"), &figure, run.rest_s);
     eprintln!("written to {}", out.display());
 }
 
-fn spec(name: &str) -> SessionSpec {
-    sessions::built_in(name).unwrap()
+fn specs() -> Vec<SessionSpec> {
+    let mut out: Vec<SessionSpec> = BUILT_IN
+        .iter()
+        .map(|n| sessions::built_in(n).unwrap())
+        .collect();
+    for (name, set) in CANDIDATES {
+        out.push(sessions::defined(&format!("{name}={set}")).unwrap());
+    }
+    out
 }
 
-/// The random task for every subject, then the Fitts conditions (subject 1).
-fn bench_session(name: &'static str, photo: &GrayImage) -> (Row, Vec<SessionResult>) {
-    let g = Geometry::SIMULATED;
-    let session = spec(name);
-    let mut runs = Vec::new();
-    for &seed in &SUBJECTS {
-        let mut opts = SimOptions::new(seed, sequence(seed, TARGETS, &g), g);
-        opts.keep_path = seed == SUBJECTS[0];
-        runs.push(simulate(&session, photo, &opts).unwrap());
-    }
-    let n = runs.len() as f64;
-    let mean = |f: &dyn Fn(&Summary) -> f64| runs.iter().map(|r| f(&r.summary)).sum::<f64>() / n;
+/// The Fitts conditions for the panel's median subject.
+fn bench_fitts(session: &SessionSpec, photo: &GrayImage) -> FittsRow {
     let mut records = Vec::new();
     let mut conditions = Vec::new();
     for &zone in &ZONES {
@@ -105,7 +97,7 @@ fn bench_session(name: &'static str, photo: &GrayImage) -> (Row, Vec<SessionResu
             ..Geometry::SIMULATED
         };
         let opts = SimOptions::new(7, fitts_sequence(7, &DISTANCES, PER, &g), g);
-        let r = simulate(&session, photo, &opts).unwrap();
+        let r = simulate(session, photo, &opts).unwrap().session;
         for (k, &d) in DISTANCES.iter().enumerate() {
             let mts: Vec<f64> = r
                 .per_target
@@ -123,18 +115,10 @@ fn bench_session(name: &'static str, photo: &GrayImage) -> (Row, Vec<SessionResu
             records.push((id, t.t_hit_s, t.hit));
         }
     }
-    let fitts = fit(&records);
-    let row = Row {
-        name,
-        t_hit: mean(&|s| s.t_hit_s),
-        ratio: mean(&|s| s.t_prox_ratio),
-        hits: runs.iter().map(|r| r.summary.hits).sum(),
-        targets: runs.iter().map(|r| r.summary.targets).sum(),
-        exits: mean(&|s| f64::from(s.prox_exits)),
-        fitts,
+    FittsRow {
+        fitts: fit(&records),
         conditions,
-    };
-    (row, runs)
+    }
 }
 
 /// MT = a + b ID over (ID, MT, hit) triples of hit targets; throughput the mean ID / MT.
@@ -155,70 +139,103 @@ fn fit(points: &[(f64, f64, bool)]) -> Option<Fitts> {
     score::fitts(&records, 1.0)
 }
 
-fn markdown(rows: &[&Row], seconds: f64) -> String {
+const INTRO: &str = "# The feel benchmark
+
+`cargo bench --bench feel` (`-- --publish` writes this file): the paper's usability test
+(section 4.2) with a simulated panel in the loop (`camscroll trial --simulate --subjects 20`).
+Each simulated subject's motor constants are drawn from published distributions (reaction time,
+tremor amplitude and frequency, postural drift, submovement timing and endpoint noise, gain
+learning, the wrist's reach, a key press; the sources beside the hand model, src/trial/subject.rs).
+A subject moves a virtual camera over a photograph with Meyer et al.'s (1988) stochastic
+optimized submovements (minimum-jerk profiles, a learnt gain); where a movement would take the
+camera beyond the wrist's reach it clutches (pause key, camera back, pause key); between
+targets it rests 2 s, holding still with its tremor and drift. 320x240 frames at 30 fps of
+simulated time go through the real tracker and gesture stages. The page is 1280x960 px, the
+window's centre zone 24 px, targets 8 px, proximity zones 64 px.";
+
+fn markdown(run: &PanelRun, fitts: &[FittsRow], seconds: f64) -> String {
     let mut md = String::new();
-    let base = rows.iter().find(|r| r.name == "paper").unwrap();
-    let pct = |v: f64, b: f64| format!("{:+.0} %", (v - b) / b * 100.0);
+    let pct = |v: f64| format!("{:+.0} %", v * 100.0);
     let _ = writeln!(
         md,
-        "# The feel benchmark\n\n`cargo bench --bench feel` (`-- --publish` writes this file): the paper's usability test\n\
-         (section 4.2) with a simulated hand in the loop (`camscroll trial --simulate`: Meyer et al.'s\n\
-         1988 stochastic optimized-submovement model with minimum-jerk submovements, a reaction time,\n\
-         tremor and a learnt gain) moving a virtual camera over a photograph; 320x240 frames at 30 fps\n\
-         of simulated time through the real tracker and gesture stages. The page is 1280x960 px, the\n\
-         window's centre zone 24 px, targets 8 px, proximity zones 64 px.\n\n\
-         ## The random task: {TARGETS} targets, {} simulated subjects (means)\n\n\
-         Variation against the paper's rule, as the paper's Tables 1 and 2 give it against the keyboard\n\
-         (the lower, the better).\n\n\
-         | session | hits | t_hit (s) | variation | t_prox/t_hit | variation | overshoots / session |\n\
-         |---|---|---|---|---|---|---|",
-        SUBJECTS.len()
+        "{INTRO}\n\n## The random task: {SUBJECTS} simulated subjects x {TARGETS} targets (seed {SEED})\n\n\
+         Per session: hits of the {} targets; t_hit, the median over the subjects of the seconds to hit\n\
+         their 20 targets (the hit ones; a miss counts apart) [first-third quartile]; its variation\n\
+         against the paper's rule, of the median, and min..max: the least and the most over the\n\
+         subjects, each against its own paper session (the paper's Tables 1 and 2, there against the\n\
+         keyboard); the same for t_prox/t_hit (the inaccuracy index); rest: page pixels a minute the\n\
+         window moved while the hand rested, over the panel (and the worst subject's); clutches per\n\
+         target. The lower, the better.\n\n\
+         | session | hits | t_hit s [IQR] | var | min..max | t_prox/t_hit [IQR] | var | min..max | rest px/min (worst) | clutches |\n\
+         |---|---|---|---|---|---|---|---|---|---|",
+        SUBJECTS * TARGETS
     );
-    for r in rows {
+    for s in &run.sessions {
+        let v = s.variation.unwrap();
+        let (t, p) = (&s.t_hit_s, &s.t_prox_ratio);
         let _ = writeln!(
             md,
-            "| {} | {}/{} | {:.1} | {} | {:.0} % | {} | {:.1} |",
-            r.name,
-            r.hits,
-            r.targets,
-            r.t_hit,
-            pct(r.t_hit, base.t_hit),
-            r.ratio * 100.0,
-            pct(r.ratio, base.ratio),
-            r.exits
+            "| {} | {}/{} | {:.1} [{:.1}-{:.1}] | {} | {}..{} | {:.0} % [{:.0}-{:.0}] | {} | {}..{} | {:.1} ({:.1}) | {:.2} |",
+            s.settings,
+            s.hits,
+            s.targets,
+            t.median,
+            t.q1,
+            t.q3,
+            pct(v.t_hit.variation),
+            pct(v.t_hit.min),
+            pct(v.t_hit.max),
+            p.median * 100.0,
+            p.q1 * 100.0,
+            p.q3 * 100.0,
+            pct(v.t_prox_ratio.variation),
+            pct(v.t_prox_ratio.min),
+            pct(v.t_prox_ratio.max),
+            s.rest_px_per_min,
+            s.rest_px_per_min_subjects.max,
+            s.clutches_per_target,
         );
+    }
+    let _ = writeln!(md, "\nSessions:\n");
+    for s in &run.sessions {
+        let set = if s.set.is_empty() {
+            "the defaults".to_string()
+        } else {
+            format!("`{}`", s.set.join(" "))
+        };
+        let _ = writeln!(md, "- {}: {set}", s.settings);
     }
     let _ = writeln!(
         md,
         "\nThe paper's subjects (Tables 1 and 2): keyboard 54 s / 18 %, mouse 14 s / 30 %, touchpad\n\
          19 s / 34 %, camera 43 then 41 s / 33-35 %.\n\n\
          ## Fitts' law: distances {DISTANCES:?} px, widths 16, 32, 64 px, {PER} targets each\n\n\
-         MT = a + b ID, ID = log2(D / W + 1); throughput TP = mean ID / MT over the targets (bits/s;\n\
-         MT includes the reaction time, as the paper's t_hit does).\n\n\
+         The panel's median subject. MT = a + b ID, ID = log2(D / W + 1); throughput TP = mean ID / MT\n\
+         over the targets (bits/s; MT includes the reaction time, as the paper's t_hit does).\n\n\
          | session | a (s) | b (s/bit) | r² | TP (bit/s) |\n|---|---|---|---|---|"
     );
-    for r in rows {
+    for (s, r) in run.sessions.iter().zip(fitts) {
         match r.fitts {
             Some(f) => {
                 let _ = writeln!(
                     md,
                     "| {} | {:.3} | {:.3} | {:.2} | {:.2} |",
-                    r.name, f.a_s, f.b_s_per_bit, f.r2, f.throughput_bps
+                    s.settings, f.a_s, f.b_s_per_bit, f.r2, f.throughput_bps
                 );
             }
             None => {
-                let _ = writeln!(md, "| {} | - | - | - | - |", r.name);
+                let _ = writeln!(md, "| {} | - | - | - | - |", s.settings);
             }
         }
     }
     let _ = writeln!(md, "\nMean movement time per condition (s):\n");
     let _ = write!(md, "| session |");
-    for (id, w, _) in &rows[0].conditions {
+    for (id, w, _) in &fitts[0].conditions {
         let _ = write!(md, " W {w:.0}, ID {id:.2} |");
     }
-    let _ = writeln!(md, "\n|---|{}", "---|".repeat(rows[0].conditions.len()));
-    for r in rows {
-        let _ = write!(md, "| {} |", r.name);
+    let _ = writeln!(md, "\n|---|{}", "---|".repeat(fitts[0].conditions.len()));
+    for (s, r) in run.sessions.iter().zip(fitts) {
+        let _ = write!(md, "| {} |", s.settings);
         for (_, _, mt) in &r.conditions {
             let _ = write!(md, " {mt:.2} |");
         }
@@ -226,32 +243,43 @@ fn markdown(rows: &[&Row], seconds: f64) -> String {
     }
     let _ = writeln!(
         md,
-        "\n![The first 5 targets of subject 1](feel-trajectory.png)\n\n\
-         The trajectory of the window's centre over the first 5 targets of subject 1, with the\n\
+        "\n![The first 5 targets of subject 0](feel-trajectory.png)\n\n\
+         The trajectory of the window's centre over the first 5 targets of subject 0, with the\n\
          paper's rule and the defaults (like the paper's Figure 5): targets as thick circles (the\n\
          centre zone's reach), proximity zones dashed.\n\n\
-         Ran in {seconds:.0} s (wall; sessions on parallel threads)."
+         {WHY}\n\n\
+         Ran in {seconds:.0} s (wall; subjects on parallel threads)."
     );
     md
 }
 
-fn json(rows: &[&Row]) -> String {
-    let v: Vec<serde_json::Value> = rows
+/// Why the defaults are what they are, from the table above.
+const WHY: &str = "";
+
+fn json(run: &PanelRun, fitts: &[FittsRow]) -> String {
+    let v: Vec<serde_json::Value> = run
+        .sessions
         .iter()
-        .map(|r| {
+        .zip(fitts)
+        .map(|(s, f)| {
             serde_json::json!({
-                "settings": r.name,
-                "targets": r.targets,
-                "hits": r.hits,
-                "t_hit_s": r.t_hit,
-                "t_prox_ratio": r.ratio,
-                "prox_exits": r.exits,
-                "fitts": r.fitts,
-                "conditions": r.conditions.iter().map(|(id, w, mt)| serde_json::json!({"id_bits": id, "width": w, "mt_s": mt})).collect::<Vec<_>>(),
+                "settings": s.settings,
+                "set": s.set,
+                "subjects": s.subjects,
+                "targets": s.targets,
+                "hits": s.hits,
+                "t_hit_s": s.t_hit_s,
+                "t_prox_ratio": s.t_prox_ratio,
+                "variation": s.variation,
+                "rest_px_per_min": s.rest_px_per_min,
+                "unintended_px": s.unintended_px,
+                "clutches_per_target": s.clutches_per_target,
+                "fitts": f.fitts,
+                "conditions": f.conditions.iter().map(|(id, w, mt)| serde_json::json!({"id_bits": id, "width": w, "mt_s": mt})).collect::<Vec<_>>(),
             })
         })
         .collect();
-    serde_json::to_string_pretty(&serde_json::json!({ "sessions": v })).unwrap()
+    serde_json::to_string_pretty(&serde_json::json!({ "seed": SEED, "sessions": v })).unwrap()
 }
 
 fn font() {
@@ -265,14 +293,19 @@ fn font() {
 }
 
 /// The paper's Figure 5: the first five targets' trajectories, one panel per session.
-fn plot(path: &Path, sessions: &[(&str, &SessionResult)]) {
+fn plot(path: &Path, sessions: &[&PanelSession], rest_s: f64) {
     font();
     let g = Geometry::SIMULATED;
     let root = BitMapBackend::new(path, (1000, 420)).into_drawing_area();
     root.fill(&WHITE).unwrap();
     let panels = root.split_evenly((1, sessions.len()));
-    for (area, (name, s)) in panels.iter().zip(sessions) {
-        let end = s.per_target[..5].iter().map(|r| r.t_hit_s).sum::<f64>();
+    for (area, session) in panels.iter().zip(sessions) {
+        let (name, s) = (&session.settings, &session.per_subject[0]);
+        // Each target appears after the rest (at the next frame).
+        let end = s.per_target[..5]
+            .iter()
+            .map(|r| r.t_hit_s + rest_s + 1.0 / 30.0)
+            .sum::<f64>();
         let pts: Vec<(f64, f64)> = s
             .path
             .iter()

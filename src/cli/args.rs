@@ -231,9 +231,17 @@ pub struct TrialArgs {
     /// frames go through the real pipeline (tracker, gesture stages, scroll).
     #[arg(long)]
     pub simulate: bool,
-    /// Targets per session.
+    /// Targets per session (per subject, simulated).
     #[arg(long, value_name = "N", default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub targets: u32,
+    /// Simulated: the panel's size, subjects drawn from published motor-control
+    /// distributions (the paper had 20); every session is run by every subject.
+    #[arg(long, value_name = "N", default_value_t = 20, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub subjects: u32,
+    /// Simulated: subjects simulated at once, one thread each (default: the cores, at most
+    /// 4); the figures do not depend on it.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub jobs: Option<u32>,
     /// The target sequence (the same for every session of a run). Default: 1 simulated,
     /// the clock interactive (recorded with the results).
     #[arg(long, value_name = "S")]
@@ -284,31 +292,42 @@ a time at random positions on a page larger than the window; move the window unt
 inside the centre zone (a hit), and the next one appears. A larger proximity zone surrounds each
 target.
 
-Figures, per session:
-  t_hit        seconds to hit every target: the sum over targets of the time from its appearance
-               to its hit (lower is faster)
-  t_prox/t_hit the share of t_hit spent between first entering a target's proximity zone and
-               hitting it: the inaccuracy index (lower is more accurate)
-  misses       targets not hit within --time-limit (the next one appears)
+Figures, per session (simulated: per subject, then the panel's median [first-third quartile]):
+  hits, misses targets hit, and not hit within --time-limit (the next one appears); a miss's time
+               is not in t_hit
+  t_hit        seconds to hit every target: the sum over the hit targets of the time from its
+               appearance to its hit (lower is faster)
+  prox %       t_prox/t_hit, the share of t_hit spent between first entering a target's
+               proximity zone and hitting it: the inaccuracy index (lower is more accurate)
   var t, var prox
                the variation against the baseline session, (x - baseline) / baseline, as in the
                paper's Tables 1 and 2 (the paper: keyboard 54 s / 18 %, mouse 14 s / 30 %,
-               touchpad 19 s / 34 %, camera 43 then 41 s / 33-35 %)
-  TP           Fitts' law throughput, bits/s: the mean of ID / t_hit over the hit targets, with
-               ID = log2(D / W + 1), D the distance to the target, W twice the centre zone's
-               radius less the target's
+               touchpad 19 s / 34 %, camera 43 then 41 s / 33-35 %); simulated: of the panel's
+               median, and min..max, the least and the most over the subjects (each against
+               its own baseline session: the paper's Min and Max columns)
+  rest         simulated: page pixels per minute the window moved while the hand rested between
+               targets, holding still with its tremor and drift (lower is steadier; 0 is still)
+  clutch       simulated: clutches per target (pause, bring the camera back, resume) where a
+               movement would go beyond the hand's reach
+  TP           interactive: Fitts' law throughput, bits/s: the mean of ID / t_hit over the hit
+               targets, with ID = log2(D / W + 1), D the distance to the target, W twice the
+               centre zone's radius less the target's
 
 Interactive (camscroll run must be going for a camera session): each session starts on Space;
 arrows move the window in a keyboard session, the pointer in a mouse session (terminal mouse
 reporting), the daemon's scroll stream in a camera session; q ends the run.
 
-Simulated (--simulate): a hand model (Meyer et al. 1988's stochastic optimized submovements, with
-minimum-jerk profiles, a reaction time and tremor) moves a virtual camera over a photograph; the
-frames go through the real tracker and gesture stages; the same seed gives the same figures.
-Sessions: default (the defaults), paper (no smoothing, hysteresis, axis lock, acceleration,
-inertia), acceleration, inertia, and any --session NAME=KEY=VALUE,...
+Simulated (--simulate): a panel of --subjects simulated users (20, as the paper's) whose motor
+constants are drawn from published distributions: Meyer et al. 1988's stochastic optimized
+submovements with minimum-jerk profiles, reaction times, 8-12 Hz tremor and postural drift, a gain
+learnt from each movement, a reach beyond which the hand clutches, and a rest between targets.
+Each moves a virtual camera over a photograph; the frames go through the real tracker and gesture
+stages. Every session is run by the same subjects on the same targets; the same seed gives the
+same figures. Sessions: default (the defaults), paper (the paper's rule: no smoothing, axis lock,
+acceleration or inertia), acceleration, inertia, and any --session NAME=KEY=VALUE,...
+--json prints every figure, per session and per subject; --output adds a CSV row per target.
 
 Examples:
   camscroll trial --simulate
-  camscroll trial --simulate --sessions paper --session fast=scroll.scale_x=2,scroll.scale_y=2
+  camscroll trial --simulate --subjects 5 --sessions paper --session fast=scroll.scale_x=2,scroll.scale_y=2
   camscroll trial --seed 7 --output results      (camera, keyboard, mouse, camera)";

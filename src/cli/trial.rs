@@ -4,7 +4,7 @@
 use super::{CliError, TrialArgs};
 use crate::synth::GrayImage;
 use crate::trial::sessions::{self, SessionSpec};
-use crate::trial::{self, Geometry, SimOptions, TrialError, TrialResult};
+use crate::trial::{self, PanelOptions, PanelRun, TrialError, TrialResult};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -30,12 +30,31 @@ fn photo(args: &TrialArgs) -> Result<GrayImage, TrialError> {
 }
 
 pub fn trial(args: TrialArgs) -> Result<ExitCode, CliError> {
-    let result = if args.simulate {
-        simulated(&args)?
+    let (text, files) = if args.simulate {
+        let run = simulated(&args)?;
+        let text = if args.json { run.json() } else { run.table() };
+        let files = match &args.output {
+            Some(path) => Some(run.write(path)?),
+            None => None,
+        };
+        (text, files)
     } else {
-        interactive(&args)?
+        if args.jobs.is_some() {
+            return Err(CliError::Usage("--jobs is for --simulate".into()));
+        }
+        let result = interactive(&args)?;
+        let text = if args.json {
+            result.json()
+        } else {
+            result.table()
+        };
+        let files = match &args.output {
+            Some(path) => Some(result.write(path)?),
+            None => None,
+        };
+        (text, files)
     };
-    finish(&result, &args)
+    finish(&text, files)
 }
 
 /// The simulated sessions `args` ask for, in order: the built-in ones named by --sessions
@@ -81,28 +100,23 @@ fn sim_sessions(args: &TrialArgs) -> Result<Vec<SessionSpec>, CliError> {
     Ok(out)
 }
 
-fn simulated(args: &TrialArgs) -> Result<TrialResult, CliError> {
+fn simulated(args: &TrialArgs) -> Result<PanelRun, CliError> {
     let specs = sim_sessions(args)?;
-    let seed = args.seed.unwrap_or(1);
-    let g = Geometry::SIMULATED;
     let photo = photo(args)?;
-    let mut opts = SimOptions::new(seed, trial::sequence(seed, args.targets as usize, &g), g);
+    let mut opts = PanelOptions::new(args.seed.unwrap_or(1));
+    opts.subjects = args.subjects as usize;
+    opts.targets = args.targets as usize;
     if let Some(l) = args.time_limit {
         opts.time_limit = l;
     }
-    let mut result = TrialResult {
-        seed,
-        geometry: g,
-        baseline: None,
-        hand: Some(opts.hand),
-        sessions: Vec::new(),
+    opts.jobs = match args.jobs {
+        Some(j) => j as usize,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get().min(4)),
     };
-    for spec in &specs {
-        result.sessions.push(trial::simulate(spec, &photo, &opts)?);
-    }
-    let first = result.sessions[0].settings.clone();
-    result.compare(args.baseline.as_deref().unwrap_or(&first));
-    Ok(result)
+    let mut run = trial::run_panel(&specs, &photo, &opts)?;
+    let first = run.sessions[0].settings.clone();
+    run.compare(args.baseline.as_deref().unwrap_or(&first));
+    Ok(run)
 }
 
 fn interactive(args: &TrialArgs) -> Result<TrialResult, CliError> {
@@ -157,18 +171,12 @@ fn client_socket(socket: Option<PathBuf>) -> Result<PathBuf, CliError> {
         .to_path_buf())
 }
 
-fn finish(result: &TrialResult, args: &TrialArgs) -> Result<ExitCode, CliError> {
-    let text = if args.json {
-        result.json()
-    } else {
-        result.table()
-    };
+fn finish(text: &str, files: Option<(PathBuf, PathBuf)>) -> Result<ExitCode, CliError> {
     std::io::stdout()
         .lock()
         .write_all(text.as_bytes())
         .map_err(CliError::Output)?;
-    if let Some(path) = &args.output {
-        let (json, csv) = result.write(path)?;
+    if let Some((json, csv)) = files {
         eprintln!(
             "results written to {} and {}",
             json.display(),

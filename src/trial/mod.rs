@@ -10,24 +10,30 @@
 //! - `task`: the page, the zones, the target sequence of a seed (pure);
 //! - `score`: cursor samples to per-target times, the indexes, the Fitts fit (pure);
 //! - `hand`: the simulated user, a motor-control model (pure);
+//! - `subject`: the simulated panel's subjects, drawn from published distributions (pure);
 //! - `simulate`: the hand, a virtual camera over a photograph, frames through the real
 //!   flow worker (tracker, gesture stages, scroll), the window moved by its scroll;
+//! - `panel`: every session on the same panel of subjects, and the panel's figures;
 //! - `sessions`: the named settings a simulated run compares (`default`, `paper`...);
 //! - `report`: results as JSON, CSV and a table;
 //! - `ui`: the interactive terminal trial (the only crossterm user besides `view`).
 
 pub mod hand;
+pub mod panel;
 pub mod report;
 pub mod score;
 pub mod sessions;
 pub mod simulate;
+pub mod subject;
 pub mod task;
 pub(crate) mod ui;
 
 pub use hand::HandParams;
+pub use panel::{PanelOptions, PanelRun, PanelSession, Spread, run_panel};
 pub use report::{SessionResult, TrialResult};
 pub use score::{Event, Fitts, Scorer, Summary, TargetRecord, Variation};
-pub use simulate::{SimOptions, simulate};
+pub use simulate::{SimOptions, SimResult, simulate};
+pub use subject::{Subject, panel};
 pub use task::{Geometry, Point, fitts_sequence, sequence};
 
 use crate::config::ConfigError;

@@ -149,22 +149,28 @@ impl TrialResult {
     /// Writes `PATH.json` and `PATH.csv` (an extension .json or .csv on `path` is dropped);
     /// returns the two paths.
     pub fn write(&self, path: &Path) -> Result<(PathBuf, PathBuf), TrialError> {
-        let stem = match path.extension().and_then(|e| e.to_str()) {
-            Some("json" | "csv") => path.with_extension(""),
-            _ => path.to_path_buf(),
-        };
-        let with = |ext: &str| {
-            let mut p = stem.clone().into_os_string();
-            p.push(ext);
-            PathBuf::from(p)
-        };
-        let (json, csv) = (with(".json"), with(".csv"));
-        for (p, text) in [(&json, self.json()), (&csv, self.csv())] {
-            std::fs::write(p, text).map_err(|source| TrialError::Write {
-                path: p.clone(),
-                source,
-            })?;
-        }
-        Ok((json, csv))
+        write_pair(path, &self.json(), &self.csv())
     }
+}
+
+/// Writes `json` to `PATH.json` and `csv` to `PATH.csv` (an extension .json or .csv on
+/// `path` is dropped); returns the two paths.
+pub fn write_pair(path: &Path, json: &str, csv: &str) -> Result<(PathBuf, PathBuf), TrialError> {
+    let stem = match path.extension().and_then(|e| e.to_str()) {
+        Some("json" | "csv") => path.with_extension(""),
+        _ => path.to_path_buf(),
+    };
+    let with = |ext: &str| {
+        let mut p = stem.clone().into_os_string();
+        p.push(ext);
+        PathBuf::from(p)
+    };
+    let (json_path, csv_path) = (with(".json"), with(".csv"));
+    for (p, text) in [(&json_path, json), (&csv_path, csv)] {
+        std::fs::write(p, text).map_err(|source| TrialError::Write {
+            path: p.clone(),
+            source,
+        })?;
+    }
+    Ok((json_path, csv_path))
 }

@@ -39,6 +39,8 @@ pub enum Event {
     Hit(usize),
     /// Target j's time ran out; the next one (if any) appears now.
     Missed(usize),
+    /// After a rest, target j appears now.
+    Appeared(usize),
 }
 
 /// The scoring state machine: cursor samples in, target records out.
@@ -47,9 +49,13 @@ pub struct Scorer {
     geometry: Geometry,
     targets: Vec<Point>,
     time_limit: f64,
+    /// Seconds between a target's end and the next one's appearance.
+    rest_s: f64,
     records: Vec<TargetRecord>,
-    /// The current target's appearance (time, cursor); None before `begin`.
+    /// The current target's appearance (time, cursor); None before `begin` and at rest.
     shown: Option<(f64, Point)>,
+    /// At rest until then: the next target appears then.
+    resting_until: Option<f64>,
     entered: Option<f64>,
     inside: bool,
     exits: u32,
@@ -62,18 +68,37 @@ impl Scorer {
             geometry,
             targets,
             time_limit,
+            rest_s: 0.0,
             records: Vec::new(),
             shown: None,
+            resting_until: None,
             entered: None,
             inside: false,
             exits: 0,
         }
     }
 
-    /// The first target appears at `t` with the cursor at `cursor`.
+    /// A rest of `rest_s` seconds before each target (the first too): the next target
+    /// appears that long after the last one's end ([`Event::Appeared`]).
+    pub fn with_rest(mut self, rest_s: f64) -> Scorer {
+        self.rest_s = rest_s.max(0.0);
+        self
+    }
+
+    /// The run starts at `t` with the cursor at `cursor`: the first target appears now, or
+    /// after the rest.
     pub fn begin(&mut self, t: f64, cursor: Point) {
-        self.shown = Some((t, cursor));
-        self.sample(t, cursor);
+        if self.rest_s > 0.0 {
+            self.resting_until = Some(t + self.rest_s);
+        } else {
+            self.shown = Some((t, cursor));
+            self.sample(t, cursor);
+        }
+    }
+
+    /// Between targets: the rest before the next one (none after the last).
+    pub fn resting(&self) -> bool {
+        self.resting_until.is_some()
     }
 
     /// The target shown now, if any.
@@ -97,6 +122,16 @@ impl Scorer {
 
     /// The cursor is at `cursor` at time `t` (times never go back).
     pub fn sample(&mut self, t: f64, cursor: Point) -> Event {
+        if let Some(until) = self.resting_until {
+            if t < until - 1e-9 {
+                return Event::None;
+            }
+            self.resting_until = None;
+            self.shown = Some((t, cursor));
+            let j = self.records.len();
+            self.sample(t, cursor);
+            return Event::Appeared(j);
+        }
         let (Some(target), Some((t0, start))) = (self.current(), self.shown) else {
             return Event::None;
         };
@@ -122,13 +157,19 @@ impl Scorer {
             hit,
             prox_exits: self.exits,
         });
-        self.shown = Some((t, cursor));
         self.entered = None;
         self.exits = 0;
         self.inside = false;
-        // The next target may already be near (never hit: targets are spaced).
-        if self.current().is_some() {
-            self.sample(t, cursor);
+        let more = j + 1 < self.targets.len();
+        if self.rest_s > 0.0 {
+            self.shown = None;
+            self.resting_until = more.then_some(t + self.rest_s);
+        } else {
+            self.shown = Some((t, cursor));
+            // The next target may already be near (never hit: targets are spaced).
+            if more {
+                self.sample(t, cursor);
+            }
         }
         if hit { Event::Hit(j) } else { Event::Missed(j) }
     }
@@ -323,6 +364,37 @@ mod tests {
         assert_eq!(r[1].t_hit_s, 1.0);
         let sum = Summary::of(r, &geometry());
         assert_eq!((sum.hits, sum.misses), (1, 1));
+    }
+
+    #[test]
+    fn with_a_rest_the_next_target_appears_after_it_and_the_rest_is_not_timed() {
+        let targets = vec![Point::new(100.0, 50.0), Point::new(40.0, 50.0)];
+        let mut s = Scorer::new(geometry(), targets, 60.0).with_rest(1.0);
+        let events = play(
+            &mut s,
+            &[
+                (0.0, 0.0),
+                (0.5, 100.0), // resting: nothing counts
+                (1.0, 0.0),   // target 0 appears
+                (3.0, 100.0), // hit after 2 s
+                (3.5, 40.0),  // resting: not a hit of target 1
+                (4.0, 40.0),  // target 1 appears on the cursor: hit at once
+            ],
+        );
+        assert_eq!(
+            events,
+            [
+                Event::None,
+                Event::Appeared(0),
+                Event::Hit(0),
+                Event::None,
+                Event::Appeared(1)
+            ]
+        );
+        assert!(s.finished() && !s.resting());
+        let r = s.records();
+        assert_eq!((r[0].t_hit_s, r[1].t_hit_s), (2.0, 0.0));
+        assert_eq!(r[1].start, Point::new(40.0, 50.0));
     }
 
     #[test]

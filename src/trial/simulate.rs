@@ -1,7 +1,10 @@
 //! The simulated session: the hand ([`super::hand`]) moves a virtual camera over a
 //! photograph; each frame is rendered from the camera's position ([`crate::synth`]) and fed
 //! to the flow worker exactly as the daemon runs it (tracker, gesture stages, scroll); the
-//! window moves by the scroll it emits, and the scorer watches the window's centre.
+//! window moves by the scroll it emits, and the scorer watches the window's centre. The
+//! hand's clutch is the daemon's pause and resume (frames with the clutch out are not
+//! tracked, so they are not rendered); between targets it rests, and what scrolls then is
+//! counted.
 
 use super::TrialError;
 use super::hand::{Hand, HandParams, View};
@@ -10,7 +13,7 @@ use super::score::{Event, Scorer, Summary};
 use super::sessions::{SessionSpec, recorded};
 use super::task::{Geometry, Point};
 use crate::frame::Frame;
-use crate::pipeline::FlowWorker;
+use crate::pipeline::{Control, FlowWorker};
 use crate::synth::{GrayImage, Rng};
 use std::time::Duration;
 
@@ -27,6 +30,9 @@ pub struct SimOptions {
     pub fps: f64,
     /// A target not hit within this many seconds is a miss.
     pub time_limit: f64,
+    /// The rest before each target, seconds: the hand holds still, and what scrolls is
+    /// counted.
+    pub rest_s: f64,
     /// Keep the cursor path (for plots).
     pub keep_path: bool,
 }
@@ -43,13 +49,19 @@ impl SimOptions {
             height: 240,
             fps: 30.0,
             time_limit: 30.0,
+            rest_s: REST_S,
             keep_path: false,
         }
     }
 }
 
-/// The largest photograph side a session tiles (memory: its square, in bytes).
-const MAX_TILE: f64 = 6144.0;
+/// The rest before each target, seconds.
+pub const REST_S: f64 = 2.0;
+/// The rest is scored from this long after the hand came to rest (the window may still be
+/// rendering the end of the last movement: smoothing, a fling).
+pub const REST_SETTLE_S: f64 = 0.5;
+/// Room around the hand's reach in the tiled photograph (tremor, drift, blur), camera px.
+const ROOM: f64 = 24.0;
 /// Sensor noise, grey levels (as the bundled fixtures).
 const NOISE_SIGMA: f64 = 2.0;
 /// The shutter is open over the last half of the frame interval (motion blur).
@@ -75,14 +87,11 @@ struct Camera {
 }
 
 impl Camera {
-    fn new(photo: &GrayImage, opts: &SimOptions, gain: Point) -> Camera {
-        let g = &opts.geometry;
-        let side = |page: f64, gain: f64, frame: u32| {
-            (page / gain.abs().max(0.05) * 1.5 + 2.0 * f64::from(frame) + 256.0).min(MAX_TILE)
-        };
+    fn new(photo: &GrayImage, opts: &SimOptions) -> Camera {
+        let side = |reach: f64, frame: u32| (2.0 * (reach + ROOM) + f64::from(frame)).ceil();
         let (w, h) = (
-            side(g.page_width, gain.x, opts.width),
-            side(g.page_height, gain.y, opts.height),
+            side(opts.hand.reach_x_px, opts.width),
+            side(opts.hand.reach_y_px, opts.height),
         );
         let photo = photo.mirror_tiled(w as u32, h as u32);
         let origin = Point::new(
@@ -134,25 +143,24 @@ impl Camera {
         }
     }
 
-    /// How far the camera can move from its start (camera pixels), a frame's tremor inside
-    /// the photograph's edges.
-    fn reach(&self) -> (Point, Point) {
+    /// The camera at `at` (camera pixels from the start), inside the photograph.
+    fn place(&self, at: Point) -> Point {
         let max_x = f64::from(self.photo.width) - self.size.0 as f64 - 1.0;
         let max_y = f64::from(self.photo.height) - self.size.1 as f64 - 1.0;
-        (
-            Point::new(4.0 - self.origin.x, 4.0 - self.origin.y),
-            Point::new(max_x - self.origin.x - 4.0, max_y - self.origin.y - 4.0),
+        Point::new(
+            (self.origin.x + at.x).clamp(0.0, max_x),
+            (self.origin.y + at.y).clamp(0.0, max_y),
         )
+    }
+
+    /// No frame is taken (the clutch is out): the camera is at `at` all the same.
+    fn skip(&mut self, at: Point) {
+        self.last = self.place(at);
     }
 
     /// The frame `seq` at `t` with the camera at `at` (camera pixels from the start).
     fn shoot(&mut self, seq: u64, t: f64, at: Point) -> &Frame {
-        let max_x = f64::from(self.photo.width) - self.size.0 as f64 - 1.0;
-        let max_y = f64::from(self.photo.height) - self.size.1 as f64 - 1.0;
-        let pos = Point::new(
-            (self.origin.x + at.x).clamp(0.0, max_x),
-            (self.origin.y + at.y).clamp(0.0, max_y),
-        );
+        let pos = self.place(at);
         let mid = Point::new(
             pos.x - (pos.x - self.last.x) * EXPOSURE,
             pos.y - (pos.y - self.last.y) * EXPOSURE,
@@ -175,12 +183,30 @@ impl Camera {
     }
 }
 
+/// One simulated session's results: the scored task, and what the scoring of targets does
+/// not see.
+#[derive(Debug, Clone)]
+pub struct SimResult {
+    pub session: SessionResult,
+    /// Seconds of rest scored (between targets and before the first, from
+    /// [`REST_SETTLE_S`] after the hand came to rest) and the page pixels the window moved
+    /// meanwhile (the length of its path).
+    pub rest_s: f64,
+    pub rest_px: f64,
+    /// The page pixels the window moved while the hand meant it to stay (resting, or seeing
+    /// a new target before moving).
+    pub unintended_px: f64,
+    /// Clutches (pause, reposition, resume) and submovements the hand made.
+    pub clutches: u32,
+    pub submovements: u32,
+}
+
 /// Runs one simulated session of `session`'s settings over `photo`.
 pub fn simulate(
     session: &SessionSpec,
     photo: &GrayImage,
     opts: &SimOptions,
-) -> Result<SessionResult, TrialError> {
+) -> Result<SimResult, TrialError> {
     let s = &session.settings;
     let mut worker = FlowWorker::new(&s.tracker, &s.scroll, &s.zoom)?;
     let sign = |invert: bool| if invert { -1.0 } else { 1.0 };
@@ -188,23 +214,27 @@ pub fn simulate(
         s.scroll.scale_x * sign(s.scroll.invert_x),
         s.scroll.scale_y * sign(s.scroll.invert_y),
     );
-    let mut camera = Camera::new(photo, opts, gain);
+    let mut camera = Camera::new(photo, opts);
     let g = opts.geometry;
-    let mut hand = Hand::new(opts.hand, opts.seed, Point::new(0.0, 0.0), gain, g.width());
-    let (lo, hi) = camera.reach();
-    hand.confine(lo, hi);
-    let mut scorer = Scorer::new(g, opts.targets.clone(), opts.time_limit);
+    let mut hand = Hand::new(opts.hand, opts.seed, gain, g.width());
+    let mut scorer = Scorer::new(g, opts.targets.clone(), opts.time_limit).with_rest(opts.rest_s);
     let mut cursor = g.start();
     let mut speed = 0.0;
     let mut path = Vec::new();
+    let (mut rest_s, mut rest_px, mut unintended_px) = (0.0, 0.0, 0.0);
+    let mut out_ = false;
     scorer.begin(0.0, cursor);
-    hand.target_appeared(0.0);
-    let frames = (opts.targets.len() as f64 * opts.time_limit * opts.fps).ceil() as u64 + 1;
+    if !scorer.resting() {
+        hand.target_appeared(0.0);
+    }
+    let per_target = opts.time_limit + opts.rest_s;
+    let frames = (opts.targets.len() as f64 * per_target * opts.fps).ceil() as u64 + 1;
     for seq in 0..frames {
-        let Some(target) = scorer.current() else {
+        if scorer.finished() {
             break;
-        };
+        }
         let t = seq as f64 / opts.fps;
+        let target = scorer.current();
         let at = hand.step(
             t,
             View {
@@ -213,32 +243,46 @@ pub fn simulate(
                 speed,
             },
         );
-        let before = cursor;
-        let out = worker.on_frame(camera.shoot(seq, t, at))?;
-        if seq % 10 == 0 {
-            tracing::trace!(
-                t,
-                ?at,
-                ?cursor,
-                ?target,
-                state = ?out.as_ref().map(|o| o.motion.state),
-                "simulated frame"
-            );
+        if hand.clutch_out() != out_ {
+            out_ = hand.clutch_out();
+            worker.apply(if out_ {
+                Control::Pause
+            } else {
+                Control::Resume
+            })?;
         }
-        if let Some(d) = out.and_then(|o| o.scroll) {
+        let before = cursor;
+        if worker.holding() {
+            camera.skip(at);
+        } else if let Some(d) = worker
+            .on_frame(camera.shoot(seq, t, at))?
+            .and_then(|o| o.scroll)
+        {
             cursor = g.clamp(Point::new(cursor.x + d.dx, cursor.y + d.dy));
         }
-        speed = cursor.distance(before) * opts.fps;
+        let moved = cursor.distance(before);
+        speed = moved * opts.fps;
+        if scorer.resting() && hand.rested_for(t) >= REST_SETTLE_S {
+            rest_s += 1.0 / opts.fps;
+            rest_px += moved;
+        }
+        if hand.still() && (hand.rested_for(t) >= REST_SETTLE_S || !scorer.resting()) {
+            unintended_px += moved;
+        }
         if opts.keep_path {
             path.push((t, cursor));
         }
-        let event = scorer.sample(t, cursor);
-        if event != Event::None {
-            tracing::debug!(session = %session.name, t, ?event, "simulated target");
-            hand.target_appeared(t);
+        match scorer.sample(t, cursor) {
+            Event::None => {}
+            Event::Appeared(_) => hand.target_appeared(t),
+            Event::Hit(_) | Event::Missed(_) if opts.rest_s > 0.0 => hand.rest(t),
+            event => {
+                tracing::debug!(session = %session.name, t, ?event, "simulated target");
+                hand.target_appeared(t);
+            }
         }
     }
-    Ok(SessionResult {
+    let session = SessionResult {
         settings: session.name.clone(),
         input: "simulated".into(),
         summary: Summary::of(scorer.records(), &g),
@@ -247,5 +291,13 @@ pub fn simulate(
         config: recorded(s),
         per_target: scorer.records().to_vec(),
         path,
+    };
+    Ok(SimResult {
+        session,
+        rest_s,
+        rest_px,
+        unintended_px,
+        clutches: hand.clutches(),
+        submovements: hand.submovements(),
     })
 }

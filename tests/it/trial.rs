@@ -20,10 +20,10 @@ fn trial_json(args: &[&str]) -> Value {
 }
 
 #[test]
-fn a_simulated_trial_hits_every_target_and_repeats_for_a_seed() {
+fn a_simulated_panel_hits_every_target_and_repeats_for_a_seed() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sim");
-    let args = ["--targets", "6", "--seed", "5"];
+    let args = ["--subjects", "3", "--targets", "4", "--seed", "5"];
     let a = trial_json(&[&args[..], &["--output", out.to_str().unwrap()]].concat());
     let sessions = a["sessions"].as_array().unwrap();
     let names: Vec<&str> = sessions
@@ -31,27 +31,40 @@ fn a_simulated_trial_hits_every_target_and_repeats_for_a_seed() {
         .map(|s| s["settings"].as_str().unwrap())
         .collect();
     assert_eq!(names, ["default", "paper"]);
+    assert_eq!(a["subjects"].as_array().unwrap().len(), 3);
     for s in sessions {
-        assert_eq!(s["targets"], 6, "{s}");
-        assert_eq!(s["hits"], 6, "every target hit: {s}");
-        assert_eq!(s["misses"], 0);
-        let (t_hit, ratio) = (
-            s["t_hit_s"].as_f64().unwrap(),
-            s["t_prox_ratio"].as_f64().unwrap(),
+        assert_eq!(
+            (&s["subjects"], &s["targets"]),
+            (&3.into(), &12.into()),
+            "{s}"
         );
+        assert_eq!(s["hits"], 12, "every target hit: {s}");
+        assert_eq!(s["misses"], 0);
+        let spread = |key: &str| {
+            let v = &s[key];
+            let q = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{key}.{k}: {v}"));
+            let (q1, m, q3) = (q("q1"), q("median"), q("q3"));
+            assert!(q1 <= m && m <= q3, "{key}: {v}");
+            m
+        };
+        let t_hit = spread("t_hit_s");
         assert!(
-            t_hit > 6.0 * 0.25,
+            t_hit > 4.0 * 0.17,
             "at least a reaction time a target: {t_hit}"
         );
-        assert!((0.0..1.0).contains(&ratio), "{ratio}");
-        // The per-target times add up to the session's.
-        let sum: f64 = s["per_target"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|r| r["t_hit_s"].as_f64().unwrap())
-            .sum();
-        assert!((sum - t_hit).abs() < 1e-9);
+        assert!((0.0..1.0).contains(&spread("t_prox_ratio")));
+        assert!(s["rest_px_per_min"].as_f64().unwrap() >= 0.0, "{s}");
+        // Each subject's time is the sum of its hit targets' times.
+        for run in s["per_subject"].as_array().unwrap() {
+            let sum: f64 = run["per_target"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|r| r["hit"] == true)
+                .map(|r| r["t_hit_s"].as_f64().unwrap())
+                .sum();
+            assert!((sum - run["t_hit_hits_s"].as_f64().unwrap()).abs() < 1e-9);
+        }
         assert!(
             s["config"]["scroll"]["scale_x"].is_number(),
             "settings recorded: {s}"
@@ -62,19 +75,29 @@ fn a_simulated_trial_hits_every_target_and_repeats_for_a_seed() {
         false
     );
     assert_eq!(a["baseline"], "default");
-    assert_eq!(sessions[0]["variation"]["t_hit"], 0.0);
-    // The same seed, the same figures; another seed, others.
+    assert_eq!(sessions[0]["variation"]["t_hit"]["variation"], 0.0);
+    // The same seed, the same figures (on one thread or several); another seed, others.
     assert_eq!(a, trial_json(&args));
-    let other = trial_json(&["--targets", "6", "--seed", "6", "--sessions", "paper"]);
+    assert_eq!(a, trial_json(&[&args[..], &["--jobs", "1"]].concat()));
+    let other = trial_json(&[
+        "--subjects",
+        "3",
+        "--targets",
+        "4",
+        "--seed",
+        "6",
+        "--sessions",
+        "paper",
+    ]);
     assert_ne!(other["sessions"][0]["t_hit_s"], sessions[1]["t_hit_s"]);
-    // The files: the same JSON, and one CSV row per target.
+    // The files: the same JSON, and one CSV row per target of every subject.
     let written: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("sim.json")).unwrap())
             .unwrap();
     assert_eq!(written, a);
     let csv = std::fs::read_to_string(dir.path().join("sim.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 12, "{csv}");
-    assert!(csv.starts_with("session,input,target,"));
+    assert_eq!(csv.lines().count(), 1 + 2 * 12, "{csv}");
+    assert!(csv.starts_with("session,subject,target,"));
 }
 
 #[test]
@@ -82,6 +105,8 @@ fn the_table_and_the_help_explain_the_figures() {
     let out = run_bin(&[
         "trial",
         "--simulate",
+        "--subjects",
+        "2",
         "--targets",
         "2",
         "--sessions",
@@ -97,7 +122,7 @@ fn the_table_and_the_help_explain_the_figures() {
         table.contains("t_hit") && table.contains("paper"),
         "{table}"
     );
-    assert!(table.contains("variation against paper"), "{table}");
+    assert!(table.contains("var: against paper"), "{table}");
     let help = run_bin(&["trial", "--help"]);
     let help = String::from_utf8_lossy(&help.stdout);
     for word in [
@@ -106,6 +131,10 @@ fn the_table_and_the_help_explain_the_figures() {
         "Tables 1 and 2",
         "throughput",
         "Meyer",
+        "--subjects",
+        "quartile",
+        "rest",
+        "clutch",
     ] {
         assert!(help.contains(word), "{word} not in:\n{help}");
     }
@@ -121,7 +150,7 @@ fn bad_trial_input_is_named_with_exit_2() {
         (&["--photo", "/no/such/photo.pgm"], "/no/such/photo.pgm"),
     ];
     for (args, named) in cases {
-        let mut all = vec!["trial", "--simulate", "--targets", "1"];
+        let mut all = vec!["trial", "--simulate", "--subjects", "1", "--targets", "1"];
         all.extend_from_slice(args);
         let out = run_bin(&all);
         let err = String::from_utf8_lossy(&out.stderr);
