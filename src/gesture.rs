@@ -149,11 +149,15 @@ impl Default for ScrollParams {
                 beta: 0.02,
                 d_cutoff: 1.0,
             },
+            // Chosen on the simulated panel (docs/bench/feel.md): a wrist reaches about 100
+            // camera pixels either way, so at gain 1 a target across the page takes three
+            // clutches; a gain that grows to 4 on fast moves halves them and keeps slow moves
+            // (the last few pixels, tremor) at 1.
             acceleration: AccelerationParams {
-                enabled: false,
-                speed_low: 150.0,
-                speed_high: 900.0,
-                max_gain: 2.5,
+                enabled: true,
+                speed_low: 100.0,
+                speed_high: 600.0,
+                max_gain: 4.0,
             },
             axis_lock: AxisLockParams {
                 enabled: true,
@@ -888,10 +892,10 @@ mod tests {
             params: ScrollParams::default().acceleration,
         };
         assert_eq!(a.gain(0.0), 1.0);
-        assert_eq!(a.gain(150.0), 1.0);
-        assert!((a.gain(525.0) - 1.75).abs() < 1e-12);
-        assert_eq!(a.gain(900.0), 2.5);
-        assert_eq!(a.gain(5000.0), 2.5);
+        assert_eq!(a.gain(100.0), 1.0);
+        assert!((a.gain(350.0) - 2.5).abs() < 1e-12);
+        assert_eq!(a.gain(600.0), 4.0);
+        assert_eq!(a.gain(5000.0), 4.0);
         // The same 60 px travelled slowly (2 px/frame = 60 px/s) and fast (20 px/frame =
         // 600 px/s): the fast one scrolls further.
         let mut g = pipeline(|p| p.acceleration.enabled = true);
@@ -965,15 +969,16 @@ mod tests {
     #[test]
     fn the_defaults_follow_a_sweep_and_stop_soon_after() {
         let mut g = GesturePipeline::new(&ScrollParams::default());
-        // Rest, a 1 s vertical sweep at 4 px/frame with a little sideways wobble, rest.
+        // Rest, a 1 s vertical sweep at 3 px/frame with a little sideways wobble, rest (at
+        // most 99 px/s: below the acceleration's knee, gain 1).
         let mut input = vec![Vec2::ZERO; 15];
-        input.extend((0..30).map(|i| Vec2::new(0.3 * noise(i), 4.0 + 0.3 * noise(i + 50))));
+        input.extend((0..30).map(|i| Vec2::new(0.3 * noise(i), 3.0 + 0.3 * noise(i + 50))));
         input.extend(vec![Vec2::ZERO; 30]);
         let out = run(&mut g, &input);
         let total = sum(&out);
         // Nearly all the distance, all of it vertical; nothing before the sweep, and scrolling
         // stops within 6 frames (0.2 s) of its end.
-        assert!((total.y - 120.0).abs() < 2.0, "{total:?}");
+        assert!((total.y - 90.0).abs() < 2.0, "{total:?}");
         assert_eq!(total.x, 0.0);
         assert!(out[..15].iter().all(|v| v.is_zero()));
         assert!(out[51..].iter().all(|v| v.is_zero()), "{:?}", &out[45..55]);

@@ -252,7 +252,7 @@ pub struct TrialArgs {
     /// Also write the results to PATH.json and PATH.csv (one row per target).
     #[arg(long, short = 'o', value_name = "PATH")]
     pub output: Option<PathBuf>,
-    /// The sessions, in order. Simulated: settings (default, paper, acceleration, inertia);
+    /// The sessions, in order. Simulated: settings (default, paper, linear, inertia);
     /// interactive: inputs (camera, keyboard, mouse; the paper's order by default).
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     pub sessions: Vec<String>,
@@ -324,7 +324,8 @@ learnt from each movement, a reach beyond which the hand clutches, and a rest be
 Each moves a virtual camera over a photograph; the frames go through the real tracker and gesture
 stages. Every session is run by the same subjects on the same targets; the same seed gives the
 same figures. Sessions: default (the defaults), paper (the paper's rule: no smoothing, axis lock,
-acceleration or inertia), acceleration, inertia, and any --session NAME=KEY=VALUE,...
+acceleration or inertia), linear (the defaults with a constant gain), inertia, and any
+--session NAME=KEY=VALUE,...
 --json prints every figure, per session and per subject; --output adds a CSV row per target.
 
 Examples:

@@ -18,7 +18,7 @@ pub const PAPER: [&str; 5] = [
 pub const BUILT_IN: [(&str, &[&str]); 4] = [
     ("default", &[]),
     ("paper", &PAPER),
-    ("acceleration", &["scroll.acceleration.enabled=true"]),
+    ("linear", &["scroll.acceleration.enabled=false"]),
     ("inertia", &["scroll.inertia.enabled=true"]),
 ];
 

@@ -120,8 +120,9 @@ fn covering_the_lens_auto_pauses_until_tracking_is_stable() {
 
 #[test]
 fn the_default_feel_keeps_the_distance_and_turns_in_a_few_frames() {
-    // rectangle.y4m: right, down, left, up, with rests. With the defaults (smoothing, axis
-    // lock, hysteresis) the total is the paper's rule's total within 2 %.
+    // rectangle.y4m: right, down, left, up, with rests. With the defaults' smoothing, axis
+    // lock and hysteresis (a constant gain: acceleration scrolls further by design) the
+    // total is the paper's rule's total within 2 %.
     let clip = fixture("rectangle.y4m");
     let sum = |msgs: &[serde_json::Value]| {
         of_type(msgs, "scroll")
@@ -135,10 +136,15 @@ fn the_default_feel_keeps_the_distance_and_turns_in_a_few_frames() {
                 )
             })
     };
-    let ours = sum(&replay_messages(&TestSettings::replay(&clip).build()));
+    let ours = sum(&replay_messages(
+        &TestSettings::replay(&clip)
+            .set(&["scroll.acceleration.enabled=false"])
+            .build(),
+    ));
     let paper = sum(&replay_messages(
         &TestSettings::replay(&clip)
             .set(&[
+                "scroll.acceleration.enabled=false",
                 "scroll.smoothing.enabled=false",
                 "scroll.axis_lock.enabled=false",
                 "scroll.hysteresis=0",

@@ -225,8 +225,12 @@ async fn pause_resume_recenter_and_live_settings() {
     let sock = dir.path().join("cs.sock");
     let daemon = TestDaemon::live(&sock, "rectangle.y4m", &[]).await;
     let mut c = subscribed(&sock, SUBSCRIBE_ALL).await;
-    // Without smoothing, a scroll is exactly scale times its frame's motion.
-    let broadcast = set(&mut c, r#"{"scroll.smoothing.enabled":false}"#).await;
+    // Without smoothing and acceleration, a scroll is exactly scale times its frame's motion.
+    let broadcast = set(
+        &mut c,
+        r#"{"scroll.smoothing.enabled":false,"scroll.acceleration.enabled":false}"#,
+    )
+    .await;
     assert_eq!(
         broadcast["settings"]["scroll"]["smoothing"]["enabled"],
         false
