@@ -263,27 +263,31 @@ fn markdown(run: &PanelRun, fitts: &[FittsRow], seconds: f64) -> String {
 /// Why the defaults are what they are, from the table above.
 const WHY: &str = "## Why these defaults
 
-The candidates, each a change from today's defaults: `linear` is the defaults before this
-round (a constant gain), `accel-2.5` the acceleration curve they shipped switched off (gain 2.5
-from 900 px/s), `less-lag` the 1-euro filter's rest cutoff doubled, `no-axis-lock` free
-panning. Measured first on a smaller panel (8 x 8, the same seed): a movement onset that holds
-the motion below the dead zone and releases it once a movement is recognised (no swallowed
-starts) changed t_hit by +2 % against the acceleration alone and doubled the rest figure, so it
-is not a stage; a steeper curve (gain 6 from 800 px/s) gained 0.4 % and scrolled 5.7 px/min at
-rest.
+The candidates, each one change from the defaults: `linear` is the defaults before this round
+(a constant gain), `accel-2.5` the acceleration curve they shipped switched off (gain 2.5 from
+900 px/s), `less-lag` the 1-euro filter's rest cutoff doubled, `no-axis-lock` free panning.
+Tried first on a smaller panel (8 subjects x 8 targets, seed 1) and left out: a movement onset
+that holds back the motion below the dead zone and releases it once a movement is recognised
+(no swallowed starts): +2 % t_hit beside the acceleration alone and twice its rest figure (1.3
+against 0.6 px/min), so it is not a stage; a steeper curve (gain 6 from 800 px/s): -2 % t_hit
+and 5.7 px/min at rest.
 
 What decides it is the reach. A wrist turns a hand-held camera about 20 degrees either way,
 about 100 camera pixels; at gain 1 a target across the 1280-pixel page takes three clutches
-(pause, bring the camera back, resume), and the clutches are half of t_hit. The paper's rule
-and the constant-gain defaults tie on time; the dead zone's hysteresis and the smoothing are
-what keep a resting hand still (the paper's rule scrolls a resting, trembling hand by well over
-100 px/min). A gain that grows with speed, as libinput's pointer acceleration, reaches across
-the page with half the clutches, while slow moves (the last pixels of an aim, tremor, drift)
-keep gain 1, so the rest stays still. The winner is the fastest candidate whose rest is within
-2 px/min: acceleration on, gain 1 up to 100 px/s rising to 4 at 600 px/s. Less smoothing and
-no axis lock are faster still but let the tremor through at rest. The price is accuracy: more
-of t_hit is spent near the target (t_prox/t_hit up), as the paper's camera sessions (33-35 %)
-against the keyboard (18 %).";
+(pause, bring the camera back, resume), more than half of t_hit. The paper's rule and the
+constant gain tie on time (`linear` +1 %); what the dead zone's hysteresis and the smoothing
+buy is a still rest (0.4 px/min against the paper's rule's 146). A gain that grows with speed,
+as libinput's pointer acceleration, reaches across the page with half the clutches, while slow
+moves (the last pixels of an aim, tremor, drift) keep gain 1, so the rest stays still. The
+curve the defaults shipped switched off (`accel-2.5`) is a third slower than the one chosen:
+gain 1 up to 100 px/s, rising to 4 at 600 px/s. Less smoothing is 4 % faster but lets tremor
+through at rest (3.4 px/min, one subject 43). Without the axis lock the panel is 6 % faster at
+the same rest, within the spread; the lock stays on because the trial's targets lie anywhere
+on the page while a reader scrolls along one axis, and the trial does not score the sideways
+drift of reading. The price of the gain is accuracy: a larger share of t_hit is spent near the
+target (t_prox/t_hit 20 % against 11 %), as with the paper's camera (33-35 %) against its
+keyboard (18 %); the trajectories show it: a subject's first fast movements overshoot (to the
+page's corner) until its hand has learnt the gain.";
 
 fn json(run: &PanelRun, fitts: &[FittsRow]) -> String {
     let v: Vec<serde_json::Value> = run
