@@ -5,7 +5,7 @@
 
 use super::Control;
 use crate::frame::Frame;
-use crate::gesture::{Clutch, ClutchState, GesturePipeline, ScrollParams, Vec2};
+use crate::gesture::{AutoPause, AutoPauseState, GesturePipeline, ScrollParams, Vec2};
 use crate::protocol::{Motion, ReadoutInfo, ReadoutMode, Rotate, Scroll, State, Status, Zoom};
 use crate::tracker::{Estimate, LostReason, Tracker, TrackerError, TrackerParams, Verdict};
 use crate::zoom::{ZoomParams, ZoomStage};
@@ -37,7 +37,7 @@ pub struct FlowWorker {
     tracker: Tracker,
     gesture: GesturePipeline,
     zoom: ZoomStage,
-    clutch: Clutch,
+    auto_pause: AutoPause,
     /// The state last announced.
     state: State,
     paused: bool,
@@ -62,7 +62,7 @@ impl FlowWorker {
             tracker: Tracker::new(tracker.clone())?,
             gesture: GesturePipeline::new(scroll),
             zoom: ZoomStage::new(zoom.clone()),
-            clutch: Clutch::new(scroll.auto_pause),
+            auto_pause: AutoPause::new(scroll.auto_pause),
             state: State::Starting,
             paused: false,
             closed: false,
@@ -88,7 +88,7 @@ impl FlowWorker {
         match c {
             Control::Pause if !self.paused => {
                 self.paused = true;
-                self.clutch.reset();
+                self.auto_pause.reset();
                 self.zoom.reset();
                 return Ok(Some(self.announce(State::Paused, "paused by a client")));
             }
@@ -132,8 +132,8 @@ impl FlowWorker {
     ) -> Result<(), TrackerError> {
         self.gesture = GesturePipeline::new(&scroll);
         self.zoom.set_params(zoom);
-        if scroll.auto_pause != self.clutch.params() {
-            self.clutch = Clutch::new(scroll.auto_pause);
+        if scroll.auto_pause != self.auto_pause.params() {
+            self.auto_pause = AutoPause::new(scroll.auto_pause);
         }
         if tracker != *self.tracker.params() {
             self.tracker = Tracker::new(tracker)?;
@@ -150,7 +150,7 @@ impl FlowWorker {
         self.gesture.reset();
         self.zoom.reset();
         self.set_aside = None;
-        self.clutch.reset();
+        self.auto_pause.reset();
         if why.is_some() {
             self.restart_reason = why;
         }
@@ -207,11 +207,11 @@ impl FlowWorker {
         };
         // The auto-pause watches measured frames only; while it holds, nothing scrolls.
         let change = if e.measured() {
-            self.clutch.update(e.reliable(), t)
+            self.auto_pause.update(e.reliable(), t)
         } else {
             None
         };
-        let held = self.clutch.state() == ClutchState::Held;
+        let held = self.auto_pause.state() == AutoPauseState::Held;
         let state = if held { State::AutoPaused } else { measured };
         let restart = self.restart_reason.take();
         let status = if state != self.state || (state == State::Starting && restart.is_some()) {
@@ -325,17 +325,17 @@ impl FlowWorker {
     /// reason for `lost`, or the new track's `restart` reason.
     fn reason(
         &self,
-        change: Option<ClutchState>,
+        change: Option<AutoPauseState>,
         lost: Option<LostReason>,
         restart: Option<&str>,
     ) -> Option<String> {
-        let ap = self.clutch.params();
+        let ap = self.auto_pause.params();
         match (change, lost) {
-            (Some(ClutchState::Held), _) => Some(format!(
+            (Some(AutoPauseState::Held), _) => Some(format!(
                 "lost for {} s (lens covered, blank or dark): scrolling is held until tracking is stable for {} s",
                 ap.after, ap.resume_after
             )),
-            (Some(ClutchState::Engaged), _) => Some(format!(
+            (Some(AutoPauseState::Engaged), _) => Some(format!(
                 "tracking stable for {} s: scrolling again",
                 ap.resume_after
             )),

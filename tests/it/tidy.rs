@@ -28,8 +28,12 @@ const HOMES: [(&str, &[&str]); 7] = [
 ];
 
 /// Modules of pure code: they do no I/O and spawn nothing, so that they are tested on values.
-const PURE: [&str; 11] = [
-    "src/gesture.rs",
+const PURE: [&str; 15] = [
+    "src/gesture/mod.rs",
+    "src/gesture/params.rs",
+    "src/gesture/stages.rs",
+    "src/gesture/auto_pause.rs",
+    "src/gesture/tests.rs",
     "src/motion.rs",
     "src/motion/fit.rs",
     "src/frame.rs",
@@ -466,7 +470,7 @@ const BELOW_CONFIG: [&str; 11] = [
     "src/tracker/",
     "src/motion.rs",
     "src/motion/",
-    "src/gesture.rs",
+    "src/gesture/",
     "src/zoom.rs",
     "src/source/",
     "src/output/",
