@@ -9,6 +9,7 @@
 //! docs/bench/feel.md, feel.json and feel-trajectory.png with `-- --publish`), with the
 //! trajectories of one subject like the paper's Figure 5.
 
+use camscroll::config::Settings;
 use camscroll::synth::GrayImage;
 use camscroll::trial::sessions::{self, SessionSpec};
 use camscroll::trial::{
@@ -23,13 +24,25 @@ use std::path::{Path, PathBuf};
 /// built-in ones, then the candidates tried for the defaults (name, `--set` pairs over the
 /// defaults).
 const BUILT_IN: [&str; 3] = ["paper", "default", "linear"];
-const CANDIDATES: [(&str, &str); 3] = [
+/// A candidate: its name, what it changes, and the change.
+type Candidate = (&'static str, &'static str, fn(&mut Settings));
+const CANDIDATES: [Candidate; 3] = [
     (
         "accel-2.5",
-        "scroll.acceleration.speed_low=150,scroll.acceleration.speed_high=900,scroll.acceleration.max_gain=2.5",
+        "the acceleration curve before: gain 1 up to 150 px/s, 2.5 from 900 px/s",
+        |s| {
+            let a = &mut s.scroll.acceleration;
+            (a.speed_low, a.speed_high, a.max_gain) = (150.0, 900.0, 2.5);
+        },
     ),
-    ("less-lag", "scroll.smoothing.min_cutoff=8"),
-    ("no-axis-lock", "scroll.axis_lock.enabled=false"),
+    (
+        "less-lag",
+        "the 1-euro filter's rest cutoff 8 Hz (the defaults' 4)",
+        |s| s.scroll.smoothing.min_cutoff = 8.0,
+    ),
+    ("no-axis-lock", "`scroll.axis_lock.enabled=false`", |s| {
+        s.scroll.axis_lock.enabled = false
+    }),
 ];
 const SUBJECTS: usize = 20;
 const TARGETS: usize = 20;
@@ -88,8 +101,13 @@ fn specs() -> Vec<SessionSpec> {
         .iter()
         .map(|n| sessions::built_in(n).unwrap())
         .collect();
-    for (name, set) in CANDIDATES {
-        out.push(sessions::defined(&format!("{name}={set}")).unwrap());
+    // Constants that are not settings are changed on the settings themselves.
+    for (name, what, change) in CANDIDATES {
+        let mut spec = sessions::built_in("default").unwrap();
+        change(&mut spec.settings);
+        spec.name = name.to_string();
+        spec.set = vec![what.to_string()];
+        out.push(spec);
     }
     out
 }
@@ -207,8 +225,10 @@ fn markdown(run: &PanelRun, fitts: &[FittsRow], seconds: f64) -> String {
     for s in &run.sessions {
         let set = if s.set.is_empty() {
             "the defaults".to_string()
-        } else {
+        } else if s.set[0].contains('=') && !s.set[0].contains(' ') {
             format!("`{}`", s.set.join(" "))
+        } else {
+            s.set.join(" ")
         };
         let _ = writeln!(md, "- {}: {set}", s.settings);
     }

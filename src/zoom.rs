@@ -31,11 +31,15 @@ pub struct ZoomParams {
     pub enabled: bool,
     /// Dead zone: the smoothed relative scale change per frame at which zooming stops.
     pub threshold: f64,
-    /// Zooming starts above `threshold * (1 + hysteresis)`.
+    /// Zooming starts above `threshold * (1 + hysteresis)`. Not a setting (0.5: what keeps
+    /// depth jitter from zooming); a field for the tests.
+    #[serde(skip)]
     pub hysteresis: f64,
     /// Zoom factor exponent: the page zooms by (camera zoom)^gain.
     pub gain: f64,
-    /// Smoothing time constant, seconds (0: none).
+    /// Smoothing time constant, seconds (0: none). Not a setting (0.05 s: steadies the scale
+    /// estimate with about a frame and a half of lag); a field for the tests.
+    #[serde(skip)]
     pub smoothing: f64,
 }
 
@@ -56,9 +60,7 @@ impl ZoomParams {
     pub fn validate(&self) -> Result<(), KeyError> {
         let s = Section("zoom");
         s.range("threshold", self.threshold, 0.0, 0.5)?;
-        s.range("hysteresis", self.hysteresis, 0.0, 10.0)?;
         s.range("gain", self.gain, 0.01, 100.0)?;
-        s.range("smoothing", self.smoothing, 0.0, 10.0)?;
         Ok(())
     }
 }

@@ -205,9 +205,9 @@ mod tests {
             e.to_string(),
             "set: output.uinput.enabled: 'output' takes effect on restart only; edit the config file and restart"
         );
-        let new = with_changes(&s, &[("scroll.smoothing.beta".into(), json!(0.5))]).unwrap();
-        assert_eq!(new.scroll.smoothing.beta, 0.5);
-        assert_eq!(s.changed_keys(&new), ["scroll.smoothing.beta"]);
+        let new = with_changes(&s, &[("scroll.inertia.friction".into(), json!(0.5))]).unwrap();
+        assert_eq!(new.scroll.inertia.friction, 0.5);
+        assert_eq!(s.changed_keys(&new), ["scroll.inertia.friction"]);
     }
 
     #[test]

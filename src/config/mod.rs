@@ -593,7 +593,7 @@ pub(crate) mod tests {
         // The f32 quality rules read as written, not as their f64 widening.
         assert_eq!(view["tracker"]["inlier_radius"].to_string(), "0.15");
         assert_eq!(view["tracker"]["fb_threshold"].to_string(), "0.1");
-        assert_eq!(view["scroll"]["inertia"]["window_s"], 0.1);
+        assert_eq!(view["scroll"]["inertia"]["friction"], 4.0);
         assert_eq!(s.status_view().features, 40);
     }
 
@@ -604,7 +604,7 @@ pub(crate) mod tests {
         let b = parse(
             "",
             &[
-                "scroll.smoothing.min_cutoff=2",
+                "scroll.acceleration.max_gain=2",
                 "scroll.scale_x=2",
                 "tracker.min_tracked=9",
                 "output.uinput.name=wheel",
@@ -616,8 +616,8 @@ pub(crate) mod tests {
             a.changed_keys(&b),
             [
                 "output.uinput.name",
+                "scroll.acceleration.max_gain",
                 "scroll.scale_x",
-                "scroll.smoothing.min_cutoff",
                 "server.allow_uids",
                 "tracker.min_tracked",
             ]
@@ -637,14 +637,10 @@ pub(crate) mod tests {
         assert_eq!(s.zoom.threshold, 0.01);
         let changes = [
             ("zoom.gain".to_string(), serde_json::json!(2.0)),
-            ("zoom.hysteresis".to_string(), serde_json::json!(0.25)),
-            ("zoom.smoothing".to_string(), serde_json::json!(0.0)),
+            ("zoom.threshold".to_string(), serde_json::json!(0.005)),
         ];
         let live = with_changes(&s, &changes).unwrap();
-        assert_eq!(
-            (live.zoom.gain, live.zoom.hysteresis, live.zoom.smoothing),
-            (2.0, 0.25, 0.0)
-        );
+        assert_eq!((live.zoom.gain, live.zoom.threshold), (2.0, 0.005));
         let bad = [("zoom.threshold".to_string(), serde_json::json!(-1.0))];
         let e = with_changes(&s, &bad).unwrap_err().to_string();
         assert!(e.contains("zoom.threshold"), "{e}");

@@ -4,7 +4,53 @@
 //! file gets the unknown-key error.
 
 /// Each removed key (dotted), and what took its place. Sorted by key.
-pub const REMOVED: &[(&str, &str)] = &[];
+pub const REMOVED: &[(&str, &str)] = &[
+    (
+        "scroll.acceleration.speed_high",
+        "a constant, 600 camera px/s, chosen on the simulated panel (docs/bench/feel.md); scroll.acceleration.max_gain sets how much faster fast moves go",
+    ),
+    (
+        "scroll.acceleration.speed_low",
+        "a constant, 100 camera px/s, chosen on the simulated panel (docs/bench/feel.md); slower moves keep gain 1",
+    ),
+    (
+        "scroll.auto_pause.resume_after_s",
+        "a constant, 0.5 s of stable tracking; scroll.auto_pause.after_s is the cover time",
+    ),
+    (
+        "scroll.axis_lock.angle_deg",
+        "a constant, 12 degrees; scroll.axis_lock.enabled switches the lock",
+    ),
+    (
+        "scroll.inertia.min_speed",
+        "a constant, 400 px/s; scroll.inertia.friction sets how far a fling goes",
+    ),
+    (
+        "scroll.inertia.stop_speed",
+        "a constant, 30 px/s; scroll.inertia.friction sets how far a fling goes",
+    ),
+    (
+        "scroll.inertia.window_s",
+        "a constant, 0.1 s; scroll.inertia.friction sets how far a fling goes",
+    ),
+    (
+        "scroll.smoothing.beta",
+        "a constant of the 1-euro filter; scroll.smoothing.enabled switches it",
+    ),
+    (
+        "scroll.smoothing.d_cutoff",
+        "a constant of the 1-euro filter; scroll.smoothing.enabled switches it",
+    ),
+    (
+        "scroll.smoothing.min_cutoff",
+        "a constant, 4 Hz: less smoothing let tremor scroll at rest on the simulated panel (docs/bench/feel.md); scroll.smoothing.enabled switches it",
+    ),
+    (
+        "zoom.hysteresis",
+        "a constant, 0.5; zoom.threshold sets the dead zone",
+    ),
+    ("zoom.smoothing", "a constant, 0.05 s"),
+];
 
 /// What took the place of `key`, if this release removed it.
 pub fn why_removed(key: &str) -> Option<&'static str> {

@@ -9,12 +9,16 @@ use serde::{Deserialize, Serialize};
 #[serde(deny_unknown_fields, default)]
 pub struct SmoothingParams {
     pub enabled: bool,
-    /// Cutoff frequency at rest, Hz: lower is steadier and lags more.
+    /// Cutoff frequency at rest, Hz: lower is steadier and lags more. Not a setting (4 Hz:
+    /// twice it let tremor scroll at rest on the panel, docs/bench/feel.md).
+    #[serde(skip)]
     pub min_cutoff: f64,
     /// How fast the cutoff rises with the rate of change of the motion, Hz per (px/frame/s):
-    /// higher lags less on fast moves.
+    /// higher lags less on fast moves. Not a setting.
+    #[serde(skip)]
     pub beta: f64,
-    /// Cutoff of the filter on the rate of change itself, Hz.
+    /// Cutoff of the filter on the rate of change itself, Hz. Not a setting.
+    #[serde(skip)]
     pub d_cutoff: f64,
 }
 
@@ -24,8 +28,12 @@ pub struct SmoothingParams {
 #[serde(deny_unknown_fields, default)]
 pub struct AccelerationParams {
     pub enabled: bool,
+    /// The curve's knees: not settings (chosen on the simulated panel, docs/bench/feel.md).
+    #[serde(skip)]
     pub speed_low: f64,
+    #[serde(skip)]
     pub speed_high: f64,
+    /// The gain of fast moves: how much further than slow ones they scroll.
     pub max_gain: f64,
 }
 
@@ -34,6 +42,8 @@ pub struct AccelerationParams {
 #[serde(deny_unknown_fields, default)]
 pub struct AxisLockParams {
     pub enabled: bool,
+    /// Not a setting (12 degrees).
+    #[serde(skip)]
     pub angle_deg: f64,
 }
 
@@ -45,11 +55,14 @@ pub struct InertiaParams {
     /// Exponential decay rate of the fling speed, 1/s (a fling travels `speed / friction`).
     pub friction: f64,
     /// A release faster than this (averaged over `window`) flings; slower ones just stop.
+    /// Not a setting.
+    #[serde(skip)]
     pub min_speed: f64,
-    /// The fling ends below this speed.
+    /// The fling ends below this speed. Not a setting.
+    #[serde(skip)]
     pub stop_speed: f64,
-    /// Seconds before the release over which its speed is averaged.
-    #[serde(rename = "window_s")]
+    /// Seconds before the release over which its speed is averaged. Not a setting.
+    #[serde(skip)]
     pub window: f64,
 }
 
@@ -61,7 +74,8 @@ pub struct AutoPauseParams {
     pub enabled: bool,
     #[serde(rename = "after_s")]
     pub after: f64,
-    #[serde(rename = "resume_after_s")]
+    /// Not a setting (0.5 s).
+    #[serde(skip)]
     pub resume_after: f64,
 }
 
@@ -176,6 +190,7 @@ impl ScrollParams {
 impl SmoothingParams {
     /// Checks `[scroll.smoothing]`.
     pub fn validate(&self) -> Result<(), KeyError> {
+        // Its constants are not read from a file; kept sane for the code that sets them.
         let s = Section("scroll.smoothing");
         s.range("min_cutoff", self.min_cutoff, 0.01, 1000.0)?;
         s.range("beta", self.beta, 0.0, 1000.0)?;

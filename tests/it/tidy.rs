@@ -28,7 +28,7 @@ const HOMES: [(&str, &[&str]); 7] = [
 ];
 
 /// Modules of pure code: they do no I/O and spawn nothing, so that they are tested on values.
-const PURE: [&str; 15] = [
+const PURE: [&str; 16] = [
     "src/gesture/mod.rs",
     "src/gesture/params.rs",
     "src/gesture/stages.rs",
@@ -44,6 +44,7 @@ const PURE: [&str; 15] = [
     "src/trial/task.rs",
     "src/trial/score.rs",
     "src/trial/hand.rs",
+    "src/trial/subject.rs",
 ];
 
 /// What pure code must not name.
