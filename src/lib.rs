@@ -14,13 +14,16 @@
 //!   state machine, its thread, the live figures.
 //! - [`protocol`]: the JSON messages, re-exported from the `camscroll-protocol` crate
 //!   (crates/camscroll-protocol: serde only, with the client `Connection`); [`server`]: the
-//!   socket (listener, the clients' hub, sessions).
+//!   socket (listener, the clients' hub, sessions); [`descriptors`]: the descriptor limit and
+//!   the clients it serves.
 //! - [`daemon`]: `run` (its state apart from its machinery), `replay` and `record`;
 //!   [`config`]: settings, one type per section, live changes; [`cli`]: the command line, one
 //!   function per subcommand.
 //! - [`output`]: the virtual scroll wheel (public for the VM tests' zoom driver); [`zoom`]:
 //!   per-frame zoom to zoom steps (pure); `record`: recordings; `calibrate`, `view`, `pretty`:
 //!   the commands of those names.
+//! - `safe_write`: the one writer of every file camscroll writes (a temporary beside the
+//!   target, renamed over it); `safe_read`: the bounded reader of every whole file it reads.
 //! - [`trial`]: the paper's usability test (`camscroll trial`), with a simulated hand.
 //! - [`synth`]: deterministic synthetic clips for fixtures, tests and benchmarks.
 //!
@@ -32,6 +35,7 @@ pub(crate) mod capture;
 pub mod cli;
 pub mod config;
 pub mod daemon;
+pub mod descriptors;
 pub mod frame;
 pub(crate) mod gesture;
 pub mod motion;
@@ -40,6 +44,8 @@ pub mod pipeline;
 pub(crate) mod pretty;
 pub mod protocol;
 pub(crate) mod record;
+pub(crate) mod safe_read;
+pub(crate) mod safe_write;
 pub(crate) mod screen;
 pub mod server;
 pub mod settings;

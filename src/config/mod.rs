@@ -9,6 +9,7 @@
 mod edit;
 mod file;
 mod live;
+mod owner;
 mod removed;
 mod table;
 mod validate;
@@ -16,7 +17,7 @@ mod validate;
 pub use edit::edit_text;
 pub use file::{
     CONFIG_READ_TIMEOUT, ConfigFile, IoUringMode, MAX_CONFIG_BYTES, MAX_QUEUED, OutputSection,
-    ReplaySection, ServerSection, SourceSection, UinputSection,
+    ReplaySection, ServerSection, SourceSection, UinputSection, read_config,
 };
 pub use live::{Reloaded, reload, with_changes};
 pub use removed::{REMOVED, why_removed};
@@ -51,6 +52,10 @@ pub enum ConfigError {
     SetSyntax { arg: String },
     #[error("{}", clip_lines(.0))]
     Usage(String),
+    #[error(
+        "refusing the config file {path}: {what}, so another user could change camscroll's settings (make it and its directories yours and writable by you alone, or name a file with --config)"
+    )]
+    Untrusted { path: PathBuf, what: String },
 }
 
 /// Limits the socket server applies to each client.
@@ -59,10 +64,9 @@ pub struct Limits {
     pub max_line: usize,
     pub client_queue: usize,
     pub max_clients: usize,
-    pub max_requests_per_second: u32,
     /// `server.max_clients_per_uid`: connections one uid may hold (control users aside).
     pub max_clients_per_uid: usize,
-    /// `server.reserved_slots`: of `max_clients`, the slots only control users may take.
+    /// Of `max_clients`, the slots only control users may take (derived from it).
     pub reserved_slots: usize,
     /// `server.idle_timeout_s`: a connection with no subscription is closed after this long
     /// without a request.
@@ -98,6 +102,8 @@ pub struct Access {
 pub struct Origin {
     /// The config file, if any.
     pub file: Option<PathBuf>,
+    /// Whether the lookup found it (not `--config`): its owner is checked on every read.
+    pub found: bool,
     /// The command line's overrides.
     pub overrides: Overrides,
     /// The file's table with every live `set` applied (the overrides are applied on top).
@@ -192,13 +198,22 @@ impl Settings {
 fn diff_keys(prefix: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
     match (a.as_object(), b.as_object()) {
         (Some(a), Some(b)) => {
-            for (k, av) in a {
+            // A key may be in either alone (an optional one left out, `server.max_clients`).
+            let only_b = b.keys().filter(|k| !a.contains_key(*k));
+            let keys: Vec<&String> = a.keys().chain(only_b).collect();
+            let null = serde_json::Value::Null;
+            for k in keys {
                 let key = if prefix.is_empty() {
                     k.clone()
                 } else {
                     format!("{prefix}.{k}")
                 };
-                diff_keys(&key, av, b.get(k).unwrap_or(&serde_json::Value::Null), out);
+                diff_keys(
+                    &key,
+                    a.get(k).unwrap_or(&null),
+                    b.get(k).unwrap_or(&null),
+                    out,
+                );
             }
         }
         _ if a != b => out.push(prefix.to_string()),
@@ -230,16 +245,23 @@ pub const SYSTEM_CONFIG: &str = "/etc/camscroll/camscroll.toml";
 /// Which config file to read: `explicit` (`--config`) if given; else, for a user (not root),
 /// `$XDG_CONFIG_HOME/camscroll/camscroll.toml` (`~/.config/...`) if it exists; else
 /// [`SYSTEM_CONFIG`] if it exists; else none (the built-in defaults).
-pub fn find(explicit: Option<&Path>) -> Option<PathBuf> {
+///
+/// A file found by the lookup (not `explicit`) must be the user's or root's and writable by
+/// no one else, as must every directory above it ([`ConfigError::Untrusted`] otherwise).
+pub fn find(explicit: Option<&Path>) -> Result<Option<PathBuf>, ConfigError> {
     if let Some(p) = explicit {
-        return Some(p.to_path_buf());
+        return Ok(Some(p.to_path_buf()));
     }
     // SAFETY: geteuid has no preconditions and cannot fail.
     let root = unsafe { libc::geteuid() } == 0;
     let env = |k| std::env::var_os(k);
-    candidates(root, env("XDG_CONFIG_HOME"), env("HOME"))
+    let found = candidates(root, env("XDG_CONFIG_HOME"), env("HOME"))
         .into_iter()
-        .find(|p| p.is_file())
+        .find(|p| p.is_file());
+    if let Some(p) = &found {
+        owner::check(p)?;
+    }
+    Ok(found)
 }
 
 /// Where to look for a config file, in order: the user's (not for root), then the system's.
@@ -262,7 +284,9 @@ fn candidates(
 
 /// Loads the config [`find`] picks for `explicit`, with `overrides`.
 pub fn load_found(explicit: Option<&Path>, overrides: &Overrides) -> Result<Settings, ConfigError> {
-    load(find(explicit).as_deref(), overrides)
+    let mut settings = load(find(explicit)?.as_deref(), overrides)?;
+    settings.origin.found = explicit.is_none() && settings.origin.file.is_some();
+    Ok(settings)
 }
 
 pub fn load(path: Option<&Path>, overrides: &Overrides) -> Result<Settings, ConfigError> {
@@ -339,6 +363,7 @@ fn from_table(
     }
     settings.origin = Origin {
         file: None,
+        found: false,
         overrides: overrides.clone(),
         table: base,
         removed,
@@ -410,7 +435,7 @@ pub(crate) mod tests {
         assert_eq!(candidates(false, None, None), [system]);
         // --config wins, whether or not the file exists (a missing one is an error later).
         let explicit = Path::new("/no/such.toml");
-        assert_eq!(find(Some(explicit)), Some(explicit.to_path_buf()));
+        assert_eq!(find(Some(explicit)).unwrap(), Some(explicit.to_path_buf()));
     }
 
     #[test]

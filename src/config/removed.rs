@@ -46,6 +46,14 @@ pub const REMOVED: &[(&str, &str)] = &[
         "a constant, 4 Hz: less smoothing let tremor scroll at rest on the simulated panel (docs/bench/feel.md); scroll.smoothing.enabled switches it",
     ),
     (
+        "server.max_requests_per_second",
+        "a constant: 100 requests a second per client, bursts of as many",
+    ),
+    (
+        "server.reserved_slots",
+        "derived from server.max_clients: one slot in 64 kept for control users, 4 to 64",
+    ),
+    (
         "zoom.hysteresis",
         "a constant, 0.5; zoom.threshold sets the dead zone",
     ),

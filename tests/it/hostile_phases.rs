@@ -218,7 +218,7 @@ fn a_config_that_is_no_regular_small_file_is_refused_on_sighup() {
     let mut daemon = Process::daemon(&args(&a), &sock, &[]);
     wait_for(&sock);
     let mut w = watcher(&sock);
-    let replace: [Replacement; 4] = [
+    let replace: [Replacement<'_>; 4] = [
         ("FIFO", &|p| mkfifo(p)),
         ("character device", &|p| {
             std::os::unix::fs::symlink("/dev/zero", p).unwrap()
@@ -325,4 +325,148 @@ fn a_socket_left_by_sigkill_is_replaced_by_the_next_start() {
     assert!(status_answers(&sock));
     let (_, log) = terminate(&mut second, &sock);
     assert!(log.contains("stale"), "{log}");
+}
+
+/// Issue 28, finding 9: a FIFO replayed in real time is never closed for idleness (that
+/// killed its writer, and later subscribers waited silently for ever): with nobody
+/// subscribed past `source.idle_close_s`, the writer keeps writing and a later subscriber gets
+/// the motion.
+#[test]
+fn a_fifo_source_is_never_closed_for_idleness() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("live.y4m");
+    mkfifo(&fifo);
+    let sock = dir.path().join("cs.sock");
+    let args = [
+        "--replay",
+        fifo.to_str().unwrap(),
+        "--realtime",
+        "--set",
+        "source.idle_close_s=0.2",
+    ];
+    let mut daemon = Process::daemon(&args, &sock, &[]);
+    // The fixture's 24 frames five times over: 4 s at its rate, one stream header.
+    let one = std::fs::read(fixture("rest.y4m")).unwrap();
+    let header = one.iter().position(|&b| b == b'\n').unwrap() + 1;
+    let mut clip = one.clone();
+    for _ in 0..4 {
+        clip.extend_from_slice(&one[header..]);
+    }
+    let path = fifo.clone();
+    let writer = std::thread::spawn(move || {
+        use std::io::Write;
+        let mut w = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        w.write_all(&clip)
+    });
+    wait_for(&sock);
+    // Past the idle close, nobody subscribed.
+    std::thread::sleep(Duration::from_millis(800));
+    let mut c = BlockingClient::connect(&sock);
+    c.next_of("hello");
+    c.request(r#"{"cmd":"subscribe","streams":["motion"]}"#);
+    c.next_of("ack");
+    let m = c.next_of("motion");
+    assert!(m.get("seq").is_some(), "{m}");
+    drop(c);
+    let written = writer.join().unwrap();
+    assert!(written.is_ok(), "the FIFO's writer failed: {written:?}");
+    terminate(&mut daemon, &sock);
+}
+
+/// One client of the burst at an idle exit: whether it was greeted, and, if the daemon
+/// closed the connection, whether its last line was `stopping` with the idle reason (`None`:
+/// still open when the client left, 300 ms without a line).
+fn arrive_and_hold(sock: &Path) -> (bool, Option<bool>) {
+    use std::io::{BufRead, BufReader};
+    let Ok(s) = std::os::unix::net::UnixStream::connect(sock) else {
+        return (false, None);
+    };
+    s.set_read_timeout(Some(Duration::from_millis(300)))
+        .unwrap();
+    let mut lines = BufReader::new(s).lines();
+    let greeted = matches!(lines.next(), Some(Ok(l)) if l.contains("\"hello\""));
+    let mut last = String::new();
+    let told = |last: &str| last.contains("\"stopping\"") && last.contains("idle_exit_s");
+    loop {
+        match lines.next() {
+            Some(Ok(l)) => last = l,
+            Some(Err(e))
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                return (greeted, None);
+            }
+            // The daemon closed it (or reset it).
+            None | Some(Err(_)) => return (greeted, Some(told(&last))),
+        }
+    }
+}
+
+/// Issue 28, finding 8: clients that arrive about when `server.idle_exit_s` runs out are
+/// served or told `stopping` with the reason, never greeted and then dropped in silence (15 of
+/// 191 were, 9 of them without `stopping`). Bursts of 100 clients over 40 ms, at several
+/// offsets around the exit.
+#[test]
+fn clients_arriving_at_an_idle_exit_are_served_or_told_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut silent = Vec::new();
+    let mut told = 0;
+    for (round, offset_ms) in [960u64, 990, 1010, 1040].into_iter().enumerate() {
+        let sock = dir.path().join(format!("cs{round}.sock"));
+        let mut a = realtime_loop(&fixture("rest.y4m"));
+        a.extend(["--set".into(), "server.idle_exit_s=1".into()]);
+        let mut daemon = Process::daemon(&args(&a), &sock, &[]);
+        wait_for(&sock);
+        let start = Instant::now() + Duration::from_millis(offset_ms);
+        let clients: Vec<_> = (0..100u64)
+            .map(|i| {
+                let sock = sock.clone();
+                let at = start + Duration::from_micros(i * 400);
+                std::thread::spawn(move || {
+                    std::thread::sleep(at.saturating_duration_since(Instant::now()));
+                    arrive_and_hold(&sock)
+                })
+            })
+            .collect();
+        for c in clients {
+            match c.join().unwrap() {
+                (true, Some(true)) => told += 1,
+                (true, Some(false)) => silent.push(round),
+                _ => {}
+            }
+        }
+        let status = daemon.wait_exit(WAIT);
+        assert!(status.success(), "round {round}: {status:?}");
+    }
+    eprintln!("{told} clients told `stopping` with the idle reason");
+    assert!(
+        silent.is_empty(),
+        "greeted, then closed without `stopping` in rounds {silent:?}"
+    );
+}
+
+/// Issue 28, finding 11a: `watch` ends on SIGINT (Ctrl-C) while it waits for a `hello` that
+/// does not come (a listener that accepts and says nothing); it ignored it for the 5 s of its
+/// reply timeout.
+#[test]
+fn watch_ends_on_ctrl_c_while_it_waits_for_hello() {
+    let dir = tempfile::tempdir().unwrap();
+    let sock = dir.path().join("mute.sock");
+    let listener = std::os::unix::net::UnixListener::bind(&sock).unwrap();
+    let mute = std::thread::spawn(move || listener.accept().map(|(s, _)| s));
+    let mut cmd = camscroll();
+    cmd.args(["watch", "--socket"]).arg(&sock);
+    let mut watch = Process::spawn(&mut cmd);
+    // Connected, waiting for hello.
+    let held = mute.join().unwrap().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let t = Instant::now();
+    watch.signal(libc::SIGINT);
+    let status = watch.wait_exit(WAIT);
+    let took = t.elapsed();
+    drop(held);
+    eprintln!("watch ended {took:?} after SIGINT: {status:?}");
+    assert!(took < Duration::from_secs(2), "{took:?}");
 }

@@ -1,5 +1,6 @@
 //! The messages the daemon sends: [`ServerMessage`], tagged by `"type"`.
 
+use crate::command::CommandName;
 use crate::source::SourceInfo;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -357,7 +358,7 @@ pub struct SettingsView {
 /// `{"type":"ack","cmd":"pause"}`
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Ack {
-    pub cmd: String,
+    pub cmd: CommandName,
     /// `subscribe`, `unsubscribe`: the streams the client now receives.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub streams: Option<Vec<StreamKind>>,
@@ -367,9 +368,9 @@ pub struct Ack {
 }
 
 impl Ack {
-    pub fn of(cmd: &str) -> ServerMessage {
+    pub fn of(cmd: CommandName) -> ServerMessage {
         ServerMessage::Ack(Ack {
-            cmd: cmd.into(),
+            cmd,
             streams: None,
             mode: None,
         })
@@ -403,7 +404,8 @@ pub enum ErrorCode {
     /// `set` named an unknown key, a bad value, or a key that needs a restart; the message
     /// names the key and nothing was changed. The connection stays open.
     InvalidSetting,
-    /// More than `server.max_requests_per_second` requests; the request was not executed.
+    /// More than 100 requests a second; the request was not executed. Also sent instead of
+    /// `hello` to a uid that connects too fast (then closed).
     RateLimited,
     /// A request line over `server.max_line` bytes; the connection is closed after the error.
     LineTooLong,
@@ -416,6 +418,12 @@ pub enum ErrorCode {
     /// connection stays open):
     /// `{"type":"error","code":"forbidden","message":"'pause' steers the daemon: uid 1001 may only read"}`
     Forbidden,
+    /// A reload (SIGHUP) took away what let this client in or steer: its uid or groups left
+    /// `server.allow_uids` / `server.allow_gids` or the control lists, or its uid now holds more
+    /// than `server.max_clients_per_uid` connections (its newest are closed). The message names
+    /// the setting; the connection is closed after the error:
+    /// `{"type":"error","code":"revoked","message":"uid 1001 is no longer allowed to use this socket (server.allow_uids, server.allow_gids); closing"}`
+    Revoked,
     /// The source failed (sent on the status stream).
     SourceError,
     /// A SIGHUP reload was rejected; the running settings stay (sent on the status stream).
@@ -429,7 +437,7 @@ pub enum ErrorCode {
 
 impl ErrorCode {
     /// Every code this version sends.
-    pub const KNOWN: [ErrorCode; 11] = [
+    pub const KNOWN: [ErrorCode; 12] = [
         ErrorCode::InvalidJson,
         ErrorCode::InvalidRequest,
         ErrorCode::UnknownCommand,
@@ -438,6 +446,7 @@ impl ErrorCode {
         ErrorCode::LineTooLong,
         ErrorCode::TooManyClients,
         ErrorCode::Forbidden,
+        ErrorCode::Revoked,
         ErrorCode::SourceError,
         ErrorCode::ConfigError,
         ErrorCode::Internal,
@@ -454,6 +463,7 @@ impl ErrorCode {
             ErrorCode::LineTooLong => "line_too_long",
             ErrorCode::TooManyClients => "too_many_clients",
             ErrorCode::Forbidden => "forbidden",
+            ErrorCode::Revoked => "revoked",
             ErrorCode::SourceError => "source_error",
             ErrorCode::ConfigError => "config_error",
             ErrorCode::Internal => "internal",
