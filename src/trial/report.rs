@@ -151,27 +151,33 @@ impl TrialResult {
     /// Writes `PATH.json` and `PATH.csv` (an extension .json or .csv on `path` is dropped);
     /// returns the two paths.
     pub fn write(&self, path: &Path) -> Result<(PathBuf, PathBuf), TrialError> {
-        let stem = match path.extension().and_then(|e| e.to_str()) {
-            Some("json" | "csv") => path.with_extension(""),
-            _ => path.to_path_buf(),
-        };
-        let with = |ext: &str| {
-            let mut p = stem.clone().into_os_string();
-            p.push(ext);
-            PathBuf::from(p)
-        };
-        let (json, csv) = (with(".json"), with(".csv"));
-        // Both written before either takes its place, so that a full disk leaves neither.
-        let mut files = Vec::new();
-        for (p, text) in [(&json, self.json()), (&csv, self.csv())] {
-            let mut f = SafeFile::create(p, Options::rewrite(0o644))?;
-            f.write_all(text.as_bytes())
-                .map_err(|source| f.io_error(source))?;
-            files.push(f);
-        }
-        for f in files {
-            f.commit()?;
-        }
-        Ok((json, csv))
+        write_pair(path, &self.json(), &self.csv())
     }
+}
+
+/// Writes `json` to `PATH.json` and `csv` to `PATH.csv` (an extension .json or .csv on
+/// `path` is dropped); returns the two paths.
+pub fn write_pair(path: &Path, json: &str, csv: &str) -> Result<(PathBuf, PathBuf), TrialError> {
+    let stem = match path.extension().and_then(|e| e.to_str()) {
+        Some("json" | "csv") => path.with_extension(""),
+        _ => path.to_path_buf(),
+    };
+    let with = |ext: &str| {
+        let mut p = stem.clone().into_os_string();
+        p.push(ext);
+        PathBuf::from(p)
+    };
+    let (json_path, csv_path) = (with(".json"), with(".csv"));
+    // Both written before either takes its place, so that a full disk leaves neither.
+    let mut files = Vec::new();
+    for (p, text) in [(&json_path, json), (&csv_path, csv)] {
+        let mut f = SafeFile::create(p, Options::rewrite(0o644))?;
+        f.write_all(text.as_bytes())
+            .map_err(|source| f.io_error(source))?;
+        files.push(f);
+    }
+    for f in files {
+        f.commit()?;
+    }
+    Ok((json_path, csv_path))
 }

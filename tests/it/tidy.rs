@@ -548,7 +548,7 @@ const BELOW_CONFIG: [&str; 11] = [
     "src/tracker/",
     "src/motion.rs",
     "src/motion/",
-    "src/gesture.rs",
+    "src/gesture/",
     "src/zoom.rs",
     "src/source/",
     "src/output/",
