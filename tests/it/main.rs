@@ -20,6 +20,7 @@ mod install;
 mod ondemand;
 mod replay;
 mod service;
+mod setup;
 mod socket;
 #[path = "../../bench/stress.rs"]
 mod stress;
