@@ -29,12 +29,7 @@ pub enum ViewError {
     },
     #[error("{path} is not a text file (it holds NUL bytes)")]
     NotText { path: PathBuf },
-    #[error("cannot connect to the daemon at {path}: {source} (is camscroll run going?)")]
-    Connect {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// Connecting, `hello`, the stream (the message says what to do: no daemon, the group).
     #[error(transparent)]
     Daemon(ClientError),
     #[error("the daemon refused the connection: {0}")]
@@ -148,22 +143,12 @@ enum FromDaemon {
     Gone(String),
 }
 
-/// A connection's failure as the viewer names it.
-fn daemon_error(e: ClientError) -> ViewError {
-    match e {
-        ClientError::Connect { path, source } | ClientError::Io { path, source } => {
-            ViewError::Connect { path, source }
-        }
-        other => ViewError::Daemon(other),
-    }
-}
-
 /// Runs the viewer until the user quits.
 pub fn view(file: &Path, socket: &Path, cell: CellSize) -> Result<(), ViewError> {
     let lines = load_text(file)?;
     // Connecting and hello are bounded (the protocol crate's Limits); the stream is not.
-    let mut conn = Connection::connect(socket).map_err(daemon_error)?;
-    if let ServerMessage::Error(e) = conn.hello().map_err(daemon_error)? {
+    let mut conn = Connection::connect(socket).map_err(ViewError::Daemon)?;
+    if let ServerMessage::Error(e) = conn.hello().map_err(ViewError::Daemon)? {
         return Err(ViewError::Refused(format!("{}: {}", e.code, e.message)));
     }
     conn.send(&ClientCommand::Subscribe {
@@ -171,8 +156,8 @@ pub fn view(file: &Path, socket: &Path, cell: CellSize) -> Result<(), ViewError>
         mode: ScrollMode::Stream,
     })
     .and_then(|()| conn.send(&ClientCommand::Status))
-    .map_err(daemon_error)?;
-    let sender = conn.sender().map_err(daemon_error)?;
+    .map_err(ViewError::Daemon)?;
+    let sender = conn.sender().map_err(ViewError::Daemon)?;
     let (tx, rx) = mpsc::channel();
     let reader = std::thread::Builder::new()
         .name("camscroll-view".into())

@@ -1,10 +1,11 @@
 //! The command line's arguments (clap): one struct per subcommand, and the groups of flags
 //! several share ([`SourceArgs`], [`SettingsArgs`], [`FileArgs`]), each written once.
 
+use super::values::Named;
 use crate::config::Overrides;
 use crate::frame::PixelFormat;
 use crate::protocol::StreamKind;
-use clap::{Args, Subcommand};
+use clap::{Args, Subcommand, ValueHint};
 use std::path::PathBuf;
 
 #[derive(Debug, Args)]
@@ -34,8 +35,9 @@ pub struct CalibrateArgs {
 pub struct ViewArgs {
     /// The text to show.
     pub file: PathBuf,
-    /// Socket path (default as for `run`).
-    #[arg(long, value_name = "PATH")]
+    /// Socket path (default: $XDG_RUNTIME_DIR/camscroll.sock, the user's daemon's, else
+    /// /run/camscroll.sock, the system's).
+    #[arg(long, value_name = "PATH", value_hint = ValueHint::FilePath)]
     pub socket: Option<PathBuf>,
     /// Page pixels per row of text.
     #[arg(long, value_name = "PX", default_value_t = 16.0, value_parser = positive)]
@@ -58,7 +60,7 @@ fn positive(s: &str) -> Result<f64, String> {
 #[derive(Debug, Args)]
 pub struct SourceArgs {
     /// Camera device (default /dev/video0, or source.device from the config).
-    #[arg(long, value_name = "PATH", conflicts_with = "replay")]
+    #[arg(long, value_name = "PATH", conflicts_with = "replay", value_hint = ValueHint::FilePath)]
     pub device: Option<PathBuf>,
     /// Replay a recording (.y4m, or raw .yuv with --size) instead of a camera.
     #[arg(long, value_name = "FILE")]
@@ -69,7 +71,7 @@ pub struct SourceArgs {
 #[derive(Debug, Args)]
 pub struct SettingsArgs {
     /// TOML config file (see config/camscroll.toml).
-    #[arg(long, short = 'c', value_name = "FILE")]
+    #[arg(long, short = 'c', value_name = "FILE", value_hint = ValueHint::FilePath)]
     pub config: Option<PathBuf>,
     /// Override one setting, e.g. --set tracker.features=60 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -89,7 +91,8 @@ pub struct FileArgs {
     #[arg(long, value_name = "WxH")]
     pub size: Option<String>,
     /// Raw .yuv only: pixel format (gray, yuyv, uyvy, nv12, yuv420p, yvu420p, yuv422p, yuv444p).
-    #[arg(long, value_name = "FORMAT")]
+    #[arg(long, value_name = "FORMAT", value_parser = Named::new(
+        PixelFormat::ALL.map(PixelFormat::name), |s| s.parse::<PixelFormat>()))]
     pub pixel_format: Option<PixelFormat>,
     /// Raw .yuv only: frames per second (default 30).
     #[arg(long, value_name = "N")]
@@ -149,11 +152,13 @@ pub struct RecordArgs {
 
 #[derive(Debug, Args)]
 pub struct WatchArgs {
-    /// Socket path (default as for `run`).
-    #[arg(long, value_name = "PATH")]
+    /// Socket path (default: $XDG_RUNTIME_DIR/camscroll.sock, the user's daemon's, else
+    /// /run/camscroll.sock, the system's).
+    #[arg(long, value_name = "PATH", value_hint = ValueHint::FilePath)]
     pub socket: Option<PathBuf>,
     /// Streams to subscribe to.
-    #[arg(long, value_delimiter = ',', default_value = "scroll,status", value_parser = parse_stream)]
+    #[arg(long, value_delimiter = ',', default_value = "scroll,status",
+          value_parser = Named::new(StreamKind::ALL.map(StreamKind::name), parse_stream))]
     pub streams: Vec<StreamKind>,
     /// Print the JSON lines as received instead of as words.
     #[arg(long)]
@@ -162,8 +167,9 @@ pub struct WatchArgs {
 
 #[derive(Debug, Args)]
 pub struct CtlArgs {
-    /// Socket path (default as for `run`).
-    #[arg(long, value_name = "PATH")]
+    /// Socket path (default: the user's daemon's, else the system's; before or after the
+    /// action).
+    #[arg(long, value_name = "PATH", global = true, value_hint = ValueHint::FilePath)]
     pub socket: Option<PathBuf>,
     #[command(subcommand)]
     pub action: CtlAction,
@@ -246,7 +252,9 @@ pub struct TrialArgs {
     pub output: Option<PathBuf>,
     /// The sessions, in order. Simulated: settings (default, paper, acceleration, inertia);
     /// interactive: inputs (camera, keyboard, mouse; the paper's order by default).
-    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    #[arg(long, value_delimiter = ',', value_name = "LIST", value_parser = Named::new(
+        crate::trial::sessions::BUILT_IN.map(|(n, _)| n).into_iter()
+            .chain(["camera", "keyboard", "mouse"]), |s| Ok(s.to_string())))]
     pub sessions: Vec<String>,
     /// Simulated: one more session, NAME=KEY=VALUE[,KEY=VALUE...] over the defaults
     /// (repeatable).
@@ -262,8 +270,9 @@ pub struct TrialArgs {
     /// built-in photograph of a coffee cup, fixtures/photos/coffee.pgm).
     #[arg(long, value_name = "FILE.pgm")]
     pub photo: Option<PathBuf>,
-    /// Interactive: socket path (default as for `run`).
-    #[arg(long, value_name = "PATH")]
+    /// Interactive: socket path (default: the user's daemon's, else the system's, as for
+    /// `watch`).
+    #[arg(long, value_name = "PATH", value_hint = ValueHint::FilePath)]
     pub socket: Option<PathBuf>,
     /// Interactive: page pixels per row of text.
     #[arg(long, value_name = "PX", default_value_t = 16.0, value_parser = positive)]

@@ -14,16 +14,25 @@ use std::time::Duration;
 use tokio::io::AsyncWriteExt;
 use tokio_util::sync::CancellationToken;
 
-/// The daemon's socket for a client command (`watch`, `ctl`, `view`): `--socket`, else the
-/// default `run` uses.
-fn client_socket(socket: Option<PathBuf>) -> Result<PathBuf, CliError> {
-    let o = Overrides {
-        socket,
-        ..Overrides::default()
-    };
-    Ok(config::from_str("", "defaults", &o)?
-        .socket_path()?
-        .to_path_buf())
+/// The system daemon's socket (systemd/camscroll.socket; `run` as root).
+pub(super) const SYSTEM_SOCKET: &str = "/run/camscroll.sock";
+
+/// The daemon's socket for a client command (`watch`, `ctl`, `view`, `trial`): `--socket`;
+/// else the user's (`$XDG_RUNTIME_DIR/camscroll.sock`, as `run` makes it) when it exists or
+/// no system socket does; else the system daemon's, [`SYSTEM_SOCKET`] (also when there is no
+/// `XDG_RUNTIME_DIR`: a login over ssh, a cron job).
+pub(super) fn client_socket(socket: Option<PathBuf>) -> Result<PathBuf, CliError> {
+    if let Some(path) = socket {
+        return Ok(path);
+    }
+    let system = PathBuf::from(SYSTEM_SOCKET);
+    let user = config::from_str("", "defaults", &Overrides::default())?
+        .socket
+        .filter(|p| *p != system);
+    Ok(match user {
+        Some(user) if user.symlink_metadata().is_ok() || system.symlink_metadata().is_err() => user,
+        _ => system,
+    })
 }
 
 /// `camscroll watch`: subscribes to the streams and prints every line (as received with

@@ -5,9 +5,11 @@ mod args;
 mod calibrate;
 mod client;
 mod devices;
+mod progress;
 mod run;
 mod signals;
 mod trial;
+mod values;
 
 pub use args::*;
 
@@ -24,7 +26,8 @@ use std::process::ExitCode;
 #[command(name = "camscroll", version, about, max_term_width = 100)]
 pub struct Cli {
     /// Log filter (error, warn, info, debug, trace, or a tracing filter); RUST_LOG also works.
-    #[arg(long, global = true, value_name = "FILTER")]
+    #[arg(long, global = true, value_name = "FILTER", value_parser = values::Named::new(
+        ["error", "warn", "info", "debug", "trace"], |s| Ok(s.to_string())))]
     pub log: Option<String>,
     #[command(subcommand)]
     pub command: Command,
@@ -114,8 +117,18 @@ impl CliError {
     }
 }
 
-/// Runs one parsed command line; returns the process exit code on success.
+/// Runs one parsed command line; returns the process exit code on success. A reader of
+/// stdout that went away (`camscroll watch | head`) ends the command quietly, as it ends `cat`.
 pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
+    match dispatch(cli) {
+        Err(CliError::Output(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+            Ok(ExitCode::SUCCESS)
+        }
+        result => result,
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<ExitCode, CliError> {
     match cli.command {
         Command::Run(args) => run::run(args),
         Command::Replay(args) => run::replay(args),
@@ -132,13 +145,14 @@ pub fn execute(cli: Cli) -> Result<ExitCode, CliError> {
 
 /// `camscroll completions SHELL`: the completion script on stdout.
 fn completions(shell: clap_complete::Shell) -> Result<ExitCode, CliError> {
-    let mut out = Vec::new();
-    clap_complete::generate(
-        shell,
-        &mut <Cli as clap::CommandFactory>::command(),
-        "camscroll",
-        &mut out,
-    );
+    let out = completion_script(shell);
     std::io::Write::write_all(&mut std::io::stdout().lock(), &out).map_err(CliError::Output)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The completion script for `shell` (`camscroll completions`, and the package's, written by
+/// the xtask): option values completed where they are a known set (streams, pixel formats,
+/// sessions, log levels) or camera devices (`/dev/video*`).
+pub fn completion_script(shell: clap_complete::Shell) -> Vec<u8> {
+    values::script(shell, &mut <Cli as clap::CommandFactory>::command())
 }

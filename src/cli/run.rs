@@ -126,20 +126,21 @@ pub fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
     }
     let (output, seconds) = (args.output.clone(), args.seconds);
     let (summary, frames) = blocking_until_signal(move |cancel| {
-        if let Some(s) = seconds {
+        let bar = seconds.map(|s| {
             let c = cancel.clone();
             tokio::spawn(async move {
                 tokio::time::sleep(std::time::Duration::from_secs_f64(s)).await;
                 c.cancel();
             });
+            seconds_bar(s, cancel.clone())
+        });
+        let recorded = daemon::record(&settings, &output, limit, &mut buffered_stdout(), cancel);
+        if let Some((done, bar)) = bar {
+            done.cancel();
+            // The bar is erased before the summary is written.
+            let _ = tokio::runtime::Handle::current().block_on(bar);
         }
-        Ok(daemon::record(
-            &settings,
-            &output,
-            limit,
-            &mut buffered_stdout(),
-            cancel,
-        )?)
+        Ok(recorded?)
     })?;
     let _ = writeln!(
         std::io::stderr(),
@@ -150,6 +151,33 @@ pub fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
         summary.lost_frames
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `record --seconds S`'s progress bar on a terminal (stderr), until `cancel` or the
+/// returned token ends it; the handle ends once the bar is erased.
+fn seconds_bar(
+    seconds: f64,
+    cancel: tokio_util::sync::CancellationToken,
+) -> (
+    tokio_util::sync::CancellationToken,
+    tokio::task::JoinHandle<()>,
+) {
+    let done = cancel.child_token();
+    let stop = done.clone();
+    let task = tokio::spawn(async move {
+        let Some(mut bar) = super::progress::Progress::on_terminal("record", seconds, "s") else {
+            return;
+        };
+        let start = std::time::Instant::now();
+        let mut tick = tokio::time::interval(std::time::Duration::from_millis(200));
+        loop {
+            tokio::select! {
+                _ = stop.cancelled() => return,
+                _ = tick.tick() => bar.set(start.elapsed().as_secs_f64(), ""),
+            }
+        }
+    });
+    (done, task)
 }
 
 /// The rolling readout in words, for the replay's summary.

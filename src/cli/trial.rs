@@ -6,7 +6,6 @@ use crate::synth::GrayImage;
 use crate::trial::sessions::{self, SessionSpec};
 use crate::trial::{self, Geometry, SimOptions, TrialError, TrialResult};
 use std::io::Write;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// The photograph a simulated camera looks at by default, built into the binary (so that an
@@ -97,9 +96,15 @@ fn simulated(args: &TrialArgs) -> Result<TrialResult, CliError> {
         hand: Some(opts.hand),
         sessions: Vec::new(),
     };
-    for spec in &specs {
+    // A terminal shows how far the run is (a session takes seconds); a pipe sees nothing.
+    let mut bar = super::progress::Progress::on_terminal("trial", specs.len() as f64, "sessions");
+    for (i, spec) in specs.iter().enumerate() {
+        if let Some(bar) = bar.as_mut() {
+            bar.set(i as f64, &format!("simulating {}", spec.name));
+        }
         result.sessions.push(trial::simulate(spec, &photo, &opts)?);
     }
+    drop(bar);
     let first = result.sessions[0].settings.clone();
     result.compare(args.baseline.as_deref().unwrap_or(&first));
     Ok(result)
@@ -129,7 +134,7 @@ fn interactive(args: &TrialArgs) -> Result<TrialResult, CliError> {
             .map_or(1, |d| d.as_secs())
     });
     let socket = if inputs.contains(&trial::ui::Input::Camera) {
-        Some(client_socket(args.socket.clone())?)
+        Some(super::client::client_socket(args.socket.clone())?)
     } else {
         None
     };
@@ -144,17 +149,6 @@ fn interactive(args: &TrialArgs) -> Result<TrialResult, CliError> {
     let mut result = trial::ui::run(&opts)?;
     result.compare(args.baseline.as_deref().unwrap_or("keyboard"));
     Ok(result)
-}
-
-/// The daemon's socket: `--socket`, else the default `run` uses.
-fn client_socket(socket: Option<PathBuf>) -> Result<PathBuf, CliError> {
-    let o = crate::config::Overrides {
-        socket,
-        ..crate::config::Overrides::default()
-    };
-    Ok(crate::config::from_str("", "defaults", &o)?
-        .socket_path()?
-        .to_path_buf())
 }
 
 fn finish(result: &TrialResult, args: &TrialArgs) -> Result<ExitCode, CliError> {

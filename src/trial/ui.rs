@@ -9,9 +9,7 @@ use super::TrialError;
 use super::report::{SessionResult, TrialResult};
 use super::score::{Scorer, Summary};
 use super::task::{Geometry, Point, sequence};
-use crate::protocol::{
-    ClientCommand, ClientError, Connection, ScrollMode, Sender, ServerMessage, StreamKind,
-};
+use crate::protocol::{ClientCommand, Connection, ScrollMode, Sender, ServerMessage, StreamKind};
 use crate::screen::Screen;
 use crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers, MouseEventKind};
 use crossterm::style::{Attribute, Color, Print, SetAttribute, SetForegroundColor};
@@ -70,15 +68,6 @@ enum FromDaemon {
     Gone(String),
 }
 
-fn daemon_error(e: ClientError) -> TrialError {
-    match e {
-        ClientError::Connect { path, source } | ClientError::Io { path, source } => {
-            TrialError::Connect { path, source }
-        }
-        other => TrialError::Daemon(other),
-    }
-}
-
 /// The daemon's settings (recorded) and its scroll stream on a thread.
 struct Daemon {
     settings: serde_json::Value,
@@ -89,9 +78,12 @@ struct Daemon {
 
 impl Daemon {
     fn connect(socket: &std::path::Path) -> Result<Daemon, TrialError> {
-        let mut conn = Connection::connect(socket).map_err(daemon_error)?;
+        let mut conn = Connection::connect(socket).map_err(TrialError::Daemon)?;
         conn.set_timeout(Some(Duration::from_secs(10)));
-        let settings = match conn.request(&ClientCommand::Get).map_err(daemon_error)? {
+        let settings = match conn
+            .request(&ClientCommand::Get)
+            .map_err(TrialError::Daemon)?
+        {
             ServerMessage::Settings(s) => serde_json::json!({
                 "tracker": s.settings.get("tracker"),
                 "scroll": s.settings.get("scroll"),
@@ -104,8 +96,8 @@ impl Daemon {
             mode: ScrollMode::Stream,
         })
         .and_then(|()| conn.send(&ClientCommand::Status))
-        .map_err(daemon_error)?;
-        let sender = conn.sender().map_err(daemon_error)?;
+        .map_err(TrialError::Daemon)?;
+        let sender = conn.sender().map_err(TrialError::Daemon)?;
         let (tx, rx) = mpsc::channel();
         let reader = std::thread::Builder::new()
             .name("camscroll-trial".into())

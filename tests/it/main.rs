@@ -5,6 +5,7 @@ mod calibrate;
 mod camera;
 #[path = "../../bench/accuracy_cases.rs"]
 mod cases;
+mod clients;
 mod errors;
 mod examples;
 mod fanout;

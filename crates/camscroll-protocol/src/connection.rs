@@ -3,7 +3,7 @@
 
 use crate::command::ClientCommand;
 use crate::message::ServerMessage;
-use crate::peer::{Limits, connect_within, untrusted_peer};
+use crate::peer::{Limits, connect_hint, connect_within, untrusted_peer};
 use std::fmt;
 use std::io::{self, BufRead, BufReader, Write};
 use std::os::fd::AsFd;
@@ -55,7 +55,13 @@ impl fmt::Display for ClientError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let path = self.path().display();
         match self {
-            ClientError::Connect { source, .. } => write!(f, "cannot connect to {path}: {source}"),
+            ClientError::Connect { source, .. } => {
+                write!(f, "cannot connect to {path}: {source}")?;
+                match connect_hint(self.path(), source) {
+                    Some(hint) => write!(f, "; {hint}"),
+                    None => Ok(()),
+                }
+            }
             ClientError::Io { source, .. } => write!(f, "socket {path}: {source}"),
             ClientError::NotProtocol { source, .. } => write!(
                 f,

@@ -78,6 +78,73 @@ pub(crate) fn own_uid() -> u32 {
     unsafe { libc::geteuid() }
 }
 
+/// What to do about a failed connect, for its message: the same hint from every client.
+/// No daemon (no socket, or nobody listening): start one. Permission denied: the group the
+/// socket is for, when this process is not in it (the system socket's `camscroll`).
+pub(crate) fn connect_hint(path: &Path, err: &io::Error) -> Option<String> {
+    use std::os::unix::fs::MetadataExt;
+    match err.kind() {
+        io::ErrorKind::NotFound | io::ErrorKind::ConnectionRefused => Some(
+            "is camscroll run going? Start it with camscroll run (or systemctl --user start \
+             camscroll.socket), or pass --socket PATH"
+                .into(),
+        ),
+        io::ErrorKind::PermissionDenied => {
+            let gid = std::fs::metadata(path).ok().map(|m| m.gid());
+            match gid.filter(|&g| g != 0 && !in_group(g)) {
+                Some(gid) => {
+                    let name = group_name(gid).unwrap_or_else(|| gid.to_string());
+                    Some(format!(
+                        "the socket is for group {name}, which you are not in: join it with \
+                         sudo usermod -aG {name} $USER, then log in again"
+                    ))
+                }
+                None => Some(
+                    "the socket or its directory does not let you in (see ls -l), or pass \
+                     --socket PATH"
+                        .into(),
+                ),
+            }
+        }
+        _ => None,
+    }
+}
+
+/// Whether this process has `gid` as its effective or a supplementary group.
+fn in_group(gid: u32) -> bool {
+    // SAFETY: getegid has no preconditions; getgroups writes at most `n` entries into a buffer
+    // of `n`, and with 0 only counts them.
+    unsafe {
+        if libc::getegid() == gid {
+            return true;
+        }
+        let n = libc::getgroups(0, std::ptr::null_mut());
+        if n <= 0 {
+            return false;
+        }
+        let mut groups = vec![0 as libc::gid_t; n as usize];
+        let n = libc::getgroups(n, groups.as_mut_ptr());
+        n > 0 && groups[..n as usize].contains(&gid)
+    }
+}
+
+/// The name of group `gid` (NSS, as `ls -l` shows it), if it has one.
+fn group_name(gid: u32) -> Option<String> {
+    let mut buf = vec![0 as libc::c_char; 16 * 1024];
+    // SAFETY: all-zero is a valid libc::group (null pointers, zero ids).
+    let mut group: libc::group = unsafe { std::mem::zeroed() };
+    let mut found: *mut libc::group = std::ptr::null_mut();
+    // SAFETY: the buffers are valid for the lengths given; on success `found` points at
+    // `group`, whose strings point into `buf`, read before either is dropped.
+    let r = unsafe { libc::getgrgid_r(gid, &mut group, buf.as_mut_ptr(), buf.len(), &mut found) };
+    if r != 0 || found.is_null() || group.gr_name.is_null() {
+        return None;
+    }
+    // SAFETY: gr_name is a NUL-terminated string inside `buf`.
+    let name = unsafe { std::ffi::CStr::from_ptr(group.gr_name) };
+    Some(name.to_string_lossy().into_owned())
+}
+
 /// Why a listener is not believed: `Some((its uid, this process's uid))` when its uid is
 /// neither this process's, root nor one `limits` trusts.
 pub(crate) fn untrusted_peer(
