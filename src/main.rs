@@ -4,8 +4,13 @@
 use clap::Parser;
 use std::io::{IsTerminal, Write};
 use std::process::ExitCode;
+use tracing::Level;
+use tracing_journald::{Priority, PriorityMappings};
 use tracing_subscriber::EnvFilter;
+use tracing_subscriber::fmt::FmtContext;
+use tracing_subscriber::fmt::format::{FormatEvent, FormatFields, Writer};
 use tracing_subscriber::layer::SubscriberExt;
+use tracing_subscriber::registry::LookupSpan;
 use tracing_subscriber::util::SubscriberInitExt;
 
 fn main() -> ExitCode {
@@ -16,37 +21,95 @@ fn main() -> ExitCode {
         .map(EnvFilter::new)
         .or_else(|| EnvFilter::try_from_default_env().ok())
         .unwrap_or_else(|| EnvFilter::new("info"));
-    init_logging(filter);
+    let journal = init_logging(filter);
     match camscroll::cli::execute(cli) {
         Ok(code) => code,
         Err(e) => {
             let code = e.exit_code();
-            let _ = writeln!(std::io::stderr(), "camscroll: {e}");
+            if journal {
+                // In the journal at priority 3 (error), not as an informational line.
+                tracing::error!("{e}");
+            } else {
+                let _ = writeln!(std::io::stderr(), "camscroll: {e}");
+            }
             ExitCode::from(code)
         }
     }
 }
 
 /// Logs to the journal, with fields, when systemd connected stderr to it (`JOURNAL_STREAM`
-/// names stderr's device and inode); else to stderr as text.
-fn init_logging(filter: EnvFilter) {
-    if stderr_is_journal()
-        && let Ok(journal) = tracing_journald::layer()
-    {
+/// names stderr's device and inode); else to stderr as text. Either way at the priorities
+/// daemons use (syslog(3)): ERROR 3, WARN 4, INFO 6 (informational, not 5, notice), DEBUG
+/// and TRACE 7. On a journal stream without the journal's socket, each line starts with its
+/// priority as `<6>` (sd-daemon(3)), which journald reads off the line. Returns whether
+/// stderr is the journal.
+fn init_logging(filter: EnvFilter) -> bool {
+    let journal_stream = stderr_is_journal();
+    if journal_stream && let Ok(journal) = tracing_journald::layer() {
         tracing_subscriber::registry()
             .with(filter)
-            .with(journal.with_syslog_identifier("camscroll".into()))
+            .with(
+                journal
+                    .with_syslog_identifier("camscroll".into())
+                    .with_priority_mappings(priorities()),
+            )
             .init();
-        return;
+        return true;
     }
-    tracing_subscriber::fmt()
+    let text = tracing_subscriber::fmt::format().with_target(false);
+    let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
+        .with_ansi(!journal_stream && std::io::stderr().is_terminal())
         // A closed stderr (a journal gone, a pipe whose reader quit) must not panic a thread.
-        .log_internal_errors(false)
-        .with_target(false)
-        .init();
+        .log_internal_errors(false);
+    if journal_stream {
+        // The journal stamps each line itself.
+        builder.event_format(Prefixed(text.without_time())).init();
+    } else {
+        builder.event_format(text).init();
+    }
+    journal_stream
+}
+
+/// tracing's levels as journal priorities (see [`init_logging`]).
+fn priorities() -> PriorityMappings {
+    PriorityMappings {
+        error: Priority::Error,
+        warn: Priority::Warning,
+        info: Priority::Informational,
+        debug: Priority::Debug,
+        trace: Priority::Debug,
+    }
+}
+
+/// A text line prefixed with its priority, `<N>`, for a journal stream (sd-daemon(3)).
+struct Prefixed<F>(F);
+
+impl<S, N, F> FormatEvent<S, N> for Prefixed<F>
+where
+    S: tracing::Subscriber + for<'a> LookupSpan<'a>,
+    N: for<'a> FormatFields<'a> + 'static,
+    F: FormatEvent<S, N>,
+{
+    fn format_event(
+        &self,
+        ctx: &FmtContext<'_, S, N>,
+        mut writer: Writer<'_>,
+        event: &tracing::Event<'_>,
+    ) -> std::fmt::Result {
+        let level = *event.metadata().level();
+        let m = priorities();
+        let p = match level {
+            Level::ERROR => m.error,
+            Level::WARN => m.warn,
+            Level::INFO => m.info,
+            Level::DEBUG => m.debug,
+            _ => m.trace,
+        };
+        write!(writer, "<{}>", p as u8 as char)?;
+        self.0.format_event(ctx, writer, event)
+    }
 }
 
 /// Whether stderr is the journal stream systemd set up (systemd.exec(5), `$JOURNAL_STREAM`).

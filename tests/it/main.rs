@@ -18,6 +18,7 @@ mod hostile_access;
 mod hostile_inputs;
 mod hostile_phases;
 mod install;
+mod journal;
 mod ondemand;
 mod replay;
 mod service;
