@@ -160,3 +160,22 @@ fn setup_checks_rust_before_apt_and_names_the_fix() {
     assert!(err.contains("rustup"), "{err}");
     assert!(!err.contains("installing"), "apt ran first: {err}");
 }
+
+#[test]
+fn the_readme_lists_the_demos_packages() {
+    let readme = read("README.md");
+    let (_, para) = readme
+        .split_once("`scripts/demo.sh` installs")
+        .expect("the README says what the demo installs");
+    let para = para.split("\n\n").next().unwrap().replace('\n', " ");
+    let listed: Vec<&str> = para
+        .split_once('`')
+        .and_then(|(_, rest)| rest.split_once('`'))
+        .map(|(list, _)| list.split_whitespace().collect())
+        .expect("a `package ...` list");
+    assert_eq!(
+        listed,
+        layer("run"),
+        "the README's list against setup.sh --list run"
+    );
+}
