@@ -70,7 +70,8 @@ pub struct SourceArgs {
 /// Options shared by every command that loads settings.
 #[derive(Debug, Args)]
 pub struct SettingsArgs {
-    /// TOML config file (see config/camscroll.toml).
+    /// TOML config file (default: ~/.config/camscroll/camscroll.toml if it exists, not for
+    /// root, else /etc/camscroll/camscroll.toml if it exists; see camscroll.toml(5)).
     #[arg(long, short = 'c', value_name = "FILE", value_hint = ValueHint::FilePath)]
     pub config: Option<PathBuf>,
     /// Override one setting, e.g. --set tracker.features=60 (repeatable).

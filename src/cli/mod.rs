@@ -44,7 +44,7 @@ pub enum Command {
     Record(RecordArgs),
     /// Connect to a running daemon and print its messages.
     Watch(WatchArgs),
-    /// Control a running daemon: pause, resume, recenter, status, get, set.
+    /// Control a running daemon: pause, resume, toggle, recenter, status, get, set.
     Ctl(CtlArgs),
     /// List the V4L2 capture devices with their formats, sizes and frame rates, and what
     /// camscroll would pick (with the given config).

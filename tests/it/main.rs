@@ -6,6 +6,7 @@ mod camera;
 #[path = "../../bench/accuracy_cases.rs"]
 mod cases;
 mod clients;
+mod docs;
 mod errors;
 mod examples;
 mod fanout;

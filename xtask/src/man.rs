@@ -15,7 +15,11 @@ Log filter when \fB\-\-log\fR is not given (default \fBinfo\fR); the log goes to
 .TP
 .B XDG_RUNTIME_DIR
 The directory of the default socket, \fI$XDG_RUNTIME_DIR/camscroll.sock\fR
-(\fI/run/camscroll.sock\fR when run as root).
+(\fI/run/camscroll.sock\fR when run as root). A client without it, or without a daemon's
+socket there, connects to the system daemon's, \fI/run/camscroll.sock\fR.
+.TP
+.BR XDG_CONFIG_HOME ", " HOME
+Where a user's configuration is looked for (see \fBFILES\fR).
 .TP
 .BR LISTEN_FDS ", " LISTEN_PID
 A listening socket passed by systemd (socket activation): \fBcamscroll run\fR serves it instead
@@ -26,8 +30,13 @@ Set by systemd for a \fBType=notify\fR service: camscroll reports readiness, its
 watchdog keep-alives there.
 .SH FILES
 .TP
+.I $XDG_CONFIG_HOME/camscroll/camscroll.toml\fR (\fI~/.config/camscroll/camscroll.toml\fR)
+A user's configuration, read when \fB\-\-config\fR is not given and it exists (not for
+root; see \fBcamscroll.toml\fR(5)).
+.TP
 .I /etc/camscroll/camscroll.toml
-The system service's configuration (see \fBcamscroll.toml\fR(5)).
+The system's configuration, read when neither \fB\-\-config\fR nor a user's file is
+there; the system service's.
 .TP
 .I $XDG_RUNTIME_DIR/camscroll.sock\fR, \fI/run/camscroll.sock
 The daemon's socket (a user's, the system service's).
@@ -53,8 +62,9 @@ The example clients, the udev rule that lets group \fBcamscroll\fR write \fI/dev
 the system service's drop-in for the virtual wheel (both to be installed by hand: see the
 README).
 .SH EXIT STATUS
-0 on success, 1 on a runtime failure (a camera that cannot be opened, a daemon that refused),
-2 on a usage, configuration or input error.
+0 on success, 1 on a runtime failure (no daemon to connect to, a daemon that refused, an output
+that cannot be written), 2 on a usage, configuration or input error (a camera or recording that
+cannot be opened).
 "#;
 
 /// Writes every man page into `dir/man1`, `dir/man5` and `dir/man7`; returns the files written.
