@@ -121,10 +121,8 @@ pub fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
     let limit = record_limit(&args)?;
     let o = args.settings.source_overrides(&args.source, &args.file);
     let settings = config::load_found(args.settings.config.as_deref(), &o)?;
-    if args.force {
-        crate::record::make_room(&args.output).map_err(|e| CliError::Usage(e.to_string()))?;
-    }
     let (output, seconds) = (args.output.clone(), args.seconds);
+    let how = (args.force, args.mode);
     let (summary, frames) = blocking_until_signal(move |cancel| {
         let bar = seconds.map(|s| {
             let c = cancel.clone();
@@ -134,7 +132,14 @@ pub fn record(args: RecordArgs) -> Result<ExitCode, CliError> {
             });
             seconds_bar(s, cancel.clone())
         });
-        let recorded = daemon::record(&settings, &output, limit, &mut buffered_stdout(), cancel);
+        let recorded = daemon::record(
+            &settings,
+            &output,
+            how,
+            limit,
+            &mut buffered_stdout(),
+            cancel,
+        );
         if let Some((done, bar)) = bar {
             done.cancel();
             // The bar is erased before the summary is written.

@@ -66,8 +66,9 @@ fn every_client_says_how_to_start_a_daemon_when_none_runs() {
 #[test]
 fn permission_denied_names_the_group_to_join() {
     if !is_root() {
-        eprintln!(
-            "permission_denied_names_the_group_to_join: skipped: only root can run a client as another user"
+        skip(
+            "permission_denied_names_the_group_to_join",
+            "only root can run a client as another user",
         );
         return;
     }
@@ -108,8 +109,9 @@ fn in_private_run(script: &str) -> std::process::Output {
 #[test]
 fn without_the_users_socket_the_clients_try_the_system_one() {
     if !is_root() {
-        eprintln!(
-            "without_the_users_socket_the_clients_try_the_system_one: skipped: a private /run needs root"
+        skip(
+            "without_the_users_socket_the_clients_try_the_system_one",
+            "a private /run needs root",
         );
         return;
     }

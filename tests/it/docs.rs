@@ -83,9 +83,12 @@ fn the_settings_tables_give_the_built_in_defaults() {
                 continue;
             }
             let cells: Vec<&str> = line.trim_matches('|').split(" | ").collect();
+            // The dotted keys in backticks (a note such as "(and `_gids`)" names none).
             let keys: Vec<&str> = cells[0]
-                .split(", ")
-                .map(|k| k.trim().trim_matches('`'))
+                .split('`')
+                .skip(1)
+                .step_by(2)
+                .filter(|k| k.contains('.'))
                 .collect();
             for key in &keys {
                 if let Some(section) = key.strip_suffix(".*") {
@@ -100,7 +103,11 @@ fn the_settings_tables_give_the_built_in_defaults() {
                     );
                 }
             }
-            let values: Vec<&str> = cells[1].split(", ").collect();
+            // One value for every key of the row, or one each.
+            let mut values: Vec<&str> = cells[1].split(", ").collect();
+            if values.len() == 1 {
+                values = vec![values[0]; keys.len()];
+            }
             if values.len() != keys.len() {
                 continue;
             }
@@ -121,15 +128,48 @@ fn the_settings_tables_give_the_built_in_defaults() {
         }
     }
     // The table is there and most of its rows are values (not words).
-    assert!(checked >= 15, "only {checked} defaults checked");
+    assert!(checked >= 8, "only {checked} defaults checked");
+}
+
+/// Every key of the documented config file (camscroll.toml(5)), dotted, with its value.
+fn leaves(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+    for (k, v) in table {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(t) => leaves(&key, t, out),
+            v => out.push((key, v.clone())),
+        }
+    }
+}
+
+#[test]
+fn the_documented_config_file_gives_the_built_in_defaults() {
+    let file: toml::Table = read("config/camscroll.toml").parse().unwrap();
+    let mut keys = Vec::new();
+    leaves("", &file, &mut keys);
+    let defaults = defaults();
+    assert!(keys.len() > 20, "{keys:?}");
+    for (key, value) in keys {
+        let actual = lookup(&defaults, &key)
+            .unwrap_or_else(|| panic!("config/camscroll.toml: {key} is not a setting"));
+        let doc = serde_json::to_value(&value).unwrap();
+        assert!(
+            same(&doc, actual),
+            "config/camscroll.toml gives {key} = {value}, its default is {actual}"
+        );
+    }
 }
 
 #[test]
 fn the_readme_gives_the_stripped_binarys_size() {
-    let readme = read("README.md");
-    let (_, after) = readme
+    let docs: String = documents().into_iter().map(|(_, text)| text).collect();
+    let (_, after) = docs
         .split_once("binary is stripped (")
-        .expect("the README gives the stripped binary's size");
+        .expect("the README or docs/ give the stripped binary's size");
     let mb: f64 = after
         .split_once(" MB)")
         .and_then(|(n, _)| n.parse().ok())

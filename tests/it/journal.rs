@@ -3,7 +3,7 @@
 //! own, in a private /run) and, without that socket, text on the journal stream, each line
 //! prefixed with `<N>` (sd-daemon(3)).
 
-use crate::support::{bin, fixture};
+use crate::support::{bin, fixture, skip};
 use std::process::Command;
 
 fn is_root() -> bool {
@@ -53,8 +53,9 @@ fn priority_of<'a>(entries: &'a str, what: &str) -> Option<&'a str> {
 #[test]
 fn info_is_priority_6_through_the_journals_socket() {
     if !is_root() {
-        eprintln!(
-            "info_is_priority_6_through_the_journals_socket: skipped: a private /run needs root"
+        skip(
+            "info_is_priority_6_through_the_journals_socket",
+            "a private /run needs root",
         );
         return;
     }
@@ -120,8 +121,9 @@ with open("/run/entries", "wb") as out:
 #[test]
 fn without_the_journals_socket_each_line_starts_with_its_priority() {
     if !is_root() {
-        eprintln!(
-            "without_the_journals_socket_each_line_starts_with_its_priority: skipped: a private /run needs root"
+        skip(
+            "without_the_journals_socket_each_line_starts_with_its_priority",
+            "a private /run needs root",
         );
         return;
     }

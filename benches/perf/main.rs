@@ -1,4 +1,4 @@
-//! Performance benchmark: `cargo bench --bench perf` (see README, "Performance").
+//! Performance benchmark: `cargo bench --bench perf` (docs/bench/performance.md).
 //!
 //! Prints per-frame compute time of the flow worker, end-to-end replay speed, a side-by-side
 //! run against a Python/OpenCV script doing the same job, daemon-added latency and CPU with 1
@@ -19,12 +19,9 @@ use std::time::Instant;
 
 const FRAMES: usize = 200;
 
-#[path = "../bench/accuracy_cases.rs"]
-mod cases;
-#[path = "perf/fanout.rs"]
 mod fanout;
-#[path = "../tests/it/support/mod.rs"]
-mod support;
+
+use camscroll_testkit::{cases, support};
 use support::{
     BlockingClient, Process, TestDaemon, TestSettings, long_clip, read_frames, resume, root,
     subscribed, wait_for,
