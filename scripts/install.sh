@@ -88,7 +88,7 @@ fi
 [ -x "$HOME/.cargo/bin/cargo" ] && export PATH="$HOME/.cargo/bin:$PATH"
 if [ "$build" = yes ]; then
   cargo build --release --locked
-  cargo build --release --locked --manifest-path xtask/Cargo.toml --target-dir target
+  cargo build --release --locked -p xtask
 fi
 bin=target/release/camscroll
 xtask=target/release/xtask

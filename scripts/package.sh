@@ -35,9 +35,8 @@ version=$(awk -F'"' '/^\[package\]/ {p = 1; next} /^\[/ {p = 0} p && /^version *
 assets=target/assets
 rm -rf "$assets"
 mkdir -p "$assets/sysusers.d"
-# Until xtask is a member of the root workspace, it is built on its own, in the same target
-# directory (so that it reuses camscroll's compiled dependencies).
-xtask=(cargo run --release --locked --quiet --manifest-path xtask/Cargo.toml --target-dir target --)
+# xtask is a member of the workspace (not a default one): built on the library cargo built.
+xtask=(cargo run --release --locked --quiet -p xtask --)
 "${xtask[@]}" man "$assets/man" >/dev/null
 "${xtask[@]}" completions "$assets/completions" >/dev/null
 # cargo-deb names the sysusers file after its source; systemd-sysusers is given that name.
@@ -82,7 +81,7 @@ if [ "$check" = yes ]; then
   #   service: there is no sysvinit equivalent).
   lintian --fail-on error --display-info "$deb" "$ddeb"
   echo "== xtask's tests: the pages render without a warning, bash loads the completion" >&2
-  cargo test --release --locked --quiet --manifest-path xtask/Cargo.toml --target-dir target
+  cargo test --release --locked --quiet -p xtask
   echo "== systemd-analyze verify of the wheel's user unit" >&2
   # (tests/it verifies the other units.) Any output is a finding; ExecStart must exist.
   mkdir "$tmp/units" "$tmp/run"
