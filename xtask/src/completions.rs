@@ -1,5 +1,5 @@
-//! Shell completions from a clap command (clap_complete). Only clap and clap_complete are used
-//! here, so that this module can serve a `camscroll completions SHELL` subcommand as it is.
+//! Shell completions: camscroll's from `camscroll::cli::completion_script` (the same script
+//! `camscroll completions SHELL` prints), another command's from clap_complete.
 
 use clap_complete::Shell;
 use std::io::Write;
@@ -34,8 +34,15 @@ pub fn write_all(cmd: &clap::Command, bin: &str, dir: &Path) -> std::io::Result<
         let sub = dir.join(shell.to_string());
         std::fs::create_dir_all(&sub)?;
         let path = sub.join(file_name(shell, bin));
-        let mut text = Vec::new();
-        generate(shell, &mut cmd.clone(), bin, &mut text);
+        // camscroll's own script (option values, --device from /dev/video*), as `camscroll
+        // completions SHELL` prints it; clap_complete's plain one for another command.
+        let text = if bin == "camscroll" {
+            camscroll::cli::completion_script(shell)
+        } else {
+            let mut text = Vec::new();
+            generate(shell, &mut cmd.clone(), bin, &mut text);
+            text
+        };
         std::fs::write(&path, text)?;
         written.push(path);
     }
