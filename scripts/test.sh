@@ -29,7 +29,7 @@ export CAMSCROLL_SKIP_LOG=$PWD/target/tests-skipped.log
 : > "$CAMSCROLL_SKIP_LOG"
 trap summary EXIT
 
-stage setup scripts/setup.sh --no-build
+stage setup scripts/setup.sh --tests --no-build
 [ -x "$HOME/.cargo/bin/cargo" ] && export PATH="$HOME/.cargo/bin:$PATH"
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
 

@@ -6,7 +6,6 @@ use crate::synth::GrayImage;
 use crate::trial::sessions::{self, SessionSpec};
 use crate::trial::{self, PanelOptions, PanelRun, TrialError, TrialResult};
 use std::io::Write;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// The photograph a simulated camera looks at by default, built into the binary (so that an
@@ -139,7 +138,7 @@ fn interactive(args: &TrialArgs) -> Result<TrialResult, CliError> {
             .map_or(1, |d| d.as_secs())
     });
     let socket = if inputs.contains(&trial::ui::Input::Camera) {
-        Some(client_socket(args.socket.clone())?)
+        Some(super::client::client_socket(args.socket.clone())?)
     } else {
         None
     };

@@ -3,6 +3,8 @@
 mod accuracy;
 mod calibrate;
 mod camera;
+mod clients;
+mod docs;
 mod errors;
 mod examples;
 mod fanout;
@@ -14,9 +16,11 @@ mod hostile_files;
 mod hostile_inputs;
 mod hostile_phases;
 mod install;
+mod journal;
 mod ondemand;
 mod replay;
 mod service;
+mod setup;
 mod socket;
 #[path = "../../bench/stress.rs"]
 mod stress;
