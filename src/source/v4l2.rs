@@ -339,6 +339,13 @@ impl FrameSource for V4l2Source {
                 );
                 Ok(Fetched::Frame)
             }
+            // A descriptor that polled readable without a buffer to dequeue (pw-v4l2 does
+            // this): no frame this time; the stream goes on (vendor/v4l/PATCHES.md, 3).
+            // A short pause, so that a descriptor that keeps polling readable is not spun on.
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(5));
+                Ok(Fetched::Idle)
+            }
             Err(e) if e.kind() == io::ErrorKind::TimedOut => {
                 // The stream cannot be resumed after a timeout inside next(): rebuild it.
                 self.build_stream()?;
