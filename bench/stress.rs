@@ -32,6 +32,10 @@ use std::process::Command;
 #[path = "stress_zoom.rs"]
 pub mod zoom;
 
+/// The dark rest table (issue 26).
+#[path = "stress_dark.rs"]
+pub mod dark;
+
 /// Bump when the renderer changes what it makes for the same condition (the cache key also
 /// hashes each condition's definition).
 pub const GENERATOR_VERSION: u32 = 1;
@@ -45,21 +49,67 @@ pub const REST_SETTLED: usize = 10;
 pub struct Track {
     pub keys: Vec<(f64, f64)>,
     pub sines: Vec<(f64, f64, f64)>,
+    /// Moves added to the keys' value, each with a smooth velocity profile (see [`Move`]).
+    pub moves: Vec<Move>,
+}
+
+/// A move of `distance` from frame time `start` to `end`, added to a track's value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Move {
+    pub start: f64,
+    pub end: f64,
+    pub distance: f64,
+    pub profile: Profile,
+}
+
+/// The velocity profile of a [`Move`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Profile {
+    /// A raised cosine: from rest to a peak of twice the mean velocity and back to rest, with
+    /// no kink in velocity or acceleration anywhere (how hands move).
+    RaisedCosine,
+    /// An abrupt start (a flick): the full velocity (twice the mean) from the first instant,
+    /// then down to rest along half a cosine, smoothly. Its start is a break.
+    Flick,
+}
+
+impl Move {
+    /// The share of the distance covered at `t`.
+    fn done(&self, t: f64) -> f64 {
+        let u = ((t - self.start) / (self.end - self.start)).clamp(0.0, 1.0);
+        match self.profile {
+            Profile::RaisedCosine => u - (TAU * u).sin() / TAU,
+            Profile::Flick => u + (PI * u).sin() / PI,
+        }
+    }
+
+    /// The peak velocity (per frame).
+    pub fn peak(&self) -> f64 {
+        2.0 * self.distance / (self.end - self.start)
+    }
 }
 
 impl Track {
     pub fn constant(v: f64) -> Track {
-        Track {
-            keys: vec![(0.0, v)],
-            sines: Vec::new(),
-        }
+        Track::keys(&[(0.0, v)])
     }
 
     pub fn keys(keys: &[(f64, f64)]) -> Track {
         Track {
             keys: keys.to_vec(),
-            sines: Vec::new(),
+            ..Track::default()
         }
+    }
+
+    /// Adds a move of `distance` over frames `start` to `end` with `profile`.
+    pub fn with_move(mut self, start: f64, end: f64, distance: f64, profile: Profile) -> Track {
+        self.moves.push(Move {
+            start,
+            end,
+            distance,
+            profile,
+        });
+        self
     }
 
     pub fn with_sine(mut self, amplitude: f64, hz: f64, phase: f64) -> Track {
@@ -83,21 +133,25 @@ impl Track {
             .iter()
             .map(|&(a, hz, ph)| a * (TAU * hz * t / FPS + ph).sin())
             .sum();
-        base + wave
+        let moved: f64 = self.moves.iter().map(|m| m.distance * m.done(t)).sum();
+        base + wave + moved
     }
 
-    /// Times where the slope changes (a start, stop, corner or step).
+    /// Times where the slope changes (a start, stop, corner or step; a flick's start).
     pub fn breaks(&self) -> Vec<f64> {
         let k = &self.keys;
         let slope = |i: usize| (k[i + 1].1 - k[i].1) / (k[i + 1].0 - k[i].0);
-        (0..k.len())
+        let mut out: Vec<f64> = (0..k.len())
             .filter(|&i| {
                 let before = if i == 0 { 0.0 } else { slope(i - 1) };
                 let after = if i + 1 == k.len() { 0.0 } else { slope(i) };
                 (before - after).abs() > 1e-12
             })
             .map(|i| k[i].0)
-            .collect()
+            .collect();
+        let flicks = self.moves.iter().filter(|m| m.profile == Profile::Flick);
+        out.extend(flicks.map(|m| m.start));
+        out
     }
 }
 
@@ -217,8 +271,13 @@ pub struct Condition {
     /// Gaussian defocus sigma (output px), per frame.
     pub focus: Track,
     pub object: Option<Object>,
-    /// (frame, bytes): that frame's buffer is rotated by this many bytes (its rows wrap).
-    pub torn: Option<(usize, usize)>,
+    /// (frame, tear): that frame reaches the daemon torn.
+    pub torn: Option<(usize, Tear)>,
+    /// Uniform sensor noise of this amplitude (grey levels, ±), per frame, after the Gaussian.
+    pub uniform_noise: f64,
+    /// Not rendered here: the POV-Ray scene of the accuracy benchmark (bench/scene/room.pov,
+    /// variant 0) rendered at the clip's size, 100 frames, the wall's motion as the truth.
+    pub scene: bool,
     /// Run with the auto-pause on (the production default) instead of off.
     pub auto_pause: bool,
     /// A plain case: no moving frame may be lost.
@@ -248,6 +307,8 @@ impl Condition {
             focus: Track::constant(0.0),
             object: None,
             torn: None,
+            uniform_noise: 0.0,
+            scene: false,
             auto_pause: false,
             plain: false,
             module_target: 0.01,
@@ -261,6 +322,39 @@ impl Condition {
 }
 
 const DEG: f64 = PI / 180.0;
+
+/// How a torn frame is broken.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Tear {
+    /// The buffer rotated by this many bytes: each row shifted left, its end taken from the
+    /// next row (a partially written ring buffer).
+    Rotate(usize),
+    /// The rows from the middle down shifted right by this many pixels (the bottom half of
+    /// another frame, or a capture that lost sync mid-frame); the gap filled with the row's
+    /// first pixel.
+    ShiftBottom(usize),
+    /// A broken MJPEG frame: from the middle down, every 16x16 block flat grey (128), as a
+    /// decoder fills the blocks it could not decode.
+    GreyBlocks,
+}
+
+impl Tear {
+    /// Tears frame `f` (`w` pixels wide).
+    pub fn apply(self, f: &mut [u8], w: usize) {
+        let h = f.len() / w;
+        match self {
+            Tear::Rotate(bytes) => f.rotate_left(bytes),
+            Tear::ShiftBottom(px) => {
+                for row in f.chunks_exact_mut(w).skip(h / 2) {
+                    let first = row[0];
+                    row.copy_within(0..w - px, px);
+                    row[..px].fill(first);
+                }
+            }
+            Tear::GreyBlocks => f[(h / 2) / 16 * 16 * w..].fill(128),
+        }
+    }
+}
 
 /// Every condition of the table, in order.
 pub fn conditions() -> Vec<Condition> {
@@ -395,7 +489,6 @@ pub fn conditions() -> Vec<Condition> {
     c.camera = Camera::new(&pans, 1.0);
     c.frames = Condition::frames_of(&pans);
     c.readout = 0.030 * FPS;
-    c.module_target = 0.05;
     out.push(c);
     let object = Object {
         photo: "chelsea.pgm",
@@ -465,7 +558,7 @@ pub fn conditions() -> Vec<Condition> {
     out.push(c);
     let mut c = base("torn", "a torn frame at rest (rows wrapped by 40 px)", 16);
     c.camera = Camera::new(&[(190, 0.0, 0.0)], 1.0);
-    c.torn = Some((95, 40));
+    c.torn = Some((95, Tear::Rotate(40)));
     c.photo = "gravel.pgm";
     out.push(c);
     let still = [(190, 0.0, 0.0)];
@@ -505,6 +598,157 @@ pub fn conditions() -> Vec<Condition> {
         (170.0, 0.0),
     ]);
     out.push(c);
+    out.extend(honest_conditions());
+    out
+}
+
+/// A camera that moves by `moves` ((start, end, dx, dy, profile), output px at `base_scale`
+/// canvas px per px) from rest.
+fn moving(moves: &[(f64, f64, f64, f64, Profile)], base_scale: f64) -> Camera {
+    let mut camera = Camera::new(&[(1, 0.0, 0.0)], base_scale);
+    for &(a, b, dx, dy, profile) in moves {
+        camera.x = camera.x.with_move(a, b, dx * base_scale, profile);
+        camera.y = camera.y.with_move(a, b, dy * base_scale, profile);
+    }
+    camera
+}
+
+/// The conditions of issue 26 (an honest estimate): abrupt starts at 320x240 and 640x480,
+/// smooth motion under a rolling readout, exposure steps with clipping while moving, a person
+/// walking through the view, torn frames of other kinds, and the rendered scene at small sizes.
+fn honest_conditions() -> Vec<Condition> {
+    use Profile::{Flick, RaisedCosine};
+    let base = Condition::base;
+    let mut out = Vec::new();
+    // Flicks (from rest to the full velocity in one frame, then a smooth stop) and smooth moves.
+    let mut c = base(
+        "abrupt",
+        "abrupt starts (rest to 16 and 13 px/frame in one frame), smooth stops",
+        19,
+    );
+    c.camera = moving(
+        &[
+            (20.0, 40.0, 160.0, 0.0, Flick),
+            (60.0, 90.0, -120.0, 40.0, RaisedCosine),
+            (110.0, 128.0, -72.0, -95.0, Flick),
+        ],
+        1.0,
+    );
+    c.frames = 160;
+    out.push(c);
+    let mut c = base(
+        "abrupt_vga",
+        "640x480: abrupt starts (rest to 20 and 14 px/frame), smooth stops",
+        20,
+    );
+    (c.width, c.height) = (640, 480);
+    c.camera = moving(
+        &[
+            (20.0, 40.0, 200.0, 0.0, Flick),
+            (60.0, 90.0, -150.0, 90.0, RaisedCosine),
+            (110.0, 130.0, -84.0, -112.0, Flick),
+        ],
+        1.0,
+    );
+    c.frames = 160;
+    out.push(c);
+    let mut c = base(
+        "smooth_rs",
+        "rolling shutter (30 ms), smooth moves (raised-cosine velocity) up to 30 px/frame",
+        21,
+    );
+    c.camera = moving(
+        &[
+            (10.0, 40.0, 450.0, 0.0, RaisedCosine),
+            (50.0, 80.0, 0.0, 300.0, RaisedCosine),
+            (90.0, 125.0, -350.0, -250.0, RaisedCosine),
+            (135.0, 160.0, 0.0, -250.0, RaisedCosine),
+        ],
+        1.0,
+    );
+    c.frames = 175;
+    c.readout = 0.030 * FPS;
+    out.push(c);
+    let mut c = base(
+        "exposure_clip",
+        "exposure steps while moving (gain ×1.25 → ×0.7 in one frame), highlights clipped",
+        22,
+    );
+    c.contrast = Track::constant(1.2);
+    c.gain = Track::keys(&[
+        (19.0, 1.0),
+        (20.0, 1.25),
+        (29.0, 1.25),
+        (30.0, 0.7),
+        (64.0, 0.7),
+        (65.0, 1.25),
+        (74.0, 1.25),
+        (75.0, 0.7),
+        (134.0, 0.7),
+        (135.0, 1.3),
+        (144.0, 1.3),
+        (145.0, 0.75),
+    ]);
+    out.push(c);
+    let mut c = base(
+        "walker",
+        "a person walking through the view (27 % of the frame), camera moving",
+        23,
+    );
+    c.object = Some(Object {
+        photo: "chelsea.pgm",
+        width: 96.0,
+        height: 216.0,
+        x: Track::keys(&[(0.0, 330.0), (190.0, -110.0)]),
+        y: Track::constant(14.0).with_sine(3.0, 2.0, 0.0),
+    });
+    out.push(c);
+    let still = [(190, 0.0, 0.0)];
+    for (key, title, tear, seed) in [
+        (
+            "torn_half",
+            "a torn frame at rest (its bottom half shifted 40 px)",
+            Tear::ShiftBottom(40),
+            24,
+        ),
+        (
+            "torn_grey",
+            "a broken MJPEG frame at rest (its bottom half grey blocks)",
+            Tear::GreyBlocks,
+            25,
+        ),
+    ] {
+        let mut c = base(key, title, seed);
+        c.camera = Camera::new(&still, 1.0);
+        c.torn = Some((95, tear));
+        c.photo = "gravel.pgm";
+        out.push(c);
+    }
+    let mut c = base(
+        "torn_moving",
+        "a torn frame while moving (rows wrapped by 40 px at frame 30)",
+        26,
+    );
+    c.torn = Some((30, Tear::Rotate(40)));
+    out.push(c);
+    for (key, title, w, h) in [
+        (
+            "scene_160",
+            "the rendered 3-D scene at 160x120 (POV-Ray)",
+            160,
+            120,
+        ),
+        (
+            "scene_120",
+            "the rendered 3-D scene at 120x90 (POV-Ray)",
+            120,
+            90,
+        ),
+    ] {
+        let mut c = base(key, title, 0);
+        (c.width, c.height, c.frames, c.scene) = (w, h, 100, true);
+        out.push(c);
+    }
     out
 }
 
@@ -530,6 +774,9 @@ pub struct Truth {
 
 /// The truth of `c`'s clip.
 pub fn truth(c: &Condition) -> Truth {
+    if c.scene {
+        return scene_truth(c);
+    }
     let breaks = c.camera.breaks();
     let margin = c.exposure / 2.0 + c.readout / 2.0 + 1e-9;
     let mut t = Truth {
@@ -559,7 +806,30 @@ pub fn truth(c: &Condition) -> Truth {
         t.exposure_still
             .push(!breaks.iter().any(|&x| x > lo && x < hi));
     }
+    // A torn frame has no motion to measure, nor the frame after it (measured from it).
+    if let Some(k) = t.torn {
+        for j in k..(k + 2).min(c.frames) {
+            t.steady[j] = false;
+        }
+    }
     t
+}
+
+/// The truth of a rendered-scene clip: the wall's motion (as the accuracy benchmark's); the
+/// steps whose motion differs from the step before (the rectangle's corners) are not steady.
+fn scene_truth(c: &Condition) -> Truth {
+    let motion = crate::cases::scene_truth(c.frames, 1, c.width);
+    let steady = (0..motion.len())
+        .map(|k| k > 0 && motion[k] == motion[k - 1])
+        .collect();
+    Truth {
+        rotation: vec![0.0; motion.len()],
+        zoom: vec![0.0; motion.len()],
+        exposure_still: vec![true; motion.len()],
+        steady,
+        torn: None,
+        motion,
+    }
 }
 
 /// The canvas a condition's camera looks at, and the canvas position of camera (0, 0).
@@ -682,7 +952,10 @@ fn render_frame(c: &Condition, scene: &Scene, k: usize, rng: &mut Rng) -> Vec<u8
         let light = 1.0 + c.flicker * (TAU * 100.0 * t_row / FPS).sin();
         for x in 0..w {
             let v = gain * (128.0 + contrast * (img[y * w + x] * light - 128.0));
-            let v = v + noise * rng.normal();
+            let mut v = v + noise * rng.normal();
+            if c.uniform_noise > 0.0 {
+                v += c.uniform_noise * (2.0 * rng.uniform() - 1.0);
+            }
             out.push(v.round().clamp(0.0, 255.0) as u8);
         }
     }
@@ -729,8 +1002,8 @@ pub fn render(c: &Condition) -> Vec<Vec<u8>> {
             if c.jpeg < 100 {
                 f = jpeg_round_trip(&f, c.width, c.height, c.jpeg);
             }
-            if let Some((_, bytes)) = c.torn.filter(|t| t.0 == k) {
-                f.rotate_left(bytes);
+            if let Some((_, tear)) = c.torn.filter(|t| t.0 == k) {
+                tear.apply(&mut f, c.width as usize);
             }
             f
         })
@@ -760,7 +1033,12 @@ pub fn clip(c: &Condition) -> (PathBuf, Truth) {
         return (y4m, truth(c));
     }
     eprintln!("stress: rendering {}", c.key);
-    let frames = render(c);
+    let frames = if c.scene {
+        let cache = root().join("target/bench-cache/accuracy");
+        crate::cases::render_scene(&cache, c.width, c.height, c.frames, 0)
+    } else {
+        render(c)
+    };
     let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
     let tmp = y4m.with_extension("y4m.tmp");
     write_y4m(&tmp, c.width, c.height, &refs);
@@ -853,7 +1131,19 @@ pub struct Figures {
     /// Page px scrolled (summed |delta|) over a clip whose centre never moves but whose roll
     /// or scale changes.
     pub turn_scroll_px: Option<f64>,
+    /// The per-frame motion summed over the clip against the true path, per axis: the worse
+    /// axis's |sum reported - sum true| over the path's length (sum of |t|).
+    #[serde(default)]
+    pub sum_error: Option<f64>,
+    /// At each abrupt start (a frame moving at least [`ABRUPT`] px after a still one): the
+    /// error (px, |v - t|) of its first moving frame and the larger of the next two frames';
+    /// the start where the first exceeds the next most.
+    #[serde(default)]
+    pub first_frame: Option<(f64, f64)>,
 }
+
+/// A start from rest to at least this many px per frame in one frame is abrupt.
+pub const ABRUPT: f64 = 5.0;
 
 fn still_runs(t: &Truth) -> Vec<usize> {
     t.motion
@@ -901,6 +1191,21 @@ pub fn motion_figures(motion: &[(f64, f64)], t: &Truth) -> Figures {
     }
     f.module = (f.steps_used > 0).then(|| err / f.steps_used as f64);
     f.path = (length > 0.0).then(|| along / length);
+    let n = motion.len().min(t.motion.len());
+    let sum = |v: &[(f64, f64)]| {
+        v[..n]
+            .iter()
+            .fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1))
+    };
+    let (got, want) = (sum(motion), sum(&t.motion));
+    f.sum_error =
+        (length > 0.0).then(|| (got.0 - want.0).abs().max((got.1 - want.1).abs()) / length);
+    let error = |k: usize| (motion[k].0 - t.motion[k].0).hypot(motion[k].1 - t.motion[k].1);
+    let still = |k: usize| t.motion[k].0.hypot(t.motion[k].1) < 1e-9;
+    f.first_frame = (1..n.saturating_sub(2))
+        .filter(|&k| still(k - 1) && t.motion[k].0.hypot(t.motion[k].1) >= ABRUPT)
+        .map(|k| (error(k), error(k + 1).max(error(k + 2))))
+        .max_by(|a, b| (a.0 - a.1).total_cmp(&(b.0 - b.1)));
     f
 }
 
@@ -948,7 +1253,7 @@ pub fn figures(r: &Reported, t: &Truth) -> Figures {
     f.path = scrolled_path(&r.scroll, t, &still);
     f.rest_scrolls = Some(rest.iter().filter(|&&k| r.scroll[k].is_some()).count());
     f.rest_scroll_px = Some(rest.iter().map(|&k| mag(r.scroll[k])).sum());
-    f.torn_px = t.torn.map(|k| {
+    f.torn_px = t.torn.filter(|&k| still[k] > 0).map(|k| {
         (k..(k + 11).min(r.scroll.len()))
             .map(|j| mag(r.scroll[j]))
             .sum()
@@ -1033,6 +1338,36 @@ pub fn python_env() -> Option<PathBuf> {
 /// camscroll), with its per-axis median (`fit` "median") or a RANSAC similarity fit
 /// ("similarity", which also reports rotation and zoom).
 pub fn lk_track(python: &Path, clip: &Path, fit: &str, t: &Truth) -> Option<Figures> {
+    let v = lk_track_json(python, clip, fit)?;
+    let motion = motion_of(&v)?;
+    let mut f = motion_figures(&motion, t);
+    let per_frame = |key: &str| -> Vec<Option<f64>> {
+        v[key].as_array().map_or_else(
+            || vec![None; motion.len()],
+            |a| a.iter().map(Value::as_f64).collect(),
+        )
+    };
+    turn_figures(&mut f, &per_frame("rotation"), &per_frame("zoom"), t);
+    Some(f)
+}
+
+/// bench/lk_track.py's per-frame device motion on `clip` (see [`lk_track`]).
+pub fn lk_track_motion(python: &Path, clip: &Path, fit: &str) -> Option<Vec<(f64, f64)>> {
+    motion_of(&lk_track_json(python, clip, fit)?)
+}
+
+fn motion_of(v: &Value) -> Option<Vec<(f64, f64)>> {
+    Some(
+        v["motion"]
+            .as_array()?
+            .iter()
+            .map(|m| (m[0].as_f64().unwrap_or(0.0), m[1].as_f64().unwrap_or(0.0)))
+            .collect(),
+    )
+}
+
+/// bench/lk_track.py's output on `clip`.
+fn lk_track_json(python: &Path, clip: &Path, fit: &str) -> Option<Value> {
     let out = Command::new(python)
         .arg(root().join("bench/lk_track.py"))
         .arg(clip)
@@ -1046,21 +1381,7 @@ pub fn lk_track(python: &Path, clip: &Path, fit: &str, t: &Truth) -> Option<Figu
         );
         return None;
     }
-    let v: Value = serde_json::from_slice(&out.stdout).ok()?;
-    let motion: Vec<(f64, f64)> = v["motion"]
-        .as_array()?
-        .iter()
-        .map(|m| (m[0].as_f64().unwrap_or(0.0), m[1].as_f64().unwrap_or(0.0)))
-        .collect();
-    let mut f = motion_figures(&motion, t);
-    let per_frame = |key: &str| -> Vec<Option<f64>> {
-        v[key].as_array().map_or_else(
-            || vec![None; motion.len()],
-            |a| a.iter().map(Value::as_f64).collect(),
-        )
-    };
-    turn_figures(&mut f, &per_frame("rotation"), &per_frame("zoom"), t);
-    Some(f)
+    serde_json::from_slice(&out.stdout).ok()
 }
 
 /// One row of the table.
@@ -1134,7 +1455,7 @@ fn cell(v: Option<f64>, shown: String, ok: impl Fn(f64) -> bool) -> String {
 /// The markdown table of `rows`, with `before` (the baseline rows, by key) beside.
 pub fn table(rows: &[Row], before: &[Row]) -> String {
     let mut md = String::from(
-        "| condition | module error (≤ 1 %, rolling shutter ≤ 5 %) | before | lk_track | path scrolled (≥ 97 %) | before | lk_track | moving frames lost (≤ 2, plain 0) | before | scrolls on a 10-frame rest (0) | before | torn frame (< 1 px) | rotation error (≤ 5 %) | zoom error (≤ 2 %) | similarity fit: module · path · rotation · zoom |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| condition | module error (≤ 1 %) | before | lk_track | path scrolled (≥ 97 %) | before | lk_track | moving frames lost (≤ 2, plain 0) | before | scrolls on a 10-frame rest (0) | before | torn frame (< 1 px) | rotation error (≤ 5 %) | zoom error (≤ 2 %) | motion lines' sum off, worse axis (≤ 0.1 % of the path) | first moving frame after a flick: error · next two's (px) | similarity fit: module · path · rotation · zoom |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let b = before.iter().find(|b| b.key == r.key).map(|b| &b.camscroll);
@@ -1166,6 +1487,15 @@ pub fn table(rows: &[Row], before: &[Row]) -> String {
             cell(f.torn_px, px(f.torn_px), |v| v < 1.0),
             cell(f.rotation, pct(f.rotation), |v| v <= 0.05),
             cell(f.zoom, pct(f.zoom), |v| v <= 0.02),
+            cell(
+                f.sum_error,
+                f.sum_error
+                    .map_or("n/a".into(), |v| format!("{:.3} %", v * 100.0)),
+                |v| v <= 0.001,
+            ),
+            f.first_frame.map_or("n/a".into(), |(a, b)| {
+                format!("{a:.2} · {b:.2}{}", mark(a <= b))
+            }),
             r.similarity.as_ref().map_or("n/a".into(), |s| {
                 [s.module, s.path, s.rotation, s.zoom].map(pct).join(" · ")
             }),
@@ -1198,7 +1528,7 @@ pub fn to_json(rows: &[Row], zoom_rows: &[zoom::ZoomRow], sets: &[String]) -> Va
     json!({
         "generator_version": GENERATOR_VERSION,
         "sets": sets,
-        "targets": {"module": 0.01, "module_rolling_shutter": 0.05, "path": 0.97, "lost": 2, "lost_plain": 0, "rest_scrolls": 0, "torn_px": 1.0, "rotation": 0.05, "zoom": 0.02, "zoom_stream": 0.02, "zoom_stray_steps": 0, "turn_scroll_px": 3.0},
+        "targets": {"module": 0.01, "sum_error": 0.001, "path": 0.97, "lost": 2, "lost_plain": 0, "rest_scrolls": 0, "torn_px": 1.0, "rotation": 0.05, "zoom": 0.02, "zoom_stream": 0.02, "zoom_stray_steps": 0, "turn_scroll_px": 3.0},
         "rows": rows,
         "zoom_rows": zoom_rows,
     })
@@ -1234,6 +1564,14 @@ pub fn main_stress(args: &[String], out: &Path) {
             _ => {}
         }
         i += 1;
+    }
+    if args.iter().any(|a| a == "--dark") {
+        // Only the dark rest table.
+        let rows = dark::run(&sets, !args.iter().any(|a| a == "--default-estimator"));
+        let md = dark::table(&rows);
+        dark::write(out, &rows, &md);
+        println!("{md}");
+        return;
     }
     let rows = run(&sets, only.as_deref());
     let zoom_rows = zoom::run(&sets, only.as_deref(), &rows);
