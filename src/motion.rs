@@ -9,9 +9,11 @@
 
 mod consensus;
 mod fit;
+mod precision;
 mod readout;
 
 pub use fit::{Fit, FitScratch, Model, ModelKind, Stretch, fb_limit, fit};
+pub use precision::{significance, standard_error};
 pub use readout::{Corrected, Readout, ReadoutSetting};
 
 use serde::{Deserialize, Serialize};
@@ -139,6 +141,77 @@ pub struct FrameMotion {
     pub reliable: bool,
     /// The anisotropic terms a rolling readout makes (model fits; zero otherwise).
     pub stretch: Stretch,
+    /// The covariance `[xx, xy, yy]` (pixels²) of the measured translation at the centre
+    /// (see [`precision`]); `None` when the features could not give one.
+    pub cov: Option<[f64; 3]>,
+    /// Not reliable because the motion could not be told from rest: not significant against
+    /// its standard error, and that error larger than [`NOISE_SE`] (darkness, noise).
+    pub noisy: bool,
+    /// The squared standard errors of the translation ([`significance`]).
+    pub z2: f64,
+}
+
+/// The chance (per frame) that a still frame's translation passes for motion: the level of
+/// the significance test ([`critical`]).
+pub const FALSE_MOTION: f64 = 1e-5;
+
+/// The squared number of standard errors that a frame's translation must reach to count as
+/// motion, with `inliers` behind its covariance and a model with (`linear`) or without a
+/// linear part: Hotelling's T² for a 2-D mean at [`FALSE_MOTION`] with `ν` degrees of
+/// freedom, `ν (p^(-2/(ν-1)) - 1)` (23 for many inliers; 36 for 31; 320 for 9), so that few
+/// inliers, whose spread is itself uncertain, must show more. Below it the frame is at rest
+/// (its translation is 0). At rest in noise and darkness the χ² is as due (median 1.1-1.7
+/// where 1.39 is due, the `significance_survey` test) but a plain χ² threshold of 16 or 25 was
+/// passed by frames of a dark still view with 9-19 inliers.
+pub fn critical(inliers: usize, linear: bool) -> f64 {
+    let nu = inliers.saturating_sub(if linear { 3 } else { 1 }).max(2) as f64;
+    nu * (FALSE_MOTION.powf(-2.0 / (nu - 1.0)) - 1.0)
+}
+
+/// A frame whose translation is not significant and whose standard error (per axis, tracking
+/// pixels) is above this is `lost`: it cannot tell rest from a slow move (pure noise, a dark
+/// room). Measured on the dark rest clips (docs/bench).
+pub const NOISE_SE: f64 = 0.15;
+
+impl FrameMotion {
+    /// The motion judged against its standard error: a translation that is not significant
+    /// is rest (0; the rotation and zoom, tested by the fit's own F-test, are kept); with a
+    /// large standard error the frame is not reliable (`noisy`): the fit's F-test is fooled by
+    /// noise as its inliers are.
+    ///
+    /// The covariance from the inliers alone overstates the precision where the fit chose them
+    /// out of many: in noise, the densest group of scattered vectors agrees within itself
+    /// wherever it lies (measured on dark rest frames: a median χ² of 21 where 1.4 is due,
+    /// with 12 inliers of 27). It is scaled by (`considered` / inliers)², `considered` the good
+    /// features not known to move on their own.
+    fn judged(mut self, considered: usize) -> FrameMotion {
+        if !self.reliable {
+            return self;
+        }
+        let Some(cov) = self.cov else {
+            return self;
+        };
+        let chosen = (considered as f64 / self.inliers.max(1) as f64)
+            .max(1.0)
+            .powi(2);
+        let cov = cov.map(|c| c * chosen);
+        self.cov = Some(cov);
+        self.z2 = significance((self.mx, self.my), &cov);
+        if self.z2 >= critical(self.inliers, self.model.l != [0.0; 4]) {
+            return self;
+        }
+        (self.mx, self.my, self.model.tx, self.model.ty) = (0.0, 0.0, 0.0, 0.0);
+        if standard_error(&cov) > NOISE_SE {
+            (self.reliable, self.noisy) = (false, true);
+        }
+        self
+    }
+
+    /// The standard error of one axis of the translation (pixels; see
+    /// [`precision::standard_error`]), infinite when unknown.
+    pub fn se(&self) -> f64 {
+        self.cov.map_or(f64::INFINITY, |c| standard_error(&c))
+    }
 }
 
 /// Aggregates the good vectors in `features` of a frame whose centre is `centre`. `scratch` is
@@ -161,12 +234,21 @@ pub fn aggregate(
         radius: 0.0,
         reliable: false,
         stretch: Stretch::default(),
+        cov: None,
+        noisy: false,
+        z2: 0.0,
     };
     if tracked == 0 {
         return nothing;
     }
     let Some(kind) = method.model() else {
-        return translation(features, method, rules, centre, scratch);
+        let m = translation(features, method, rules, centre, scratch);
+        // The paper's mean stays the paper's: its motion is the mean, significant or not (its
+        // standard error is reported all the same).
+        if method == Aggregate::Mean {
+            return m;
+        }
+        return m.judged(tracked);
     };
     let Some(f) = fit(features, kind, rules, centre, &mut scratch.fit) else {
         return nothing;
@@ -180,9 +262,13 @@ pub fn aggregate(
         spread: f.spread,
         radius: f.radius,
         stretch: f.stretch,
+        cov: f.cov,
+        noisy: false,
+        z2: 0.0,
         // Features known to move on their own (an object) do not count against coherence.
         reliable: model_verdict(tracked - f.known, f.inliers, rules),
     }
+    .judged(tracked - f.known)
 }
 
 /// Whether `inliers` of `tracked` good features pass the quality rules (for a model fit, the
@@ -252,6 +338,20 @@ fn translation(
     values.extend(good().map(|f| (f64::from(f.dx) - mx).hypot(f64::from(f.dy) - my)));
     let radius = rules.radius(mx.hypot(my));
     let inliers = values.iter().filter(|d| **d <= radius).count();
+    // The mean weighs every good feature; the other rules their inliers.
+    let near = |f: &FeatureVector| {
+        method == Aggregate::Mean || (f64::from(f.dx) - mx).hypot(f64::from(f.dy) - my) <= radius
+    };
+    let cov = precision::covariance(
+        good().map(|f| precision::Residual {
+            u: 0.0,
+            v: 0.0,
+            rx: f64::from(f.dx) - mx,
+            ry: f64::from(f.dy) - my,
+            w: if near(f) { 1.0 } else { 0.0 },
+        }),
+        precision::Params::Translation,
+    );
     let spread = median(values);
     FrameMotion {
         mx,
@@ -263,6 +363,9 @@ fn translation(
         spread,
         radius,
         stretch: Stretch::default(),
+        cov,
+        noisy: false,
+        z2: 0.0,
     }
 }
 
@@ -470,15 +573,16 @@ mod tests {
 
     #[test]
     fn consensus_weighs_features_by_how_well_they_are_constrained() {
-        // Five agreeing features: three weak ones at 1.04, two strong ones at 1.00.
-        let mut fs: Vec<_> = (0..3)
+        // Ten agreeing features: six weak ones at 1.04, four strong ones at 1.00 (enough for
+        // the motion to be significant).
+        let mut fs: Vec<_> = (0..6)
             .map(|_| FeatureVector {
                 weight: 0.1,
                 prior: 1.0,
                 ..v(1.04, 0.0)
             })
             .collect();
-        fs.extend((0..2).map(|_| FeatureVector {
+        fs.extend((0..4).map(|_| FeatureVector {
             weight: 10.0,
             prior: 1.0,
             ..v(1.0, 0.0)

@@ -468,7 +468,6 @@ pub(crate) mod tests {
             "inlier_factor",
             "inlier_ceiling",
             "hypotheses",
-            "glitch_jump",
             "normalise_sigma",
             "deband",
             "scale_x",

@@ -4,7 +4,10 @@
 //! file gets the unknown-key error.
 
 /// Each removed key (dotted), and what took its place. Sorted by key.
-pub const REMOVED: &[(&str, &str)] = &[];
+pub const REMOVED: &[(&str, &str)] = &[(
+    "tracker.glitch_jump",
+    "a frame is set aside when its motion jumps by more than 1/16 of the tracking width",
+)];
 
 /// What took the place of `key`, if this release removed it.
 pub fn why_removed(key: &str) -> Option<&'static str> {

@@ -226,16 +226,25 @@ impl FlowWorker {
         } else {
             (e.rotation, e.zoom)
         };
+        let tracking_now = e.reliable() && !held && !e.glitch;
+        // A frame set aside before this one and found real: its motion is reported here too,
+        // so that the motion lines add up to the device's path.
+        let (rx, ry) = if held || !e.reliable() {
+            (0.0, 0.0)
+        } else {
+            e.released
+        };
         let motion = Motion {
             seq,
             t,
-            vx,
-            vy,
+            vx: vx + rx,
+            vy: vy + ry,
             rotation,
             zoom,
             tracked: e.tracked as u32,
-            quality: e.quality(),
+            quality: if held { 0.0 } else { e.quality() },
             spread: e.spread,
+            se: (tracking_now && e.se.is_finite()).then_some(e.se),
             state,
         };
         let tracking = e.reliable() && !held;

@@ -1025,6 +1025,7 @@ mod tests {
             tracked: 40,
             quality: 1.0,
             spread: 0.0,
+            se: None,
             state: protocol::State::Tracking,
         })
     }

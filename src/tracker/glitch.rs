@@ -1,14 +1,21 @@
 //! The glitch rule (issue 12): a single frame that disagrees violently with the one before
 //! (a torn frame, a buffer glitch) must neither scroll nor lose the motion around it.
 //!
-//! Such a frame (a jump of more than `glitch_jump` source pixels from the last motion, and more
-//! than the last motion itself, or an incoherent frame right after a tracked one) is set
-//! aside: it reports zero motion, and the frame before it is kept. The next frame tells what
+//! Such a frame (a jump from the last motion of more than [`JUMP_SHARE`] of the tracking
+//! image's width, and more than the last motion itself, or an incoherent frame right after a
+//! tracked one) is set aside: it reports zero motion, and the frame before it is kept. The next frame tells what
 //! it was. It is tracked as usual from the frame set aside, and also from the frame before
 //! it: if it agrees with the frame before (the jump came back), the frame set aside was a
 //! glitch, and this frame's motion is measured from the frame before it (two frames' worth,
 //! nothing scrolled for the glitch); otherwise the jump was real (an abrupt start) and its
-//! motion is released to be scrolled with this frame's. Never two frames in a row.
+//! motion is released to be scrolled with this frame's (and reported in its motion line). Never
+//! two frames in a row.
+
+/// The jump that sets a frame aside, as a share of the tracking image's width: 20 pixels at
+/// 320 (a 640x480 frame is tracked at 320: 40 of its pixels). A flick from rest to 13-20 px per
+/// frame at 320x240 (20 at 640x480) is scored on its own frame; a buffer rotated by 40 bytes
+/// (the content jumps 40 px) is set aside. Measured on the stress clips (docs/bench/stress.md).
+pub(super) const JUMP_SHARE: f64 = 1.0 / 16.0;
 
 use super::{Tracker, TrackerError, prior};
 use crate::motion::{self, FrameMotion, Model, Stretch};
@@ -46,21 +53,20 @@ impl Held {
 
 impl Tracker {
     /// Whether `m`, measured on a frame after a tracked one (and not after a frame set aside),
-    /// disagrees violently with it. Model fits only; `glitch_jump` = 0 turns it off.
-    pub(super) fn is_suspect(&self, m: &FrameMotion) -> bool {
-        let jump = self.params.glitch_jump;
+    /// disagrees violently with it (`width`: the tracking image's). Model fits only.
+    pub(super) fn is_suspect(&self, m: &FrameMotion, width: f64) -> bool {
         let Some(last) = self.last_motion else {
             return false;
         };
-        if jump <= 0.0 || self.params.aggregate.model().is_none() {
+        if self.params.aggregate.model().is_none() {
             return false;
         }
         if !m.reliable {
-            return m.tracked >= self.params.min_tracked;
+            // Noise is no glitch: it is `lost` as it comes.
+            return !m.noisy && m.tracked >= self.params.min_tracked;
         }
-        let scale = self.down.scale();
-        let change = (m.mx - last.tx).hypot(m.my - last.ty) * scale;
-        change > jump.max(last.tx.hypot(last.ty) * scale)
+        let change = (m.mx - last.tx).hypot(m.my - last.ty);
+        change > (JUMP_SHARE * width).max(last.tx.hypot(last.ty))
     }
 
     /// Sets aside the frame whose motion is `m`: its features (`prev_pts`, still the frame
@@ -100,7 +106,7 @@ impl Tracker {
         self.lk.track(
             pyramids,
             &h.pts,
-            &prediction,
+            (&prediction, false),
             &self.params,
             &mut self.held_vectors,
         )?;

@@ -93,12 +93,13 @@ impl Lk {
 
     /// Tracks `pts` from pyramid `prev` into `cur`, each started where `prediction` (the
     /// last image motion) would put it, checks each back (unless the aggregate is the plain
-    /// mean), and writes one vector per point into `vectors`.
+    /// mean), and writes one vector per point into `vectors`. `full`: on every level at once
+    /// (frames apart, where the prediction is a guess).
     pub(super) fn track(
         &mut self,
         (prev, cur): (&Vector<Mat>, &Vector<Mat>),
         pts: &Vector<Point2f>,
-        prediction: &Model,
+        (prediction, full): (&Model, bool),
         params: &TrackerParams,
         vectors: &mut Vec<FeatureVector>,
     ) -> Result<(), TrackerError> {
@@ -109,7 +110,7 @@ impl Lk {
         let mut limit = f32::INFINITY;
         let all = params.pyramid_levels;
         // The plain mean checks nothing, so it cannot tell a failed first pass: every level.
-        let first = if check_fb {
+        let first = if check_fb && !full {
             PREDICTED_LEVELS.min(all)
         } else {
             all
@@ -379,7 +380,7 @@ mod tests {
         let mut lk = Lk::new(&params).unwrap();
         let mut vectors = Vec::new();
         let still = Model::translation((80.0, 60.0), 0.0, 0.0);
-        lk.track((&prev, &cur), &pts, &still, &params, &mut vectors)
+        lk.track((&prev, &cur), &pts, (&still, false), &params, &mut vectors)
             .unwrap();
         assert_eq!(vectors.len(), pts.len());
         for v in &vectors {
@@ -419,7 +420,7 @@ mod tests {
         let mut lk = Lk::new(&params).unwrap();
         let mut vectors = Vec::new();
         let still = Model::translation((80.0, 60.0), 0.0, 0.0);
-        lk.track((&prev, &cur), &pts, &still, &params, &mut vectors)
+        lk.track((&prev, &cur), &pts, (&still, false), &params, &mut vectors)
             .unwrap();
         for v in &vectors {
             assert!(v.good, "{v:?}");

@@ -73,6 +73,11 @@ pub struct Estimate {
     /// Median distance of the features' vectors from the estimate (the model), source pixels:
     /// the frame's residual scale.
     pub spread: f64,
+    /// The standard error of the motion (per axis, source pixels; see
+    /// [`motion::standard_error`]) when it was measured from the features; infinite otherwise.
+    pub se: f64,
+    /// The squared standard errors of the translation measured (0 unless measured).
+    pub z2: f64,
     /// What the frame's motion is worth.
     pub verdict: Verdict,
     /// Whether features were selected anew on this frame.
@@ -100,14 +105,18 @@ pub enum Verdict {
 }
 
 impl Estimate {
-    /// The inlier share: `inliers / tracked`, 0 to 1 (0 when nothing was tracked). How well one
-    /// motion explains the features; `tracked` says how many there were.
+    /// The confidence in the motion, 0 to 1: the probability that the reported motion is
+    /// within [`QUALITY_TOLERANCE`] source pixels of the true one (both axes together), were its
+    /// error Gaussian with the standard error [`Estimate::se`]; 0 unless tracking.
     pub fn quality(&self) -> f64 {
-        if self.tracked == 0 {
-            0.0
-        } else {
-            (self.inliers as f64 / self.tracked as f64).min(1.0)
+        if self.verdict != Verdict::Tracking || !self.se.is_finite() {
+            return 0.0;
         }
+        if self.se <= 0.0 {
+            return 1.0;
+        }
+        let k = QUALITY_TOLERANCE / self.se;
+        1.0 - (-0.5 * k * k).exp()
     }
 
     /// Whether motion was measured: false on the first frame of a track.
@@ -129,6 +138,19 @@ impl Estimate {
     }
 }
 
+/// The slowest last motion (tracking pixels per frame) that seeds the next frame's forward
+/// pass (see [`Tracker::track`]).
+const SEED_MIN: f64 = 2.0;
+
+/// The most frames a stall may drop and the frame after it still be measured against the one
+/// before (at 30 fps, 2 s); a longer gap is measured as one of this many frames (the
+/// prediction of the motion over it stops growing).
+const MAX_GAP: u64 = 60;
+
+/// The error (source pixels) within which [`Estimate::quality`] is the probability of the
+/// motion: the scroll's dead zone.
+pub const QUALITY_TOLERANCE: f64 = 0.25;
+
 /// Why a frame is `lost`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LostReason {
@@ -136,6 +158,9 @@ pub enum LostReason {
     TooFewFeatures,
     /// The features' vectors disagree (noise, independent motion everywhere).
     Inconsistent,
+    /// The features agree on no motion that stands out of their noise, and that noise is too
+    /// large to tell rest from a slow move (darkness, a noisy sensor).
+    Noise,
 }
 
 impl LostReason {
@@ -143,6 +168,7 @@ impl LostReason {
         match self {
             LostReason::TooFewFeatures => "too few trackable features",
             LostReason::Inconsistent => "feature motions disagree",
+            LostReason::Noise => "the motion is lost in the noise (dark or noisy image)",
         }
     }
 }
@@ -179,6 +205,10 @@ pub struct Tracker {
     scratch: motion::Scratch,
     /// The rolling readout: its estimate and correction (see [`motion::Readout`]).
     readout: Readout,
+    /// The previous frame's sequence number, and the frames from it to this one (1 unless
+    /// frames were dropped between them: a stall).
+    last_seq: Option<u64>,
+    gap: u64,
 }
 
 impl Tracker {
@@ -194,6 +224,8 @@ impl Tracker {
             kept: Vec::with_capacity(params.features),
             held_vectors: Vec::with_capacity(params.features),
             readout: Readout::new(params.readout_ms),
+            last_seq: None,
+            gap: 1,
             params,
             size: None,
             down: Downscale::new(),
@@ -220,6 +252,7 @@ impl Tracker {
     /// Forgets the previous frame: the next frame starts a new track (after a gap or a rewind).
     pub fn reset(&mut self) {
         self.size = None;
+        self.last_seq = None;
         self.last_motion = None;
         self.held = None;
         self.select_due = None;
@@ -247,6 +280,10 @@ impl Tracker {
             .map_err(cv("Mat from frame"))?;
         let (size, detect_level) = self.build(&image, (w, h))?;
         let first = self.starts_track(w, h)?;
+        self.gap = self
+            .last_seq
+            .map_or(1, |s| frame.seq.saturating_sub(s).clamp(1, MAX_GAP));
+        self.last_seq = Some(frame.seq);
         self.vectors.clear();
         let mut estimate = Estimate {
             vx: 0.0,
@@ -257,6 +294,8 @@ impl Tracker {
             inliers: 0,
             requested: self.params.features,
             spread: 0.0,
+            se: f64::INFINITY,
+            z2: 0.0,
             verdict: if first {
                 Verdict::First
             } else {
@@ -356,13 +395,19 @@ impl Tracker {
         let (w, h) = self.size.unwrap_or(size);
         let half = |n: u32| self.down.to_tracking((f64::from(n) - 1.0) / 2.0);
         let centre = (half(w), half(h));
-        let held = self.held.take();
+        // A stall (frames dropped before this one): one measurement across the gap, no glitch
+        // rule (a frame set aside before it is given up).
+        let gap = self.gap;
+        let held = self.held.take().filter(|_| gap == 1);
         let check = match &held {
             Some(h) => Some(self.track_held(h, centre)?),
             None => None,
         };
-        let mut motion = self.track(centre)?;
-        let mut span = 1.0;
+        let (mut motion, mut span) = if gap > 1 {
+            (self.track_gap(centre, gap)?, gap as f64)
+        } else {
+            (self.track(centre)?, 1.0)
+        };
         let rows = 2.0 * centre.1 + 1.0;
         if let (Some(h), Some(d)) = (&held, check) {
             if h.was_glitch(&d, centre) {
@@ -373,13 +418,14 @@ impl Tracker {
                 let c = self.readout.correct(&h.jump, &h.stretch, rows, 1.0, true);
                 estimate.released = (-c.tx * scale, -c.ty * scale);
             }
-        } else if self.is_suspect(&motion) {
+        } else if gap == 1 && self.is_suspect(&motion, f64::from(size.0)) {
             self.hold(&motion, centre);
             estimate.glitch = true;
         }
         estimate.tracked = motion.tracked;
         estimate.inliers = motion.inliers;
         estimate.spread = motion.spread * scale;
+        estimate.z2 = motion.z2;
         if estimate.glitch {
             estimate.verdict = Verdict::Tracking;
         } else {
@@ -395,7 +441,10 @@ impl Tracker {
                 estimate.vy = -c.ty * scale;
                 estimate.rotation = c.rotation;
                 estimate.zoom = c.zoom;
+                estimate.se = motion.se() * scale;
                 estimate.verdict = Verdict::Tracking;
+            } else if motion.noisy {
+                estimate.verdict = Verdict::Lost(LostReason::Noise);
             } else if motion.tracked >= self.params.min_tracked {
                 estimate.verdict = Verdict::Lost(LostReason::Inconsistent);
             }
@@ -407,14 +456,49 @@ impl Tracker {
     }
 
     /// Tracks `prev_pts` into the current pyramid and aggregates their vectors about `centre`.
+    ///
+    /// The forward pass starts from the last motion only when that was at least [`SEED_MIN`]
+    /// pixels: LK on an image with little signal (darkness) stays where it starts, so a
+    /// prediction from a slow frame's noise would come back as this frame's motion, coherent
+    /// and significant, and the noise would feed itself (the dark rest scrolled hundreds of
+    /// pixels so). Slower motion is within the reach of the first pass from rest.
     fn track(&mut self, centre: (f64, f64)) -> Result<FrameMotion, TrackerError> {
-        let pyramids = (&self.prev_pyr, &self.cur_pyr);
         let prediction = self
             .last_motion
+            .filter(|m| m.tx.hypot(m.ty) >= SEED_MIN)
             .unwrap_or(Model::translation(centre, 0.0, 0.0));
+        self.track_from(centre, (&prediction, false))
+    }
+
+    /// Tracks `prev_pts` into the current pyramid `gap` frames after them (a stall dropped the
+    /// frames between): on every pyramid level, from the last motion kept up over the gap,
+    /// then, if that finds no coherent motion, from rest.
+    fn track_gap(&mut self, centre: (f64, f64), gap: u64) -> Result<FrameMotion, TrackerError> {
+        let still = Model::translation(centre, 0.0, 0.0);
+        let kept_up = self.last_motion.map(|m| m.times(gap as f64));
+        let mut motion = None;
+        for prediction in kept_up.into_iter().chain([still]) {
+            self.vectors.clear();
+            let m = self.track_from(centre, (&prediction, true))?;
+            if m.reliable {
+                return Ok(m);
+            }
+            motion = Some(m);
+        }
+        Ok(motion.expect("tracked from rest at least"))
+    }
+
+    /// Tracks `prev_pts` into the current pyramid from `prediction` (on every level if
+    /// `full`) and aggregates their vectors about `centre`.
+    fn track_from(
+        &mut self,
+        centre: (f64, f64),
+        prediction: (&Model, bool),
+    ) -> Result<FrameMotion, TrackerError> {
+        let pyramids = (&self.prev_pyr, &self.cur_pyr);
         let (pts, params) = (&self.prev_pts, &self.params);
         self.lk
-            .track(pyramids, pts, &prediction, params, &mut self.vectors)?;
+            .track(pyramids, pts, prediction, params, &mut self.vectors)?;
         self.priors.apply(&mut self.vectors);
         Ok(motion::aggregate(
             &self.vectors,

@@ -231,10 +231,24 @@ fn a_torn_frame_at_rest_scrolls_nothing_and_the_next_is_measured_against_the_las
 }
 
 #[test]
-fn an_abrupt_start_is_set_aside_for_one_frame_then_released_whole() {
+fn an_abrupt_start_is_scored_on_its_own_frame() {
     let gravel = photo("gravel.pgm").mirror_tiled(900, 700);
-    // At rest, then 20 px/frame right at once.
-    let xs = [450.0, 450.0, 450.0, 470.0, 490.0, 510.0, 530.0];
+    // At rest, then 16 px/frame right at once (a flick): under 1/16 of the width.
+    let xs = [450.0, 450.0, 450.0, 466.0, 482.0, 498.0, 514.0];
+    let views: Vec<View> = xs.iter().map(|&x| View::at(x, 350.0)).collect();
+    let es = run(&mut tracker(Aggregate::Similarity), &gravel, &views);
+    for e in &es[2..] {
+        assert!(!e.glitch && e.released == (0.0, 0.0), "{e:?}");
+        assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
+        assert!((e.vx - 16.0).abs() < 0.1 && e.vy.abs() < 0.1, "{e:?}");
+    }
+}
+
+#[test]
+fn a_larger_abrupt_start_is_set_aside_for_one_frame_then_released_whole() {
+    let gravel = photo("gravel.pgm").mirror_tiled(900, 700);
+    // At rest, then 26 px/frame right at once: more than 1/16 of the width.
+    let xs = [450.0, 450.0, 450.0, 476.0, 502.0, 528.0, 554.0];
     let views: Vec<View> = xs.iter().map(|&x| View::at(x, 350.0)).collect();
     let es = run(&mut tracker(Aggregate::Similarity), &gravel, &views);
     assert!(
@@ -244,19 +258,114 @@ fn an_abrupt_start_is_set_aside_for_one_frame_then_released_whole() {
     );
     let e = &es[3];
     assert!(
-        (e.released.0 - 20.0).abs() < 0.1 && e.released.1.abs() < 0.1,
+        (e.released.0 - 26.0).abs() < 0.1 && e.released.1.abs() < 0.1,
         "{e:?}"
     );
     for e in &es[3..] {
         assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
-        assert!((e.vx - 20.0).abs() < 0.1 && e.vy.abs() < 0.1, "{e:?}");
+        assert!((e.vx - 26.0).abs() < 0.1 && e.vy.abs() < 0.1, "{e:?}");
     }
     let scrolled: f64 = es.iter().map(|e| e.vx + e.released.0).sum();
-    assert!((scrolled - 80.0).abs() < 0.3, "{scrolled}");
+    assert!((scrolled - 104.0).abs() < 0.3, "{scrolled}");
 }
 
 #[test]
-fn a_noisy_rest_is_tracking_with_motion_near_zero() {
+fn a_stall_keeps_the_motion_across_its_gap() {
+    let coffee = photo("coffee.pgm").mirror_tiled(1400, 900);
+    // A pan of 4 px/frame right and 1 down; frames 10 to 37 never reach the tracker (a
+    // second's stall drops 27 frames); then the pan goes on, and later stops.
+    let at = |k: usize| View::at(300.0 + 4.0 * k as f64, 300.0 + k as f64);
+    let seqs: Vec<usize> = (0..10).chain(38..46).collect();
+    let mut t = tracker(Aggregate::Similarity);
+    let mut es = Vec::new();
+    for &k in &seqs {
+        es.push((k, t.process(&render(&coffee, &at(k), k as u64)).unwrap()));
+    }
+    let (k, e) = es.iter().find(|(k, _)| *k == 38).unwrap();
+    assert_eq!(e.verdict, Verdict::Tracking, "frame {k}: {e:?}");
+    // 29 frames' motion in one (from frame 9): 116 px right, 29 down.
+    assert!(
+        (e.vx - 116.0).abs() < 0.5 && (e.vy - 29.0).abs() < 0.5,
+        "{e:?}"
+    );
+    let total: (f64, f64) = es
+        .iter()
+        .fold((0.0, 0.0), |a, (_, e)| (a.0 + e.vx, a.1 + e.vy));
+    assert!(
+        (total.0 - 180.0).abs() < 1.0 && (total.1 - 45.0).abs() < 1.0,
+        "{total:?}"
+    );
+    // A stall that ends with the hand at rest: the guess from the last motion is wrong; from
+    // rest it is found.
+    let mut t = tracker(Aggregate::Similarity);
+    let mut last = None;
+    for k in (0..10).chain([40]) {
+        let view = at(k.min(20));
+        last = Some(t.process(&render(&coffee, &view, k as u64)).unwrap());
+    }
+    let e = last.unwrap();
+    assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
+    assert!(
+        (e.vx - 44.0).abs() < 0.5 && (e.vy - 11.0).abs() < 0.5,
+        "{e:?}"
+    );
+}
+
+#[test]
+fn a_still_camera_in_the_dark_measures_no_motion() {
+    let coffee = photo("coffee.pgm").mirror_tiled(900, 700);
+    for (gain, noise) in [(1.0 / 8.0, 2.5), (1.0 / 16.0, 4.6), (1.0 / 32.0, 9.2)] {
+        let dark = View {
+            gain,
+            noise,
+            ..View::at(450.0, 350.0)
+        };
+        let es = run(
+            &mut tracker(Aggregate::Similarity),
+            &coffee,
+            &vec![dark; 40],
+        );
+        for e in &es {
+            assert_eq!(
+                (e.vx, e.vy),
+                (0.0, 0.0),
+                "luma x {gain}, noise {noise}: {e:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn pure_noise_is_lost_never_tracking_with_motion() {
+    let black = GrayImage {
+        width: 900,
+        height: 700,
+        data: vec![16; 900 * 700],
+    };
+    for aggregate in [
+        Aggregate::Similarity,
+        Aggregate::Affine,
+        Aggregate::Consensus,
+    ] {
+        let noise = View {
+            noise: 9.2,
+            ..View::at(450.0, 350.0)
+        };
+        let es = run(&mut tracker(aggregate), &black, &vec![noise; 40]);
+        let lost = es.iter().filter(|e| !e.reliable()).count();
+        for e in &es {
+            assert_eq!((e.vx, e.vy), (0.0, 0.0), "{aggregate:?}: {e:?}");
+        }
+        assert!(
+            lost >= es.len() - 2,
+            "{aggregate:?}: {lost} of {} lost",
+            es.len()
+        );
+    }
+}
+
+#[test]
+fn a_noisy_rest_is_tracking_with_no_motion() {
     let chelsea = photo("chelsea.pgm").mirror_tiled(900, 700);
     let dim = View {
         gain: 0.6,
@@ -265,12 +374,20 @@ fn a_noisy_rest_is_tracking_with_motion_near_zero() {
     };
     let views = vec![dim; 20];
     let es = run(&mut tracker(Aggregate::Similarity), &chelsea, &views);
-    let lost = es.iter().filter(|e| !e.reliable()).count();
-    let mean = es.iter().map(|e| e.vx.hypot(e.vy)).sum::<f64>() / es.len() as f64;
-    assert_eq!(lost, 0, "{es:?}");
     // About 30 features whose vectors scatter by 0.45 px (the spread): the fit's noise is near
-    // 0.45 / sqrt(30); measured 0.13 px/frame.
-    assert!(mean < 0.15, "mean |v| at rest {mean}");
+    // 0.45 / sqrt(30), and no frame's motion stands out of it. A frame is `tracking` at rest,
+    // or `lost` to the noise; never set aside.
+    for e in &es {
+        assert_eq!((e.vx, e.vy), (0.0, 0.0), "{e:?}");
+        assert!(!e.glitch, "{e:?}");
+        if e.reliable() {
+            assert!(e.se > 0.02 && e.se < 0.3, "{e:?}");
+        } else {
+            assert_eq!(e.lost_reason(), Some(LostReason::Noise), "{e:?}");
+        }
+    }
+    let lost = es.iter().filter(|e| !e.reliable()).count();
+    assert!(lost <= es.len() / 4, "{lost} of {} lost", es.len());
     assert!(
         es.iter().all(|e| e.spread > 0.02),
         "the noise shows in the spread"
@@ -340,5 +457,75 @@ fn heavy_noise_without_a_turn_is_fitted_as_a_translation() {
         assert_eq!(e.verdict, Verdict::Tracking, "{e:?}");
         assert_eq!((e.rotation, e.zoom), (0.0, 0.0), "{e:?}");
         assert!((e.vx - 3.0).abs() < 0.3 && e.vy.abs() < 0.3, "{e:?}");
+    }
+}
+
+/// Calibration (issue 26): the significance of every frame's translation at rest and moving, in
+/// noise and darkness. `cargo test --release --lib -- --ignored significance_survey --nocapture`
+#[test]
+#[ignore]
+fn significance_survey() {
+    let coffee = photo("coffee.pgm").mirror_tiled(900, 700);
+    let chelsea = photo("chelsea.pgm").mirror_tiled(900, 700);
+    let black = GrayImage {
+        width: 900,
+        height: 700,
+        data: vec![16; 900 * 700],
+    };
+    let cases: Vec<(&str, &GrayImage, f64, f64, f64)> = vec![
+        ("noisy rest g0.6 n12", &chelsea, 0.6, 12.0, 0.0),
+        ("dark /8 n2.5", &coffee, 1.0 / 8.0, 2.5, 0.0),
+        ("dark /8 n9.2", &coffee, 1.0 / 8.0, 9.2, 0.0),
+        ("dark /16 n4.6", &coffee, 1.0 / 16.0, 4.6, 0.0),
+        ("dark /32 n9.2", &coffee, 1.0 / 32.0, 9.2, 0.0),
+        ("pure noise n9.2", &black, 1.0, 9.2, 0.0),
+        ("low light move 5", &chelsea, 0.4, 13.5, 5.0),
+        ("low light move 1", &chelsea, 0.4, 13.5, 1.0),
+        ("low light move 0.5", &chelsea, 0.4, 13.5, 0.5),
+        ("dark /8 n2.5 move 2", &coffee, 1.0 / 8.0, 2.5, 2.0),
+        ("clean move 0.3", &coffee, 1.0, 2.0, 0.3),
+    ];
+    for ((name, img, gain, noise, speed), deband) in
+        cases.iter().flat_map(|c| [(*c, 0.1), (*c, 0.0)])
+    {
+        let views: Vec<View> = (0..60)
+            .map(|k| View {
+                gain,
+                noise,
+                ..View::at(300.0 + speed * k as f64, 350.0)
+            })
+            .collect();
+        let img: &GrayImage = img;
+        let mut t = Tracker::new(TrackerParams {
+            deband,
+            ..TrackerParams::default()
+        })
+        .unwrap();
+        let es = run(&mut t, img, &views);
+        let tracked = es.iter().map(|e| e.tracked).sum::<usize>() / es.len();
+        let inliers = es.iter().map(|e| e.inliers).sum::<usize>() / es.len();
+        let mut z: Vec<f64> = es.iter().map(|e| e.z2).collect();
+        z.sort_by(f64::total_cmp);
+        let q = |p: f64| z[((z.len() - 1) as f64 * p) as usize];
+        let se: Vec<f64> = es.iter().map(|e| e.se).filter(|s| s.is_finite()).collect();
+        let mse = se.iter().sum::<f64>() / se.len().max(1) as f64;
+        let lost = es.iter().filter(|e| !e.reliable()).count();
+        let moved: f64 = es.iter().map(|e| e.vx).sum();
+        if speed == 0.0 && lost < es.len() / 2 {
+            // At rest the χ² is as due (1.39 its median), give or take.
+            assert!(q(0.5) < 3.0, "{name}: median χ² {}", q(0.5));
+        }
+        if speed >= 1.0 {
+            let inliers = es.iter().map(|e| e.inliers).sum::<usize>() / es.len();
+            let z2 = crate::motion::critical(inliers, false);
+            assert!(q(0.5) > z2, "{name}: median χ² {} under {z2}", q(0.5));
+        }
+        eprintln!(
+            "{name:24} deband {deband} z2 q50 {:8.2} q90 {:8.2} max {:8.2}  se {mse:.3}  lost {lost}  vx sum {moved:.2} (true {:.2}) {inliers}/{tracked}",
+            q(0.5),
+            q(0.9),
+            q(1.0),
+            speed * es.len() as f64
+        );
     }
 }

@@ -73,11 +73,6 @@ pub struct TrackerParams {
     pub inlier_ceiling: f32,
     /// Model fits: minimal samples tried by the least-median-of-squares start.
     pub hypotheses: u32,
-    /// Model fits: a frame whose motion differs from the last frame's by more than this many
-    /// source pixels (and by more than the last motion itself), or that is incoherent right
-    /// after a tracked frame, is taken for a glitch (a torn frame): it scrolls nothing and the
-    /// next frame is tracked against the frame before it. 0 turns the rule off.
-    pub glitch_jump: f64,
     /// The tracking image is divided by its row means, smoothed over this many rows (a
     /// Gaussian's sigma, tracking pixels): a gain change or flicker bands leave it unchanged.
     /// 0: not normalised (the default; see src/tracker/light.rs).
@@ -119,7 +114,6 @@ impl Default for TrackerParams {
             inlier_factor: 3.0,
             inlier_ceiling: 1.5,
             hypotheses: 24,
-            glitch_jump: 12.0,
             normalise_sigma: 0.0,
             deband: 0.1,
             readout_ms: ReadoutSetting::Auto,
@@ -250,7 +244,6 @@ impl TrackerParams {
         s.range_f32("inlier_factor", self.inlier_factor, 1.0, 20.0)?;
         s.range_f32("inlier_ceiling", self.inlier_ceiling, 1e-3, 100.0)?;
         s.range("hypotheses", f64::from(self.hypotheses), 0.0, 1000.0)?;
-        s.range("glitch_jump", self.glitch_jump, 0.0, 10000.0)?;
         s.range("normalise_sigma", self.normalise_sigma, 0.0, 100.0)?;
         s.range("deband", self.deband, 0.0, 1.0)?;
         match self.readout_ms {

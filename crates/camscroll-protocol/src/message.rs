@@ -124,10 +124,10 @@ pub struct Hello {
 
 /// Device motion measured on one processed frame.
 ///
-/// `{"type":"motion","seq":12,"t":0.4,"vx":2.5,"vy":0.0,"rotation":0.0012,"zoom":-0.003,"tracked":38,"quality":0.95,"spread":0.02,"state":"tracking"}`
+/// `{"type":"motion","seq":12,"t":0.4,"vx":2.5,"vy":0.0,"rotation":0.0012,"zoom":-0.003,"tracked":38,"quality":0.95,"spread":0.02,"se":0.1,"state":"tracking"}`
 ///
 /// `rotation` and `zoom` are additive fields (protocol 1 daemons before them left them out):
-/// a line without them reads them as 0.
+/// a line without them reads them as 0; `se` is one too (a line without it has none).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Motion {
     /// Frame sequence number (continues counting across `--loop` restarts).
@@ -149,13 +149,20 @@ pub struct Motion {
     pub zoom: f64,
     /// Good features behind the estimate (found again, consistent forward-backward).
     pub tracked: u32,
-    /// The inlier share: the fraction of the tracked features that agree with the estimate
-    /// (within the inlier radius of the motion model), 0 to 1; 0 when none were tracked.
+    /// The confidence in the motion, 0 to 1: the probability that `vx`, `vy` are within 0.25
+    /// source pixels (the scroll's dead zone) of the device's true motion, were the error
+    /// Gaussian with the standard error `se`. 0 unless `tracking` (and on a frame set aside).
     pub quality: f64,
     /// The residual scale: the median distance of the tracked features' vectors from the
     /// estimate (the motion model), source pixels. Low means they agree; sensor noise, blur
     /// and flicker raise it.
     pub spread: f64,
+    /// The standard error of `vx` and of `vy` (per axis, source pixels), from the features'
+    /// residuals to the motion model, how many agree and where they lie. Only while
+    /// `tracking` (absent otherwise, and on a frame set aside). A motion under 4 standard
+    /// errors is reported as 0: it cannot be told from rest.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub se: Option<f64>,
     pub state: State,
 }
 
