@@ -142,7 +142,7 @@ pub struct FrameMotion {
     /// The anisotropic terms a rolling readout makes (model fits; zero otherwise).
     pub stretch: Stretch,
     /// The covariance `[xx, xy, yy]` (pixels²) of the measured translation at the centre
-    /// (see [`precision`]); `None` when the features could not give one.
+    /// (see src/motion/precision.rs); `None` when the features could not give one.
     pub cov: Option<[f64; 3]>,
     /// Not reliable because the motion could not be told from rest: not significant against
     /// its standard error, and that error larger than [`NOISE_SE`] (darkness, noise).
@@ -208,7 +208,7 @@ impl FrameMotion {
     }
 
     /// The standard error of one axis of the translation (pixels; see
-    /// [`precision::standard_error`]), infinite when unknown.
+    /// [`standard_error`]), infinite when unknown.
     pub fn se(&self) -> f64 {
         self.cov.map_or(f64::INFINITY, |c| standard_error(&c))
     }

@@ -166,7 +166,7 @@ pub struct Fit {
     /// The frame's anisotropic terms, which a rolling readout makes (see [`Stretch`]).
     pub stretch: Stretch,
     /// The covariance `[xx, xy, yy]` (pixels²) of the translation at the centre, from the last
-    /// reweighting step (see [`precision`]); `None` when the features cannot give one.
+    /// reweighting step (see src/motion/precision.rs); `None` when the features cannot give one.
     pub cov: Option<[f64; 3]>,
 }
 
