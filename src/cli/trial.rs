@@ -6,6 +6,7 @@ use crate::synth::GrayImage;
 use crate::trial::sessions::{self, SessionSpec};
 use crate::trial::{self, PanelOptions, PanelRun, TrialError, TrialResult};
 use std::io::Write;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// The photograph a simulated camera looks at by default, built into the binary (so that an
@@ -153,17 +154,6 @@ fn interactive(args: &TrialArgs) -> Result<TrialResult, CliError> {
     let mut result = trial::ui::run(&opts)?;
     result.compare(args.baseline.as_deref().unwrap_or("keyboard"));
     Ok(result)
-}
-
-/// The daemon's socket: `--socket`, else the default `run` uses.
-fn client_socket(socket: Option<PathBuf>) -> Result<PathBuf, CliError> {
-    let o = crate::config::Overrides {
-        socket,
-        ..crate::config::Overrides::default()
-    };
-    Ok(crate::config::from_str("", "defaults", &o)?
-        .socket_path()?
-        .to_path_buf())
 }
 
 fn finish(text: &str, files: Option<(PathBuf, PathBuf)>) -> Result<ExitCode, CliError> {

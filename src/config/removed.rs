@@ -54,6 +54,10 @@ pub const REMOVED: &[(&str, &str)] = &[
         "derived from server.max_clients: one slot in 64 kept for control users, 4 to 64",
     ),
     (
+        "tracker.glitch_jump",
+        "a frame is set aside when its motion jumps by more than 1/16 of the tracking width",
+    ),
+    (
         "zoom.hysteresis",
         "a constant, 0.5; zoom.threshold sets the dead zone",
     ),
