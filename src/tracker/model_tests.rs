@@ -463,7 +463,7 @@ fn heavy_noise_without_a_turn_is_fitted_as_a_translation() {
 /// Calibration (issue 26): the significance of every frame's translation at rest and moving, in
 /// noise and darkness. `cargo test --release --lib -- --ignored significance_survey --nocapture`
 #[test]
-#[ignore]
+#[ignore = "a calibration survey that prints figures, run by hand"]
 fn significance_survey() {
     let coffee = photo("coffee.pgm").mirror_tiled(900, 700);
     let chelsea = photo("chelsea.pgm").mirror_tiled(900, 700);

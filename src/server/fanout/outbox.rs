@@ -372,6 +372,7 @@ pub(in crate::server) mod tests {
             tracked: 40,
             quality: 1.0,
             spread: 0.0,
+            se: None,
             state: protocol::State::Tracking,
         })
     }
