@@ -2,7 +2,7 @@
 //! (range checks whose errors name the full dotted key), [`KeyError`], and the serde helpers
 //! for numbers written in the file in another width (`f32_as_f64`, `usize_as_u32`).
 //!
-//! A leaf: it imports nothing of the crate but [`crate::pretty`]'s number format, so that the
+//! A leaf: it imports nothing of the crate but `crate::pretty`'s number format, so that the
 //! domain modules (tracker, gesture, zoom, source, ...) check their own parameters without
 //! importing `config`, which imports their parameter types.
 
