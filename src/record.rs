@@ -92,12 +92,14 @@ pub fn options(replace: bool, mode: Option<u32>) -> Options {
 
 /// The worker's end of a recording.
 pub struct Recorder {
-    tx: Option<SyncSender<Vec<u8>>>,
+    tx: Option<SyncSender<(Vec<u8>, u64)>>,
     free: Receiver<Vec<u8>>,
     width: u32,
     height: u32,
     /// Frames still to record (`None`: no limit).
     left: Option<u64>,
+    /// The sequence number of the last frame recorded.
+    last_seq: Option<u64>,
     thread: Option<JoinHandle<Result<u64, RecordError>>>,
     path: PathBuf,
 }
@@ -125,7 +127,7 @@ impl Recorder {
             PixelFormat::Gray,
         )
         .map_err(write_err)?;
-        let (tx, rx) = sync_channel::<Vec<u8>>(QUEUE);
+        let (tx, rx) = sync_channel::<(Vec<u8>, u64)>(QUEUE);
         // Buffers go back to the worker, so that steady recording allocates nothing.
         let (free_tx, free) = sync_channel::<Vec<u8>>(QUEUE + 2);
         let out = path.to_path_buf();
@@ -137,8 +139,8 @@ impl Recorder {
                     source,
                 };
                 let mut frames = 0;
-                for luma in rx {
-                    writer.write_luma(&luma).map_err(err)?;
+                for (luma, skipped) in rx {
+                    writer.write_luma_after(&luma, skipped).map_err(err)?;
                     frames += 1;
                     let _ = free_tx.try_send(luma);
                 }
@@ -158,6 +160,7 @@ impl Recorder {
             width,
             height,
             left: limit,
+            last_seq: None,
             thread: Some(thread),
             path: path.to_path_buf(),
         })
@@ -179,7 +182,12 @@ impl Recorder {
         let mut buf = self.free.try_recv().unwrap_or_default();
         buf.clear();
         buf.extend_from_slice(&frame.luma);
-        if tx.send(buf).is_err() {
+        // The frames the camera dropped since the last one recorded, kept in the file.
+        let skipped = self
+            .last_seq
+            .map_or(0, |s| frame.seq.saturating_sub(s).saturating_sub(1));
+        self.last_seq = Some(frame.seq);
+        if tx.send((buf, skipped)).is_err() {
             // The writer stopped on an error: finish() returns it.
             return self.finish_inner().map(|_| ());
         }

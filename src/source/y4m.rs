@@ -196,6 +196,10 @@ pub struct Y4mSource {
     info: SourceInfo,
     data_start: u64,
     frame_index: u64,
+    /// Frames the camera dropped before the frames read so far, from camscroll's own frame
+    /// parameter (see [`SKIPPED`]): a recording keeps the capture's sequence gaps, so that its
+    /// replay is tracked as the live frames were.
+    skipped: u64,
     line: Vec<u8>,
     /// Bytes of the planes after luma, which are skipped: sought over in a file, read and
     /// thrown away (through `discard`) from a stream or beyond a file's length at open.
@@ -306,6 +310,7 @@ impl Y4mSource {
             info,
             data_start: consumed as u64,
             frame_index: 0,
+            skipped: 0,
             line,
             chroma_len,
             discard: vec![0; chroma_len.min(DISCARD_CHUNK)],
@@ -391,6 +396,7 @@ impl FrameSource for Y4mSource {
                 clip(&shown)
             )));
         }
+        let skipped = skipped_before(&self.line).map_err(frame_error)?;
         let (w, h) = (self.header.width, self.header.height);
         frame.reshape(w, h);
         let luma_len = frame.luma.len();
@@ -410,8 +416,9 @@ impl FrameSource for Y4mSource {
                 found: got + got_chroma,
             });
         }
-        frame.seq = self.frame_index;
-        frame.timestamp = file_timestamp(self.frame_index, self.header.fps);
+        self.skipped += skipped;
+        frame.seq = self.frame_index + self.skipped;
+        frame.timestamp = file_timestamp(frame.seq, self.header.fps);
         self.frame_index += 1;
         Ok(Fetched::Frame)
     }
@@ -422,6 +429,7 @@ impl FrameSource for Y4mSource {
             .map_err(|e| self.read_error(e))?;
         self.pos = self.data_start;
         self.frame_index = 0;
+        self.skipped = 0;
         Ok(())
     }
 
@@ -494,13 +502,23 @@ impl<W: Write> Y4mWriter<W> {
 
     /// Appends one frame given its luma plane; chroma planes (if any) are neutral grey.
     pub fn write_luma(&mut self, luma: &[u8]) -> io::Result<()> {
+        self.write_luma_after(luma, 0)
+    }
+
+    /// Appends one frame that came `skipped` frames after the one before (the camera dropped
+    /// them), said in the frame's header so that a replay sees the same gap.
+    pub fn write_luma_after(&mut self, luma: &[u8], skipped: u64) -> io::Result<()> {
         if luma.len() != self.width as usize * self.height as usize {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidInput,
                 "luma plane size does not match the stream",
             ));
         }
-        self.out.write_all(b"FRAME\n")?;
+        if skipped == 0 {
+            self.out.write_all(b"FRAME\n")?;
+        } else {
+            writeln!(self.out, "FRAME {SKIPPED}{skipped}")?;
+        }
         self.out.write_all(luma)?;
         if self.pixel_format != PixelFormat::Gray {
             self.out.write_all(&self.neutral_chroma)?;
@@ -511,6 +529,33 @@ impl<W: Write> Y4mWriter<W> {
     pub fn finish(mut self) -> io::Result<W> {
         self.out.flush()?;
         Ok(self.out)
+    }
+}
+
+/// camscroll's frame parameter (YUV4MPEG2's `X` extension): the frames the camera dropped
+/// before this one, in a recording.
+pub const SKIPPED: &str = "Xcamscroll-skipped=";
+
+/// Most frames a recording may say were dropped before one frame (an hour at 60 fps).
+const MAX_SKIPPED: u64 = 216_000;
+
+/// The frames dropped before a frame, from its `FRAME` line's parameters (0 without ours;
+/// other parameters are ignored, as YUV4MPEG2 allows).
+fn skipped_before(line: &[u8]) -> Result<u64, String> {
+    let text = String::from_utf8_lossy(line);
+    let Some(value) = text
+        .split(' ')
+        .skip(1)
+        .find_map(|p| p.strip_prefix(SKIPPED))
+    else {
+        return Ok(0);
+    };
+    match value.parse::<u64>() {
+        Ok(n) if n <= MAX_SKIPPED => Ok(n),
+        _ => Err(format!(
+            "bad {SKIPPED}{}: a count of frames from 0 to {MAX_SKIPPED}",
+            clip(value)
+        )),
     }
 }
 
@@ -617,6 +662,36 @@ mod tests {
             } => assert_eq!((frame, expected, found), (3, frame_size, frame_size - 10)),
             other => panic!("{other}"),
         }
+    }
+
+    #[test]
+    fn a_recordings_dropped_frames_come_back_as_gaps_in_the_sequence() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("gaps.y4m");
+        let mut w = Y4mWriter::new(Vec::new(), 16, 16, 30.0, PixelFormat::Gray).expect("a writer");
+        for (luma, skipped) in [(0u8, 0), (1, 0), (2, 3), (3, 0), (4, 1)] {
+            w.write_luma_after(&[luma; 256], skipped).unwrap();
+        }
+        std::fs::write(&path, w.finish().unwrap()).unwrap();
+        let mut source = Y4mSource::open(&path).unwrap();
+        let mut seqs = Vec::new();
+        let mut f = Frame::default();
+        while let Fetched::Frame = source.read_frame(&mut f).unwrap() {
+            seqs.push((f.luma[0], f.seq));
+        }
+        assert_eq!(seqs, [(0, 0), (1, 1), (2, 5), (3, 6), (4, 8)]);
+        // A rewind starts the count again; a bad count is the frame's error, named.
+        source.rewind().unwrap();
+        assert!(matches!(source.read_frame(&mut f).unwrap(), Fetched::Frame));
+        assert_eq!(f.seq, 0);
+        let mut text = b"YUV4MPEG2 W16 H16 F30:1 Cmono\nFRAME Xcamscroll-skipped=-1\n".to_vec();
+        text.extend([0; 256]);
+        std::fs::write(&path, text).unwrap();
+        let e = Y4mSource::open(&path)
+            .unwrap()
+            .read_frame(&mut f)
+            .unwrap_err();
+        assert!(e.to_string().contains("Xcamscroll-skipped=-1"), "{e}");
     }
 
     /// A FIFO named `name` in `dir`.
