@@ -3,15 +3,12 @@
 //! the paper's five resolutions (cached in target/bench-cache/), runs every estimator through
 //! the production pipeline, and writes accuracy.{md,json} and fig2/3/4.png into
 //! target/bench-cache/accuracy/results/ (or docs/bench/ with `-- --publish`), and the stress
-//! table of issue 12 (bench/stress.rs) as stress.{md,json} beside them. Needs the Debian
+//! table of issue 12 (camscroll_testkit::stress) as stress.{md,json} beside them. Needs the Debian
 //! packages povray and fonts-dejavu-core. `-- --stress` runs only the stress table (written to
 //! target/bench-cache/stress/results/, or docs/bench/ with `--publish`); `cargo test --release
 //! --bench accuracy` (no `--bench` argument) runs the stress generator's checks.
 
-#[path = "../bench/stress.rs"]
-mod stress;
-
-use camscroll_testkit::{cases, support};
+use camscroll_testkit::{cases, stress, support};
 
 use cases::*;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -81,7 +78,7 @@ fn main() {
     } else {
         cache.join("results")
     };
-    // `-- --stress`: only the stress table (bench/stress.rs).
+    // `-- --stress`: only the stress table (camscroll_testkit::stress).
     if args.iter().any(|a| a == "--stress") {
         let stress_out = if publish {
             out.clone()

@@ -21,6 +21,7 @@ const FRAMES: usize = 200;
 
 mod fanout;
 
+use camscroll_testkit::stress::python_env;
 use camscroll_testkit::{cases, support};
 use support::{
     BlockingClient, Process, TestDaemon, TestSettings, long_clip, read_frames, resume, root,
@@ -203,38 +204,6 @@ fn paired_p50(frames: &[Frame], sets: (&[String], &[String]), file: &Path) -> (f
     (percentile(&a, 0.5), percentile(&b, 0.5))
 }
 
-/// Creates (once) the venv with the Python reference's requirements; returns its python.
-fn python_env() -> Option<PathBuf> {
-    let venv = root().join("target/bench-venv");
-    let python = venv.join("bin/python");
-    let stamp = venv.join("requirements.stamp");
-    let wanted = std::fs::read_to_string(root().join("bench/requirements.txt")).ok()?;
-    if std::fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
-        eprintln!(
-            "bench: creating {} (opencv-python-headless from PyPI)",
-            venv.display()
-        );
-        let ok = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .status()
-            .ok()?
-            .success()
-            && Command::new(&python)
-                .args(["-m", "pip", "install", "-q", "-r"])
-                .arg(root().join("bench/requirements.txt"))
-                .status()
-                .ok()?
-                .success();
-        if !ok {
-            eprintln!("bench: could not set up the Python reference; skipping it");
-            return None;
-        }
-        std::fs::write(&stamp, wanted).ok()?;
-    }
-    Some(python)
-}
-
 /// What one run of the Python reference measured.
 struct PythonRun {
     p50_ms: f64,
@@ -243,10 +212,10 @@ struct PythonRun {
     tracks: u64,
 }
 
-/// Runs bench/lk_track.py on `clip` with one of its parameter sets.
+/// Runs crates/camscroll-testkit/data/lk_track.py on `clip` with one of its parameter sets.
 fn python_run(python: &Path, clip: &Path, params: &str) -> Option<PythonRun> {
     let out = Command::new(python)
-        .arg(root().join("bench/lk_track.py"))
+        .arg(support::data("lk_track.py"))
         .arg(clip)
         .args(["--params", params])
         .output()
@@ -1048,7 +1017,7 @@ fn main() {
     }
 
     println!(
-        "\n### Side by side with OpenCV-Python (bench/lk_track.py, lk_track style), same clips\n"
+        "\n### Side by side with OpenCV-Python (crates/camscroll-testkit/data/lk_track.py, lk_track style), same clips\n"
     );
     match python_env() {
         Some(python) => {

@@ -22,8 +22,6 @@ mod replay;
 mod service;
 mod setup;
 mod socket;
-#[path = "../../bench/stress.rs"]
-mod stress;
 mod systemd;
 mod tidy;
 mod trial;

@@ -1,7 +1,7 @@
 //! The accuracy benchmark's cases and indexes, shared by `benches/accuracy.rs` (the full
 //! benchmark) and `tests/it/accuracy.rs` (a reduced run with asserted targets).
 //!
-//! - The rendered scene: bench/scene/room.pov rendered by bench/render.sh (POV-Ray), the camera
+//! - The rendered scene: data/scene/room.pov rendered by data/render.sh (POV-Ray), the camera
 //!   on a closed rectangle, pure translation. The expected image motion is the background
 //!   wall's: f * T / Z_wall, with f = (W / 2) / tan(30 deg) the focal length in pixels (the
 //!   scene's 60 deg horizontal field of view), T the camera's step and Z_wall = 6. Nearer
@@ -11,7 +11,7 @@
 //!   noise, JPEG compression, pauses at rest).
 //! - A near-uniform surface: a blank wall while the camera moves.
 
-use crate::support::{TestSettings, angle_diff, replay_messages, root};
+use crate::support::{TestSettings, angle_diff, data, replay_messages};
 use camscroll::frame::PixelFormat;
 use camscroll::source::y4m::Y4mWriter;
 use camscroll::synth::{self, ClipSpec, GrayImage, Rng};
@@ -20,7 +20,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The scene's constants (bench/scene/room.pov).
+/// The scene's constants (data/scene/room.pov).
 pub const SCENE_SPEED: f64 = 0.0433;
 pub const WALL_Z: f64 = 6.0;
 pub const HALF_FOV_TAN: f64 = 0.577_350_269_189_625_8; // tan(30 deg)
@@ -99,13 +99,13 @@ pub fn render_scene(
     let done = dir.join("done");
     if !done.exists() {
         let _ = std::fs::remove_dir_all(&dir);
-        let status = Command::new(root().join("bench/render.sh"))
+        let status = Command::new(data("render.sh"))
             .args([width.to_string(), height.to_string()])
             .arg(&dir)
             .arg(frames.to_string())
             .arg(variant.to_string())
             .status()
-            .expect("bench/render.sh runs");
+            .expect("crates/camscroll-testkit/data/render.sh runs");
         assert!(status.success(), "rendering the scene failed");
         std::fs::write(&done, b"").unwrap();
     }

@@ -5,6 +5,8 @@
 //!   as a child process, JSON-lines clients, the replays' messages.
 //! - [`cases`]: the accuracy benchmark's cases and indexes (the rendered scene, planar clips
 //!   with exact truth), shared by `benches/accuracy.rs` and `tests/it/accuracy.rs`.
+//! - [`stress`]: the stress table's generator with exact truth (hand-held conditions, darkness,
+//!   torn frames), its metrics, and the Python reference beside it (`data/lk_track.py`).
 //! - [`fuzz`]: the properties the fuzz targets check, replayed on their findings by
 //!   `tests/it/fuzz_regressions.rs`.
 //!
@@ -12,4 +14,5 @@
 
 pub mod cases;
 pub mod fuzz;
+pub mod stress;
 pub mod support;

@@ -38,6 +38,14 @@ pub fn root() -> PathBuf {
         .to_path_buf()
 }
 
+/// A benchmark input of the testkit (crates/camscroll-testkit/data/: the Python reference and
+/// its requirements, the rendered scene and its renderer, the stress table's baseline).
+pub fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data")
+        .join(name)
+}
+
 pub fn fixture(name: &str) -> PathBuf {
     root().join("fixtures").join(name)
 }

@@ -6,7 +6,7 @@
 //! The clips are made on the fly (600 frames each, deleted after: they are cheap to make and
 //! 46 MB each), through the production pipeline with the defaults (the auto-pause on) and with
 //! the auto-pause off (every frame `tracking` with motion scrolls), and through
-//! bench/lk_track.py beside (its motion summed: it has no notion of `lost`).
+//! crates/camscroll-testkit/data/lk_track.py beside (its motion summed: it has no notion of `lost`).
 
 use super::{Condition, Track, lk_track_motion, measure, render};
 use crate::cases::write_y4m;

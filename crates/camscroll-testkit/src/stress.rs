@@ -1,6 +1,6 @@
 //! The stress benchmark of issue 12: clips made the way a hand-held camera really behaves
 //! (roll, zoom, light, flicker, rolling shutter, blur, occluders, glitches), each with exact
-//! truth, run through the production pipeline and beside bench/lk_track.py.
+//! truth, run through the production pipeline and beside crates/camscroll-testkit/data/lk_track.py.
 //! `cargo bench --bench accuracy -- --stress` runs only this table; docs/bench/stress.md
 //! documents the generator and the metrics.
 //!
@@ -17,10 +17,8 @@
 //! counter-clockwise on screen positive), `zoom` = scale(k-1) / scale(k) - 1 (0.01: the
 //! content grew 1 %). Frame k's time is its centre row's.
 
-#![allow(dead_code)]
-
 use crate::cases::{jpeg_round_trip, write_y4m};
-use crate::support::{TestSettings, replay_messages, root};
+use crate::support::{TestSettings, data, replay_messages, root};
 use camscroll::synth::{GrayImage, Rng};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -29,11 +27,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// The zoom gesture's table (issue 16).
-#[path = "stress_zoom.rs"]
 pub mod zoom;
 
 /// The dark rest table (issue 26).
-#[path = "stress_dark.rs"]
 pub mod dark;
 
 /// Bump when the renderer changes what it makes for the same condition (the cache key also
@@ -275,7 +271,7 @@ pub struct Condition {
     pub torn: Option<(usize, Tear)>,
     /// Uniform sensor noise of this amplitude (grey levels, ±), per frame, after the Gaussian.
     pub uniform_noise: f64,
-    /// Not rendered here: the POV-Ray scene of the accuracy benchmark (bench/scene/room.pov,
+    /// Not rendered here: the POV-Ray scene of the accuracy benchmark (crates/camscroll-testkit/data/scene/room.pov,
     /// variant 0) rendered at the clip's size, 100 frames, the wall's motion as the truth.
     pub scene: bool,
     /// Run with the auto-pause on (the production default) instead of off.
@@ -359,6 +355,15 @@ impl Tear {
 /// Every condition of the table, in order.
 pub fn conditions() -> Vec<Condition> {
     let mut out = Vec::new();
+    hand_conditions(&mut out);
+    motion_conditions(&mut out);
+    scene_conditions(&mut out);
+    out.extend(honest_conditions());
+    out
+}
+
+/// The hand's own motion: roll, distance, light.
+fn hand_conditions(out: &mut Vec<Condition>) {
     let base = Condition::base;
     out.push(Condition {
         plain: true,
@@ -443,6 +448,11 @@ pub fn conditions() -> Vec<Condition> {
     c.frames = Condition::frames_of(&rests);
     c.auto_pause = true;
     out.push(c);
+}
+
+/// Fast motion, rolling shutter, moving objects, repetitive texture.
+fn motion_conditions(out: &mut Vec<Condition>) {
+    let base = Condition::base;
     let fast = [
         (10, 0.0, 0.0),
         (20, 15.0, 0.0),
@@ -532,6 +542,11 @@ pub fn conditions() -> Vec<Condition> {
     c.camera = Camera::new(&bricks, 1.0);
     c.frames = Condition::frames_of(&bricks);
     out.push(c);
+}
+
+/// The optics and the sensor: focus, JPEG, flicker, torn frames, zoom and roll alone.
+fn scene_conditions(out: &mut Vec<Condition>) {
+    let base = Condition::base;
     let mut c = base("focus", "focus hunt (defocus sigma 0-3-0 px)", 13);
     c.focus = Track::keys(&[
         (10.0, 0.0),
@@ -598,8 +613,6 @@ pub fn conditions() -> Vec<Condition> {
         (170.0, 0.0),
     ]);
     out.push(c);
-    out.extend(honest_conditions());
-    out
 }
 
 /// A camera that moves by `moves` ((start, end, dx, dy, profile), output px at `base_scale`
@@ -703,6 +716,13 @@ fn honest_conditions() -> Vec<Condition> {
         y: Track::constant(14.0).with_sine(3.0, 2.0, 0.0),
     });
     out.push(c);
+    honest_glitches_and_scenes(&mut out);
+    out
+}
+
+/// Issue 26's torn frames of other kinds and the rendered scene at small sizes.
+fn honest_glitches_and_scenes(out: &mut Vec<Condition>) {
+    let base = Condition::base;
     let still = [(190, 0.0, 0.0)];
     for (key, title, tear, seed) in [
         (
@@ -749,7 +769,6 @@ fn honest_conditions() -> Vec<Condition> {
         (c.width, c.height, c.frames, c.scene) = (w, h, 100, true);
         out.push(c);
     }
-    out
 }
 
 /// The exact truth of a clip, per frame (index 0: zero).
@@ -1301,13 +1320,13 @@ pub fn turn_figures(f: &mut Figures, rotation: &[Option<f64>], zoom: &[Option<f6
     }
 }
 
-/// Creates (once) the venv with bench/requirements.txt (as benches/perf/main.rs does, the same
+/// Creates (once) the venv with data/requirements.txt (used by benches/perf too, in
 /// target/bench-venv); returns its python.
 pub fn python_env() -> Option<PathBuf> {
     let venv = root().join("target/bench-venv");
     let python = venv.join("bin/python");
     let stamp = venv.join("requirements.stamp");
-    let wanted = std::fs::read_to_string(root().join("bench/requirements.txt")).ok()?;
+    let wanted = std::fs::read_to_string(data("requirements.txt")).ok()?;
     if std::fs::read_to_string(&stamp).ok().as_deref() != Some(wanted.as_str()) {
         eprintln!(
             "stress: creating {} (opencv-python-headless)",
@@ -1321,7 +1340,7 @@ pub fn python_env() -> Option<PathBuf> {
             .success()
             && Command::new(&python)
                 .args(["-m", "pip", "install", "-q", "-r"])
-                .arg(root().join("bench/requirements.txt"))
+                .arg(data("requirements.txt"))
                 .status()
                 .ok()?
                 .success();
@@ -1334,7 +1353,7 @@ pub fn python_env() -> Option<PathBuf> {
     Some(python)
 }
 
-/// bench/lk_track.py's figures on `clip` (its paper parameter set: the same feature budget as
+/// crates/camscroll-testkit/data/lk_track.py's figures on `clip` (its paper parameter set: the same feature budget as
 /// camscroll), with its per-axis median (`fit` "median") or a RANSAC similarity fit
 /// ("similarity", which also reports rotation and zoom).
 pub fn lk_track(python: &Path, clip: &Path, fit: &str, t: &Truth) -> Option<Figures> {
@@ -1351,7 +1370,7 @@ pub fn lk_track(python: &Path, clip: &Path, fit: &str, t: &Truth) -> Option<Figu
     Some(f)
 }
 
-/// bench/lk_track.py's per-frame device motion on `clip` (see [`lk_track`]).
+/// crates/camscroll-testkit/data/lk_track.py's per-frame device motion on `clip` (see [`lk_track`]).
 pub fn lk_track_motion(python: &Path, clip: &Path, fit: &str) -> Option<Vec<(f64, f64)>> {
     motion_of(&lk_track_json(python, clip, fit)?)
 }
@@ -1366,10 +1385,10 @@ fn motion_of(v: &Value) -> Option<Vec<(f64, f64)>> {
     )
 }
 
-/// bench/lk_track.py's output on `clip`.
+/// crates/camscroll-testkit/data/lk_track.py's output on `clip`.
 fn lk_track_json(python: &Path, clip: &Path, fit: &str) -> Option<Value> {
     let out = Command::new(python)
-        .arg(root().join("bench/lk_track.py"))
+        .arg(data("lk_track.py"))
         .arg(clip)
         .args(["--params", "paper", "--fit", fit])
         .output()
@@ -1516,7 +1535,7 @@ fn px(v: Option<f64>) -> String {
 /// The baseline (main's estimator before issue 12's model, commit 4787e41), committed beside
 /// this file.
 pub fn baseline() -> Vec<Row> {
-    std::fs::read_to_string(root().join("bench/stress-baseline.json"))
+    std::fs::read_to_string(data("stress-baseline.json"))
         .ok()
         .and_then(|t| serde_json::from_str::<Value>(&t).ok())
         .and_then(|v| serde_json::from_value(v["rows"].clone()).ok())
@@ -1546,7 +1565,7 @@ pub fn tables(rows: &[Row], zoom_rows: &[zoom::ZoomRow], before: &[Row]) -> Stri
 
 /// `cargo bench --bench accuracy -- --stress [--only KEY,KEY] [--set K=V ...] [--baseline]`:
 /// prints the table; writes stress.{md,json} into `out`. `--baseline` also writes
-/// bench/stress-baseline.json (the "before" column).
+/// data/stress-baseline.json (the "before" column).
 pub fn main_stress(args: &[String], out: &Path) {
     let mut sets = Vec::new();
     let mut only = None;
@@ -1585,7 +1604,7 @@ pub fn main_stress(args: &[String], out: &Path) {
         let order: Vec<&str> = conditions().iter().map(|c| c.key).collect();
         all.sort_by_key(|r| order.iter().position(|k| *k == r.key));
         std::fs::write(
-            root().join("bench/stress-baseline.json"),
+            data("stress-baseline.json"),
             serde_json::to_string_pretty(&to_json(&all, &[], &sets)).unwrap() + "\n",
         )
         .unwrap();
@@ -1604,7 +1623,7 @@ pub fn write_outputs(
     std::fs::create_dir_all(out).unwrap();
     let doc = format!(
         "{}\n## The table\n\nGenerator version {GENERATOR_VERSION}; estimator settings: {}.\n\n{md}",
-        include_str!("stress-doc.md"),
+        include_str!("stress/doc.md"),
         if sets.is_empty() {
             "the defaults".to_string()
         } else {
