@@ -7,7 +7,7 @@
 
 use super::TrialError;
 use super::report::write_pair;
-use super::score::{Summary, TargetRecord, index_of_difficulty};
+use super::score::{Summary, TargetRecord};
 use super::sessions::SessionSpec;
 use super::simulate::{SimOptions, simulate};
 use super::subject::{Subject, panel};
@@ -349,25 +349,7 @@ impl PanelRun {
         for s in &self.sessions {
             for run in &s.per_subject {
                 for r in &run.per_target {
-                    let d = r.distance();
-                    let _ = writeln!(
-                        out,
-                        "{},{},{},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.3},{:.4},{:.4},{},{}",
-                        s.settings,
-                        run.subject,
-                        r.index,
-                        r.target.x,
-                        r.target.y,
-                        r.start.x,
-                        r.start.y,
-                        d,
-                        w,
-                        index_of_difficulty(d, w),
-                        r.t_hit_s,
-                        r.t_prox_s,
-                        r.hit,
-                        r.prox_exits
-                    );
+                    let _ = writeln!(out, "{},{},{}", s.settings, run.subject, r.csv_fields(w));
                 }
             }
         }

@@ -80,25 +80,7 @@ impl TrialResult {
         let w = self.geometry.width();
         for s in &self.sessions {
             for r in &s.per_target {
-                let d = r.distance();
-                let _ = writeln!(
-                    out,
-                    "{},{},{},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.3},{:.4},{:.4},{},{}",
-                    s.settings,
-                    s.input,
-                    r.index,
-                    r.target.x,
-                    r.target.y,
-                    r.start.x,
-                    r.start.y,
-                    d,
-                    w,
-                    super::score::index_of_difficulty(d, w),
-                    r.t_hit_s,
-                    r.t_prox_s,
-                    r.hit,
-                    r.prox_exits
-                );
+                let _ = writeln!(out, "{},{},{}", s.settings, s.input, r.csv_fields(w));
             }
         }
         out

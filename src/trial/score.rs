@@ -29,6 +29,28 @@ impl TargetRecord {
     pub fn distance(&self) -> f64 {
         self.start.distance(self.target)
     }
+
+    /// The CSV columns of this target after the ones that say whose it is (`target,target_x,
+    /// target_y,start_x,start_y,distance,width,id_bits,t_hit_s,t_prox_s,hit,prox_exits`), for a
+    /// centre zone `width` wide.
+    pub fn csv_fields(&self, width: f64) -> String {
+        let d = self.distance();
+        format!(
+            "{},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.3},{:.4},{:.4},{},{}",
+            self.index,
+            self.target.x,
+            self.target.y,
+            self.start.x,
+            self.start.y,
+            d,
+            width,
+            index_of_difficulty(d, width),
+            self.t_hit_s,
+            self.t_prox_s,
+            self.hit,
+            self.prox_exits
+        )
+    }
 }
 
 /// What a cursor sample did.
