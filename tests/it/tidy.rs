@@ -235,6 +235,22 @@ impl Function {
     }
 }
 
+/// The offset of the `}` that closes the `{` at `open` (comments and literals already blanked).
+fn matching_brace(b: &[u8], open: usize) -> Option<usize> {
+    let mut depth = 0i32;
+    b[open..]
+        .iter()
+        .position(|&c| {
+            depth += match c {
+                b'{' => 1,
+                b'}' => -1,
+                _ => 0,
+            };
+            depth == 0
+        })
+        .map(|n| open + n)
+}
+
 /// Every function with a body in blanked `code`, nested ones too.
 fn functions(code: &str) -> Vec<Function> {
     let b = code.as_bytes();
@@ -269,18 +285,7 @@ fn functions(code: &str) -> Vec<Function> {
             }
         }
         let Some(open) = open else { continue };
-        let mut depth = 0;
-        let close = b[open..]
-            .iter()
-            .position(|&c| {
-                depth += match c {
-                    b'{' => 1,
-                    b'}' => -1,
-                    _ => 0,
-                };
-                depth == 0
-            })
-            .map_or(b.len(), |n| open + n);
+        let close = matching_brace(b, open).unwrap_or(b.len());
         found.push(Function {
             name,
             first: line_of(at),
@@ -896,21 +901,10 @@ fn without_tests(code: &str) -> String {
             continue;
         };
         let open = at + n;
-        let mut depth = 0i32;
         let end = if b[open] == b';' {
             open
         } else {
-            b[open..]
-                .iter()
-                .position(|&c| {
-                    depth += match c {
-                        b'{' => 1,
-                        b'}' => -1,
-                        _ => 0,
-                    };
-                    depth == 0
-                })
-                .map_or(b.len() - 1, |n| open + n)
+            matching_brace(b, open).unwrap_or(b.len() - 1)
         };
         let blank: String = code[at..=end]
             .chars()
