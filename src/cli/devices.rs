@@ -172,16 +172,7 @@ mod tests {
                 format("H264", None, &[(1920, 1080, Rates::Unknown)]),
             ],
         };
-        let want = match crate::config::from_str("", "test", &Overrides::default())
-            .unwrap()
-            .source
-        {
-            SourceSpec::Device(d) => d,
-            other => panic!("{other:?}"),
-        };
-        let mut out = Vec::new();
-        print_device(&mut out, &report, &want).unwrap();
-        let text = String::from_utf8(out).unwrap();
+        let text = printed(&report);
         assert_eq!(
             text,
             "/dev/video0: Webcam (driver uvcvideo, bus usb-1)
@@ -198,6 +189,20 @@ mod tests {
         );
     }
 
+    /// What `camscroll devices` prints for `report` with the default settings.
+    fn printed(report: &v4l2::DeviceReport) -> String {
+        let want = match crate::config::from_str("", "test", &Overrides::default())
+            .unwrap()
+            .source
+        {
+            SourceSpec::Device(d) => d,
+            other => panic!("{other:?}"),
+        };
+        let mut out = Vec::new();
+        print_device(&mut out, report, &want).unwrap();
+        String::from_utf8(out).unwrap()
+    }
+
     #[test]
     fn a_bayer_only_node_is_pointed_to_libcamera() {
         let report = v4l2::DeviceReport {
@@ -207,16 +212,7 @@ mod tests {
             bus: "PCI:0000:00:14.3".into(),
             formats: vec![format("ip3b", None, &[])],
         };
-        let want = match crate::config::from_str("", "test", &Overrides::default())
-            .unwrap()
-            .source
-        {
-            SourceSpec::Device(d) => d,
-            other => panic!("{other:?}"),
-        };
-        let mut out = Vec::new();
-        print_device(&mut out, &report, &want).unwrap();
-        let text = String::from_utf8(out).unwrap();
+        let text = printed(&report);
         // The test's description says "ip3b frames": the Bayer code is known by its fourcc.
         assert!(
             text.contains("only raw Bayer formats") && text.contains("libcamerify camscroll run"),
